@@ -1,0 +1,581 @@
+//! Homogeneity and isotropy of a discrete domain, each measure with a documented
+//! pass/fail threshold (docs/packing.md gives the reasoning and measured values).
+//!
+//! The checks are computed from the elements and bonds alone, so they judge any
+//! packing, ours or one loaded from elsewhere.
+
+use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+use rayon::prelude::*;
+
+use crate::bonds::Bonds;
+use crate::domain::Domain;
+use crate::grid::{CHUNK, CellGrid};
+use crate::stats::{ball_intersection_volume, chi_square_p_value, ks_uniform};
+use crate::{GeometryError, pack};
+
+/// The volume fraction below which the domain is not a continuum (model.md 1).
+pub const MIN_VOLUME_FRACTION: f64 = 0.63;
+/// Allowed distance of the global volume fraction from its target.
+pub const VOLUME_FRACTION_TOLERANCE: f64 = 0.005;
+/// Interior radial shells (sphere) may differ from the global fraction by this much.
+pub const RADIAL_TOLERANCE: f64 = 0.04;
+/// Sampling balls of this many mean radii measure the local volume fraction.
+pub const SUBVOLUME_RADIUS: f64 = 5.0;
+/// Allowed coefficient of variation of the local volume fraction over sampling balls.
+pub const SUBVOLUME_MAX_CV: f64 = 0.04;
+/// The mean coordination must lie within this of its target (the 0.1).
+pub const COORDINATION_TOLERANCE: f64 = 0.1;
+/// The model's floor on mean coordination.
+pub const MIN_COORDINATION: f64 = 6.0;
+/// At most this fraction of elements may have fewer than 3 bonds (none may have 0).
+pub const MAX_FRACTION_BELOW_THREE: f64 = 0.001;
+/// Fabric anisotropy limit: a systematic part plus four standard deviations of the
+/// statistical value for independent directions (`E[a^2] = 1 / N_b`).
+pub const ANISOTROPY_SYSTEMATIC: f64 = 0.02;
+/// Chi-square p-value below which the direction histogram is not uniform.
+pub const MIN_DIRECTION_P_VALUE: f64 = 1e-3;
+/// KS p-value below which radii do not follow the requested uniform law.
+pub const MIN_RADIUS_P_VALUE: f64 = 1e-3;
+
+/// A limit a measured value must respect.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Limit {
+    AtLeast(f64),
+    AtMost(f64),
+    Between(f64, f64),
+}
+
+impl Limit {
+    pub fn holds(&self, v: f64) -> bool {
+        match *self {
+            Limit::AtLeast(a) => v >= a,
+            Limit::AtMost(b) => v <= b,
+            Limit::Between(a, b) => v >= a && v <= b,
+        }
+    }
+}
+
+impl std::fmt::Display for Limit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            Limit::AtLeast(a) => write!(f, ">= {a:.4}"),
+            Limit::AtMost(b) => write!(f, "<= {b:.4}"),
+            Limit::Between(a, b) => write!(f, "in [{a:.4}, {b:.4}]"),
+        }
+    }
+}
+
+/// One pass/fail check.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Check {
+    pub name: &'static str,
+    pub value: f64,
+    pub limit: Limit,
+    pub passed: bool,
+    pub description: &'static str,
+}
+
+fn check(name: &'static str, value: f64, limit: Limit, description: &'static str) -> Check {
+    Check {
+        name,
+        value,
+        limit,
+        passed: limit.holds(value),
+        description,
+    }
+}
+
+/// What the domain was asked to be; the checks compare against it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Targets {
+    pub r_mean: f64,
+    pub chi: f64,
+    pub volume_fraction: f64,
+    pub coordination: f64,
+}
+
+/// Local volume fraction in one radial shell `[inner, outer]` of a spherical domain.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Shell {
+    pub inner: f64,
+    pub outer: f64,
+    pub volume_fraction: f64,
+}
+
+/// Summary of a set of values.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Spread {
+    pub count: usize,
+    pub mean: f64,
+    pub std: f64,
+    pub min: f64,
+    pub max: f64,
+}
+
+impl Spread {
+    pub fn of(v: &[f64]) -> Spread {
+        if v.is_empty() {
+            return Spread::default();
+        }
+        let n = v.len() as f64;
+        let mean = v.iter().sum::<f64>() / n;
+        let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+        Spread {
+            count: v.len(),
+            mean,
+            std: var.sqrt(),
+            min: v.iter().cloned().fold(f64::INFINITY, f64::min),
+            max: v.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+        }
+    }
+}
+
+/// Overlaps between elements, as fractions of the mean radius.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Overlaps {
+    /// Number of overlapping pairs.
+    pub pairs: usize,
+    /// Mean and largest overlap `(r_i + r_j - d) / r_mean` over overlapping pairs.
+    pub mean: f64,
+    pub max: f64,
+    /// For each element, its largest overlap (0 when it touches nobody).
+    pub per_element: Vec<f64>,
+}
+
+/// Equal-area histogram of bond directions on the upper hemisphere (`n` and `-n` are
+/// the same bond): `bands` bands of equal height in `z` (equal area, Archimedes) by
+/// `sectors` equal sectors in azimuth.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DirectionHistogram {
+    pub bands: usize,
+    pub sectors: usize,
+    /// Row-major `[band][sector]`, band 0 at the equator.
+    pub counts: Vec<u64>,
+    pub chi_square: f64,
+    pub dof: usize,
+    pub p_value: f64,
+}
+
+/// Everything `dem inspect` reports.
+#[derive(Clone, Debug)]
+pub struct QualityReport {
+    pub n: usize,
+    pub n_bonds: usize,
+    pub n_boundary: usize,
+    pub volume_fraction: f64,
+    /// Sphere domains only, from the surface inwards, shells one mean diameter wide.
+    pub radial_profile: Vec<Shell>,
+    /// Local volume fraction in balls of `SUBVOLUME_RADIUS` mean radii inside the domain.
+    pub subvolumes: Spread,
+    pub coordination_mean: f64,
+    /// `coordination_histogram[k]` = number of elements with `k` bonds.
+    pub coordination_histogram: Vec<u64>,
+    pub below_three: usize,
+    pub isolated: usize,
+    pub fabric: Matrix3<f64>,
+    pub fabric_eigenvalues: [f64; 3],
+    /// `sqrt(3/2) |F - I/3|`: 0 isotropic, 1 all bonds parallel; all bonds.
+    pub anisotropy: f64,
+    /// The same over interior bonds (both ends interior), which the check judges.
+    pub interior_anisotropy: f64,
+    pub interior_bonds: usize,
+    pub directions: DirectionHistogram,
+    pub radius: Spread,
+    pub radius_ks: f64,
+    pub radius_p_value: f64,
+    pub overlaps: Overlaps,
+    /// Largest protrusion of a sphere out of the domain, in mean radii (<= 0 inside).
+    pub max_protrusion: f64,
+    pub checks: Vec<Check>,
+}
+
+impl QualityReport {
+    pub fn passed(&self) -> bool {
+        self.checks.iter().all(|c| c.passed)
+    }
+}
+
+/// Computes every measure and check of a domain.
+pub fn inspect(
+    domain: &Domain,
+    positions: &[Vector3<f64>],
+    radii: &[f64],
+    boundary: &[bool],
+    bonds: &Bonds,
+    targets: &Targets,
+) -> Result<QualityReport, GeometryError> {
+    let n = positions.len();
+    if radii.len() != n || boundary.len() != n {
+        return Err(GeometryError::Inconsistent(format!(
+            "{n} positions, {} radii, {} boundary flags",
+            radii.len(),
+            boundary.len()
+        )));
+    }
+    if n == 0 {
+        return Err(GeometryError::Inconsistent("no elements".into()));
+    }
+    bonds.validate(n)?;
+    let r_mean = targets.r_mean;
+    let grid_lo = -domain.half_extents() - Vector3::repeat(r_mean);
+    let grid_hi = domain.half_extents() + Vector3::repeat(r_mean);
+    let r_max = radii.iter().cloned().fold(0.0, f64::max);
+    let grid = CellGrid::build(positions, grid_lo, grid_hi, 2.0 * r_max);
+
+    let sphere_volume: f64 = radii
+        .iter()
+        .map(|r| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3))
+        .sum();
+    let volume_fraction = sphere_volume / domain.volume();
+    let radial_profile = radial_profile(domain, positions, radii, 2.0 * r_mean);
+    let subvolumes =
+        subvolume_fractions(domain, positions, radii, &grid, SUBVOLUME_RADIUS * r_mean);
+
+    let coord = bonds.coordination(n);
+    let zmax = coord.iter().cloned().max().unwrap_or(0) as usize;
+    let mut coordination_histogram = vec![0u64; zmax + 1];
+    coord
+        .iter()
+        .for_each(|&c| coordination_histogram[c as usize] += 1);
+    let coordination_mean = 2.0 * bonds.len() as f64 / n as f64;
+    let below_three = coord.iter().filter(|&&c| c < 3).count();
+    let isolated = coordination_histogram[0] as usize;
+
+    let dirs: Vec<Vector3<f64>> = bonds
+        .pairs
+        .par_iter()
+        .map(|&[i, j]| (positions[j as usize] - positions[i as usize]).normalize())
+        .collect();
+    let interior: Vec<Vector3<f64>> = bonds
+        .pairs
+        .iter()
+        .zip(&dirs)
+        .filter(|(p, _)| !boundary[p[0] as usize] && !boundary[p[1] as usize])
+        .map(|(_, d)| *d)
+        .collect();
+    let fabric = fabric_tensor(&dirs);
+    let eig = SymmetricEigen::new(fabric).eigenvalues;
+    let mut fabric_eigenvalues = [eig[0], eig[1], eig[2]];
+    fabric_eigenvalues.sort_by(f64::total_cmp);
+    let anisotropy = anisotropy_of(&fabric);
+    let interior_anisotropy = anisotropy_of(&fabric_tensor(&interior));
+    let directions = direction_histogram(&interior);
+
+    let radius = Spread::of(radii);
+    let (lo, hi) = (r_mean * (1.0 - targets.chi), r_mean * (1.0 + targets.chi));
+    let (radius_ks, radius_p_value) = ks_uniform(radii, lo, hi);
+    let overlaps = overlaps(positions, radii, &grid, r_mean);
+    let max_protrusion = positions
+        .par_iter()
+        .zip(radii.par_iter())
+        .map(|(p, r)| (r - domain.depth(p)) / r_mean)
+        .reduce(|| f64::NEG_INFINITY, f64::max);
+
+    let mut checks = vec![
+        check(
+            "volume_fraction_floor",
+            volume_fraction,
+            Limit::AtLeast(MIN_VOLUME_FRACTION),
+            "global volume fraction (sphere volume / domain volume)",
+        ),
+        check(
+            "volume_fraction_target",
+            volume_fraction - targets.volume_fraction,
+            Limit::Between(-VOLUME_FRACTION_TOLERANCE, VOLUME_FRACTION_TOLERANCE),
+            "global volume fraction minus its target",
+        ),
+    ];
+    let interior_shells: Vec<f64> = radial_profile
+        .iter()
+        .skip(1)
+        .map(|s| (s.volume_fraction - volume_fraction).abs())
+        .collect();
+    if !interior_shells.is_empty() {
+        checks.push(check(
+            "radial_profile",
+            interior_shells.iter().cloned().fold(0.0, f64::max),
+            Limit::AtMost(RADIAL_TOLERANCE),
+            "largest |shell - global| volume fraction, shells below the wall layer",
+        ));
+    }
+    if subvolumes.count >= 2 {
+        checks.push(check(
+            "subvolume_spread",
+            subvolumes.std / subvolumes.mean,
+            Limit::AtMost(SUBVOLUME_MAX_CV),
+            "coefficient of variation of the local volume fraction",
+        ));
+    }
+    checks.extend([
+        check(
+            "coordination_target",
+            coordination_mean - targets.coordination,
+            Limit::Between(-COORDINATION_TOLERANCE, COORDINATION_TOLERANCE),
+            "mean coordination minus its target",
+        ),
+        check(
+            "coordination_floor",
+            coordination_mean,
+            Limit::AtLeast(MIN_COORDINATION),
+            "mean coordination (bonds per element)",
+        ),
+        check(
+            "isolated_elements",
+            isolated as f64,
+            Limit::AtMost(0.0),
+            "elements without any bond",
+        ),
+        check(
+            "below_three_bonds",
+            below_three as f64 / n as f64,
+            Limit::AtMost(MAX_FRACTION_BELOW_THREE),
+            "fraction of elements with fewer than 3 bonds",
+        ),
+    ]);
+    if !interior.is_empty() {
+        checks.push(check(
+            "fabric_anisotropy",
+            interior_anisotropy,
+            Limit::AtMost(ANISOTROPY_SYSTEMATIC + 4.0 / (interior.len() as f64).sqrt()),
+            "sqrt(3/2)|F - I/3| over interior bonds",
+        ));
+        checks.push(check(
+            "direction_uniformity",
+            directions.p_value,
+            Limit::AtLeast(MIN_DIRECTION_P_VALUE),
+            "chi-square p-value of interior bond directions against uniform",
+        ));
+    }
+    checks.extend([
+        check(
+            "radius_distribution",
+            radius_p_value,
+            Limit::AtLeast(MIN_RADIUS_P_VALUE),
+            "Kolmogorov-Smirnov p-value against uniform [r(1-chi), r(1+chi)]",
+        ),
+        check(
+            "radius_bounds",
+            (radius.min - lo).min(hi - radius.max) / r_mean,
+            Limit::AtLeast(-1e-9),
+            "distance of the extreme radii inside the requested bounds (mean radii)",
+        ),
+        check(
+            "inside_domain",
+            max_protrusion,
+            Limit::AtMost(1e-9),
+            "largest protrusion of a sphere out of the domain (mean radii)",
+        ),
+    ]);
+    Ok(QualityReport {
+        n,
+        n_bonds: bonds.len(),
+        n_boundary: boundary.iter().filter(|&&b| b).count(),
+        volume_fraction,
+        radial_profile,
+        subvolumes,
+        coordination_mean,
+        coordination_histogram,
+        below_three,
+        isolated,
+        fabric,
+        fabric_eigenvalues,
+        anisotropy,
+        interior_anisotropy,
+        interior_bonds: interior.len(),
+        directions,
+        radius,
+        radius_ks,
+        radius_p_value,
+        overlaps,
+        max_protrusion,
+        checks,
+    })
+}
+
+/// Targets of a packing made by [`pack::pack`] with these bond settings.
+pub fn targets_of(p: &pack::Packing, coordination: f64) -> Targets {
+    Targets {
+        r_mean: p.r_mean,
+        chi: p.params.chi,
+        volume_fraction: p.params.volume_fraction,
+        coordination,
+    }
+}
+
+/// `F = (1/N_b) sum n (x) n`.
+pub fn fabric_tensor(dirs: &[Vector3<f64>]) -> Matrix3<f64> {
+    if dirs.is_empty() {
+        return Matrix3::zeros();
+    }
+    let sum = dirs
+        .par_chunks(CHUNK)
+        .map(|c| {
+            c.iter()
+                .fold(Matrix3::zeros(), |m, d| m + d * d.transpose())
+        })
+        .collect::<Vec<_>>()
+        .into_iter()
+        .fold(Matrix3::zeros(), |a, b| a + b);
+    sum / dirs.len() as f64
+}
+
+/// `sqrt(3/2) |F - I/3|_F`: 0 for isotropy, 1 when all bonds are parallel.
+pub fn anisotropy_of(f: &Matrix3<f64>) -> f64 {
+    let dev = f - Matrix3::identity() * (f.trace() / 3.0);
+    (1.5 * dev.norm_squared()).sqrt()
+}
+
+/// Bins directions in an equal-area grid of the upper hemisphere and tests them
+/// against uniform. The grid has about 50 expected counts per bin, 2 to 8 bands.
+pub fn direction_histogram(dirs: &[Vector3<f64>]) -> DirectionHistogram {
+    let bands = ((dirs.len() as f64 / 100.0).sqrt().floor() as usize).clamp(2, 8);
+    let sectors = 2 * bands;
+    let mut counts = vec![0u64; bands * sectors];
+    for d in dirs {
+        let d = if d.z < 0.0 { -d } else { *d };
+        let b = ((d.z * bands as f64) as usize).min(bands - 1);
+        let phi = d.y.atan2(d.x) + std::f64::consts::PI;
+        let s = ((phi / (2.0 * std::f64::consts::PI) * sectors as f64) as usize).min(sectors - 1);
+        counts[b * sectors + s] += 1;
+    }
+    let expected = dirs.len() as f64 / counts.len() as f64;
+    let chi_square = if expected > 0.0 {
+        counts
+            .iter()
+            .map(|&c| (c as f64 - expected).powi(2) / expected)
+            .sum()
+    } else {
+        0.0
+    };
+    let dof = counts.len() - 1;
+    DirectionHistogram {
+        bands,
+        sectors,
+        counts,
+        chi_square,
+        dof,
+        p_value: if expected > 0.0 {
+            chi_square_p_value(chi_square, dof)
+        } else {
+            f64::NAN
+        },
+    }
+}
+
+/// Exact volume fraction in spherical shells of width `width`, from the surface in.
+fn radial_profile(
+    domain: &Domain,
+    positions: &[Vector3<f64>],
+    radii: &[f64],
+    width: f64,
+) -> Vec<Shell> {
+    let Domain::Sphere { diameter } = *domain else {
+        return Vec::new();
+    };
+    let big = diameter / 2.0;
+    let count = (big / width).floor().max(1.0) as usize;
+    // Shell k spans [big - (k+1) w, big - k w]; the last one reaches the centre.
+    let edge = |k: usize| {
+        if k >= count {
+            0.0
+        } else {
+            big - k as f64 * width
+        }
+    };
+    let mut solid = vec![0.0; count];
+    for (p, &r) in positions.iter().zip(radii) {
+        let d = p.norm();
+        for (k, s) in solid.iter_mut().enumerate() {
+            let (inner, outer) = (edge(k + 1), edge(k));
+            if d - r > outer || d + r < inner {
+                continue;
+            }
+            let inside = |rad: f64| {
+                if rad <= 0.0 {
+                    0.0
+                } else {
+                    ball_intersection_volume(rad, r, d)
+                }
+            };
+            *s += inside(outer) - inside(inner);
+        }
+    }
+    (0..count)
+        .map(|k| {
+            let (inner, outer) = (edge(k + 1), edge(k));
+            let vol = 4.0 / 3.0 * std::f64::consts::PI * (outer.powi(3) - inner.powi(3));
+            Shell {
+                inner,
+                outer,
+                volume_fraction: solid[k] / vol,
+            }
+        })
+        .collect()
+}
+
+/// Local volume fraction in balls of radius `radius` centred on a cubic lattice of
+/// spacing `2 radius`, keeping only balls entirely inside the domain.
+fn subvolume_fractions(
+    domain: &Domain,
+    positions: &[Vector3<f64>],
+    radii: &[f64],
+    grid: &CellGrid,
+    radius: f64,
+) -> Spread {
+    let h = domain.half_extents();
+    let steps = [0, 1, 2].map(|a| (h[a] / (2.0 * radius)).floor() as i64);
+    let mut centres = Vec::new();
+    for z in -steps[2]..=steps[2] {
+        for y in -steps[1]..=steps[1] {
+            for x in -steps[0]..=steps[0] {
+                let c = Vector3::new(x as f64, y as f64, z as f64) * (2.0 * radius);
+                if domain.depth(&c) >= radius {
+                    centres.push(c);
+                }
+            }
+        }
+    }
+    let r_max = radii.iter().cloned().fold(0.0, f64::max);
+    let vol = 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
+    let fractions: Vec<f64> = centres
+        .par_iter()
+        .map(|c| {
+            let mut s = 0.0;
+            grid.for_each_within(c, radius + r_max, |j| {
+                s += ball_intersection_volume(radius, radii[j], (positions[j] - c).norm());
+            });
+            s / vol
+        })
+        .collect();
+    Spread::of(&fractions)
+}
+
+fn overlaps(positions: &[Vector3<f64>], radii: &[f64], grid: &CellGrid, r_mean: f64) -> Overlaps {
+    let per: Vec<(f64, f64, usize)> = positions
+        .par_iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let (mut worst, mut sum, mut count) = (0.0f64, 0.0, 0usize);
+            grid.for_each_near(p, |j| {
+                if j != i {
+                    let o = (radii[i] + radii[j] - (positions[j] - p).norm()) / r_mean;
+                    if o > 0.0 {
+                        worst = worst.max(o);
+                        sum += o;
+                        count += 1;
+                    }
+                }
+            });
+            (worst, sum, count)
+        })
+        .collect();
+    // Each pair was seen from both ends.
+    let pairs = per.iter().map(|x| x.2).sum::<usize>() / 2;
+    let total: f64 = per.iter().map(|x| x.1).sum::<f64>() / 2.0;
+    Overlaps {
+        pairs,
+        mean: if pairs > 0 { total / pairs as f64 } else { 0.0 },
+        max: per.iter().map(|x| x.0).fold(0.0, f64::max),
+        per_element: per.iter().map(|x| x.0).collect(),
+    }
+}

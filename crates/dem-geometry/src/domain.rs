@@ -1,0 +1,293 @@
+//! The outer shapes a continuum can fill: sphere, box, cylinder.
+//!
+//! Every domain is centred on the origin; the cylinder's axis is `z`.
+
+use nalgebra::Vector3;
+
+use crate::GeometryError;
+
+/// The region the packing fills (model.md section 1).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Domain {
+    /// A ball of the given diameter.
+    Sphere { diameter: f64 },
+    /// A rectangular box of the given edge lengths along x, y, z.
+    Box { lengths: [f64; 3] },
+    /// A circular cylinder of the given diameter with its axis along z.
+    Cylinder { diameter: f64, height: f64 },
+}
+
+impl Domain {
+    /// Name as used in configuration files.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Domain::Sphere { .. } => "sphere",
+            Domain::Box { .. } => "box",
+            Domain::Cylinder { .. } => "cylinder",
+        }
+    }
+
+    /// Rejects non-finite or non-positive sizes, naming the offending key.
+    pub fn validate(&self) -> Result<(), GeometryError> {
+        let positive = |key: &'static str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(GeometryError::invalid(key, v, "a finite length > 0 (m)"))
+            }
+        };
+        match *self {
+            Domain::Sphere { diameter } => positive("diameter", diameter),
+            Domain::Box { lengths } => {
+                positive("lengths[0]", lengths[0])?;
+                positive("lengths[1]", lengths[1])?;
+                positive("lengths[2]", lengths[2])
+            }
+            Domain::Cylinder { diameter, height } => {
+                positive("diameter", diameter)?;
+                positive("height", height)
+            }
+        }
+    }
+
+    /// Volume of the domain (m^3).
+    pub fn volume(&self) -> f64 {
+        match *self {
+            Domain::Sphere { diameter } => std::f64::consts::PI * diameter.powi(3) / 6.0,
+            Domain::Box { lengths } => lengths[0] * lengths[1] * lengths[2],
+            Domain::Cylinder { diameter, height } => {
+                std::f64::consts::PI * diameter * diameter / 4.0 * height
+            }
+        }
+    }
+
+    /// Half extents of the axis-aligned bounding box.
+    pub fn half_extents(&self) -> Vector3<f64> {
+        match *self {
+            Domain::Sphere { diameter } => Vector3::repeat(diameter / 2.0),
+            Domain::Box { lengths } => Vector3::new(lengths[0], lengths[1], lengths[2]) / 2.0,
+            Domain::Cylinder { diameter, height } => {
+                Vector3::new(diameter / 2.0, diameter / 2.0, height / 2.0)
+            }
+        }
+    }
+
+    /// The smallest extent of the domain (diameter, shortest edge, ...).
+    pub fn min_extent(&self) -> f64 {
+        2.0 * self.half_extents().min()
+    }
+
+    /// Distance from an interior point to the domain surface (negative outside).
+    pub fn depth(&self, p: &Vector3<f64>) -> f64 {
+        self.nearest_wall(p).0
+    }
+
+    /// Depth of `p` below the surface and the outward normal of the nearest wall.
+    ///
+    /// For a box and a cylinder the nearest face wins; at the centre of a sphere
+    /// the normal is arbitrary (+z), which only matters when the ball is tiny.
+    pub fn nearest_wall(&self, p: &Vector3<f64>) -> (f64, Vector3<f64>) {
+        match *self {
+            Domain::Sphere { diameter } => {
+                let r = p.norm();
+                let n = if r > 0.0 { p / r } else { Vector3::z() };
+                (diameter / 2.0 - r, n)
+            }
+            Domain::Box { lengths } => {
+                let mut best = (f64::INFINITY, Vector3::zeros());
+                for a in 0..3 {
+                    let h = lengths[a] / 2.0;
+                    let d_plus = h - p[a];
+                    let d_minus = h + p[a];
+                    if d_plus < best.0 {
+                        let mut n = Vector3::zeros();
+                        n[a] = 1.0;
+                        best = (d_plus, n);
+                    }
+                    if d_minus < best.0 {
+                        let mut n = Vector3::zeros();
+                        n[a] = -1.0;
+                        best = (d_minus, n);
+                    }
+                }
+                best
+            }
+            Domain::Cylinder { diameter, height } => {
+                let rho = (p.x * p.x + p.y * p.y).sqrt();
+                let d_side = diameter / 2.0 - rho;
+                let d_top = height / 2.0 - p.z;
+                let d_bottom = height / 2.0 + p.z;
+                if d_side <= d_top && d_side <= d_bottom {
+                    let n = if rho > 0.0 {
+                        Vector3::new(p.x / rho, p.y / rho, 0.0)
+                    } else {
+                        Vector3::x()
+                    };
+                    (d_side, n)
+                } else if d_top <= d_bottom {
+                    (d_top, Vector3::z())
+                } else {
+                    (d_bottom, -Vector3::z())
+                }
+            }
+        }
+    }
+
+    /// Calls `f(penetration, outward_normal)` for every wall that a sphere of radius
+    /// `r` at `p` penetrates. Unlike [`Domain::nearest_wall`] this sees two faces at
+    /// once near an edge, which the packer needs to keep spheres out of corners.
+    #[inline]
+    pub fn for_each_wall_contact(
+        &self,
+        p: &Vector3<f64>,
+        r: f64,
+        mut f: impl FnMut(f64, Vector3<f64>),
+    ) {
+        match *self {
+            Domain::Sphere { diameter } => {
+                let rho = p.norm();
+                let d = diameter / 2.0 - rho;
+                if d < r {
+                    let n = if rho > 0.0 { p / rho } else { Vector3::z() };
+                    f(r - d, n);
+                }
+            }
+            Domain::Box { lengths } => {
+                for a in 0..3 {
+                    let h = lengths[a] / 2.0;
+                    let mut n = Vector3::zeros();
+                    if h - p[a] < r {
+                        n[a] = 1.0;
+                        f(r - (h - p[a]), n);
+                    } else if h + p[a] < r {
+                        n[a] = -1.0;
+                        f(r - (h + p[a]), n);
+                    }
+                }
+            }
+            Domain::Cylinder { diameter, height } => {
+                let rho = (p.x * p.x + p.y * p.y).sqrt();
+                if diameter / 2.0 - rho < r {
+                    let n = if rho > 0.0 {
+                        Vector3::new(p.x / rho, p.y / rho, 0.0)
+                    } else {
+                        Vector3::x()
+                    };
+                    f(r - (diameter / 2.0 - rho), n);
+                }
+                if height / 2.0 - p.z < r {
+                    f(r - (height / 2.0 - p.z), Vector3::z());
+                } else if height / 2.0 + p.z < r {
+                    f(r - (height / 2.0 + p.z), -Vector3::z());
+                }
+            }
+        }
+    }
+
+    /// Moves `p` the least distance so that a sphere of radius `r` is inside.
+    /// Requires `r` smaller than half the minimum extent.
+    pub fn project_inside(&self, p: &Vector3<f64>, r: f64) -> Vector3<f64> {
+        match *self {
+            Domain::Sphere { diameter } => {
+                let lim = diameter / 2.0 - r;
+                let n = p.norm();
+                if n > lim { p * (lim / n) } else { *p }
+            }
+            Domain::Box { lengths } => {
+                let mut q = *p;
+                for a in 0..3 {
+                    let lim = lengths[a] / 2.0 - r;
+                    q[a] = q[a].clamp(-lim, lim);
+                }
+                q
+            }
+            Domain::Cylinder { diameter, height } => {
+                let mut q = *p;
+                let lim = diameter / 2.0 - r;
+                let rho = (q.x * q.x + q.y * q.y).sqrt();
+                if rho > lim {
+                    q.x *= lim / rho;
+                    q.y *= lim / rho;
+                }
+                let zl = height / 2.0 - r;
+                q.z = q.z.clamp(-zl, zl);
+                q
+            }
+        }
+    }
+
+    /// The same shape shrunk by `margin` on every side (used to sample centres).
+    pub fn shrunk(&self, margin: f64) -> Domain {
+        match *self {
+            Domain::Sphere { diameter } => Domain::Sphere {
+                diameter: diameter - 2.0 * margin,
+            },
+            Domain::Box { lengths } => Domain::Box {
+                lengths: lengths.map(|l| l - 2.0 * margin),
+            },
+            Domain::Cylinder { diameter, height } => Domain::Cylinder {
+                diameter: diameter - 2.0 * margin,
+                height: height - 2.0 * margin,
+            },
+        }
+    }
+
+    /// Scales every length of the domain by `s`.
+    pub fn scaled(&self, s: f64) -> Domain {
+        match *self {
+            Domain::Sphere { diameter } => Domain::Sphere {
+                diameter: diameter * s,
+            },
+            Domain::Box { lengths } => Domain::Box {
+                lengths: lengths.map(|l| l * s),
+            },
+            Domain::Cylinder { diameter, height } => Domain::Cylinder {
+                diameter: diameter * s,
+                height: height * s,
+            },
+        }
+    }
+
+    /// Whether `p` is inside (or on) the domain.
+    pub fn contains(&self, p: &Vector3<f64>) -> bool {
+        self.depth(p) >= 0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn volumes_match_formulas() {
+        let s = Domain::Sphere { diameter: 2.0 };
+        assert!((s.volume() - 4.0 / 3.0 * std::f64::consts::PI).abs() < 1e-14);
+        let b = Domain::Box {
+            lengths: [1.0, 2.0, 3.0],
+        };
+        assert_eq!(b.volume(), 6.0);
+        let c = Domain::Cylinder {
+            diameter: 2.0,
+            height: 3.0,
+        };
+        assert!((c.volume() - 3.0 * std::f64::consts::PI).abs() < 1e-14);
+    }
+
+    #[test]
+    fn projection_puts_sphere_inside() {
+        for d in [
+            Domain::Sphere { diameter: 2.0 },
+            Domain::Box {
+                lengths: [1.0, 2.0, 3.0],
+            },
+            Domain::Cylinder {
+                diameter: 2.0,
+                height: 3.0,
+            },
+        ] {
+            let p = Vector3::new(5.0, -7.0, 3.0);
+            let q = d.project_inside(&p, 0.1);
+            assert!(d.depth(&q) >= 0.1 - 1e-12, "{d:?}");
+        }
+    }
+}

@@ -1,0 +1,58 @@
+//! Discrete domains for bonded discrete element models of continua.
+//!
+//! A continuum is represented by rigid spheres that fill its outer shape
+//! (docs/model.md section 1, after André et al. 2012). This crate builds that
+//! domain and judges it:
+//!
+//! - [`pack`]: a polydisperse random packing at a target volume fraction, made by
+//!   minimising the soft-sphere overlap energy with FIRE, deterministic for a seed
+//!   whatever the thread count;
+//! - [`bonds`]: the cohesive bonds, pairs whose gap is below a cut-off chosen so the
+//!   mean coordination hits its target, with their rest lengths;
+//! - [`checks`]: homogeneity and isotropy measures, each with a documented threshold.
+//!
+//! The crate knows nothing about files; `dem-cli` writes what it builds.
+
+pub mod bonds;
+pub mod checks;
+pub mod domain;
+mod grid;
+mod morton;
+pub mod pack;
+pub mod radii;
+pub mod stats;
+
+pub use bonds::{BondParams, Bonds, create_bonds};
+pub use checks::{Check, Limit, QualityReport, inspect};
+pub use domain::Domain;
+pub use pack::{Packing, PackingParams, PackingStats, pack};
+
+/// What can go wrong building a domain. `key` names the parameter as it is spelled
+/// in a configuration file so that the caller can point at it.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum GeometryError {
+    /// A parameter outside its allowed range.
+    #[error("`{key}` = {value} is not allowed: expected {allowed}")]
+    Invalid {
+        key: &'static str,
+        value: String,
+        allowed: String,
+    },
+    /// Bond or check input that is inconsistent with the elements.
+    #[error("inconsistent domain data: {0}")]
+    Inconsistent(String),
+}
+
+impl GeometryError {
+    pub(crate) fn invalid(
+        key: &'static str,
+        value: impl std::fmt::Display,
+        allowed: impl Into<String>,
+    ) -> Self {
+        GeometryError::Invalid {
+            key,
+            value: value.to_string(),
+            allowed: allowed.into(),
+        }
+    }
+}
