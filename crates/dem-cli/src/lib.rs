@@ -1,1 +1,15 @@
+//! The `dem` command line as a library: commands, configuration, HDF5 files.
+//!
+//! Only this crate knows about files, TOML and HDF5; the physics crates it
+//! composes (`dem-geometry`, ...) work on plain data.
 
+pub mod cli;
+pub mod commands;
+pub mod domain_file;
+pub mod error;
+pub mod h5;
+pub mod origin;
+pub mod packing_config;
+pub mod report;
+
+pub use error::CliError;

@@ -1,0 +1,179 @@
+//! Command-line arguments (clap) and dispatch.
+
+use std::io::Write;
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+
+use crate::commands::{PackArgs, inspect_text, run_inspect, run_pack};
+use crate::error::CliError;
+use crate::packing_config::PackingFlags;
+
+/// Bonded discrete element simulator for brittle continua (cohesive beams,
+/// André et al. 2012; virial densification, Jebahi et al. 2017).
+#[derive(Debug, Parser)]
+#[command(name = "dem", version, about, propagate_version = true)]
+pub struct Cli {
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long, global = true, value_name = "N")]
+    pub threads: Option<usize>,
+    /// Print nothing but errors.
+    #[arg(short, long, global = true)]
+    pub quiet: bool,
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Pack spheres into a domain, bond them, check the result, write HDF5.
+    Pack(PackCmd),
+    /// Print the homogeneity and isotropy checks of a domain file; exit 1 if one fails.
+    Inspect(InspectCmd),
+}
+
+#[derive(Debug, Args)]
+pub struct PackCmd {
+    /// TOML file with a [packing] table; flags override its values.
+    #[arg(short, long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Output HDF5 file.
+    #[arg(short, long, value_name = "FILE", default_value = "domain.h5")]
+    pub output: PathBuf,
+    /// Domain shape: sphere, box or cylinder.
+    #[arg(long)]
+    pub shape: Option<String>,
+    /// Sphere or cylinder diameter (m).
+    #[arg(long, allow_negative_numbers = true)]
+    pub diameter: Option<f64>,
+    /// Box edge lengths x,y,z (m).
+    #[arg(long, value_delimiter = ',', num_args = 1.., allow_negative_numbers = true)]
+    pub lengths: Option<Vec<f64>>,
+    /// Cylinder height (m).
+    #[arg(long, allow_negative_numbers = true)]
+    pub height: Option<f64>,
+    /// Number of elements.
+    #[arg(short = 'n', long = "n", allow_negative_numbers = true)]
+    pub n: Option<i64>,
+    /// Polydispersity: radii uniform on [r(1-chi), r(1+chi)].
+    #[arg(long, allow_negative_numbers = true)]
+    pub chi: Option<f64>,
+    /// Target volume fraction (sphere volume / domain volume).
+    #[arg(long, allow_negative_numbers = true)]
+    pub volume_fraction: Option<f64>,
+    /// Target mean coordination (bonds per element).
+    #[arg(long, allow_negative_numbers = true)]
+    pub coordination: Option<f64>,
+    /// Random seed.
+    #[arg(long, allow_negative_numbers = true)]
+    pub seed: Option<i64>,
+    /// RMS net force that ends the compaction (units of stiffness x mean radius).
+    #[arg(long, allow_negative_numbers = true)]
+    pub force_tolerance: Option<f64>,
+    /// Iteration cap of the compaction.
+    #[arg(long, allow_negative_numbers = true)]
+    pub max_iterations: Option<i64>,
+}
+
+#[derive(Debug, Args)]
+pub struct InspectCmd {
+    /// Domain file written by `dem pack`.
+    pub file: PathBuf,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs the parsed command; returns the exit code (0 success, 1 failed checks).
+pub fn run(cli: Cli) -> Result<i32, CliError> {
+    if let Some(t) = cli.threads {
+        if t == 0 {
+            return Err(CliError::Input(
+                "`--threads` = 0 is not allowed: expected at least 1".into(),
+            ));
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build_global()
+            .map_err(|e| CliError::Failure(format!("cannot start {t} threads: {e}")))?;
+    }
+    let mut out = std::io::stdout().lock();
+    match cli.command {
+        Command::Pack(c) => {
+            let args = PackArgs {
+                config: c.config,
+                output: c.output,
+                flags: PackingFlags {
+                    shape: c.shape,
+                    diameter: c.diameter,
+                    lengths: c.lengths,
+                    height: c.height,
+                    n: c.n,
+                    chi: c.chi,
+                    volume_fraction: c.volume_fraction,
+                    coordination: c.coordination,
+                    seed: c.seed,
+                    force_tolerance: c.force_tolerance,
+                    max_iterations: c.max_iterations,
+                },
+            };
+            let o = run_pack(&args)?;
+            let failed: Vec<&str> = o
+                .report
+                .checks
+                .iter()
+                .filter(|c| !c.passed)
+                .map(|c| c.name)
+                .collect();
+            if !cli.quiet {
+                let _ = writeln!(
+                    out,
+                    "packed {} elements, {} bonds in {:.2} s ({} iterations{}), total {:.2} s -> {}",
+                    o.report.n,
+                    o.report.n_bonds,
+                    o.seconds_packing,
+                    o.iterations,
+                    if o.converged { "" } else { ", NOT converged" },
+                    o.seconds_total,
+                    args.output.display()
+                );
+                let _ = writeln!(
+                    out,
+                    "volume fraction {:.4}, coordination {:.3}, overlap mean {:.4} max {:.4} mean radii; checks: {} of {} passed",
+                    o.report.volume_fraction,
+                    o.report.coordination_mean,
+                    o.report.overlaps.mean,
+                    o.report.overlaps.max,
+                    o.report.checks.len() - failed.len(),
+                    o.report.checks.len()
+                );
+            }
+            if !failed.is_empty() {
+                eprintln!(
+                    "warning: checks failed: {} (see `dem inspect {}`)",
+                    failed.join(", "),
+                    args.output.display()
+                );
+            }
+            if !o.converged {
+                eprintln!(
+                    "warning: the compaction stopped at max_iterations before reaching force_tolerance"
+                );
+            }
+            Ok(0)
+        }
+        Command::Inspect(c) => {
+            let (data, report) = run_inspect(&c.file)?;
+            let _ = out.write_all(inspect_text(&data, &report, c.json).as_bytes());
+            if report.passed() {
+                Ok(0)
+            } else {
+                let failed = report.checks.iter().filter(|c| !c.passed).count();
+                Err(CliError::ChecksFailed {
+                    failed,
+                    total: report.checks.len(),
+                })
+            }
+        }
+    }
+}

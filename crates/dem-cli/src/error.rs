@@ -1,0 +1,50 @@
+//! Errors of the command line and the exit code each one gives.
+//!
+//! | exit code | meaning |
+//! |---|---|
+//! | 0 | success |
+//! | 1 | `dem inspect`: at least one check failed |
+//! | 2 | bad input: flags, configuration, input files (nothing was written) |
+//! | 3 | the work itself failed: an output file could not be written, a run went unstable |
+
+use std::fmt;
+
+/// A failure the CLI reports to its user.
+#[derive(Debug)]
+pub enum CliError {
+    /// Bad input: the message says what, where and what is allowed.
+    Input(String),
+    /// Checks ran and at least one failed.
+    ChecksFailed { failed: usize, total: usize },
+    /// Writing output or computing failed.
+    Failure(String),
+}
+
+impl CliError {
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            CliError::ChecksFailed { .. } => 1,
+            CliError::Input(_) => 2,
+            CliError::Failure(_) => 3,
+        }
+    }
+}
+
+impl fmt::Display for CliError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            CliError::Input(m) | CliError::Failure(m) => f.write_str(m),
+            CliError::ChecksFailed { failed, total } => {
+                write!(f, "{failed} of {total} checks failed")
+            }
+        }
+    }
+}
+
+impl std::error::Error for CliError {}
+
+impl From<crate::h5::H5Error> for CliError {
+    fn from(e: crate::h5::H5Error) -> Self {
+        CliError::Input(e.0)
+    }
+}

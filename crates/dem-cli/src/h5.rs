@@ -1,0 +1,360 @@
+//! The one place that knows the HDF5 library: a small writer and reader over
+//! `hdf5-pure` (pure Rust, so a fresh machine needs no libhdf5 and no cmake).
+//!
+//! The rest of the CLI describes files as groups, datasets and attributes through
+//! [`H5Writer`] and reads them through [`H5Reader`]; changing the backend means
+//! changing this file only.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use hdf5_pure::{AttrValue, DatasetBuilder, FileBuilder, GroupBuilder};
+
+/// A scalar or small array attribute.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Attr {
+    F64(f64),
+    F64s(Vec<f64>),
+    I64(i64),
+    U64(u64),
+    Bool(bool),
+    Str(String),
+}
+
+impl From<f64> for Attr {
+    fn from(v: f64) -> Self {
+        Attr::F64(v)
+    }
+}
+impl From<u64> for Attr {
+    fn from(v: u64) -> Self {
+        Attr::U64(v)
+    }
+}
+impl From<usize> for Attr {
+    fn from(v: usize) -> Self {
+        Attr::U64(v as u64)
+    }
+}
+impl From<bool> for Attr {
+    fn from(v: bool) -> Self {
+        Attr::Bool(v)
+    }
+}
+impl From<&str> for Attr {
+    fn from(v: &str) -> Self {
+        Attr::Str(v.to_string())
+    }
+}
+impl From<String> for Attr {
+    fn from(v: String) -> Self {
+        Attr::Str(v)
+    }
+}
+
+impl Attr {
+    fn to_hdf5(&self) -> AttrValue {
+        match self {
+            Attr::F64(v) => AttrValue::F64(*v),
+            Attr::F64s(v) => AttrValue::F64Array(v.clone()),
+            Attr::I64(v) => AttrValue::I64(*v),
+            Attr::U64(v) => AttrValue::U64(*v),
+            // HDF5 has no boolean: 0/1 as u8, as h5py writes numpy bools.
+            Attr::Bool(v) => AttrValue::U8(*v as u8),
+            // Variable-length, so that h5py reads a `str`, not `bytes`.
+            Attr::Str(v) => AttrValue::VarLenString(v.clone()),
+        }
+    }
+}
+
+/// Dataset contents.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Data {
+    F64(Vec<f64>),
+    U64(Vec<u64>),
+    U32(Vec<u32>),
+    U8(Vec<u8>),
+    Strings(Vec<String>),
+}
+
+impl Data {
+    fn len(&self) -> usize {
+        match self {
+            Data::F64(v) => v.len(),
+            Data::U64(v) => v.len(),
+            Data::U32(v) => v.len(),
+            Data::U8(v) => v.len(),
+            Data::Strings(v) => v.len(),
+        }
+    }
+}
+
+struct DatasetSpec {
+    data: Data,
+    shape: Vec<u64>,
+    attrs: Vec<(String, Attr)>,
+}
+
+#[derive(Default)]
+struct GroupSpec {
+    attrs: Vec<(String, Attr)>,
+    datasets: Vec<(String, DatasetSpec)>,
+}
+
+/// Builds a whole file in memory, then writes it atomically: to a temporary file
+/// beside the target, renamed over it only once complete, so a failed or killed
+/// write never leaves a partial file under the requested name.
+#[derive(Default)]
+pub struct H5Writer {
+    /// Group path ("" = root, "a/b" nested) to contents.
+    groups: BTreeMap<String, GroupSpec>,
+}
+
+impl H5Writer {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    fn group_mut(&mut self, path: &str) -> &mut GroupSpec {
+        let path = path.trim_matches('/');
+        // Make every ancestor exist so that the tree can be built bottom-up.
+        let mut prefix = String::new();
+        for part in path.split('/').filter(|p| !p.is_empty()) {
+            if !prefix.is_empty() {
+                prefix.push('/');
+            }
+            prefix.push_str(part);
+            self.groups.entry(prefix.clone()).or_default();
+        }
+        self.groups.entry(path.to_string()).or_default()
+    }
+
+    /// Sets an attribute on the group at `group` ("" or "/" for the root).
+    pub fn attr(&mut self, group: &str, name: &str, value: impl Into<Attr>) -> &mut Self {
+        self.group_mut(group)
+            .attrs
+            .push((name.to_string(), value.into()));
+        self
+    }
+
+    /// Adds a dataset `group/name` of the given shape (row-major) and attributes.
+    ///
+    /// Panics if the shape does not match the data: that is a bug in the caller,
+    /// never a consequence of user input.
+    pub fn dataset(
+        &mut self,
+        group: &str,
+        name: &str,
+        data: Data,
+        shape: &[usize],
+        attrs: Vec<(&str, Attr)>,
+    ) -> &mut Self {
+        let count: usize = shape.iter().product();
+        assert_eq!(
+            count,
+            data.len(),
+            "dataset {group}/{name}: shape {shape:?} for {} values",
+            data.len()
+        );
+        let spec = DatasetSpec {
+            data,
+            shape: shape.iter().map(|&s| s as u64).collect(),
+            attrs: attrs.into_iter().map(|(k, v)| (k.to_string(), v)).collect(),
+        };
+        self.group_mut(group)
+            .datasets
+            .push((name.to_string(), spec));
+        self
+    }
+
+    /// Writes the file to `path` atomically (see the type's documentation).
+    pub fn write(mut self, path: &Path) -> std::io::Result<()> {
+        let mut fb = FileBuilder::new();
+        let root = self.groups.remove("").unwrap_or_default();
+        for (k, v) in &root.attrs {
+            fb.set_attr(k, v.to_hdf5());
+        }
+        for (name, ds) in &root.datasets {
+            fill_dataset(fb.create_dataset(name), ds)?;
+        }
+        // Children of the root, each built with its own subtree.
+        let tops: Vec<String> = self
+            .groups
+            .keys()
+            .filter(|k| !k.contains('/'))
+            .cloned()
+            .collect();
+        for top in tops {
+            let g = build_group(fb.create_group(&top), &top, &mut self.groups)?;
+            fb.add_group(g);
+        }
+        let tmp = temporary_path(path);
+        let result = fb
+            .write(&tmp)
+            .map_err(|e| std::io::Error::other(format!("HDF5 write of {}: {e}", tmp.display())))
+            .and_then(|()| std::fs::rename(&tmp, path));
+        if result.is_err() {
+            let _ = std::fs::remove_file(&tmp);
+        }
+        result
+    }
+}
+
+/// `dir/.name.tmp-PID`: same directory, so the final rename is atomic.
+fn temporary_path(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
+}
+
+fn build_group(
+    mut gb: GroupBuilder,
+    path: &str,
+    groups: &mut BTreeMap<String, GroupSpec>,
+) -> std::io::Result<hdf5_pure::FinishedGroup> {
+    let spec = groups.remove(path).unwrap_or_default();
+    for (k, v) in &spec.attrs {
+        gb.set_attr(k, v.to_hdf5());
+    }
+    for (name, ds) in &spec.datasets {
+        fill_dataset(gb.create_dataset(name), ds)?;
+    }
+    let prefix = format!("{path}/");
+    let children: Vec<String> = groups
+        .keys()
+        .filter(|k| k.starts_with(&prefix) && !k[prefix.len()..].contains('/'))
+        .cloned()
+        .collect();
+    for child in children {
+        let name = child[prefix.len()..].to_string();
+        let g = build_group(gb.create_group(&name), &child, groups)?;
+        gb.add_group(g);
+    }
+    Ok(gb.finish())
+}
+
+fn fill_dataset(db: &mut DatasetBuilder, ds: &DatasetSpec) -> std::io::Result<()> {
+    match &ds.data {
+        Data::F64(v) => db.with_f64_data(v),
+        Data::U64(v) => db.with_u64_data(v),
+        Data::U32(v) => db.with_u32_data(v),
+        Data::U8(v) => db.with_u8_data(v),
+        Data::Strings(v) => {
+            let refs: Vec<&str> = v.iter().map(|s| s.as_str()).collect();
+            db.with_strings(&refs)
+                .map_err(|e| std::io::Error::other(e.to_string()))?
+        }
+    };
+    db.with_shape(&ds.shape);
+    for (k, v) in &ds.attrs {
+        db.set_attr(k, v.to_hdf5());
+    }
+    Ok(())
+}
+
+/// A read failure, with the file and the object it concerns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct H5Error(pub String);
+
+impl std::fmt::Display for H5Error {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for H5Error {}
+
+/// Read access to an HDF5 file, by path inside the file.
+pub struct H5Reader {
+    file: hdf5_pure::File,
+    path: PathBuf,
+}
+
+impl H5Reader {
+    /// Opens `path`, telling a missing file from one that is not HDF5.
+    pub fn open(path: &Path) -> Result<Self, H5Error> {
+        let shown = path.display();
+        match std::fs::metadata(path) {
+            Err(e) => return Err(H5Error(format!("cannot open {shown}: {e}"))),
+            Ok(m) if m.is_dir() => {
+                return Err(H5Error(format!("{shown} is a directory, not an HDF5 file")));
+            }
+            Ok(_) => {}
+        }
+        match hdf5_pure::is_hdf5(path) {
+            Ok(true) => {}
+            Ok(false) => {
+                return Err(H5Error(format!(
+                    "{shown} is not an HDF5 file (no HDF5 signature)"
+                )));
+            }
+            Err(e) => return Err(H5Error(format!("cannot read {shown}: {e}"))),
+        }
+        let file = hdf5_pure::File::open(path)
+            .map_err(|e| H5Error(format!("cannot read HDF5 file {shown}: {e}")))?;
+        Ok(H5Reader {
+            file,
+            path: path.to_path_buf(),
+        })
+    }
+
+    fn err(&self, what: &str, e: impl std::fmt::Display) -> H5Error {
+        H5Error(format!("{}: {what}: {e}", self.path.display()))
+    }
+
+    /// Every attribute of the group at `group` ("" for the root).
+    pub fn attrs(
+        &self,
+        group: &str,
+    ) -> Result<std::collections::HashMap<String, AttrValue>, H5Error> {
+        let g = if group.trim_matches('/').is_empty() {
+            self.file.root()
+        } else {
+            self.file
+                .group(group)
+                .map_err(|e| self.err(&format!("group /{group}"), e))?
+        };
+        g.attrs()
+            .map_err(|e| self.err(&format!("attributes of /{group}"), e))
+    }
+
+    /// Whether the group at `group` exists.
+    pub fn has_group(&self, group: &str) -> bool {
+        self.file.group(group).is_ok()
+    }
+
+    fn dataset(&self, path: &str) -> Result<hdf5_pure::Dataset, H5Error> {
+        self.file
+            .dataset(path)
+            .map_err(|e| self.err(&format!("dataset /{path}"), e))
+    }
+
+    /// Shape of a dataset.
+    pub fn shape(&self, path: &str) -> Result<Vec<usize>, H5Error> {
+        let s = self
+            .dataset(path)?
+            .shape()
+            .map_err(|e| self.err(&format!("shape of /{path}"), e))?;
+        Ok(s.into_iter().map(|d| d as usize).collect())
+    }
+
+    pub fn f64s(&self, path: &str) -> Result<Vec<f64>, H5Error> {
+        self.dataset(path)?
+            .read_f64()
+            .map_err(|e| self.err(&format!("reading /{path}"), e))
+    }
+
+    pub fn u32s(&self, path: &str) -> Result<Vec<u32>, H5Error> {
+        self.dataset(path)?
+            .read_u32()
+            .map_err(|e| self.err(&format!("reading /{path}"), e))
+    }
+
+    pub fn u8s(&self, path: &str) -> Result<Vec<u8>, H5Error> {
+        self.dataset(path)?
+            .read_u8()
+            .map_err(|e| self.err(&format!("reading /{path}"), e))
+    }
+}
