@@ -27,7 +27,7 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Pack spheres into a domain, bond them, check the result, write HDF5.
-    Pack(PackCmd),
+    Pack(Box<PackCmd>),
     /// Print the homogeneity and isotropy checks of a domain file; exit 1 if one fails.
     Inspect(InspectCmd),
 }

@@ -218,6 +218,7 @@ fn write_checks(w: &mut H5Writer, r: &QualityReport) {
         .attr(g, "direction_chi_square", r.directions.chi_square)
         .attr(g, "direction_dof", r.directions.dof)
         .attr(g, "direction_p_value", r.directions.p_value)
+        .attr(g, "direction_deviation", r.directions.deviation)
         .attr(g, "radius_ks", r.radius_ks)
         .attr(g, "radius_p_value", r.radius_p_value)
         .attr(g, "overlap_pairs", r.overlaps.pairs)
@@ -228,6 +229,9 @@ fn write_checks(w: &mut H5Writer, r: &QualityReport) {
         .attr(g, "subvolume_std", r.subvolumes.std)
         .attr(g, "subvolume_min", r.subvolumes.min)
         .attr(g, "subvolume_max", r.subvolumes.max);
+    if let Some(bulk) = r.bulk_volume_fraction {
+        w.attr(g, "bulk_volume_fraction", bulk);
+    }
     let hist: Vec<u64> = r.coordination_histogram.clone();
     let h = hist.len();
     w.dataset(g, "coordination_histogram", Data::U64(hist), &[h], vec![]);

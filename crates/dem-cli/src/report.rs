@@ -44,8 +44,13 @@ pub fn table(d: &DomainData, r: &QualityReport) -> String {
     );
     let _ = writeln!(
         s,
-        "bond directions  {} x {} equal-area bins, chi-square {:.1} on {} dof",
-        r.directions.bands, r.directions.sectors, r.directions.chi_square, r.directions.dof
+        "bond directions  {} x {} equal-area bins (interior bonds), chi-square {:.1} on {} dof, p = {:.3e}; RMS deviation from uniform {:.4}",
+        r.directions.bands,
+        r.directions.sectors,
+        r.directions.chi_square,
+        r.directions.dof,
+        r.directions.p_value,
+        r.directions.deviation
     );
     if r.subvolumes.count > 0 {
         let v = r.subvolumes;
@@ -63,6 +68,9 @@ pub fn table(d: &DomainData, r: &QualityReport) -> String {
             .collect();
         let _ = writeln!(s, "radial profile (surface inwards)  {}", shells.join(" "));
     }
+    if let Some(bulk) = r.bulk_volume_fraction {
+        let _ = writeln!(s, "bulk volume fraction (below the wall layer)  {bulk:.4}");
+    }
     let hist: Vec<String> = r
         .coordination_histogram
         .iter()
@@ -74,8 +82,8 @@ pub fn table(d: &DomainData, r: &QualityReport) -> String {
     let _ = writeln!(s);
     let _ = writeln!(
         s,
-        "{:<24} {:>12}  {:<24} {:<6} {}",
-        "check", "value", "limit", "result", "what"
+        "{:<24} {:>12}  {:<24} {:<6} what",
+        "check", "value", "limit", "result"
     );
     for c in &r.checks {
         let _ = writeln!(
@@ -130,6 +138,8 @@ pub fn json(d: &DomainData, r: &QualityReport) -> serde_json::Value {
         "direction_chi_square": r.directions.chi_square,
         "direction_dof": r.directions.dof,
         "direction_p_value": r.directions.p_value,
+        "direction_deviation": r.directions.deviation,
+        "bulk_volume_fraction": r.bulk_volume_fraction,
         "radius_ks": r.radius_ks,
         "radius_p_value": r.radius_p_value,
         "overlap": { "pairs": r.overlaps.pairs, "mean": r.overlaps.mean, "max": r.overlaps.max },

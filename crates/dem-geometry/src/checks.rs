@@ -17,12 +17,17 @@ use crate::{GeometryError, pack};
 pub const MIN_VOLUME_FRACTION: f64 = 0.63;
 /// Allowed distance of the global volume fraction from its target.
 pub const VOLUME_FRACTION_TOLERANCE: f64 = 0.005;
-/// Interior radial shells (sphere) may differ from the global fraction by this much.
-pub const RADIAL_TOLERANCE: f64 = 0.04;
+/// Radial shells below the wall layer (sphere) may differ from their mean, the bulk
+/// volume fraction, by this much. Measured: 0.005-0.015 (docs/packing.md).
+pub const RADIAL_TOLERANCE: f64 = 0.03;
+/// The central shells are merged until they hold this many mean element volumes, so
+/// that a shell's fraction is not dominated by counting noise.
+pub const MIN_SHELL_ELEMENTS: f64 = 100.0;
 /// Sampling balls of this many mean radii measure the local volume fraction.
 pub const SUBVOLUME_RADIUS: f64 = 5.0;
 /// Allowed coefficient of variation of the local volume fraction over sampling balls.
-pub const SUBVOLUME_MAX_CV: f64 = 0.04;
+/// Measured: 0.004-0.008 (docs/packing.md).
+pub const SUBVOLUME_MAX_CV: f64 = 0.02;
 /// The mean coordination must lie within this of its target (the 0.1).
 pub const COORDINATION_TOLERANCE: f64 = 0.1;
 /// The model's floor on mean coordination.
@@ -32,8 +37,13 @@ pub const MAX_FRACTION_BELOW_THREE: f64 = 0.001;
 /// Fabric anisotropy limit: a systematic part plus four standard deviations of the
 /// statistical value for independent directions (`E[a^2] = 1 / N_b`).
 pub const ANISOTROPY_SYSTEMATIC: f64 = 0.02;
-/// Chi-square p-value below which the direction histogram is not uniform.
-pub const MIN_DIRECTION_P_VALUE: f64 = 1e-3;
+/// Largest allowed RMS relative deviation of the bond-direction density from uniform,
+/// with the counting noise removed: `sqrt(max(chi2 - dof, 0) / N_b)`. An effect size,
+/// not a p-value: with 10^5 bonds a chi-square test detects a 2 % modulation that
+/// changes no elastic modulus measurably, and flat walls always leave one (the
+/// layering they induce reaches 4-5 diameters in). Measured: sphere 0.015, box 0.033,
+/// cylinder 0.042 (docs/packing.md).
+pub const MAX_DIRECTION_DEVIATION: f64 = 0.05;
 /// KS p-value below which radii do not follow the requested uniform law.
 pub const MIN_RADIUS_P_VALUE: f64 = 1e-3;
 
@@ -154,6 +164,9 @@ pub struct DirectionHistogram {
     pub chi_square: f64,
     pub dof: usize,
     pub p_value: f64,
+    /// RMS relative deviation of the bin densities from uniform, counting noise
+    /// removed: `sqrt(max(chi_square - dof, 0) / N)`.
+    pub deviation: f64,
 }
 
 /// Everything `dem inspect` reports.
@@ -163,8 +176,11 @@ pub struct QualityReport {
     pub n_bonds: usize,
     pub n_boundary: usize,
     pub volume_fraction: f64,
-    /// Sphere domains only, from the surface inwards, shells one mean diameter wide.
+    /// Sphere domains only, from the surface inwards, shells one mean diameter wide
+    /// (the central ones merged, see [`MIN_SHELL_ELEMENTS`]).
     pub radial_profile: Vec<Shell>,
+    /// Volume fraction below the wall layer (all shells but the outermost).
+    pub bulk_volume_fraction: Option<f64>,
     /// Local volume fraction in balls of `SUBVOLUME_RADIUS` mean radii inside the domain.
     pub subvolumes: Spread,
     pub coordination_mean: f64,
@@ -227,7 +243,9 @@ pub fn inspect(
         .map(|r| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3))
         .sum();
     let volume_fraction = sphere_volume / domain.volume();
-    let radial_profile = radial_profile(domain, positions, radii, 2.0 * r_mean);
+    let mean_element_volume = sphere_volume / n as f64;
+    let radial_profile =
+        radial_profile(domain, positions, radii, 2.0 * r_mean, mean_element_volume);
     let subvolumes =
         subvolume_fractions(domain, positions, radii, &grid, SUBVOLUME_RADIUS * r_mean);
 
@@ -285,17 +303,18 @@ pub fn inspect(
             "global volume fraction minus its target",
         ),
     ];
-    let interior_shells: Vec<f64> = radial_profile
-        .iter()
-        .skip(1)
-        .map(|s| (s.volume_fraction - volume_fraction).abs())
-        .collect();
-    if !interior_shells.is_empty() {
+    let bulk_volume_fraction = bulk_fraction(&radial_profile);
+    if let Some(bulk) = bulk_volume_fraction {
+        let worst = radial_profile
+            .iter()
+            .skip(1)
+            .map(|s| (s.volume_fraction - bulk).abs())
+            .fold(0.0, f64::max);
         checks.push(check(
             "radial_profile",
-            interior_shells.iter().cloned().fold(0.0, f64::max),
+            worst,
             Limit::AtMost(RADIAL_TOLERANCE),
-            "largest |shell - global| volume fraction, shells below the wall layer",
+            "largest |shell - bulk| volume fraction over the shells below the wall layer",
         ));
     }
     if subvolumes.count >= 2 {
@@ -341,9 +360,9 @@ pub fn inspect(
         ));
         checks.push(check(
             "direction_uniformity",
-            directions.p_value,
-            Limit::AtLeast(MIN_DIRECTION_P_VALUE),
-            "chi-square p-value of interior bond directions against uniform",
+            directions.deviation,
+            Limit::AtMost(MAX_DIRECTION_DEVIATION),
+            "RMS deviation of interior bond-direction density from uniform, noise removed",
         ));
     }
     checks.extend([
@@ -372,6 +391,7 @@ pub fn inspect(
         n_boundary: boundary.iter().filter(|&&b| b).count(),
         volume_fraction,
         radial_profile,
+        bulk_volume_fraction,
         subvolumes,
         coordination_mean,
         coordination_histogram,
@@ -448,12 +468,18 @@ pub fn direction_histogram(dirs: &[Vector3<f64>]) -> DirectionHistogram {
         0.0
     };
     let dof = counts.len() - 1;
+    let deviation = if dirs.is_empty() {
+        0.0
+    } else {
+        ((chi_square - dof as f64).max(0.0) / dirs.len() as f64).sqrt()
+    };
     DirectionHistogram {
         bands,
         sectors,
         counts,
         chi_square,
         dof,
+        deviation,
         p_value: if expected > 0.0 {
             chi_square_p_value(chi_square, dof)
         } else {
@@ -462,31 +488,46 @@ pub fn direction_histogram(dirs: &[Vector3<f64>]) -> DirectionHistogram {
     }
 }
 
-/// Exact volume fraction in spherical shells of width `width`, from the surface in.
+/// Exact volume fraction in spherical shells of width `width`, from the surface in;
+/// the central shells are merged so that each holds `MIN_SHELL_ELEMENTS` elements.
 fn radial_profile(
     domain: &Domain,
     positions: &[Vector3<f64>],
     radii: &[f64],
     width: f64,
+    element_volume: f64,
 ) -> Vec<Shell> {
     let Domain::Sphere { diameter } = *domain else {
         return Vec::new();
     };
     let big = diameter / 2.0;
-    let count = (big / width).floor().max(1.0) as usize;
-    // Shell k spans [big - (k+1) w, big - k w]; the last one reaches the centre.
-    let edge = |k: usize| {
-        if k >= count {
-            0.0
-        } else {
-            big - k as f64 * width
+    let ball = |r: f64| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+    let min_volume = MIN_SHELL_ELEMENTS * element_volume;
+    // Edges from the surface inwards; what is left at the centre when it is too
+    // small for a shell of its own joins the last shell.
+    let mut edges = vec![big];
+    loop {
+        let outer = *edges.last().unwrap_or(&big);
+        let inner = (outer - width).max(0.0);
+        if inner <= 0.0 || ball(inner) < min_volume {
+            edges.push(0.0);
+            break;
         }
-    };
+        edges.push(inner);
+    }
+    while edges.len() > 2 {
+        let k = edges.len() - 2;
+        if ball(edges[k]) - ball(edges[k + 1]) >= min_volume {
+            break;
+        }
+        edges.remove(k);
+    }
+    let count = edges.len() - 1;
     let mut solid = vec![0.0; count];
     for (p, &r) in positions.iter().zip(radii) {
         let d = p.norm();
         for (k, s) in solid.iter_mut().enumerate() {
-            let (inner, outer) = (edge(k + 1), edge(k));
+            let (outer, inner) = (edges[k], edges[k + 1]);
             if d - r > outer || d + r < inner {
                 continue;
             }
@@ -501,16 +542,26 @@ fn radial_profile(
         }
     }
     (0..count)
-        .map(|k| {
-            let (inner, outer) = (edge(k + 1), edge(k));
-            let vol = 4.0 / 3.0 * std::f64::consts::PI * (outer.powi(3) - inner.powi(3));
-            Shell {
-                inner,
-                outer,
-                volume_fraction: solid[k] / vol,
-            }
+        .map(|k| Shell {
+            inner: edges[k + 1],
+            outer: edges[k],
+            volume_fraction: solid[k] / (ball(edges[k]) - ball(edges[k + 1])),
         })
         .collect()
+}
+
+/// Volume-weighted fraction of all shells but the outermost (the wall layer).
+fn bulk_fraction(profile: &[Shell]) -> Option<f64> {
+    if profile.len() < 2 {
+        return None;
+    }
+    let (mut solid, mut vol) = (0.0, 0.0);
+    for s in &profile[1..] {
+        let v = s.outer.powi(3) - s.inner.powi(3);
+        solid += s.volume_fraction * v;
+        vol += v;
+    }
+    Some(solid / vol)
 }
 
 /// Local volume fraction in balls of radius `radius` centred on a cubic lattice of

@@ -1,0 +1,275 @@
+//! The `dem` binary end to end: pack, inspect, read the file back; bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn dem() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_dem"))
+}
+
+fn run(cmd: &mut Command) -> Output {
+    cmd.output().expect("dem runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// Files in `dir`, for checking that nothing was left behind.
+fn listing(dir: &Path) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn pack_then_inspect_a_small_sphere() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sphere.h5");
+    let o = run(dem()
+        .args(["pack", "-n", "1500", "--seed", "3", "-o"])
+        .arg(&out));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("packed 1500 elements, 9900 bonds"),
+        "{}",
+        stdout(&o)
+    );
+    // Only the output is left: no temporary file.
+    assert_eq!(listing(dir.path()), vec![out.clone()]);
+
+    let o = run(dem().arg("inspect").arg(&out));
+    assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
+    let text = stdout(&o);
+    assert!(text.contains("1500 elements"));
+    assert!(text.contains("passed, 0 failed"), "{text}");
+
+    let o = run(dem().arg("inspect").arg("--json").arg(&out));
+    assert_eq!(o.status.code(), Some(0));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["elements"], 1500);
+    assert_eq!(j["bonds"], 9900);
+    assert_eq!(j["passed"], true);
+    // Coordination 2 N_b / N is 13.2 exactly for these numbers.
+    assert!((j["coordination_mean"].as_f64().unwrap() - 13.2).abs() < 1e-12);
+    assert!((j["volume_fraction"].as_f64().unwrap() - 0.68).abs() < 1e-12);
+    let eig = j["fabric_eigenvalues"].as_array().unwrap();
+    let trace: f64 = eig.iter().map(|e| e.as_f64().unwrap()).sum();
+    assert!(
+        (trace - 1.0).abs() < 1e-12,
+        "the fabric of unit vectors has trace 1"
+    );
+
+    // The file reads back into exactly what a second run with the same seed makes.
+    let data = dem_cli::domain_file::read_domain(&out).unwrap();
+    assert_eq!(data.positions.len(), 1500);
+    assert_eq!(data.seed, Some(3));
+    let again = dir.path().join("again.h5");
+    let o = run(dem()
+        .args([
+            "pack",
+            "-q",
+            "-n",
+            "1500",
+            "--seed",
+            "3",
+            "--threads",
+            "1",
+            "-o",
+        ])
+        .arg(&again));
+    assert!(o.status.success());
+    assert!(stdout(&o).is_empty(), "--quiet prints nothing");
+    let data2 = dem_cli::domain_file::read_domain(&again).unwrap();
+    assert_eq!(data.positions, data2.positions);
+    assert_eq!(data.bonds, data2.bonds);
+}
+
+#[test]
+fn pack_from_a_config_file_and_flags_override_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("box.toml");
+    std::fs::write(
+        &cfg,
+        "[packing]\nshape = \"box\"\nlengths = [0.02, 0.02, 0.04]\nn = 800\nseed = 5\ncoordination = 10.0\n",
+    )
+    .unwrap();
+    let out = dir.path().join("box.h5");
+    let o = run(dem()
+        .arg("pack")
+        .arg("-c")
+        .arg(&cfg)
+        .args(["-n", "900", "-o"])
+        .arg(&out));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let d = dem_cli::domain_file::read_domain(&out).unwrap();
+    assert_eq!(d.positions.len(), 900, "the flag wins over the file");
+    assert_eq!(d.bonds.len(), 4500, "coordination 10 from the file");
+    assert_eq!(
+        d.domain,
+        dem_geometry::Domain::Box {
+            lengths: [0.02, 0.02, 0.04]
+        }
+    );
+    // The configuration is stored in the file.
+    let f = dem_cli::h5::H5Reader::open(&out).unwrap();
+    let attrs = f.attrs("").unwrap();
+    assert!(
+        attrs["config"]
+            .as_str()
+            .unwrap()
+            .contains("lengths = [0.02, 0.02, 0.04]")
+    );
+}
+
+#[test]
+fn inspect_exits_one_when_a_check_fails() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("loose.h5");
+    // 0.55 is below the 0.63 floor of a continuum: packable, but not a continuum.
+    let o = run(dem()
+        .args(["pack", "-n", "600", "--volume-fraction", "0.55", "-o"])
+        .arg(&out));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("volume_fraction_floor"),
+        "pack warns: {}",
+        stderr(&o)
+    );
+    let o = run(dem().arg("inspect").arg(&out));
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stdout(&o).contains("FAIL"));
+}
+
+/// Every file in tests/bad_input starts with `# error: <text>`; `dem pack -c` on it
+/// must exit 2 with that text and write nothing.
+#[test]
+fn bad_configuration_files_give_their_documented_errors() {
+    let inputs = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/bad_input");
+    let out_dir = tempfile::tempdir().unwrap();
+    let out = out_dir.path().join("never.h5");
+    let mut count = 0;
+    for entry in std::fs::read_dir(&inputs).unwrap() {
+        let path = entry.unwrap().path();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let expected = text
+            .lines()
+            .next()
+            .and_then(|l| l.strip_prefix("# error: "))
+            .unwrap_or_else(|| panic!("{} lacks its `# error:` line", path.display()));
+        let name = path.file_name().unwrap();
+        let o = run(dem()
+            .current_dir(&inputs)
+            .arg("pack")
+            .arg("-c")
+            .arg(name)
+            .arg("-o")
+            .arg(&out));
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "{}: {}",
+            path.display(),
+            stderr(&o)
+        );
+        assert!(
+            stderr(&o).contains(expected),
+            "{}:\n expected: {expected}\n got:      {}",
+            path.display(),
+            stderr(&o)
+        );
+        assert!(!stderr(&o).contains("panicked"));
+        count += 1;
+    }
+    assert!(count >= 15);
+    assert!(
+        listing(out_dir.path()).is_empty(),
+        "a refused input leaves no file"
+    );
+}
+
+#[test]
+fn bad_flags_and_files_are_refused_with_exit_code_two() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.h5");
+    let cases: &[(&[&str], &str)] = &[
+        (
+            &["pack", "--chi", "1.0"],
+            "flag --chi: `packing.chi` = 1 is not allowed: expected 0 <= chi < 1",
+        ),
+        (
+            &["pack", "--diameter", "-2"],
+            "flag --diameter: `packing.diameter` = -2 is not allowed",
+        ),
+        (
+            &["pack", "--shape", "box", "--lengths", "1,0,1"],
+            "`packing.lengths[1]` = 0 is not allowed",
+        ),
+        (
+            &["pack", "--volume-fraction", "0.62", "--coordination", "31"],
+            "`packing.coordination` = 31",
+        ),
+        (
+            &["pack", "--threads", "0"],
+            "`--threads` = 0 is not allowed",
+        ),
+        (
+            &["pack", "-c", "/nonexistent/scene.toml"],
+            "cannot read /nonexistent/scene.toml",
+        ),
+        (
+            &["inspect", "/nonexistent/domain.h5"],
+            "cannot open /nonexistent/domain.h5",
+        ),
+    ];
+    for (args, expected) in cases {
+        let o = run(dem()
+            .args(*args)
+            .arg("-o")
+            .arg(&out)
+            .current_dir(dir.path()));
+        // `inspect` has no -o: clap refuses it; retry without for that case.
+        let o = if args[0] == "inspect" {
+            run(dem().args(*args))
+        } else {
+            o
+        };
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains(expected),
+            "{args:?}: expected {expected}, got {}",
+            stderr(&o)
+        );
+    }
+    assert!(listing(dir.path()).is_empty());
+
+    // A file that is not HDF5, and an HDF5 file that is not a domain.
+    let txt = dir.path().join("notes.txt");
+    std::fs::write(&txt, "not hdf5").unwrap();
+    let o = run(dem().arg("inspect").arg(&txt));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("is not an HDF5 file"));
+    let foreign = dir.path().join("foreign.h5");
+    let mut w = dem_cli::h5::H5Writer::new();
+    w.attr("", "format", "something-else");
+    w.write(&foreign).unwrap();
+    let o = run(dem().arg("inspect").arg(&foreign));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("not a dem domain file"),
+        "{}",
+        stderr(&o)
+    );
+
+    // Output into a directory that does not exist: refused before any work.
+    let o = run(dem().args(["pack", "-n", "500", "-o", "/nonexistent/dir/out.h5"]));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("output directory /nonexistent/dir does not exist"));
+}
