@@ -1,6 +1,6 @@
 //! Command-line arguments (clap) and dispatch.
 
-use std::io::Write;
+use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
@@ -103,6 +103,7 @@ pub fn run(cli: Cli) -> Result<i32, CliError> {
             let args = PackArgs {
                 config: c.config,
                 output: c.output,
+                progress: !cli.quiet && std::io::stderr().is_terminal(),
                 flags: PackingFlags {
                     shape: c.shape,
                     diameter: c.diameter,

@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use dem_geometry::checks::QualityReport;
-use dem_geometry::{create_bonds, inspect, pack};
+use dem_geometry::{create_bonds, inspect, pack_observed};
 
 use crate::domain_file::{DomainData, read_domain, write_domain};
 use crate::error::CliError;
@@ -19,6 +19,8 @@ pub struct PackArgs {
     pub config: Option<PathBuf>,
     pub flags: PackingFlags,
     pub output: PathBuf,
+    /// Show the compaction's progress on standard error.
+    pub progress: bool,
 }
 
 /// What `dem pack` did, for the caller to print.
@@ -54,7 +56,22 @@ pub fn run_pack(args: &PackArgs) -> Result<PackOutcome, CliError> {
     let (params, bond_params) = resolved.to_params()?;
     check_output_path(&args.output)?;
     let t0 = Instant::now();
-    let packing = pack(&params).map_err(|e| resolved.explain(e))?;
+    let tolerance = params.force_tolerance;
+    let packing = pack_observed(&params, |s| {
+        if args.progress {
+            // Overwrite one line: iteration, residual against its target, elapsed.
+            eprint!(
+                "\rpacking: iteration {:>7}, RMS force {:.2e} (target {tolerance:.1e}), {:.0} s ",
+                s.iterations,
+                s.residual_force,
+                t0.elapsed().as_secs_f64()
+            );
+        }
+    })
+    .map_err(|e| resolved.explain(e))?;
+    if args.progress {
+        eprint!("\r{:78}\r", "");
+    }
     let seconds_packing = t0.elapsed().as_secs_f64();
     let bonds = create_bonds(&packing.positions, &packing.radii, &bond_params)
         .map_err(|e| resolved.explain(e))?;

@@ -37,13 +37,15 @@ pub const MAX_FRACTION_BELOW_THREE: f64 = 0.001;
 /// Fabric anisotropy limit: a systematic part plus four standard deviations of the
 /// statistical value for independent directions (`E[a^2] = 1 / N_b`).
 pub const ANISOTROPY_SYSTEMATIC: f64 = 0.02;
-/// Largest allowed RMS relative deviation of the bond-direction density from uniform,
-/// with the counting noise removed: `sqrt(max(chi2 - dof, 0) / N_b)`. An effect size,
-/// not a p-value: with 10^5 bonds a chi-square test detects a 2 % modulation that
-/// changes no elastic modulus measurably, and flat walls always leave one (the
-/// layering they induce reaches 4-5 diameters in). Measured: sphere 0.015, box 0.033,
-/// cylinder 0.042 (docs/packing.md).
-pub const MAX_DIRECTION_DEVIATION: f64 = 0.05;
+/// Systematic part of the allowed RMS relative deviation of the bond-direction
+/// density from uniform, `D = sqrt(max(chi2 - dof, 0) / N_b)` (counting noise
+/// removed). The limit is `sqrt(D_sys^2 + 4 sqrt(2 dof) / N_b)`: the systematic part
+/// plus four standard deviations of chi-square under uniformity. An effect size, not
+/// a p-value: with 10^5 bonds a chi-square test detects a 2 % modulation that changes
+/// no elastic modulus measurably, and flat walls always leave one (the layering they
+/// induce reaches 4-5 diameters in). Measured: sphere 0.002-0.013 (20 000 elements),
+/// box and cylinder 0.02-0.04 (10 000) (docs/packing.md).
+pub const DIRECTION_SYSTEMATIC: f64 = 0.04;
 /// KS p-value below which radii do not follow the requested uniform law.
 pub const MIN_RADIUS_P_VALUE: f64 = 1e-3;
 
@@ -361,7 +363,11 @@ pub fn inspect(
         checks.push(check(
             "direction_uniformity",
             directions.deviation,
-            Limit::AtMost(MAX_DIRECTION_DEVIATION),
+            Limit::AtMost(
+                (DIRECTION_SYSTEMATIC.powi(2)
+                    + 4.0 * (2.0 * directions.dof as f64).sqrt() / interior.len() as f64)
+                    .sqrt(),
+            ),
             "RMS deviation of interior bond-direction density from uniform, noise removed",
         ));
     }

@@ -184,6 +184,59 @@ impl Domain {
         }
     }
 
+    /// Hard-wall constraint: moves a sphere of radius `r` at `p` back inside and
+    /// removes the outward part of its velocity `v` at every wall it reached.
+    #[inline]
+    pub fn constrain(&self, p: &mut Vector3<f64>, v: &mut Vector3<f64>, r: f64) {
+        let radial = |p: &mut Vector3<f64>, v: &mut Vector3<f64>, lim: f64, axes: usize| {
+            let rho = (0..axes).map(|a| p[a] * p[a]).sum::<f64>().sqrt();
+            if rho > lim {
+                let n: Vector3<f64> =
+                    Vector3::from_fn(|a, _| if a < axes { p[a] / rho } else { 0.0 });
+                for a in 0..axes {
+                    p[a] *= lim / rho;
+                }
+                let vn = v.dot(&n);
+                if vn > 0.0 {
+                    *v -= vn * n;
+                }
+            }
+        };
+        let axial = |p: &mut Vector3<f64>, v: &mut Vector3<f64>, a: usize, lim: f64| {
+            if p[a] > lim {
+                p[a] = lim;
+                v[a] = v[a].min(0.0);
+            } else if p[a] < -lim {
+                p[a] = -lim;
+                v[a] = v[a].max(0.0);
+            }
+        };
+        match *self {
+            Domain::Sphere { diameter } => radial(p, v, diameter / 2.0 - r, 3),
+            Domain::Box { lengths } => {
+                for (a, l) in lengths.iter().enumerate() {
+                    axial(p, v, a, l / 2.0 - r);
+                }
+            }
+            Domain::Cylinder { diameter, height } => {
+                radial(p, v, diameter / 2.0 - r, 2);
+                axial(p, v, 2, height / 2.0 - r);
+            }
+        }
+    }
+
+    /// The hard walls' reaction: removes from `f` its outward part at every wall that
+    /// a sphere of radius `r` at `p` touches (within `slack`), as a wall would.
+    #[inline]
+    pub fn wall_reaction(&self, p: &Vector3<f64>, r: f64, slack: f64, f: &mut Vector3<f64>) {
+        self.for_each_wall_contact(p, r + slack, |_, n| {
+            let fn_ = f.dot(&n);
+            if fn_ > 0.0 {
+                *f -= fn_ * n;
+            }
+        });
+    }
+
     /// Moves `p` the least distance so that a sphere of radius `r` is inside.
     /// Requires `r` smaller than half the minimum extent.
     pub fn project_inside(&self, p: &Vector3<f64>, r: f64) -> Vector3<f64> {

@@ -25,7 +25,7 @@ pub mod stats;
 pub use bonds::{BondParams, Bonds, create_bonds};
 pub use checks::{Check, Limit, QualityReport, inspect};
 pub use domain::Domain;
-pub use pack::{Packing, PackingParams, PackingStats, pack};
+pub use pack::{Packing, PackingParams, PackingStats, pack, pack_observed};
 
 /// What can go wrong building a domain. `key` names the parameter as it is spelled
 /// in a configuration file so that the caller can point at it.

@@ -161,6 +161,8 @@ pub fn boundary_flags(domain: &Domain, positions: &[Vector3<f64>], r_mean: f64) 
 
 /// Neighbour-list skin, in mean radii: rebuilt when an element moved half of it.
 const SKIN: f64 = 0.4;
+/// A sphere within this distance (mean radii) of a wall leans on it.
+const WALL_SLACK: f64 = 1e-9;
 // FIRE parameters (Bitzek et al. 2006, their recommended values), in reduced units
 // where the contact stiffness, the element mass and the mean radius are 1.
 const DT_START: f64 = 0.05;
@@ -173,17 +175,33 @@ const F_ALPHA: f64 = 0.99;
 
 /// Packs `params.n` spheres into `params.domain`. See the module documentation.
 pub fn pack(params: &PackingParams) -> Result<Packing, GeometryError> {
+    pack_observed(params, |_| {})
+}
+
+/// Iterations between two calls of the observer of [`pack_observed`].
+pub const OBSERVE_EVERY: usize = 100;
+
+/// [`pack`], calling `observe` with the running statistics every
+/// [`OBSERVE_EVERY`] iterations (for progress display; it cannot change the result).
+pub fn pack_observed(
+    params: &PackingParams,
+    mut observe: impl FnMut(&PackingStats),
+) -> Result<Packing, GeometryError> {
     params.validate()?;
     let n = params.n;
-    let r_mean = params.mean_radius();
+    let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
+    // Radii in units of r_mean, in [1 - chi, 1 + chi]; r_mean is then set from this
+    // very sample so that the volume fraction is exact (to round-off) and every
+    // radius stays within the promised bounds. It differs from the expectation
+    // `params.mean_radius()` by O(1/n^2).
+    let radii = radii::stratified_uniform(n, params.chi, &mut rng);
+    let cube_sum: f64 = radii.iter().map(|r| r * r * r).sum();
+    let r_mean = (params.volume_fraction * params.domain.volume()
+        / (4.0 / 3.0 * std::f64::consts::PI * cube_sum))
+        .cbrt();
     // Reduced units: lengths in mean radii.
     let domain = params.domain.scaled(1.0 / r_mean);
-    let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
-    let mut radii = radii::stratified_uniform(n, params.chi, &mut rng);
-    // Rescale so that the sampled volumes give the target fraction to round-off.
-    let cube_sum: f64 = radii.iter().map(|r| r * r * r).sum();
-    let s = (n as f64 * radii::mean_cube_factor(params.chi) / cube_sum).cbrt();
-    radii.iter_mut().for_each(|r| *r *= s);
+    let mut radii = radii;
 
     let mut x: Vec<Vector3<f64>> = radii
         .iter()
@@ -214,6 +232,9 @@ pub fn pack(params: &PackingParams) -> Result<Packing, GeometryError> {
             stats.converged = true;
             break;
         }
+        if it % OBSERVE_EVERY == 0 {
+            observe(&stats);
+        }
         let mix = if sums.power > 0.0 {
             n_pos += 1;
             if n_pos > N_DELAY {
@@ -234,7 +255,8 @@ pub fn pack(params: &PackingParams) -> Result<Packing, GeometryError> {
             .zip(v.par_chunks_mut(CHUNK))
             .zip(f.par_chunks(CHUNK))
             .zip(x_ref.par_chunks(CHUNK))
-            .map(|(((x, v), f), x0)| {
+            .enumerate()
+            .map(|(c, (((x, v), f), x0))| {
                 let mut top = (0.0f64, 0.0f64);
                 for i in 0..x.len() {
                     v[i] = match mix {
@@ -243,6 +265,7 @@ pub fn pack(params: &PackingParams) -> Result<Packing, GeometryError> {
                     };
                     v[i] += dt * f[i];
                     x[i] += dt * v[i];
+                    domain.constrain(&mut x[i], &mut v[i], radii[c * CHUNK + i]);
                     top = top_two(top, ((x[i] - x0[i]).norm(), 0.0));
                 }
                 top
@@ -254,11 +277,6 @@ pub fn pack(params: &PackingParams) -> Result<Packing, GeometryError> {
             stats.neighbor_rebuilds += 1;
         }
     }
-    // The minimum may leave wall penetrations of order the tolerance: remove them so
-    // that every sphere is inside, as promised.
-    x.par_iter_mut()
-        .zip(radii.par_iter())
-        .for_each(|(p, &r)| *p = domain.project_inside(p, r));
     permute_z_order(&mut x, &mut radii, &lo, 2.0 * half.max());
     let positions: Vec<Vector3<f64>> = x.iter().map(|p| p * r_mean).collect();
     let radii: Vec<f64> = radii.iter().map(|r| r * r_mean).collect();
@@ -342,7 +360,8 @@ fn forces(
                     let overlap = (r + radii[j as usize] - dist).max(0.0);
                     acc += d * (overlap / dist);
                 }
-                domain.for_each_wall_contact(&p, r, |delta, normal| acc -= delta * normal);
+                // Walls are hard: they take whatever pushes outward.
+                domain.wall_reaction(&p, r, WALL_SLACK, &mut acc);
                 *fi = acc;
                 s.power += acc.dot(&v[i]);
                 let a2 = acc.norm_squared();

@@ -33,6 +33,9 @@ fn small_params() -> impl Strategy<Value = PackingParams> {
             p.force_tolerance = 1e-3;
             p
         })
+        // Elongated domains with wide radius ranges need more elements: keep valid
+        // ones (the refusals are tested in `invalid_parameters_name_their_key`).
+        .prop_filter("domain too small for n", |p| p.validate().is_ok())
 }
 
 proptest! {
