@@ -1,5 +1,32 @@
-//! Euler-Bernoulli cohesive beam bonds (docs/model.md section 2, André et al. 2012,
-//! Eq. 1-4).
+//! Euler-Bernoulli cohesive beam bonds (docs/model.md section 2; André, Iordanoff,
+//! Charles, Néauport, CMAME 213-216:113-125, 2012, Eq. 1-4).
 //!
-//! Not implemented yet: this crate is reserved for the beam kernel of issue 3 and
-//! holds no behaviour until then.
+//! - [`beam`]: one bond: end rotations from the element quaternions, then forces and
+//!   torques. Pure functions of plain data.
+//! - [`set`]: all bonds of a sample as contiguous arrays, evaluated in parallel with
+//!   results that do not depend on the thread count.
+
+pub mod beam;
+pub mod set;
+
+pub use beam::{BeamLoads, BeamSection, BeamStrain, EndFrames, beam_loads, loads, strain};
+pub use set::BeamBonds;
+
+/// What a bond evaluation can refuse.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BondError {
+    /// The two elements are at the same place (or a coordinate is not finite): the
+    /// bond has no direction.
+    #[error("bonded elements are coincident or not finite (distance {distance:e} m)")]
+    Coincident { distance: f64 },
+    /// The same, located in a set of bonds.
+    #[error(
+        "bond {bond} (elements {i}, {j}): elements coincident or not finite (distance {distance:e} m)"
+    )]
+    CoincidentBond {
+        bond: usize,
+        i: u32,
+        j: u32,
+        distance: f64,
+    },
+}

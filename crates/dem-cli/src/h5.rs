@@ -320,11 +320,6 @@ impl H5Reader {
             .map_err(|e| self.err(&format!("attributes of /{group}"), e))
     }
 
-    /// Whether the group at `group` exists.
-    pub fn has_group(&self, group: &str) -> bool {
-        self.file.group(group).is_ok()
-    }
-
     fn dataset(&self, path: &str) -> Result<hdf5_pure::Dataset, H5Error> {
         self.file
             .dataset(path)

@@ -1,0 +1,243 @@
+//! One cohesive beam: kinematics (end rotations from quaternions) and loads (Eq. 1-4).
+
+use std::f64::consts::PI;
+
+use nalgebra::{UnitQuaternion, Vector3};
+
+use crate::BondError;
+
+/// Material and section of one beam (model.md section 2). All may change during a
+/// run: densification updates `young`, `poisson`, `radius` and `rest_length`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BeamSection {
+    /// Rest length `l` (m): the centre distance at creation.
+    pub rest_length: f64,
+    /// Beam radius `r_mu = r_tilde (r_1 + r_2) / 2` (m).
+    pub radius: f64,
+    /// Microscopic Young's modulus `E_mu` (Pa).
+    pub young: f64,
+    /// Microscopic Poisson's ratio `nu_mu`; `G_mu = E_mu / (2 (1 + nu_mu))`.
+    pub poisson: f64,
+}
+
+impl BeamSection {
+    /// The beam between spheres of radii `r1`, `r2` with `r_mu = r_tilde (r1 + r2)/2`.
+    pub fn new(rest_length: f64, r1: f64, r2: f64, r_tilde: f64, young: f64, poisson: f64) -> Self {
+        BeamSection {
+            rest_length,
+            radius: r_tilde * 0.5 * (r1 + r2),
+            young,
+            poisson,
+        }
+    }
+
+    /// Cross-section area `S = pi r_mu^2`.
+    pub fn area(&self) -> f64 {
+        PI * self.radius * self.radius
+    }
+
+    /// Second moment of area `I = pi r_mu^4 / 4`.
+    pub fn inertia(&self) -> f64 {
+        PI * self.radius.powi(4) / 4.0
+    }
+
+    /// Polar moment `I_o = pi r_mu^4 / 2`.
+    pub fn polar_inertia(&self) -> f64 {
+        PI * self.radius.powi(4) / 2.0
+    }
+
+    /// Shear modulus `G = E / (2 (1 + nu))`.
+    pub fn shear_modulus(&self) -> f64 {
+        self.young / (2.0 * (1.0 + self.poisson))
+    }
+}
+
+/// Where the beam's end sections sit in each element's body frame: the orientation
+/// of the bond frame (x along the bond, y, z across it) relative to each element at
+/// creation. Both ends start from the same world frame, so the initial twist is 0.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EndFrames {
+    pub end1: UnitQuaternion<f64>,
+    pub end2: UnitQuaternion<f64>,
+}
+
+impl EndFrames {
+    /// Frames of a bond created with elements at `p1`, `p2` oriented `q1`, `q2`.
+    pub fn at_creation(
+        p1: &Vector3<f64>,
+        q1: &UnitQuaternion<f64>,
+        p2: &Vector3<f64>,
+        q2: &UnitQuaternion<f64>,
+    ) -> Result<Self, BondError> {
+        let d = p2 - p1;
+        let len = d.norm();
+        if !(len.is_finite() && len > 0.0) {
+            return Err(BondError::Coincident { distance: len });
+        }
+        let world = bond_frame(&(d / len));
+        Ok(EndFrames {
+            end1: q1.inverse() * world,
+            end2: q2.inverse() * world,
+        })
+    }
+}
+
+/// A rotation taking `e_x` to the unit vector `x` (the minimal one; 180 degrees
+/// about `e_z` when `x = -e_x`).
+fn bond_frame(x: &Vector3<f64>) -> UnitQuaternion<f64> {
+    UnitQuaternion::rotation_between(&Vector3::x(), x)
+        .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::z_axis(), PI))
+}
+
+/// The deformation of one beam in its local frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BeamStrain {
+    /// Current length minus rest length (m).
+    pub dl: f64,
+    /// Current length (m).
+    pub length: f64,
+    /// Local frame: `x` from element 1 to 2, `y`, `z` across.
+    pub x: Vector3<f64>,
+    pub y: Vector3<f64>,
+    pub z: Vector3<f64>,
+    /// Rotation of each end section relative to the chord, local components.
+    /// `theta_1x = -phi/2`, `theta_2x = +phi/2`: only the relative twist `phi` is
+    /// physical.
+    pub theta1: Vector3<f64>,
+    pub theta2: Vector3<f64>,
+}
+
+impl BeamStrain {
+    /// Relative twist `phi = theta_2x - theta_1x` (rad).
+    pub fn twist(&self) -> f64 {
+        self.theta2.x - self.theta1.x
+    }
+}
+
+/// Loads of one beam on its two elements. `F2 = -F1` (not stored).
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct BeamLoads {
+    pub f1: Vector3<f64>,
+    pub t1: Vector3<f64>,
+    pub t2: Vector3<f64>,
+}
+
+impl BeamLoads {
+    pub fn f2(&self) -> Vector3<f64> {
+        -self.f1
+    }
+}
+
+/// Rotation vector of the minimal rotation taking unit `a` to unit `b`, exact for any
+/// angle in [0, pi] (atan2 of sine and cosine, no small-angle approximation). At
+/// exactly pi the axis is undefined; `fallback` (any unit vector across `a`) is used.
+#[inline]
+fn swing(a: &Vector3<f64>, b: &Vector3<f64>, fallback: &Vector3<f64>) -> Vector3<f64> {
+    let s = a.cross(b);
+    let sn = s.norm();
+    let angle = sn.atan2(a.dot(b));
+    if sn > 1e-300 {
+        s * (angle / sn)
+    } else if angle > 1.0 {
+        fallback * angle
+    } else {
+        Vector3::zeros()
+    }
+}
+
+/// Rotates `v` by the rotation vector `w` (Rodrigues).
+#[inline]
+fn rotate(v: &Vector3<f64>, w: &Vector3<f64>) -> Vector3<f64> {
+    let angle = w.norm();
+    if angle < 1e-300 {
+        return *v;
+    }
+    let k = w / angle;
+    let (s, c) = angle.sin_cos();
+    v * c + k.cross(v) * s + k * (k.dot(v) * (1.0 - c))
+}
+
+/// The beam's deformation from the element positions and orientations.
+///
+/// Each end section's normal `A_i` and reference direction `B_i` are the bond frame's
+/// `e_x`, `e_y` carried by the element. Bending of end `i` is the minimal rotation
+/// (swing) from the chord `x` to `A_i`; twist is the angle, about `x`, between the two
+/// `B_i` once each end's swing is undone. This swing-twist split is exact at any
+/// rotation up to a 180-degree swing, and rigid motions of the pair leave it zero.
+pub fn strain(
+    section: &BeamSection,
+    frames: &EndFrames,
+    p1: &Vector3<f64>,
+    q1: &UnitQuaternion<f64>,
+    p2: &Vector3<f64>,
+    q2: &UnitQuaternion<f64>,
+) -> Result<BeamStrain, BondError> {
+    let d = p2 - p1;
+    let length = d.norm();
+    // Coincident (or non-finite) elements have no chord: refuse rather than NaN.
+    if !(length.is_finite() && length > 1e-12 * section.rest_length.abs().max(f64::MIN_POSITIVE)) {
+        return Err(BondError::Coincident { distance: length });
+    }
+    let x = d / length;
+    let e1 = q1 * frames.end1;
+    let e2 = q2 * frames.end2;
+    let (a1, b1) = (e1 * Vector3::x(), e1 * Vector3::y());
+    let (a2, b2) = (e2 * Vector3::x(), e2 * Vector3::y());
+    let bend1 = swing(&x, &a1, &b1);
+    let bend2 = swing(&x, &a2, &b2);
+    // Undo each swing: the reference directions, now across the chord.
+    let r1 = rotate(&b1, &-bend1);
+    let r2 = rotate(&b2, &-bend2);
+    let phi = x.dot(&r1.cross(&r2)).atan2(r1.dot(&r2));
+    // y halfway (in twist) between the two ends: objective and symmetric in 1 <-> 2.
+    let (s, c) = (0.5 * phi).sin_cos();
+    let y = (r1 * c + x.cross(&r1) * s).normalize();
+    let z = x.cross(&y);
+    Ok(BeamStrain {
+        dl: length - section.rest_length,
+        length,
+        x,
+        y,
+        z,
+        theta1: Vector3::new(-0.5 * phi, bend1.dot(&y), bend1.dot(&z)),
+        theta2: Vector3::new(0.5 * phi, bend2.dot(&y), bend2.dot(&z)),
+    })
+}
+
+/// Loads of a beam in the deformation `s` (Eq. 1-4, with the twist as the difference
+/// `theta_2x - theta_1x`, model.md section 2).
+///
+/// The shear force is Eq. 1's `6 E I / l^2 (theta_1 + theta_2)` with one `l` of the
+/// lever arm taken as the current length `L`: `6 E I / (l L)`. Torque balance
+/// `T1 + T2 + (p2 - p1) x F2 = 0` then holds exactly at any stretch, and the two agree
+/// to `O(dl / l)`.
+pub fn loads(section: &BeamSection, s: &BeamStrain) -> BeamLoads {
+    let l = section.rest_length;
+    let e = section.young;
+    let ei = e * section.inertia();
+    let axial = e * section.area() * s.dl / l;
+    let (t1, t2) = (&s.theta1, &s.theta2);
+    let shear = 6.0 * ei / (l * s.length);
+    let f1 = s.x * axial + (s.y * -(t2.z + t1.z) + s.z * (t2.y + t1.y)) * shear;
+    let torsion = section.shear_modulus() * section.polar_inertia() * s.twist() / l;
+    let b = 2.0 * ei / l;
+    let t1w = s.x * torsion - (s.y * (t2.y + 2.0 * t1.y) + s.z * (t2.z + 2.0 * t1.z)) * b;
+    let t2w = -s.x * torsion - (s.y * (2.0 * t2.y + t1.y) + s.z * (2.0 * t2.z + t1.z)) * b;
+    BeamLoads {
+        f1,
+        t1: t1w,
+        t2: t2w,
+    }
+}
+
+/// [`strain`] then [`loads`].
+pub fn beam_loads(
+    section: &BeamSection,
+    frames: &EndFrames,
+    p1: &Vector3<f64>,
+    q1: &UnitQuaternion<f64>,
+    p2: &Vector3<f64>,
+    q2: &UnitQuaternion<f64>,
+) -> Result<BeamLoads, BondError> {
+    Ok(loads(section, &strain(section, frames, p1, q1, p2, q2)?))
+}

@@ -1,0 +1,171 @@
+//! All the beams of a sample, laid out for the force loop: one contiguous array per
+//! quantity (structure of arrays), bonds in the order they were given.
+
+use nalgebra::{UnitQuaternion, Vector3};
+use rayon::prelude::*;
+
+use crate::BondError;
+use crate::beam::{BeamLoads, BeamSection, EndFrames, loads, strain};
+
+/// Bonds processed per parallel task; fixed so that results never depend on the
+/// thread count.
+pub const CHUNK: usize = 4096;
+
+/// A set of beams. Every per-bond quantity may be changed between steps.
+#[derive(Clone, Debug, Default)]
+pub struct BeamBonds {
+    /// Element indices of each bond, `[i, j]` with `i` the bond's end 1.
+    pub pairs: Vec<[u32; 2]>,
+    pub sections: Vec<BeamSection>,
+    pub frames: Vec<EndFrames>,
+}
+
+/// Per-element list of the bonds that touch it, with the end it is (CSR).
+#[derive(Clone, Debug, Default)]
+pub struct Incidence {
+    start: Vec<u32>,
+    /// `bond index << 1 | end` (end 0 = element is end 1 of the bond).
+    entries: Vec<u32>,
+}
+
+impl BeamBonds {
+    /// Bonds between the given pairs, each with its section, frames taken from the
+    /// current positions and orientations (the state at creation).
+    pub fn create(
+        pairs: &[[u32; 2]],
+        sections: Vec<BeamSection>,
+        positions: &[Vector3<f64>],
+        orientations: &[UnitQuaternion<f64>],
+    ) -> Result<Self, BondError> {
+        let frames = pairs
+            .iter()
+            .enumerate()
+            .map(|(k, &[i, j])| {
+                let (i_, j_) = (i as usize, j as usize);
+                EndFrames::at_creation(
+                    &positions[i_],
+                    &orientations[i_],
+                    &positions[j_],
+                    &orientations[j_],
+                )
+                .map_err(|e| locate(e, k, i, j))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(BeamBonds {
+            pairs: pairs.to_vec(),
+            sections,
+            frames,
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        self.pairs.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.pairs.is_empty()
+    }
+
+    /// The loads of every bond, in parallel. On a coincident pair, the error names
+    /// the first such bond (by index, whatever the thread count).
+    pub fn compute(
+        &self,
+        positions: &[Vector3<f64>],
+        orientations: &[UnitQuaternion<f64>],
+        out: &mut Vec<BeamLoads>,
+    ) -> Result<(), BondError> {
+        out.resize(self.len(), BeamLoads::default());
+        let errors: Vec<Option<BondError>> = out
+            .par_chunks_mut(CHUNK)
+            .enumerate()
+            .map(|(c, chunk)| {
+                for (k, slot) in chunk.iter_mut().enumerate() {
+                    let b = c * CHUNK + k;
+                    let [i, j] = self.pairs[b];
+                    let (i_, j_) = (i as usize, j as usize);
+                    match strain(
+                        &self.sections[b],
+                        &self.frames[b],
+                        &positions[i_],
+                        &orientations[i_],
+                        &positions[j_],
+                        &orientations[j_],
+                    ) {
+                        Ok(s) => *slot = loads(&self.sections[b], &s),
+                        Err(e) => return Some(locate(e, b, i, j)),
+                    }
+                }
+                None
+            })
+            .collect();
+        match errors.into_iter().flatten().next() {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+
+    /// Which bonds touch each of `n` elements.
+    pub fn incidence(&self, n: usize) -> Incidence {
+        let mut start = vec![0u32; n + 1];
+        for &[i, j] in &self.pairs {
+            start[i as usize + 1] += 1;
+            start[j as usize + 1] += 1;
+        }
+        for e in 0..n {
+            start[e + 1] += start[e];
+        }
+        let mut fill = start.clone();
+        let mut entries = vec![0u32; 2 * self.len()];
+        for (b, &[i, j]) in self.pairs.iter().enumerate() {
+            for (end, e) in [(0u32, i), (1, j)] {
+                entries[fill[e as usize] as usize] = (b as u32) << 1 | end;
+                fill[e as usize] += 1;
+            }
+        }
+        Incidence { start, entries }
+    }
+
+    /// Sums the bond loads on each element: `forces[e]`, `torques[e]` are overwritten.
+    /// A gather in bond order per element, so the sums are the same on any thread
+    /// count.
+    pub fn accumulate(
+        &self,
+        incidence: &Incidence,
+        bond_loads: &[BeamLoads],
+        forces: &mut [Vector3<f64>],
+        torques: &mut [Vector3<f64>],
+    ) {
+        forces
+            .par_iter_mut()
+            .zip(torques.par_iter_mut())
+            .enumerate()
+            .for_each(|(e, (f, t))| {
+                let (mut fs, mut ts) = (Vector3::zeros(), Vector3::zeros());
+                let range = incidence.start[e] as usize..incidence.start[e + 1] as usize;
+                for &entry in &incidence.entries[range] {
+                    let l = &bond_loads[(entry >> 1) as usize];
+                    if entry & 1 == 0 {
+                        fs += l.f1;
+                        ts += l.t1;
+                    } else {
+                        fs -= l.f1;
+                        ts += l.t2;
+                    }
+                }
+                *f = fs;
+                *t = ts;
+            });
+    }
+}
+
+fn locate(e: BondError, bond: usize, i: u32, j: u32) -> BondError {
+    match e {
+        BondError::Coincident { distance } => BondError::CoincidentBond {
+            bond,
+            i,
+            j,
+            distance,
+        },
+        other => other,
+    }
+}
