@@ -1,1 +1,66 @@
-fn main() {}
+//! Beam kernel and force loop speed: `cargo bench -p dem-bonds --bench beam_kernel`.
+//!
+//! A 20 000-element bonded sphere (132 000 bonds, Z-ordered as `dem pack` makes it),
+//! slightly deformed; one and two threads. Throughput is in bond updates per second.
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use dem_bonds::{BeamBonds, BeamLoads, BeamSection};
+use dem_geometry::{BondParams, Domain, PackingParams, create_bonds, pack};
+use nalgebra::{UnitQuaternion, Vector3};
+
+fn sample(n: usize) -> (Vec<Vector3<f64>>, Vec<UnitQuaternion<f64>>, BeamBonds) {
+    let mut params = PackingParams::new(Domain::Sphere { diameter: 0.1 }, n);
+    params.force_tolerance = 1e-3;
+    let p = pack(&params).unwrap();
+    let b = create_bonds(&p.positions, &p.radii, &BondParams::default()).unwrap();
+    let mut q = vec![UnitQuaternion::identity(); n];
+    let sections = b
+        .pairs
+        .iter()
+        .zip(&b.rest_length)
+        .map(|(&[i, j], &l)| {
+            BeamSection::new(l, p.radii[i as usize], p.radii[j as usize], 0.6, 129e9, 0.3)
+        })
+        .collect();
+    let bonds = BeamBonds::create(&b.pairs, sections, &p.positions, &q).unwrap();
+    let mut x = p.positions;
+    for (k, (p, o)) in x.iter_mut().zip(q.iter_mut()).enumerate() {
+        let s = (k as f64 * 0.618_033_988_75).fract() - 0.5;
+        *p += Vector3::new(s, -s, 0.5 * s) * 1e-7;
+        *o = UnitQuaternion::from_scaled_axis(Vector3::new(s, 0.2, -s) * 1e-3);
+    }
+    (x, q, bonds)
+}
+
+fn bench(c: &mut Criterion) {
+    let (x, q, bonds) = sample(20_000);
+    let inc = bonds.incidence(x.len());
+    let mut g = c.benchmark_group("beam_20000_elements");
+    g.throughput(Throughput::Elements(bonds.len() as u64));
+    for threads in [1usize, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let mut loads: Vec<BeamLoads> = Vec::new();
+        g.bench_function(format!("bond_loads_{threads}_threads"), |b| {
+            b.iter(|| pool.install(|| bonds.compute(&x, &q, &mut loads).unwrap()))
+        });
+        let (mut f, mut t) = (
+            vec![Vector3::zeros(); x.len()],
+            vec![Vector3::zeros(); x.len()],
+        );
+        g.bench_function(format!("loads_and_accumulate_{threads}_threads"), |b| {
+            b.iter(|| {
+                pool.install(|| {
+                    bonds.compute(&x, &q, &mut loads).unwrap();
+                    bonds.accumulate(&inc, &loads, &mut f, &mut t);
+                })
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -1,0 +1,118 @@
+//! A whole bonded sample: the set's loads obey Newton's third law in total, and the
+//! force loop gives the same bits on 1 and 2 threads.
+
+use dem_bonds::{BeamBonds, BeamLoads, BeamSection};
+use dem_geometry::{BondParams, Domain, PackingParams, create_bonds, pack};
+use nalgebra::{UnitQuaternion, Vector3};
+
+fn sample(n: usize) -> (Vec<Vector3<f64>>, Vec<UnitQuaternion<f64>>, BeamBonds) {
+    let mut params = PackingParams::new(Domain::Sphere { diameter: 0.01 }, n);
+    params.force_tolerance = 1e-3;
+    let p = pack(&params).unwrap();
+    let b = create_bonds(&p.positions, &p.radii, &BondParams::default()).unwrap();
+    let q = vec![UnitQuaternion::identity(); n];
+    let sections = b
+        .pairs
+        .iter()
+        .zip(&b.rest_length)
+        .map(|(&[i, j], &l)| {
+            BeamSection::new(l, p.radii[i as usize], p.radii[j as usize], 0.6, 129e9, 0.3)
+        })
+        .collect();
+    let bonds = BeamBonds::create(&b.pairs, sections, &p.positions, &q).unwrap();
+    (p.positions, q, bonds)
+}
+
+/// A deterministic pseudo-random deformation of the sample.
+fn deform(x: &mut [Vector3<f64>], q: &mut [UnitQuaternion<f64>], scale: f64) {
+    for (k, (p, o)) in x.iter_mut().zip(q.iter_mut()).enumerate() {
+        let s = (k as f64 * 0.618_033_988_75).fract() - 0.5;
+        let t = (k as f64 * 0.414_213_562_37).fract() - 0.5;
+        *p += Vector3::new(s, t, s * t) * scale;
+        *o = UnitQuaternion::from_scaled_axis(Vector3::new(t, s, 0.3) * 0.01) * *o;
+    }
+}
+
+#[test]
+fn a_deformed_sample_is_in_global_balance() {
+    let (mut x, mut q, bonds) = sample(3000);
+    deform(&mut x, &mut q, 1e-6);
+    let mut loads: Vec<BeamLoads> = Vec::new();
+    bonds.compute(&x, &q, &mut loads).unwrap();
+    let inc = bonds.incidence(x.len());
+    let (mut f, mut t) = (
+        vec![Vector3::zeros(); x.len()],
+        vec![Vector3::zeros(); x.len()],
+    );
+    bonds.accumulate(&inc, &loads, &mut f, &mut t);
+    let total_f: Vector3<f64> = f.iter().sum();
+    let total_t: Vector3<f64> = t
+        .iter()
+        .zip(&x)
+        .zip(&f)
+        .map(|((t, p), f)| t + p.cross(f))
+        .sum();
+    let scale_f: f64 = f.iter().map(|v| v.norm()).sum();
+    let scale_t: f64 = t.iter().map(|v| v.norm()).sum::<f64>()
+        + x.iter()
+            .zip(&f)
+            .map(|(p, f)| p.norm() * f.norm())
+            .sum::<f64>();
+    assert!(scale_f > 0.0);
+    assert!(total_f.norm() < 1e-12 * scale_f, "net force {total_f}");
+    assert!(total_t.norm() < 1e-12 * scale_t, "net torque {total_t}");
+    // Undeformed: nothing but round-off (quaternion rotations of the end frames),
+    // against the force of a unit strain E S and the torque E S l.
+    let (x0, q0, _) = sample(3000);
+    bonds.compute(&x0, &q0, &mut loads).unwrap();
+    for (l, s) in loads.iter().zip(&bonds.sections) {
+        let fs = s.young * s.area();
+        assert!(l.f1.norm() < 1e-13 * fs && l.t1.norm() < 1e-13 * fs * s.rest_length);
+    }
+}
+
+#[test]
+fn force_loop_is_bitwise_identical_on_one_and_two_threads() {
+    let (mut x, mut q, bonds) = sample(12_000);
+    deform(&mut x, &mut q, 1e-6);
+    let inc = bonds.incidence(x.len());
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut loads = Vec::new();
+            bonds.compute(&x, &q, &mut loads).unwrap();
+            let (mut f, mut t) = (
+                vec![Vector3::zeros(); x.len()],
+                vec![Vector3::zeros(); x.len()],
+            );
+            bonds.accumulate(&inc, &loads, &mut f, &mut t);
+            (f, t)
+        })
+    };
+    let (f1, t1) = run(1);
+    let (f2, t2) = run(2);
+    assert!(f1.iter().zip(&f2).all(|(a, b)| {
+        a.iter()
+            .zip(b.iter())
+            .all(|(u, v)| u.to_bits() == v.to_bits())
+    }));
+    assert!(t1.iter().zip(&t2).all(|(a, b)| {
+        a.iter()
+            .zip(b.iter())
+            .all(|(u, v)| u.to_bits() == v.to_bits())
+    }));
+}
+
+#[test]
+fn a_coincident_bond_is_located() {
+    let (mut x, q, bonds) = sample(600);
+    let [i, j] = bonds.pairs[17];
+    x[j as usize] = x[i as usize];
+    let mut loads = Vec::new();
+    let err = bonds.compute(&x, &q, &mut loads).unwrap_err();
+    let msg = err.to_string();
+    assert!(msg.contains(&format!("elements {i}, {j}")), "{msg}");
+}
