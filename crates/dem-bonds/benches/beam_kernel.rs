@@ -4,7 +4,7 @@
 //! slightly deformed; one and two threads. Throughput is in bond updates per second.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use dem_bonds::{BeamBonds, BeamLoads, BeamSection};
+use dem_bonds::{BeamBonds, BeamLoads, BeamSection, RotationMeasure};
 use dem_geometry::{BondParams, Domain, PackingParams, create_bonds, pack};
 use nalgebra::{UnitQuaternion, Vector3};
 
@@ -33,10 +33,22 @@ fn sample(n: usize) -> (Vec<Vector3<f64>>, Vec<UnitQuaternion<f64>>, BeamBonds) 
 }
 
 fn bench(c: &mut Criterion) {
-    let (x, q, bonds) = sample(20_000);
+    let (x, q, mut bonds) = sample(20_000);
     let inc = bonds.incidence(x.len());
     let mut g = c.benchmark_group("beam_20000_elements");
     g.throughput(Throughput::Elements(bonds.len() as u64));
+    for measure in [RotationMeasure::Exact, RotationMeasure::HalfAngleSine] {
+        bonds.measure = measure;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let mut loads: Vec<BeamLoads> = Vec::new();
+        g.bench_function(format!("bond_loads_{measure:?}_1_thread"), |b| {
+            b.iter(|| pool.install(|| bonds.compute(&x, &q, &mut loads).unwrap()))
+        });
+    }
+    bonds.measure = RotationMeasure::default();
     for threads in [1usize, 2] {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)

@@ -128,43 +128,82 @@ impl BeamLoads {
     }
 }
 
-/// Rotation vector of the minimal rotation taking unit `a` to unit `b`, exact for any
-/// angle in [0, pi] (atan2 of sine and cosine, no small-angle approximation). At
-/// exactly pi the axis is undefined; `fallback` (any unit vector across `a`) is used.
+/// How an end rotation of angle `a` about a unit axis `k` is measured. The paper's
+/// Eq. 1-4 are linear in the angles; how angles are read off large rotations is left
+/// open, so it is a choice (docs/bonds.md compares them).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum RotationMeasure {
+    /// `a k`, the rotation vector: exact at any angle (atan2), three atan2 per bond.
+    #[default]
+    Exact,
+    /// `2 sin(a/2) k`, the vector part of the rotation quaternion doubled: no
+    /// transcendental call. Relative error `a^2/24`: 0.1 % at 9 degrees, 1 % at 28,
+    /// 10 % at 90; it saturates at 2 (a half turn) instead of growing.
+    HalfAngleSine,
+}
+
+impl RotationMeasure {
+    /// The measured angle of a rotation given by its sine `s >= 0` and cosine `c`.
+    #[inline]
+    fn angle(self, s: f64, c: f64) -> f64 {
+        match self {
+            RotationMeasure::Exact => s.atan2(c),
+            // 2 sin(a/2) = sqrt(2 (1 - c)); written through s for accuracy near 0.
+            RotationMeasure::HalfAngleSine => {
+                if c > 0.0 {
+                    s * (2.0 / (1.0 + c)).sqrt()
+                } else {
+                    (2.0 * (1.0 - c)).sqrt()
+                }
+            }
+        }
+    }
+
+    /// The same for a signed angle with sine `s` (any sign) and cosine `c`.
+    #[inline]
+    fn signed_angle(self, s: f64, c: f64) -> f64 {
+        self.angle(s.abs(), c).copysign(s)
+    }
+}
+
+/// The beam's deformation from the element positions and orientations, end
+/// rotations measured exactly ([`RotationMeasure::Exact`]).
+pub fn strain(
+    section: &BeamSection,
+    frames: &EndFrames,
+    p1: &Vector3<f64>,
+    q1: &UnitQuaternion<f64>,
+    p2: &Vector3<f64>,
+    q2: &UnitQuaternion<f64>,
+) -> Result<BeamStrain, BondError> {
+    strain_with(RotationMeasure::Exact, section, frames, p1, q1, p2, q2)
+}
+
+/// Undoes the minimal rotation taking the chord `x` to the section normal `a`
+/// (given `w = x cross a` and `c = x . a`) on the vector `b`, without any
+/// trigonometric call: `R v = c v + u x v + u (u . v) / (1 + c)`, `u = a x x = -w`.
 #[inline]
-fn swing(a: &Vector3<f64>, b: &Vector3<f64>, fallback: &Vector3<f64>) -> Vector3<f64> {
-    let s = a.cross(b);
-    let sn = s.norm();
-    let angle = sn.atan2(a.dot(b));
-    if sn > 1e-300 {
-        s * (angle / sn)
-    } else if angle > 1.0 {
-        fallback * angle
+fn unswing(b: &Vector3<f64>, w: &Vector3<f64>, c: f64) -> Vector3<f64> {
+    if 1.0 + c > 1e-12 {
+        let u = -w;
+        b * c + u.cross(b) + u * (u.dot(b) / (1.0 + c))
     } else {
-        Vector3::zeros()
+        // A half-turn swing about `b` itself (the normal points backwards): `b` is
+        // already across the chord and is its own image.
+        *b
     }
 }
 
-/// Rotates `v` by the rotation vector `w` (Rodrigues).
-#[inline]
-fn rotate(v: &Vector3<f64>, w: &Vector3<f64>) -> Vector3<f64> {
-    let angle = w.norm();
-    if angle < 1e-300 {
-        return *v;
-    }
-    let k = w / angle;
-    let (s, c) = angle.sin_cos();
-    v * c + k.cross(v) * s + k * (k.dot(v) * (1.0 - c))
-}
-
-/// The beam's deformation from the element positions and orientations.
+/// The beam's deformation, end rotations read with `measure`.
 ///
 /// Each end section's normal `A_i` and reference direction `B_i` are the bond frame's
 /// `e_x`, `e_y` carried by the element. Bending of end `i` is the minimal rotation
 /// (swing) from the chord `x` to `A_i`; twist is the angle, about `x`, between the two
-/// `B_i` once each end's swing is undone. This swing-twist split is exact at any
-/// rotation up to a 180-degree swing, and rigid motions of the pair leave it zero.
-pub fn strain(
+/// `B_i` once each end's swing is undone. This swing-twist split holds at any
+/// rotation up to a half-turn swing, and rigid motions of the pair leave it zero.
+#[inline]
+pub fn strain_with(
+    measure: RotationMeasure,
     section: &BeamSection,
     frames: &EndFrames,
     p1: &Vector3<f64>,
@@ -183,16 +222,33 @@ pub fn strain(
     let e2 = q2 * frames.end2;
     let (a1, b1) = (e1 * Vector3::x(), e1 * Vector3::y());
     let (a2, b2) = (e2 * Vector3::x(), e2 * Vector3::y());
-    let bend1 = swing(&x, &a1, &b1);
-    let bend2 = swing(&x, &a2, &b2);
-    // Undo each swing: the reference directions, now across the chord.
-    let r1 = rotate(&b1, &-bend1);
-    let r2 = rotate(&b2, &-bend2);
-    let phi = x.dot(&r1.cross(&r2)).atan2(r1.dot(&r2));
-    // y halfway (in twist) between the two ends: objective and symmetric in 1 <-> 2.
-    let (s, c) = (0.5 * phi).sin_cos();
-    let y = (r1 * c + x.cross(&r1) * s).normalize();
+    let (w1, c1) = (x.cross(&a1), x.dot(&a1));
+    let (w2, c2) = (x.cross(&a2), x.dot(&a2));
+    // Reference directions with each swing undone: both across the chord.
+    let r1 = unswing(&b1, &w1, c1);
+    let r2 = unswing(&b2, &w2, c2);
+    let phi = measure.signed_angle(x.dot(&r1.cross(&r2)), r1.dot(&r2));
+    // y halfway (in twist) between the ends, the bisector of r1 and r2: objective
+    // and symmetric in 1 <-> 2. At a half-turn twist, a quarter turn from r1.
+    let sum = r1 + r2;
+    let y = if sum.norm_squared() > 1e-24 {
+        sum.normalize()
+    } else {
+        x.cross(&r1).normalize()
+    };
     let z = x.cross(&y);
+    let bend = |w: &Vector3<f64>, c: f64, b: &Vector3<f64>| {
+        let s = w.norm();
+        if s > 1e-300 {
+            w * (measure.angle(s, c) / s)
+        } else if c < 0.0 {
+            b * measure.angle(0.0, c)
+        } else {
+            Vector3::zeros()
+        }
+    };
+    let bend1 = bend(&w1, c1, &b1);
+    let bend2 = bend(&w2, c2, &b2);
     Ok(BeamStrain {
         dl: length - section.rest_length,
         length,
@@ -211,6 +267,7 @@ pub fn strain(
 /// lever arm taken as the current length `L`: `6 E I / (l L)`. Torque balance
 /// `T1 + T2 + (p2 - p1) x F2 = 0` then holds exactly at any stretch, and the two agree
 /// to `O(dl / l)`.
+#[inline]
 pub fn loads(section: &BeamSection, s: &BeamStrain) -> BeamLoads {
     let l = section.rest_length;
     let e = section.young;
@@ -230,7 +287,7 @@ pub fn loads(section: &BeamSection, s: &BeamStrain) -> BeamLoads {
     }
 }
 
-/// [`strain`] then [`loads`].
+/// [`strain`] then [`loads`] (exact rotation measure).
 pub fn beam_loads(
     section: &BeamSection,
     frames: &EndFrames,

@@ -9,7 +9,10 @@
 pub mod beam;
 pub mod set;
 
-pub use beam::{BeamLoads, BeamSection, BeamStrain, EndFrames, beam_loads, loads, strain};
+pub use beam::{
+    BeamLoads, BeamSection, BeamStrain, EndFrames, RotationMeasure, beam_loads, loads, strain,
+    strain_with,
+};
 pub use set::BeamBonds;
 
 /// What a bond evaluation can refuse.

@@ -5,7 +5,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
 use crate::BondError;
-use crate::beam::{BeamLoads, BeamSection, EndFrames, loads, strain};
+use crate::beam::{BeamLoads, BeamSection, EndFrames, RotationMeasure, loads, strain_with};
 
 /// Bonds processed per parallel task; fixed so that results never depend on the
 /// thread count.
@@ -18,6 +18,8 @@ pub struct BeamBonds {
     pub pairs: Vec<[u32; 2]>,
     pub sections: Vec<BeamSection>,
     pub frames: Vec<EndFrames>,
+    /// How end rotations are read off the quaternions.
+    pub measure: RotationMeasure,
 }
 
 /// Per-element list of the bonds that touch it, with the end it is (CSR).
@@ -55,6 +57,7 @@ impl BeamBonds {
             pairs: pairs.to_vec(),
             sections,
             frames,
+            measure: RotationMeasure::default(),
         })
     }
 
@@ -83,7 +86,8 @@ impl BeamBonds {
                     let b = c * CHUNK + k;
                     let [i, j] = self.pairs[b];
                     let (i_, j_) = (i as usize, j as usize);
-                    match strain(
+                    match strain_with(
+                        self.measure,
                         &self.sections[b],
                         &self.frames[b],
                         &positions[i_],
