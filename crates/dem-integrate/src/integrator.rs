@@ -1,0 +1,336 @@
+//! Velocity Verlet with two rotation schemes, damping, conditions and blow-up
+//! detection.
+
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use rayon::prelude::*;
+
+use crate::conditions::{Condition, ConditionKind};
+use crate::state::{CHUNK, Elements};
+
+/// Computes the net force and torque on every element from the current state
+/// (bonds, pressure, ...). Both slices are to be overwritten.
+pub trait ForceField {
+    fn loads(
+        &mut self,
+        elements: &Elements,
+        force: &mut [Vector3<f64>],
+        torque: &mut [Vector3<f64>],
+    ) -> Result<(), String>;
+}
+
+/// How orientations advance.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum RotationScheme {
+    /// The paper's Eq. 6: Verlet applied to the quaternion itself,
+    /// `q(t+dt) = q + dt q' + dt^2/2 q''` with `q' = 1/2 w q` and
+    /// `q'' = 1/2 (dw/dt) q - 1/4 |w|^2 q` from the angular momentum law, then
+    /// normalised. The velocity half of Eq. 6 is carried on `w` (`w = 2 q' q*`).
+    QuaternionVerlet,
+    /// Angular-velocity Verlet: half kick of `w`, then `q(t+dt) = exp(dt w_half) q`
+    /// (exact for a constant `w`, unit norm by construction), half kick.
+    #[default]
+    ExponentialMap,
+}
+
+/// Velocity-dependent damping for quasi-static runs; `None` for dynamics.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub enum Damping {
+    #[default]
+    None,
+    /// Cundall's local non-viscous damping: each force (torque) component is reduced
+    /// by `coefficient` times its magnitude, against the velocity component's sign.
+    /// `0 <= coefficient < 1`; 0.7 is the usual choice.
+    LocalNonViscous { coefficient: f64 },
+    /// Viscous damping of absolute velocities, `F -= rate m v`, `T -= rate I w`
+    /// (`rate` in 1/s): velocities decay as `exp(-rate t)` without other forces.
+    Viscous { rate: f64 },
+}
+
+/// A run that went unstable: what, where and when.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Instability {
+    #[error("step {step}: element {element}: {quantity} is not finite")]
+    NotFinite {
+        step: u64,
+        element: usize,
+        quantity: &'static str,
+    },
+    #[error(
+        "step {step}: kinetic energy {energy:.3e} J exceeds the ceiling {ceiling:.3e} J (fastest element {element}, {speed:.3e} m/s): the run is unstable; lower the time step"
+    )]
+    Runaway {
+        step: u64,
+        element: usize,
+        energy: f64,
+        ceiling: f64,
+        speed: f64,
+    },
+    #[error("step {step}: force field: {message}")]
+    Loads { step: u64, message: String },
+}
+
+/// Advances [`Elements`] in time.
+#[derive(Clone, Debug)]
+pub struct Integrator {
+    pub dt: f64,
+    pub rotation: RotationScheme,
+    pub damping: Damping,
+    pub conditions: Vec<Condition>,
+    /// A kinetic energy above this (J) stops the run as unstable.
+    pub energy_ceiling: Option<f64>,
+    /// Steps taken.
+    pub step: u64,
+}
+
+/// A time step refused against the stable limit.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error(
+    "time step {dt:.3e} s exceeds the stable limit {limit:.3e} s (safety {safety} x critical {critical:.3e} s, set by element {element}); lower it, or force it knowingly"
+)]
+pub struct TimeStepRefused {
+    pub dt: f64,
+    pub limit: f64,
+    pub safety: f64,
+    pub critical: f64,
+    pub element: usize,
+}
+
+impl Integrator {
+    /// An integrator whose `dt` is checked against `safety x stable.critical`: above
+    /// it, refused unless `force` (then the caller must say so to its user).
+    pub fn checked(
+        dt: f64,
+        rotation: RotationScheme,
+        stable: &crate::StableTimeStep,
+        safety: f64,
+        force: bool,
+    ) -> Result<Self, TimeStepRefused> {
+        let limit = safety * stable.critical;
+        if !(dt > 0.0 && dt.is_finite()) || (dt > limit && !force) {
+            return Err(TimeStepRefused {
+                dt,
+                limit,
+                safety,
+                critical: stable.critical,
+                element: stable.element,
+            });
+        }
+        Ok(Self::new(dt, rotation))
+    }
+
+    pub fn new(dt: f64, rotation: RotationScheme) -> Self {
+        Integrator {
+            dt,
+            rotation,
+            damping: Damping::None,
+            conditions: Vec::new(),
+            energy_ceiling: None,
+            step: 0,
+        }
+    }
+
+    /// Computes the loads of the initial state; call once before stepping.
+    pub fn initialize(
+        &self,
+        el: &mut Elements,
+        field: &mut impl ForceField,
+    ) -> Result<(), Instability> {
+        self.evaluate(el, field)
+    }
+
+    fn evaluate(&self, el: &mut Elements, field: &mut impl ForceField) -> Result<(), Instability> {
+        let mut force = std::mem::take(&mut el.force);
+        let mut torque = std::mem::take(&mut el.torque);
+        force.resize(el.len(), Vector3::zeros());
+        torque.resize(el.len(), Vector3::zeros());
+        let r = field.loads(el, &mut force, &mut torque);
+        el.force = force;
+        el.torque = torque;
+        r.map_err(|message| Instability::Loads {
+            step: self.step,
+            message,
+        })?;
+        // A non-finite load is caught where it appears, before it spreads.
+        let bad = (0..el.len()).into_par_iter().find_first(|&i| {
+            !(el.force[i].iter().all(|v| v.is_finite())
+                && el.torque[i].iter().all(|v| v.is_finite()))
+        });
+        if let Some(i) = bad {
+            let quantity = if el.force[i].iter().all(|v| v.is_finite()) {
+                "torque"
+            } else {
+                "force"
+            };
+            return Err(Instability::NotFinite {
+                step: self.step,
+                element: i,
+                quantity,
+            });
+        }
+        for c in &self.conditions {
+            match c.kind {
+                ConditionKind::Force(f) => {
+                    c.elements.iter().for_each(|&i| el.force[i as usize] += f)
+                }
+                ConditionKind::Torque(t) => {
+                    c.elements.iter().for_each(|&i| el.torque[i as usize] += t)
+                }
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+
+    /// Half a velocity kick with the current loads, damped.
+    fn kick(&self, el: &mut Elements) {
+        let h = 0.5 * self.dt;
+        let damping = self.damping;
+        el.velocity
+            .par_chunks_mut(CHUNK)
+            .zip(el.angular_velocity.par_chunks_mut(CHUNK))
+            .enumerate()
+            .for_each(|(c, (v, w))| {
+                for k in 0..v.len() {
+                    let i = c * CHUNK + k;
+                    let (m, inertia) = (el.mass[i], el.inertia[i]);
+                    let f = damped(damping, el.force[i], v[k], m);
+                    let t = damped(damping, el.torque[i], w[k], inertia);
+                    v[k] += f * (h / m);
+                    w[k] += t * (h / inertia);
+                }
+            });
+    }
+
+    /// Imposes the kinematic conditions on velocities.
+    fn constrain(&self, el: &mut Elements) {
+        for c in &self.conditions {
+            for &i in &c.elements {
+                let i = i as usize;
+                match c.kind {
+                    ConditionKind::Fixed => {
+                        el.velocity[i] = Vector3::zeros();
+                        el.angular_velocity[i] = Vector3::zeros();
+                    }
+                    ConditionKind::Velocity(v) => el.velocity[i] = v,
+                    ConditionKind::AngularVelocity(w) => el.angular_velocity[i] = w,
+                    _ => {}
+                }
+            }
+        }
+    }
+
+    /// One step of `dt`: kick, drift, loads, kick (velocity Verlet, Eq. 5).
+    pub fn step(
+        &mut self,
+        el: &mut Elements,
+        field: &mut impl ForceField,
+    ) -> Result<(), Instability> {
+        let dt = self.dt;
+        if self.rotation == RotationScheme::QuaternionVerlet {
+            // Eq. 6 needs w(t) and dw/dt(t): before the kick.
+            let damping = self.damping;
+            el.orientation
+                .par_chunks_mut(CHUNK)
+                .enumerate()
+                .for_each(|(c, qs)| {
+                    for (k, q) in qs.iter_mut().enumerate() {
+                        let i = c * CHUNK + k;
+                        let w = el.angular_velocity[i];
+                        let alpha = damped(damping, el.torque[i], w, el.inertia[i]) / el.inertia[i];
+                        let qv = q.into_inner();
+                        let wq = Quaternion::from_imag(w) * qv;
+                        let d1 = wq * 0.5;
+                        let d2 = Quaternion::from_imag(alpha) * qv * 0.5
+                            - qv * (0.25 * w.norm_squared());
+                        *q = UnitQuaternion::new_normalize(qv + d1 * dt + d2 * (0.5 * dt * dt));
+                    }
+                });
+        }
+        self.kick(el);
+        self.constrain(el);
+        let rotation = self.rotation;
+        el.position
+            .par_iter_mut()
+            .zip(el.velocity.par_iter())
+            .for_each(|(x, v)| *x += v * dt);
+        if rotation == RotationScheme::ExponentialMap {
+            el.orientation
+                .par_iter_mut()
+                .zip(el.angular_velocity.par_iter())
+                .for_each(|(q, w)| *q = UnitQuaternion::from_scaled_axis(w * dt) * *q);
+        }
+        self.step += 1;
+        self.evaluate(el, field)?;
+        self.kick(el);
+        self.constrain(el);
+        self.check(el)
+    }
+
+    /// Stops on a non-finite value or a kinetic energy above the ceiling.
+    fn check(&self, el: &Elements) -> Result<(), Instability> {
+        let bad = (0..el.len()).into_par_iter().find_first(|&i| {
+            !(el.position[i].iter().all(|v| v.is_finite())
+                && el.velocity[i].iter().all(|v| v.is_finite())
+                && el.angular_velocity[i].iter().all(|v| v.is_finite())
+                && el.orientation[i].coords.iter().all(|v| v.is_finite()))
+        });
+        if let Some(i) = bad {
+            let quantity = if !el.position[i].iter().all(|v| v.is_finite()) {
+                "position"
+            } else if !el.velocity[i].iter().all(|v| v.is_finite()) {
+                "velocity"
+            } else if !el.angular_velocity[i].iter().all(|v| v.is_finite()) {
+                "angular velocity"
+            } else {
+                "orientation"
+            };
+            return Err(Instability::NotFinite {
+                step: self.step,
+                element: i,
+                quantity,
+            });
+        }
+        if let Some(ceiling) = self.energy_ceiling {
+            let (et, er) = el.kinetic_energy();
+            if et + er > ceiling {
+                let (element, speed) = el
+                    .velocity
+                    .iter()
+                    .enumerate()
+                    .map(|(i, v)| (i, v.norm()))
+                    .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+                return Err(Instability::Runaway {
+                    step: self.step,
+                    element,
+                    energy: et + er,
+                    ceiling,
+                    speed,
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The load after damping, given the velocity it acts on and the inertia.
+#[inline]
+fn damped(d: Damping, f: Vector3<f64>, v: Vector3<f64>, inertia: f64) -> Vector3<f64> {
+    match d {
+        Damping::None => f,
+        Damping::LocalNonViscous { coefficient } => {
+            Vector3::from_fn(|k, _| f[k] - coefficient * f[k].abs() * sign(v[k]))
+        }
+        Damping::Viscous { rate } => f - v * (rate * inertia),
+    }
+}
+
+#[inline]
+fn sign(x: f64) -> f64 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}

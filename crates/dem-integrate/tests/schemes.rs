@@ -1,0 +1,224 @@
+//! Time integration against exact solutions: constant force, free rotation,
+//! oscillators (convergence order), damping decay, conditions.
+
+use dem_integrate::{
+    Condition, ConditionKind, Damping, Elements, ForceField, Integrator, RotationScheme,
+};
+use nalgebra::{UnitQuaternion, Vector3};
+
+struct NoLoad;
+impl ForceField for NoLoad {
+    fn loads(
+        &mut self,
+        _: &Elements,
+        f: &mut [Vector3<f64>],
+        t: &mut [Vector3<f64>],
+    ) -> Result<(), String> {
+        f.iter_mut().for_each(|v| *v = Vector3::zeros());
+        t.iter_mut().for_each(|v| *v = Vector3::zeros());
+        Ok(())
+    }
+}
+
+/// A linear spring to the origin and a torsional spring to the identity.
+struct Springs {
+    k: f64,
+    kappa: f64,
+}
+impl ForceField for Springs {
+    fn loads(
+        &mut self,
+        el: &Elements,
+        f: &mut [Vector3<f64>],
+        t: &mut [Vector3<f64>],
+    ) -> Result<(), String> {
+        for i in 0..el.len() {
+            f[i] = -self.k * el.position[i];
+            t[i] = -self.kappa * el.orientation[i].scaled_axis();
+        }
+        Ok(())
+    }
+}
+
+fn one(mass: f64, inertia: f64) -> Elements {
+    let mut e = Elements::spheres(&[Vector3::zeros()], &[1.0], 1.0);
+    e.mass[0] = mass;
+    e.inertia[0] = inertia;
+    e
+}
+
+const SCHEMES: [RotationScheme; 2] = [
+    RotationScheme::QuaternionVerlet,
+    RotationScheme::ExponentialMap,
+];
+
+#[test]
+fn constant_force_is_integrated_exactly() {
+    // Verlet is exact for constant acceleration: x = F t^2 / (2 m).
+    let mut el = one(2.0, 1.0);
+    let f = Vector3::new(1.0, -2.0, 0.5);
+    let mut it = Integrator::new(1e-3, RotationScheme::default());
+    it.conditions
+        .push(Condition::new(vec![0], ConditionKind::Force(f)));
+    it.initialize(&mut el, &mut NoLoad).unwrap();
+    for _ in 0..1000 {
+        it.step(&mut el, &mut NoLoad).unwrap();
+    }
+    let exact = f / 2.0 * 0.5;
+    assert!((el.position[0] - exact).norm() < 1e-12 * exact.norm());
+    assert!((el.velocity[0] - f / 2.0).norm() < 1e-12 * f.norm());
+}
+
+#[test]
+fn free_rotation_is_exact_with_the_exponential_map_and_second_order_with_eq6() {
+    let w = Vector3::new(3.0, -1.0, 2.0);
+    let exact = UnitQuaternion::from_scaled_axis(w * 1.0);
+    let error = |scheme: RotationScheme, steps: usize| {
+        let mut el = one(1.0, 1.0);
+        el.angular_velocity[0] = w;
+        let mut it = Integrator::new(1.0 / steps as f64, scheme);
+        it.initialize(&mut el, &mut NoLoad).unwrap();
+        for _ in 0..steps {
+            it.step(&mut el, &mut NoLoad).unwrap();
+        }
+        assert!(
+            (el.angular_velocity[0] - w).norm() < 1e-12,
+            "no torque, constant spin"
+        );
+        el.orientation[0].angle_to(&exact)
+    };
+    assert!(error(RotationScheme::ExponentialMap, 1000) < 1e-11);
+    let (e1, e2) = (
+        error(RotationScheme::QuaternionVerlet, 1000),
+        error(RotationScheme::QuaternionVerlet, 2000),
+    );
+    let order = (e1 / e2).log2();
+    assert!(
+        (1.8..2.3).contains(&order),
+        "Eq. 6 free-rotation order {order} ({e1:e}, {e2:e})"
+    );
+}
+
+/// Both the translational and the torsional oscillator converge at second order in
+/// dt with both schemes: the error after one period at dt and dt/2 has a ratio of 4.
+#[test]
+fn oscillators_converge_at_second_order() {
+    let (k, kappa, m, inertia) = (4.0, 9.0, 1.0, 1.0);
+    let (x0, th0) = (Vector3::new(0.1, 0.0, 0.0), Vector3::new(0.0, 0.0, 0.2));
+    let t_end = 2.0;
+    for scheme in SCHEMES {
+        let run = |steps: usize| {
+            let mut el = one(m, inertia);
+            el.position[0] = x0;
+            el.orientation[0] = UnitQuaternion::from_scaled_axis(th0);
+            let mut f = Springs { k, kappa };
+            let mut it = Integrator::new(t_end / steps as f64, scheme);
+            it.initialize(&mut el, &mut f).unwrap();
+            for _ in 0..steps {
+                it.step(&mut el, &mut f).unwrap();
+            }
+            let x_exact = x0 * ((k / m).sqrt() * t_end).cos();
+            // A rotation about a fixed axis: a scalar oscillator in the angle.
+            let th_exact = th0 * ((kappa / inertia).sqrt() * t_end).cos();
+            (
+                (el.position[0] - x_exact).norm(),
+                (el.orientation[0].scaled_axis() - th_exact).norm(),
+            )
+        };
+        let (a, b) = (run(400), run(800));
+        let (order_x, order_r) = ((a.0 / b.0).log2(), (a.1 / b.1).log2());
+        assert!(
+            (1.9..2.1).contains(&order_x),
+            "{scheme:?}: translation order {order_x}"
+        );
+        assert!(
+            (1.8..2.2).contains(&order_r),
+            "{scheme:?}: rotation order {order_r}"
+        );
+    }
+}
+
+#[test]
+fn viscous_damping_decays_exponentially() {
+    let rate = 5.0;
+    let mut el = one(3.0, 2.0);
+    el.velocity[0] = Vector3::new(1.0, 0.0, 0.0);
+    el.angular_velocity[0] = Vector3::new(0.0, 2.0, 0.0);
+    let mut it = Integrator::new(1e-4, RotationScheme::default());
+    it.damping = Damping::Viscous { rate };
+    it.initialize(&mut el, &mut NoLoad).unwrap();
+    for _ in 0..2000 {
+        it.step(&mut el, &mut NoLoad).unwrap();
+    }
+    let decay = (-rate * 0.2f64).exp();
+    // Verlet with velocity-dependent force: O(dt) error, 1e-4 here.
+    assert!((el.velocity[0].x - decay).abs() < 1e-3 * decay);
+    assert!((el.angular_velocity[0].y - 2.0 * decay).abs() < 2e-3 * decay);
+}
+
+#[test]
+fn kinematic_conditions_hold() {
+    let mut el = Elements::spheres(
+        &[Vector3::zeros(), Vector3::x(), Vector3::y()],
+        &[0.1; 3],
+        1000.0,
+    );
+    el.velocity[0] = Vector3::new(1.0, 1.0, 1.0);
+    let v = Vector3::new(0.0, 0.5, 0.0);
+    let w = Vector3::new(0.0, 0.0, 3.0);
+    let mut it = Integrator::new(1e-3, RotationScheme::default());
+    it.conditions = vec![
+        Condition::new(vec![0], ConditionKind::Fixed),
+        Condition::new(vec![1], ConditionKind::Velocity(v)),
+        Condition::new(vec![2], ConditionKind::AngularVelocity(w)),
+    ];
+    let mut f = Springs {
+        k: 10.0,
+        kappa: 1.0,
+    };
+    it.initialize(&mut el, &mut f).unwrap();
+    for _ in 0..1000 {
+        it.step(&mut el, &mut f).unwrap();
+    }
+    assert_eq!(el.position[0], Vector3::zeros(), "fixed");
+    assert!(
+        (el.position[1] - (Vector3::x() + v)).norm() < 1e-12,
+        "imposed velocity for 1 s"
+    );
+    assert!((el.angular_velocity[2] - w).norm() < 1e-15);
+    assert!(
+        (el.orientation[2].angle() - 3.0).abs() < 1e-9,
+        "imposed spin for 1 s"
+    );
+}
+
+#[test]
+fn a_non_finite_load_stops_with_a_diagnostic() {
+    struct Bad;
+    impl ForceField for Bad {
+        fn loads(
+            &mut self,
+            el: &Elements,
+            f: &mut [Vector3<f64>],
+            t: &mut [Vector3<f64>],
+        ) -> Result<(), String> {
+            for i in 0..el.len() {
+                f[i] = if i == 2 {
+                    Vector3::new(f64::NAN, 0.0, 0.0)
+                } else {
+                    Vector3::zeros()
+                };
+                t[i] = Vector3::zeros();
+            }
+            Ok(())
+        }
+    }
+    let mut el = Elements::spheres(
+        &[Vector3::zeros(), Vector3::x(), Vector3::y()],
+        &[0.1; 3],
+        1000.0,
+    );
+    let it = Integrator::new(1e-3, RotationScheme::default());
+    let err = it.initialize(&mut el, &mut Bad).unwrap_err();
+    assert_eq!(err.to_string(), "step 0: element 2: force is not finite");
+}
