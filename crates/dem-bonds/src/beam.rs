@@ -134,11 +134,13 @@ impl BeamLoads {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum RotationMeasure {
     /// `a k`, the rotation vector: exact at any angle (atan2), three atan2 per bond.
-    #[default]
     Exact,
     /// `2 sin(a/2) k`, the vector part of the rotation quaternion doubled: no
     /// transcendental call. Relative error `a^2/24`: 0.1 % at 9 degrees, 1 % at 28,
-    /// 10 % at 90; it saturates at 2 (a half turn) instead of growing.
+    /// 10 % at 90; it saturates at 2 (a half turn) instead of growing. The default:
+    /// 1.5 times faster (docs/bonds.md), and below 10 degrees, where a linear
+    /// Euler-Bernoulli beam is valid at all, it differs from `Exact` by under 0.13 %.
+    #[default]
     HalfAngleSine,
 }
 
@@ -167,7 +169,7 @@ impl RotationMeasure {
 }
 
 /// The beam's deformation from the element positions and orientations, end
-/// rotations measured exactly ([`RotationMeasure::Exact`]).
+/// rotations measured exactly ([`RotationMeasure::Exact`]), for analysis.
 pub fn strain(
     section: &BeamSection,
     frames: &EndFrames,
@@ -177,6 +179,19 @@ pub fn strain(
     q2: &UnitQuaternion<f64>,
 ) -> Result<BeamStrain, BondError> {
     strain_with(RotationMeasure::Exact, section, frames, p1, q1, p2, q2)
+}
+
+/// The images of `e_x` and `e_y` under `q`: the first two columns of its rotation
+/// matrix, read off the components (cheaper than rotating two vectors).
+#[inline]
+fn frame_axes(q: &UnitQuaternion<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    let (w, x, y, z) = (q.w, q.i, q.j, q.k);
+    let (xx, yy, zz) = (x * x, y * y, z * z);
+    let (xy, xz, yz, wx, wy, wz) = (x * y, x * z, y * z, w * x, w * y, w * z);
+    (
+        Vector3::new(1.0 - 2.0 * (yy + zz), 2.0 * (xy + wz), 2.0 * (xz - wy)),
+        Vector3::new(2.0 * (xy - wz), 1.0 - 2.0 * (xx + zz), 2.0 * (yz + wx)),
+    )
 }
 
 /// Undoes the minimal rotation taking the chord `x` to the section normal `a`
@@ -218,10 +233,8 @@ pub fn strain_with(
         return Err(BondError::Coincident { distance: length });
     }
     let x = d / length;
-    let e1 = q1 * frames.end1;
-    let e2 = q2 * frames.end2;
-    let (a1, b1) = (e1 * Vector3::x(), e1 * Vector3::y());
-    let (a2, b2) = (e2 * Vector3::x(), e2 * Vector3::y());
+    let (a1, b1) = frame_axes(&(q1 * frames.end1));
+    let (a2, b2) = frame_axes(&(q2 * frames.end2));
     let (w1, c1) = (x.cross(&a1), x.dot(&a1));
     let (w2, c2) = (x.cross(&a2), x.dot(&a2));
     // Reference directions with each swing undone: both across the chord.
