@@ -4,7 +4,7 @@
 //! slightly deformed; one and two threads. Throughput is in bond updates per second.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use dem_bonds::{BeamBonds, BeamLoads, BeamSection, RotationMeasure};
+use dem_bonds::{BeamBonds, BeamLoads, RotationMeasure};
 use dem_geometry::{BondParams, Domain, PackingParams, create_bonds, pack};
 use nalgebra::{UnitQuaternion, Vector3};
 
@@ -14,15 +14,17 @@ fn sample(n: usize) -> (Vec<Vector3<f64>>, Vec<UnitQuaternion<f64>>, BeamBonds) 
     let p = pack(&params).unwrap();
     let b = create_bonds(&p.positions, &p.radii, &BondParams::default()).unwrap();
     let mut q = vec![UnitQuaternion::identity(); n];
-    let sections = b
-        .pairs
-        .iter()
-        .zip(&b.rest_length)
-        .map(|(&[i, j], &l)| {
-            BeamSection::new(l, p.radii[i as usize], p.radii[j as usize], 0.6, 129e9, 0.3)
-        })
-        .collect();
-    let bonds = BeamBonds::create(&b.pairs, sections, &p.positions, &q).unwrap();
+    let bonds = BeamBonds::with_material(
+        &b.pairs,
+        &b.rest_length,
+        &p.radii,
+        0.6,
+        129e9,
+        0.3,
+        &p.positions,
+        &q,
+    )
+    .unwrap();
     let mut x = p.positions;
     for (k, (p, o)) in x.iter_mut().zip(q.iter_mut()).enumerate() {
         let s = (k as f64 * 0.618_033_988_75).fract() - 0.5;

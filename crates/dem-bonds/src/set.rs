@@ -61,6 +61,36 @@ impl BeamBonds {
         })
     }
 
+    /// Bonds of one material between elements of the given radii: each section is
+    /// `BeamSection::new(rest_length, r_i, r_j, r_tilde, young, poisson)`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn with_material(
+        pairs: &[[u32; 2]],
+        rest_length: &[f64],
+        radii: &[f64],
+        r_tilde: f64,
+        young: f64,
+        poisson: f64,
+        positions: &[Vector3<f64>],
+        orientations: &[UnitQuaternion<f64>],
+    ) -> Result<Self, BondError> {
+        let sections = pairs
+            .iter()
+            .zip(rest_length)
+            .map(|(&[i, j], &l)| {
+                BeamSection::new(
+                    l,
+                    radii[i as usize],
+                    radii[j as usize],
+                    r_tilde,
+                    young,
+                    poisson,
+                )
+            })
+            .collect();
+        Self::create(pairs, sections, positions, orientations)
+    }
+
     pub fn len(&self) -> usize {
         self.pairs.len()
     }

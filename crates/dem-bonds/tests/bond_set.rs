@@ -1,7 +1,7 @@
 //! A whole bonded sample: the set's loads obey Newton's third law in total, and the
 //! force loop gives the same bits on 1 and 2 threads.
 
-use dem_bonds::{BeamBonds, BeamLoads, BeamSection};
+use dem_bonds::{BeamBonds, BeamLoads};
 use dem_geometry::{BondParams, Domain, PackingParams, create_bonds, pack};
 use nalgebra::{UnitQuaternion, Vector3};
 
@@ -11,15 +11,17 @@ fn sample(n: usize) -> (Vec<Vector3<f64>>, Vec<UnitQuaternion<f64>>, BeamBonds) 
     let p = pack(&params).unwrap();
     let b = create_bonds(&p.positions, &p.radii, &BondParams::default()).unwrap();
     let q = vec![UnitQuaternion::identity(); n];
-    let sections = b
-        .pairs
-        .iter()
-        .zip(&b.rest_length)
-        .map(|(&[i, j], &l)| {
-            BeamSection::new(l, p.radii[i as usize], p.radii[j as usize], 0.6, 129e9, 0.3)
-        })
-        .collect();
-    let bonds = BeamBonds::create(&b.pairs, sections, &p.positions, &q).unwrap();
+    let bonds = BeamBonds::with_material(
+        &b.pairs,
+        &b.rest_length,
+        &p.radii,
+        0.6,
+        129e9,
+        0.3,
+        &p.positions,
+        &q,
+    )
+    .unwrap();
     (p.positions, q, bonds)
 }
 

@@ -1,7 +1,7 @@
 //! A bonded silica sample and its beam force field, for the integration tests.
 #![allow(dead_code)]
 
-use dem_bonds::{BeamBonds, BeamLoads, BeamSection, strain_with};
+use dem_bonds::{BeamBonds, BeamLoads, strain_with};
 use dem_geometry::{BondParams, Domain, PackingParams, create_bonds, pack};
 use dem_integrate::{BondStiffness, Elements, ForceField};
 use nalgebra::Vector3;
@@ -104,15 +104,17 @@ pub fn silica_sample_chi(n: usize, diameter: f64, chi: f64) -> (Elements, BeamFi
     let p = pack(&params).unwrap();
     let b = create_bonds(&p.positions, &p.radii, &BondParams::default()).unwrap();
     let el = Elements::spheres(&p.positions, &p.radii, 2200.0 / 0.68);
-    let sections = b
-        .pairs
-        .iter()
-        .zip(&b.rest_length)
-        .map(|(&[i, j], &l)| {
-            BeamSection::new(l, p.radii[i as usize], p.radii[j as usize], 0.6, 129e9, 0.3)
-        })
-        .collect();
-    let bonds = BeamBonds::create(&b.pairs, sections, &el.position, &el.orientation).unwrap();
+    let bonds = BeamBonds::with_material(
+        &b.pairs,
+        &b.rest_length,
+        &p.radii,
+        0.6,
+        129e9,
+        0.3,
+        &el.position,
+        &el.orientation,
+    )
+    .unwrap();
     let incidence = bonds.incidence(el.len());
     (
         el,
