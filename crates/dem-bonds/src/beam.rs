@@ -161,6 +161,16 @@ impl RotationMeasure {
         }
     }
 
+    /// `angle(s, c) / s` for `s > 0`: the factor that turns `sin(a) k` into the
+    /// measured rotation vector, without the division for the half-angle measure.
+    #[inline]
+    fn per_sine(self, s: f64, c: f64) -> f64 {
+        match self {
+            RotationMeasure::HalfAngleSine if c > 0.0 => (2.0 / (1.0 + c)).sqrt(),
+            _ => self.angle(s, c) / s,
+        }
+    }
+
     /// The same for a signed angle with sine `s` (any sign) and cosine `c`.
     #[inline]
     fn signed_angle(self, s: f64, c: f64) -> f64 {
@@ -232,7 +242,7 @@ pub fn strain_with(
     if !(length.is_finite() && length > 1e-12 * section.rest_length.abs().max(f64::MIN_POSITIVE)) {
         return Err(BondError::Coincident { distance: length });
     }
-    let x = d / length;
+    let x = d * length.recip();
     let (a1, b1) = frame_axes(&(q1 * frames.end1));
     let (a2, b2) = frame_axes(&(q2 * frames.end2));
     let (w1, c1) = (x.cross(&a1), x.dot(&a1));
@@ -244,8 +254,9 @@ pub fn strain_with(
     // y halfway (in twist) between the ends, the bisector of r1 and r2: objective
     // and symmetric in 1 <-> 2. At a half-turn twist, a quarter turn from r1.
     let sum = r1 + r2;
-    let y = if sum.norm_squared() > 1e-24 {
-        sum.normalize()
+    let n2 = sum.norm_squared();
+    let y = if n2 > 1e-24 {
+        sum * n2.sqrt().recip()
     } else {
         x.cross(&r1).normalize()
     };
@@ -253,7 +264,7 @@ pub fn strain_with(
     let bend = |w: &Vector3<f64>, c: f64, b: &Vector3<f64>| {
         let s = w.norm();
         if s > 1e-300 {
-            w * (measure.angle(s, c) / s)
+            w * measure.per_sine(s, c)
         } else if c < 0.0 {
             b * measure.angle(0.0, c)
         } else {
@@ -282,15 +293,15 @@ pub fn strain_with(
 /// to `O(dl / l)`.
 #[inline]
 pub fn loads(section: &BeamSection, s: &BeamStrain) -> BeamLoads {
-    let l = section.rest_length;
+    let inv_l = section.rest_length.recip();
     let e = section.young;
     let ei = e * section.inertia();
-    let axial = e * section.area() * s.dl / l;
+    let axial = e * section.area() * s.dl * inv_l;
     let (t1, t2) = (&s.theta1, &s.theta2);
-    let shear = 6.0 * ei / (l * s.length);
+    let shear = 6.0 * ei * inv_l / s.length;
     let f1 = s.x * axial + (s.y * -(t2.z + t1.z) + s.z * (t2.y + t1.y)) * shear;
-    let torsion = section.shear_modulus() * section.polar_inertia() * s.twist() / l;
-    let b = 2.0 * ei / l;
+    let torsion = section.shear_modulus() * section.polar_inertia() * s.twist() * inv_l;
+    let b = 2.0 * ei * inv_l;
     let t1w = s.x * torsion - (s.y * (t2.y + 2.0 * t1.y) + s.z * (t2.z + 2.0 * t1.z)) * b;
     let t2w = -s.x * torsion - (s.y * (2.0 * t2.y + t1.y) + s.z * (2.0 * t2.z + t1.z)) * b;
     BeamLoads {
