@@ -320,5 +320,21 @@ pub fn beam_loads(
     p2: &Vector3<f64>,
     q2: &UnitQuaternion<f64>,
 ) -> Result<BeamLoads, BondError> {
-    Ok(loads(section, &strain(section, frames, p1, q1, p2, q2)?))
+    beam_loads_with(RotationMeasure::Exact, section, frames, p1, q1, p2, q2)
+}
+
+/// [`strain_with`] then [`loads`].
+pub fn beam_loads_with(
+    measure: RotationMeasure,
+    section: &BeamSection,
+    frames: &EndFrames,
+    p1: &Vector3<f64>,
+    q1: &UnitQuaternion<f64>,
+    p2: &Vector3<f64>,
+    q2: &UnitQuaternion<f64>,
+) -> Result<BeamLoads, BondError> {
+    Ok(loads(
+        section,
+        &strain_with(measure, section, frames, p1, q1, p2, q2)?,
+    ))
 }

@@ -10,8 +10,8 @@ pub mod beam;
 pub mod set;
 
 pub use beam::{
-    BeamLoads, BeamSection, BeamStrain, EndFrames, RotationMeasure, beam_loads, loads, strain,
-    strain_with,
+    BeamLoads, BeamSection, BeamStrain, EndFrames, RotationMeasure, beam_loads, beam_loads_with,
+    loads, strain, strain_with,
 };
 pub use set::BeamBonds;
 

@@ -2,7 +2,8 @@
 //! random geometries, radii, orientations and rotations.
 
 use dem_bonds::{
-    BeamLoads, BeamSection, BondError, EndFrames, RotationMeasure, loads, strain, strain_with,
+    BeamLoads, BeamSection, BondError, EndFrames, RotationMeasure, beam_loads_with, strain,
+    strain_with,
 };
 use nalgebra::{UnitQuaternion, Vector3};
 use proptest::prelude::*;
@@ -12,21 +13,6 @@ fn measure() -> impl Strategy<Value = RotationMeasure> {
         Just(RotationMeasure::Exact),
         Just(RotationMeasure::HalfAngleSine)
     ]
-}
-
-fn beam_loads_m(
-    m: RotationMeasure,
-    section: &BeamSection,
-    frames: &EndFrames,
-    p1: &Vector3<f64>,
-    q1: &UnitQuaternion<f64>,
-    p2: &Vector3<f64>,
-    q2: &UnitQuaternion<f64>,
-) -> BeamLoads {
-    loads(
-        section,
-        &strain_with(m, section, frames, p1, q1, p2, q2).unwrap(),
-    )
 }
 
 fn vec3(range: f64) -> impl Strategy<Value = Vector3<f64>> {
@@ -121,7 +107,7 @@ proptest! {
         let p2 = pair.p2 + u * l0 * 100.0;
         let q1 = UnitQuaternion::from_scaled_axis(w1) * pair.q1;
         let q2 = UnitQuaternion::from_scaled_axis(w2) * pair.q2;
-        let l = beam_loads_m(m, &pair.section, &frames, &pair.p1, &q1, &p2, &q2);
+        let l = beam_loads_with(m, &pair.section, &frames, &pair.p1, &q1, &p2, &q2).unwrap();
         let (fs, ts) = scales(&pair.section);
         let f2 = l.f2();
         let moment = l.t1 + l.t2 + (pair.p1 - o).cross(&l.f1) + (p2 - o).cross(&f2);
@@ -139,7 +125,7 @@ proptest! {
         for r in [r1, r2, r1 * r2, r2 * r1 * r2] {
             let c = (pair.p1 + pair.p2) / 2.0;
             let move_point = |p: &Vector3<f64>| r * (p - c) + c + t;
-            let l = beam_loads_m(m, &pair.section, &frames, &move_point(&pair.p1), &(r * pair.q1), &move_point(&pair.p2), &(r * pair.q2));
+            let l = beam_loads_with(m, &pair.section, &frames, &move_point(&pair.p1), &(r * pair.q1), &move_point(&pair.p2), &(r * pair.q2)).unwrap();
             assert_zero(&l, &pair.section, 1e-9)?;
         }
     }
@@ -153,8 +139,8 @@ proptest! {
         let p2 = pair.p2 + u * pair.section.rest_length * 100.0;
         let q1 = UnitQuaternion::from_scaled_axis(w1) * pair.q1;
         let q2 = UnitQuaternion::from_scaled_axis(w2) * pair.q2;
-        let a = beam_loads_m(m, &pair.section, &frames, &pair.p1, &q1, &p2, &q2);
-        let b = beam_loads_m(m, &pair.section, &swapped, &p2, &q2, &pair.p1, &q1);
+        let a = beam_loads_with(m, &pair.section, &frames, &pair.p1, &q1, &p2, &q2).unwrap();
+        let b = beam_loads_with(m, &pair.section, &swapped, &p2, &q2, &pair.p1, &q1).unwrap();
         let (fs, ts) = scales(&pair.section);
         prop_assert!((a.f1 - b.f2()).norm() <= 1e-9 * fs, "force on element 1 differs: {} vs {}", a.f1, b.f2());
         prop_assert!((a.t1 - b.t2).norm() <= 1e-9 * ts);
@@ -191,7 +177,7 @@ proptest! {
         let p2 = pair.p1 + (pair.p2 - pair.p1) * squeeze;
         let q1 = UnitQuaternion::from_scaled_axis(w1) * pair.q1;
         let q2 = UnitQuaternion::from_scaled_axis(w2) * pair.q2;
-        let l = beam_loads_m(m, &section, &frames, &pair.p1, &q1, &p2, &q2);
+        let l = beam_loads_with(m, &section, &frames, &pair.p1, &q1, &p2, &q2).unwrap();
         prop_assert!(l.f1.iter().chain(l.t1.iter()).chain(l.t2.iter()).all(|v| v.is_finite()));
         if squeeze < 0.999 {
             // Compressed: the axial force pushes element 1 away from element 2.
