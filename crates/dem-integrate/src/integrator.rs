@@ -129,12 +129,14 @@ impl Integrator {
         }
     }
 
-    /// Computes the loads of the initial state; call once before stepping.
+    /// Imposes the kinematic conditions on the initial velocities, then computes the
+    /// initial loads; call once before stepping.
     pub fn initialize(
         &self,
         el: &mut Elements,
         field: &mut impl ForceField,
     ) -> Result<(), Instability> {
+        self.constrain(el);
         self.evaluate(el, field)
     }
 
@@ -201,6 +203,21 @@ impl Integrator {
             });
     }
 
+    /// Which elements have their rotation prescribed; `None` when none has.
+    fn prescribed_rotation(&self, n: usize) -> Option<Vec<bool>> {
+        let mut mask: Option<Vec<bool>> = None;
+        for c in &self.conditions {
+            if matches!(
+                c.kind,
+                ConditionKind::Fixed | ConditionKind::AngularVelocity(_)
+            ) {
+                let m = mask.get_or_insert_with(|| vec![false; n]);
+                c.elements.iter().for_each(|&i| m[i as usize] = true);
+            }
+        }
+        mask
+    }
+
     /// Imposes the kinematic conditions on velocities.
     fn constrain(&self, el: &mut Elements) {
         for c in &self.conditions {
@@ -227,7 +244,9 @@ impl Integrator {
     ) -> Result<(), Instability> {
         let dt = self.dt;
         if self.rotation == RotationScheme::QuaternionVerlet {
-            // Eq. 6 needs w(t) and dw/dt(t): before the kick.
+            // Eq. 6 needs w(t) and dw/dt(t): before the kick. Elements whose rotation
+            // is prescribed (fixed, imposed spin) have no angular acceleration.
+            let prescribed = self.prescribed_rotation(el.len());
             let damping = self.damping;
             el.orientation
                 .par_chunks_mut(CHUNK)
@@ -236,7 +255,11 @@ impl Integrator {
                     for (k, q) in qs.iter_mut().enumerate() {
                         let i = c * CHUNK + k;
                         let w = el.angular_velocity[i];
-                        let alpha = damped(damping, el.torque[i], w, el.inertia[i]) / el.inertia[i];
+                        let alpha = if prescribed.as_ref().is_some_and(|p| p[i]) {
+                            Vector3::zeros()
+                        } else {
+                            damped(damping, el.torque[i], w, el.inertia[i]) / el.inertia[i]
+                        };
                         let qv = q.into_inner();
                         let wq = Quaternion::from_imag(w) * qv;
                         let d1 = wq * 0.5;

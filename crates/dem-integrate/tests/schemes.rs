@@ -158,38 +158,52 @@ fn viscous_damping_decays_exponentially() {
 
 #[test]
 fn kinematic_conditions_hold() {
-    let mut el = Elements::spheres(
-        &[Vector3::zeros(), Vector3::x(), Vector3::y()],
-        &[0.1; 3],
-        1000.0,
-    );
-    el.velocity[0] = Vector3::new(1.0, 1.0, 1.0);
-    let v = Vector3::new(0.0, 0.5, 0.0);
-    let w = Vector3::new(0.0, 0.0, 3.0);
-    let mut it = Integrator::new(1e-3, RotationScheme::default());
-    it.conditions = vec![
-        Condition::new(vec![0], ConditionKind::Fixed),
-        Condition::new(vec![1], ConditionKind::Velocity(v)),
-        Condition::new(vec![2], ConditionKind::AngularVelocity(w)),
-    ];
-    let mut f = Springs {
-        k: 10.0,
-        kappa: 1.0,
-    };
-    it.initialize(&mut el, &mut f).unwrap();
-    for _ in 0..1000 {
-        it.step(&mut el, &mut f).unwrap();
+    for scheme in SCHEMES {
+        let mut el = Elements::spheres(
+            &[Vector3::zeros(), Vector3::x(), Vector3::y()],
+            &[0.1; 3],
+            1000.0,
+        );
+        el.velocity[0] = Vector3::new(1.0, 1.0, 1.0);
+        // Start away from the springs' rest so that every element feels a load.
+        el.orientation = vec![UnitQuaternion::from_scaled_axis(Vector3::new(0.3, 0.0, 0.1)); 3];
+        let q0 = el.orientation[0];
+        let v = Vector3::new(0.0, 0.5, 0.0);
+        let w = Vector3::new(0.0, 0.0, 3.0);
+        let mut it = Integrator::new(1e-3, scheme);
+        it.conditions = vec![
+            Condition::new(vec![0], ConditionKind::Fixed),
+            Condition::new(vec![1], ConditionKind::Velocity(v)),
+            Condition::new(vec![2], ConditionKind::AngularVelocity(w)),
+        ];
+        let mut f = Springs {
+            k: 10.0,
+            kappa: 1.0,
+        };
+        it.initialize(&mut el, &mut f).unwrap();
+        for _ in 0..1000 {
+            it.step(&mut el, &mut f).unwrap();
+        }
+        assert_eq!(el.position[0], Vector3::zeros(), "{scheme:?}: fixed");
+        assert!(
+            el.orientation[0].angle_to(&q0) < 1e-14,
+            "{scheme:?}: fixed, no rotation"
+        );
+        assert!(
+            (el.position[1] - (Vector3::x() + v)).norm() < 1e-12,
+            "{scheme:?}: imposed velocity for 1 s"
+        );
+        assert!((el.angular_velocity[2] - w).norm() < 1e-15);
+        let spun = UnitQuaternion::from_scaled_axis(w * 1.0) * q0;
+        // Exact with the exponential map; Eq. 6 is second order in w dt.
+        let tol = if scheme == RotationScheme::ExponentialMap {
+            1e-12
+        } else {
+            1e-5
+        };
+        let err = el.orientation[2].angle_to(&spun);
+        assert!(err < tol, "{scheme:?}: imposed spin for 1 s, error {err:e}");
     }
-    assert_eq!(el.position[0], Vector3::zeros(), "fixed");
-    assert!(
-        (el.position[1] - (Vector3::x() + v)).norm() < 1e-12,
-        "imposed velocity for 1 s"
-    );
-    assert!((el.angular_velocity[2] - w).norm() < 1e-15);
-    assert!(
-        (el.orientation[2].angle() - 3.0).abs() < 1e-9,
-        "imposed spin for 1 s"
-    );
 }
 
 #[test]
