@@ -192,16 +192,15 @@ pub fn pack_observed(
     let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
     // Radii in units of r_mean, in [1 - chi, 1 + chi]; r_mean is then set from this
     // very sample so that the volume fraction is exact (to round-off) and every
-    // radius stays within the promised bounds. It differs from the expectation
-    // `params.mean_radius()` by O(1/n^2).
-    let radii = radii::stratified_uniform(n, params.chi, &mut rng);
+    // radius stays within the promised bounds. Stratification keeps it within
+    // O(n^-3/2) of the expectation `params.mean_radius()`.
+    let mut radii = radii::stratified_uniform(n, params.chi, &mut rng);
     let cube_sum: f64 = radii.iter().map(|r| r * r * r).sum();
     let r_mean = (params.volume_fraction * params.domain.volume()
         / (4.0 / 3.0 * std::f64::consts::PI * cube_sum))
         .cbrt();
     // Reduced units: lengths in mean radii.
     let domain = params.domain.scaled(1.0 / r_mean);
-    let mut radii = radii;
 
     let mut x: Vec<Vector3<f64>> = radii
         .iter()
