@@ -4,7 +4,7 @@
 //! slightly deformed; one and two threads. Throughput is in bond updates per second.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use dem_bonds::{BeamBonds, BeamLoads, RotationMeasure};
+use dem_bonds::{BeamBonds, BeamLoads, Isa, RotationMeasure};
 use dem_geometry::{BondParams, Domain, PackingParams, create_bonds, pack};
 use nalgebra::{UnitQuaternion, Vector3};
 
@@ -51,6 +51,19 @@ fn bench(c: &mut Criterion) {
         });
     }
     bonds.measure = RotationMeasure::default();
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    for isa in [Isa::Portable, Isa::Avx2, Isa::Avx512] {
+        if !isa.available() {
+            continue;
+        }
+        let mut loads: Vec<BeamLoads> = Vec::new();
+        g.bench_function(format!("bond_loads_{isa:?}_1_thread"), |b| {
+            b.iter(|| one.install(|| bonds.compute_on(isa, &x, &q, &mut loads).unwrap()))
+        });
+    }
     for threads in [1usize, 2] {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)

@@ -7,12 +7,14 @@
 //!   results that do not depend on the thread count.
 
 pub mod beam;
+mod lanes;
 pub mod set;
 
 pub use beam::{
     BeamLoads, BeamSection, BeamStrain, EndFrames, RotationMeasure, beam_loads, beam_loads_with,
     loads, strain, strain_with,
 };
+pub use lanes::Isa;
 pub use set::BeamBonds;
 
 /// What a bond evaluation can refuse.

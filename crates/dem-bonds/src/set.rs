@@ -5,7 +5,8 @@ use nalgebra::{UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
 use crate::BondError;
-use crate::beam::{BeamLoads, BeamSection, EndFrames, RotationMeasure, loads, strain_with};
+use crate::beam::{BeamLoads, BeamSection, EndFrames, RotationMeasure};
+use crate::lanes::{self, Isa};
 
 /// Bonds processed per parallel task; fixed so that results never depend on the
 /// thread count.
@@ -107,29 +108,31 @@ impl BeamBonds {
         orientations: &[UnitQuaternion<f64>],
         out: &mut Vec<BeamLoads>,
     ) -> Result<(), BondError> {
+        self.compute_on(Isa::best(), positions, orientations, out)
+    }
+
+    /// [`compute`](Self::compute) with the block kernel compiled for `isa` (for
+    /// benchmarks and tests: every `isa` gives bitwise the same loads). An `isa` this
+    /// processor lacks falls back to [`Isa::Portable`].
+    pub fn compute_on(
+        &self,
+        isa: Isa,
+        positions: &[Vector3<f64>],
+        orientations: &[UnitQuaternion<f64>],
+        out: &mut Vec<BeamLoads>,
+    ) -> Result<(), BondError> {
+        let isa = if isa.available() { isa } else { Isa::Portable };
         out.resize(self.len(), BeamLoads::default());
         let errors: Vec<Option<BondError>> = out
             .par_chunks_mut(CHUNK)
             .enumerate()
-            .map(|(c, chunk)| {
-                for (k, slot) in chunk.iter_mut().enumerate() {
-                    let b = c * CHUNK + k;
-                    let [i, j] = self.pairs[b];
-                    let (i_, j_) = (i as usize, j as usize);
-                    match strain_with(
-                        self.measure,
-                        &self.sections[b],
-                        &self.frames[b],
-                        &positions[i_],
-                        &orientations[i_],
-                        &positions[j_],
-                        &orientations[j_],
-                    ) {
-                        Ok(s) => *slot = loads(&self.sections[b], &s),
-                        Err(e) => return Some(locate(e, b, i, j)),
-                    }
+            .map(|(c, chunk)| match self.measure {
+                RotationMeasure::HalfAngleSine => {
+                    lanes::half_angle_sine(isa, self, positions, orientations, c * CHUNK, chunk)
                 }
-                None
+                RotationMeasure::Exact => chunk.iter_mut().enumerate().find_map(|(k, slot)| {
+                    lanes::scalar(self, positions, orientations, c * CHUNK + k, slot)
+                }),
             })
             .collect();
         match errors.into_iter().flatten().next() {
@@ -192,7 +195,7 @@ impl BeamBonds {
     }
 }
 
-fn locate(e: BondError, bond: usize, i: u32, j: u32) -> BondError {
+pub(crate) fn locate(e: BondError, bond: usize, i: u32, j: u32) -> BondError {
     match e {
         BondError::Coincident { distance } => BondError::CoincidentBond {
             bond,

@@ -1,7 +1,8 @@
-//! A whole bonded sample: the set's loads obey Newton's third law in total, and the
-//! force loop gives the same bits on 1 and 2 threads.
+//! A whole bonded sample: the set's loads obey Newton's third law in total, the
+//! force loop gives the same bits on 1 and 2 threads, and the block kernel gives the
+//! same bits on every instruction set and the scalar kernel's loads.
 
-use dem_bonds::{BeamBonds, BeamLoads};
+use dem_bonds::{BeamBonds, BeamLoads, Isa, RotationMeasure, beam_loads_with};
 use dem_geometry::{BondParams, Domain, PackingParams, create_bonds, pack};
 use nalgebra::{UnitQuaternion, Vector3};
 
@@ -117,4 +118,91 @@ fn a_coincident_bond_is_located() {
     let err = bonds.compute(&x, &q, &mut loads).unwrap_err();
     let msg = err.to_string();
     assert!(msg.contains(&format!("elements {i}, {j}")), "{msg}");
+}
+
+/// Every element rotated by up to `max_angle` (rad) about a pseudo-random axis.
+fn rotate(q: &mut [UnitQuaternion<f64>], max_angle: f64) {
+    for (k, o) in q.iter_mut().enumerate() {
+        let s = (k as f64 * 0.618_033_988_75).fract();
+        let t = (k as f64 * 0.414_213_562_37).fract() - 0.5;
+        let axis = Vector3::new(t, 1.0 - s, s - 0.5).normalize();
+        *o = UnitQuaternion::from_scaled_axis(axis * (max_angle * s)) * *o;
+    }
+}
+
+#[test]
+fn block_kernel_matches_the_scalar_kernel_bitwise_across_instruction_sets() {
+    let (mut x, mut q, bonds) = sample(3000);
+    deform(&mut x, &mut q, 1e-6);
+    // Up to 150 degrees: many swings and twists pass a quarter turn, so the block
+    // kernel's fall-back to the scalar kernel is exercised along with its fast path.
+    rotate(&mut q, 150f64.to_radians());
+    assert_eq!(bonds.measure, RotationMeasure::HalfAngleSine);
+    let mut reference: Vec<BeamLoads> = Vec::new();
+    bonds
+        .compute_on(Isa::Portable, &x, &q, &mut reference)
+        .unwrap();
+    let mut tested = 0;
+    for isa in [Isa::Avx2, Isa::Avx512] {
+        if !isa.available() {
+            continue;
+        }
+        tested += 1;
+        let mut loads = Vec::new();
+        bonds.compute_on(isa, &x, &q, &mut loads).unwrap();
+        let bits = |l: &BeamLoads| [l.f1, l.t1, l.t2].map(|v| v.map(f64::to_bits));
+        assert!(
+            loads
+                .iter()
+                .zip(&reference)
+                .all(|(a, b)| bits(a) == bits(b)),
+            "{isa:?} differs from Portable"
+        );
+    }
+    eprintln!("instruction sets compared with Portable: {tested}");
+    // Against the scalar kernel, bond by bond: the block kernel's formulas are the
+    // scalar ones with the branches resolved, so only round-off separates them (a few
+    // hundred operations, measured worst 3e-16; 1e-14 leaves a margin of 30). Scale:
+    // the force of a unit strain E S and its moment E S l.
+    let mut past_quarter_turn = 0;
+    let mut worst = 0f64;
+    for (b, l) in reference.iter().enumerate() {
+        let [i, j] = bonds.pairs[b].map(|e| e as usize);
+        let s = &bonds.sections[b];
+        let scalar = beam_loads_with(
+            RotationMeasure::HalfAngleSine,
+            s,
+            &bonds.frames[b],
+            &x[i],
+            &q[i],
+            &x[j],
+            &q[j],
+        )
+        .unwrap();
+        let fs = s.young * s.area();
+        let ts = fs * s.rest_length;
+        worst = worst
+            .max((l.f1 - scalar.f1).norm() / fs)
+            .max((l.t1 - scalar.t1).norm() / ts)
+            .max((l.t2 - scalar.t2).norm() / ts);
+        assert!((l.f1 - scalar.f1).norm() <= 1e-14 * fs, "bond {b} force");
+        assert!((l.t1 - scalar.t1).norm() <= 1e-14 * ts, "bond {b} torque 1");
+        assert!((l.t2 - scalar.t2).norm() <= 1e-14 * ts, "bond {b} torque 2");
+        let strain = dem_bonds::strain(s, &bonds.frames[b], &x[i], &q[i], &x[j], &q[j]).unwrap();
+        let quarter = std::f64::consts::FRAC_PI_2;
+        if strain.twist().abs() > quarter
+            || strain.theta1.yz().norm() > quarter
+            || strain.theta2.yz().norm() > quarter
+        {
+            past_quarter_turn += 1;
+        }
+    }
+    eprintln!(
+        "{past_quarter_turn} of {} bonds past a quarter turn; worst difference {worst:e}",
+        bonds.len()
+    );
+    assert!(
+        past_quarter_turn > bonds.len() / 20,
+        "only {past_quarter_turn} bonds past a quarter turn: the fall-back is not exercised"
+    );
 }
