@@ -9,7 +9,9 @@
 //!   whatever the thread count;
 //! - [`bonds`]: the cohesive bonds, pairs whose gap is below a cut-off chosen so the
 //!   mean coordination hits its target, with their rest lengths;
-//! - [`checks`]: homogeneity and isotropy measures, each with a documented threshold.
+//! - [`checks`]: homogeneity and isotropy measures, each with a documented threshold;
+//! - [`surface`]: the outer surface that carries a hydrostatic pressure and measures
+//!   the specimen volume.
 //!
 //! The crate knows nothing about files; `dem-cli` writes what it builds.
 
@@ -21,11 +23,13 @@ mod morton;
 pub mod pack;
 pub mod radii;
 pub mod stats;
+pub mod surface;
 
 pub use bonds::{BondParams, Bonds, create_bonds};
 pub use checks::{Check, Limit, QualityReport, inspect};
 pub use domain::Domain;
 pub use pack::{Packing, PackingParams, PackingStats, pack, pack_observed};
+pub use surface::Surface;
 
 /// What can go wrong building a domain. `key` names the parameter as it is spelled
 /// in a configuration file so that the caller can point at it.
