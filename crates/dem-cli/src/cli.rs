@@ -20,6 +20,9 @@ pub struct Cli {
     /// Print nothing but errors.
     #[arg(short, long, global = true)]
     pub quiet: bool,
+    /// Log what the run does on standard error (-v: stages, -vv: details).
+    #[arg(short, long, global = true, action = clap::ArgAction::Count)]
+    pub verbose: u8,
     #[command(subcommand)]
     pub command: Command,
 }
@@ -30,6 +33,38 @@ pub enum Command {
     Pack(Box<PackCmd>),
     /// Print the homogeneity and isotropy checks of a domain file; exit 1 if one fails.
     Inspect(InspectCmd),
+    /// Run a scene: build its pipeline, step it, write the HDF5 run file as it goes.
+    Run(RunCmd),
+    /// Check a scene without running it: the resolved pipeline, time step, step
+    /// count, memory and run-time estimates.
+    Check(CheckCmd),
+}
+
+#[derive(Debug, Args)]
+pub struct RunCmd {
+    /// Scene TOML file.
+    pub scene: PathBuf,
+    /// Output HDF5 file (overrides `output.file`).
+    #[arg(short, long, value_name = "FILE")]
+    pub output: Option<PathBuf>,
+    /// Continue the run in the output file from its last checkpoint.
+    #[arg(long)]
+    pub resume: bool,
+    /// Stop after this many steps (resumable with --resume).
+    #[arg(long, value_name = "STEPS")]
+    pub stop_after: Option<u64>,
+    /// Also write FILE.xdmf so that ParaView opens the frames.
+    #[arg(long)]
+    pub xdmf: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct CheckCmd {
+    /// Scene TOML file.
+    pub scene: PathBuf,
+    /// Output HDF5 file (overrides `output.file`).
+    #[arg(short, long, value_name = "FILE")]
+    pub output: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -84,8 +119,26 @@ pub struct InspectCmd {
     pub json: bool,
 }
 
-/// Runs the parsed command; returns the exit code (0 success, 1 failed checks).
+/// Raised by Ctrl-C; a run polls it between steps.
+pub static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Exit code of a run stopped by Ctrl-C (resumable), as a shell reports SIGINT.
+pub const EXIT_INTERRUPTED: i32 = 130;
+
+/// Runs the parsed command; returns the exit code (0 success, 1 failed checks,
+/// 130 a run stopped by Ctrl-C).
 pub fn run(cli: Cli) -> Result<i32, CliError> {
+    let level = match (cli.quiet, cli.verbose) {
+        (true, _) => tracing::Level::ERROR,
+        (false, 0) => tracing::Level::WARN,
+        (false, 1) => tracing::Level::INFO,
+        (false, _) => tracing::Level::DEBUG,
+    };
+    let _ = tracing_subscriber::fmt()
+        .with_max_level(level)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .try_init();
     if let Some(t) = cli.threads {
         if t == 0 {
             return Err(CliError::Input(
@@ -160,6 +213,34 @@ pub fn run(cli: Cli) -> Result<i32, CliError> {
                 eprintln!(
                     "warning: the compaction stopped at max_iterations before reaching force_tolerance"
                 );
+            }
+            Ok(0)
+        }
+        Command::Run(c) => {
+            let _ = ctrlc::set_handler(|| STOP.store(true, std::sync::atomic::Ordering::Relaxed));
+            let args = crate::run::RunArgs {
+                scene: c.scene,
+                output: c.output,
+                resume: c.resume,
+                stop_after: c.stop_after,
+                xdmf: c.xdmf,
+                progress: !cli.quiet && std::io::stderr().is_terminal(),
+                announce: !cli.quiet,
+            };
+            let o = crate::run::run_scene(&args, &STOP)?;
+            if !cli.quiet {
+                let _ = out.write_all(crate::run::summary(&o).as_bytes());
+            }
+            if o.interrupted && o.last_step < o.total_steps && args.stop_after.is_none() {
+                Ok(EXIT_INTERRUPTED)
+            } else {
+                Ok(0)
+            }
+        }
+        Command::Check(c) => {
+            let r = crate::run::check_scene(&c.scene, c.output.as_deref())?;
+            if !cli.quiet {
+                let _ = out.write_all(r.text().as_bytes());
             }
             Ok(0)
         }

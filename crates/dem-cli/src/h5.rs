@@ -93,7 +93,12 @@ struct DatasetSpec {
     data: Data,
     shape: Vec<u64>,
     attrs: Vec<(String, Attr)>,
+    /// Rank 1, chunked and unlimited, so that [`H5Editor::append`] can grow it.
+    extendable: bool,
 }
+
+/// Chunk length of extendable (time series) datasets.
+const SERIES_CHUNK: u64 = 1024;
 
 #[derive(Default)]
 struct GroupSpec {
@@ -160,6 +165,27 @@ impl H5Writer {
             data,
             shape: shape.iter().map(|&s| s as u64).collect(),
             attrs: attrs.into_iter().map(|(k, v)| (k.to_string(), v)).collect(),
+            extendable: false,
+        };
+        self.group_mut(group)
+            .datasets
+            .push((name.to_string(), spec));
+        self
+    }
+
+    /// Adds a rank-1 dataset that [`H5Editor::append`] can grow (a time series).
+    pub fn series(
+        &mut self,
+        group: &str,
+        name: &str,
+        data: Data,
+        attrs: Vec<(&str, Attr)>,
+    ) -> &mut Self {
+        let spec = DatasetSpec {
+            shape: vec![data.len() as u64],
+            data,
+            attrs: attrs.into_iter().map(|(k, v)| (k.to_string(), v)).collect(),
+            extendable: true,
         };
         self.group_mut(group)
             .datasets
@@ -248,6 +274,10 @@ fn fill_dataset(db: &mut DatasetBuilder, ds: &DatasetSpec) -> std::io::Result<()
         }
     };
     db.with_shape(&ds.shape);
+    if ds.extendable {
+        db.with_maxshape(&[hdf5_pure::MaxExtent::Unlimited])
+            .with_chunks(&[SERIES_CHUNK]);
+    }
     for (k, v) in &ds.attrs {
         db.set_attr(k, v.to_hdf5());
     }
@@ -347,9 +377,171 @@ impl H5Reader {
             .map_err(|e| self.err(&format!("reading /{path}"), e))
     }
 
+    pub fn u64s(&self, path: &str) -> Result<Vec<u64>, H5Error> {
+        self.dataset(path)?
+            .read_u64()
+            .map_err(|e| self.err(&format!("reading /{path}"), e))
+    }
+
+    /// Names of the subgroups of the group `path`, sorted.
+    pub fn groups(&self, path: &str) -> Result<Vec<String>, H5Error> {
+        let mut names = self
+            .file
+            .group(path)
+            .and_then(|g| g.groups())
+            .map_err(|e| self.err(&format!("listing /{path}"), e))?;
+        names.sort();
+        Ok(names)
+    }
+
+    /// Whether a dataset or group exists at `path`.
+    pub fn exists(&self, path: &str) -> bool {
+        self.file.dataset(path).is_ok() || self.file.group(path).is_ok()
+    }
+
     pub fn u8s(&self, path: &str) -> Result<Vec<u8>, H5Error> {
         self.dataset(path)?
             .read_u8()
             .map_err(|e| self.err(&format!("reading /{path}"), e))
+    }
+}
+
+/// Edits an existing file in place: stage groups, datasets, appends and deletions,
+/// then [`commit`](Self::commit) them at once. A commit writes new bytes at the end
+/// of the file and repoints the superblock last, so a process killed at any moment
+/// leaves the file as of its last commit, which any HDF5 reader opens.
+pub struct H5Editor {
+    file: hdf5_pure::File,
+    path: PathBuf,
+}
+
+impl H5Editor {
+    /// Opens `path` for editing (exclusively: a second writer is refused).
+    pub fn open(path: &Path) -> Result<Self, H5Error> {
+        H5Reader::open(path)?;
+        let file = hdf5_pure::File::open_rw(path)
+            .map_err(|e| H5Error(format!("cannot open {} for writing: {e}", path.display())))?;
+        Ok(H5Editor {
+            file,
+            path: path.to_path_buf(),
+        })
+    }
+
+    fn err(&self, what: &str, e: impl std::fmt::Display) -> H5Error {
+        H5Error(format!("{}: {what}: {e}", self.path.display()))
+    }
+
+    /// Stages a new group at `path` (its parent must exist or be staged).
+    pub fn group(&self, path: &str) -> Result<(), H5Error> {
+        self.file
+            .root()
+            .create_group(path)
+            .map(|_| ())
+            .map_err(|e| self.err(&format!("creating group /{path}"), e))
+    }
+
+    /// Stages a new dataset `path` of the given shape.
+    pub fn dataset(
+        &self,
+        path: &str,
+        data: Data,
+        shape: &[usize],
+        attrs: Vec<(&str, Attr)>,
+    ) -> Result<(), H5Error> {
+        self.create(path, data, Some(shape), attrs)
+    }
+
+    /// Stages a new extendable (rank-1, unlimited) dataset `path`.
+    pub fn series(&self, path: &str, data: Data, attrs: Vec<(&str, Attr)>) -> Result<(), H5Error> {
+        self.create(path, data, None, attrs)
+    }
+
+    fn create(
+        &self,
+        path: &str,
+        data: Data,
+        shape: Option<&[usize]>,
+        attrs: Vec<(&str, Attr)>,
+    ) -> Result<(), H5Error> {
+        let spec = DatasetSpec {
+            shape: match shape {
+                Some(s) => s.iter().map(|&d| d as u64).collect(),
+                None => vec![data.len() as u64],
+            },
+            extendable: shape.is_none(),
+            data,
+            attrs: attrs.into_iter().map(|(k, v)| (k.to_string(), v)).collect(),
+        };
+        let mut failed = None;
+        self.file
+            .root()
+            .create_dataset(path, |b| {
+                if let Err(e) = fill_dataset(b, &spec) {
+                    failed = Some(e);
+                }
+            })
+            .map_err(|e| self.err(&format!("creating /{path}"), e))?;
+        match failed {
+            Some(e) => Err(self.err(&format!("creating /{path}"), e)),
+            None => Ok(()),
+        }
+    }
+
+    /// Stages values appended to the extendable dataset `path`.
+    pub fn append(&self, path: &str, data: &Data) -> Result<(), H5Error> {
+        let mut ds = self
+            .file
+            .dataset(path)
+            .map_err(|e| self.err(&format!("dataset /{path}"), e))?;
+        ds.append_staged(|a| {
+            match data {
+                Data::F64(v) => a.append_f64(v),
+                Data::U64(v) => a.append_u64(v),
+                Data::U32(v) => a.append_u32(v),
+                Data::U8(v) => a.append_u8(v),
+                Data::Strings(_) => unreachable!("string series are not appended"),
+            };
+        })
+        .map_err(|e| self.err(&format!("appending to /{path}"), e))
+    }
+
+    /// Stages an attribute on the group `group` ("" for the root).
+    pub fn attr(&self, group: &str, name: &str, value: impl Into<Attr>) -> Result<(), H5Error> {
+        let v = value.into().to_hdf5();
+        let g = if group.trim_matches('/').is_empty() {
+            self.file.root()
+        } else {
+            self.file
+                .group(group)
+                .map_err(|e| self.err(&format!("group /{group}"), e))?
+        };
+        g.set_attr(name, v)
+            .map_err(|e| self.err(&format!("attribute {name} of /{group}"), e))
+    }
+
+    /// Stages the removal of the object at `path` (a group with its subtree).
+    pub fn delete(&self, path: &str) -> Result<(), H5Error> {
+        self.file
+            .root()
+            .delete(path)
+            .map_err(|e| self.err(&format!("deleting /{path}"), e))
+    }
+
+    /// Whether an object exists at `path` (as of the last commit).
+    pub fn exists(&self, path: &str) -> bool {
+        self.file.dataset(path).is_ok() || self.file.group(path).is_ok()
+    }
+
+    /// Applies everything staged, atomically.
+    pub fn commit(&self) -> Result<(), H5Error> {
+        self.file.commit().map_err(|e| self.err("commit", e))
+    }
+
+    /// Commits and closes.
+    pub fn close(self) -> Result<(), H5Error> {
+        let path = self.path.clone();
+        self.file
+            .close()
+            .map_err(|e| H5Error(format!("{}: closing: {e}", path.display())))
     }
 }

@@ -8,8 +8,13 @@ pub mod commands;
 pub mod domain_file;
 pub mod error;
 pub mod h5;
+pub mod model;
 pub mod origin;
 pub mod packing_config;
 pub mod report;
+pub mod run;
+pub mod run_file;
+pub mod scene;
+pub mod xdmf;
 
 pub use error::CliError;

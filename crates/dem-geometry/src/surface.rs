@@ -37,10 +37,10 @@ impl Surface {
         let points: Vec<Point3<f64>> = positions.iter().map(|p| Point3::from(*p)).collect();
         let (hull_points, hull_triangles) = parry3d_f64::transformation::try_convex_hull(&points)
             .map_err(|e| {
-                GeometryError::Inconsistent(format!(
-                    "the convex hull of the element centres failed ({e:?}): are they coplanar?"
-                ))
-            })?;
+            GeometryError::Inconsistent(format!(
+                "the convex hull of the element centres failed ({e:?}): are they coplanar?"
+            ))
+        })?;
         // The hull's vertices are copies of input points: map them back by value.
         let mut by_bits = std::collections::HashMap::with_capacity(positions.len());
         for (i, p) in positions.iter().enumerate() {
@@ -49,11 +49,14 @@ impl Surface {
         let index: Vec<u32> = hull_points
             .iter()
             .map(|p| {
-                by_bits.get(&p.coords.map(f64::to_bits)).copied().ok_or_else(|| {
-                    GeometryError::Inconsistent(
-                        "a convex hull vertex is not an element centre".into(),
-                    )
-                })
+                by_bits
+                    .get(&p.coords.map(f64::to_bits))
+                    .copied()
+                    .ok_or_else(|| {
+                        GeometryError::Inconsistent(
+                            "a convex hull vertex is not an element centre".into(),
+                        )
+                    })
             })
             .collect::<Result<_, _>>()?;
         let centroid = hull_points
@@ -90,7 +93,8 @@ impl Surface {
             .iter()
             .map(|p| (p.coords - centroid).norm())
             .fold(0.0, f64::max);
-        if !(surface.volume(positions) > 1e-9 * extent.powi(3)) {
+        let volume = surface.volume(positions);
+        if volume.is_nan() || volume <= 1e-9 * extent.powi(3) {
             return Err(GeometryError::Inconsistent(
                 "the element centres are coplanar: their hull encloses no volume".into(),
             ));
@@ -109,7 +113,9 @@ impl Surface {
             .collect();
         edges.sort_unstable();
         let directed_once = edges.windows(2).all(|w| w[0] != w[1]);
-        let paired = edges.iter().all(|&(a, b)| edges.binary_search(&(b, a)).is_ok());
+        let paired = edges
+            .iter()
+            .all(|&(a, b)| edges.binary_search(&(b, a)).is_ok());
         if directed_once && paired && !edges.is_empty() {
             Ok(())
         } else {

@@ -67,7 +67,11 @@ fn on_a_packed_sphere_the_pressure_is_balanced_and_the_volume_scales_exactly() {
     assert!(total.norm() < 1e-13 * scale, "net force {total}");
     assert!(moment.norm() < 1e-13 * scale * r, "net moment {moment}");
     // The forces point inward: each surface element is pushed towards the centre.
-    assert!(s.vertices.iter().all(|&i| f[i as usize].dot(&x[i as usize]) < 0.0));
+    assert!(
+        s.vertices
+            .iter()
+            .all(|&i| f[i as usize].dot(&x[i as usize]) < 0.0)
+    );
     // Follows the deformation: rotate and stretch the sample. The volume scales by
     // the determinant, the net force stays zero, the forces rotate with it.
     let rot = Rotation3::from_euler_angles(0.3, -1.1, 2.0);
@@ -125,5 +129,7 @@ fn flat_walls_of_a_box_specimen_still_give_a_closed_balanced_surface() {
     let total: Vector3<f64> = f.iter().sum();
     assert!(total.norm() < 1e-13 * 1e6 * s.area(&p.positions));
     let v = s.volume(&p.positions);
-    assert!(v < 0.02 * 0.02 * 0.04 && v > (0.02 - 4.0 * p.r_mean).powi(2) * (0.04 - 4.0 * p.r_mean));
+    assert!(
+        v < 0.02 * 0.02 * 0.04 && v > (0.02 - 4.0 * p.r_mean).powi(2) * (0.04 - 4.0 * p.r_mean)
+    );
 }

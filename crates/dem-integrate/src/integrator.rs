@@ -8,10 +8,12 @@ use crate::conditions::{Condition, ConditionKind};
 use crate::state::{CHUNK, Elements};
 
 /// Computes the net force and torque on every element from the current state
-/// (bonds, pressure, ...). Both slices are to be overwritten.
+/// (bonds, pressure, ...) at time `time` (s; `step x dt`, so a resumed run sees the
+/// same times). Both slices are to be overwritten.
 pub trait ForceField {
     fn loads(
         &mut self,
+        time: f64,
         elements: &Elements,
         force: &mut [Vector3<f64>],
         torque: &mut [Vector3<f64>],
@@ -118,6 +120,12 @@ impl Integrator {
         Ok(Self::new(dt, rotation))
     }
 
+    /// The current time, `step x dt` (s): computed, never accumulated, so that it
+    /// is exact and the same after a restart.
+    pub fn time(&self) -> f64 {
+        self.step as f64 * self.dt
+    }
+
     pub fn new(dt: f64, rotation: RotationScheme) -> Self {
         Integrator {
             dt,
@@ -145,7 +153,7 @@ impl Integrator {
         let mut torque = std::mem::take(&mut el.torque);
         force.resize(el.len(), Vector3::zeros());
         torque.resize(el.len(), Vector3::zeros());
-        let r = field.loads(el, &mut force, &mut torque);
+        let r = field.loads(self.time(), el, &mut force, &mut torque);
         el.force = force;
         el.torque = torque;
         r.map_err(|message| Instability::Loads {

@@ -10,6 +10,7 @@ struct NoLoad;
 impl ForceField for NoLoad {
     fn loads(
         &mut self,
+        _time: f64,
         _: &Elements,
         f: &mut [Vector3<f64>],
         t: &mut [Vector3<f64>],
@@ -28,6 +29,7 @@ struct Springs {
 impl ForceField for Springs {
     fn loads(
         &mut self,
+        _time: f64,
         el: &Elements,
         f: &mut [Vector3<f64>],
         t: &mut [Vector3<f64>],
@@ -212,6 +214,7 @@ fn a_non_finite_load_stops_with_a_diagnostic() {
     impl ForceField for Bad {
         fn loads(
             &mut self,
+            _time: f64,
             el: &Elements,
             f: &mut [Vector3<f64>],
             t: &mut [Vector3<f64>],

@@ -15,6 +15,7 @@ pub struct BeamField {
 impl ForceField for BeamField {
     fn loads(
         &mut self,
+        _time: f64,
         el: &Elements,
         force: &mut [Vector3<f64>],
         torque: &mut [Vector3<f64>],

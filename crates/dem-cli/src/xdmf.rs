@@ -1,0 +1,100 @@
+//! The XDMF sidecar (`FILE.xdmf` beside `FILE.h5`) through which ParaView opens a
+//! run: one point per element, with its radius and the frame's fields, one grid per
+//! frame in a temporal collection. The data stay in the HDF5 file; the sidecar only
+//! points at them, and is rewritten (atomically) after each frame.
+
+use std::fmt::Write;
+use std::path::{Path, PathBuf};
+
+use crate::error::CliError;
+use crate::h5::H5Reader;
+use crate::scene::Field;
+
+/// `run.h5` -> `run.xdmf`.
+pub fn sidecar(h5: &Path) -> PathBuf {
+    h5.with_extension("xdmf")
+}
+
+/// Steps and times of the frames of a run file, up to `upto` (for a resumed run).
+pub fn frames_in(h5: &Path, upto: u64) -> Result<Vec<(u64, f64)>, CliError> {
+    let r = H5Reader::open(h5).map_err(|e| CliError::Failure(e.0))?;
+    let mut out = Vec::new();
+    for g in r.groups("frames").map_err(|e| CliError::Failure(e.0))? {
+        let Ok(step) = g.parse::<u64>() else { continue };
+        if step > upto {
+            continue;
+        }
+        let time = r
+            .attrs(&format!("frames/{g}"))
+            .map_err(|e| CliError::Failure(e.0))?
+            .get("time")
+            .and_then(|v| v.as_f64())
+            .unwrap_or(f64::NAN);
+        out.push((step, time));
+    }
+    Ok(out)
+}
+
+/// Writes the sidecar of `h5` for `n` elements and the given frames.
+pub fn write(h5: &Path, fields: &[Field], n: usize, frames: &[(u64, f64)]) -> Result<(), CliError> {
+    let name = h5
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let item = |dims: &str, number: &str, precision: u8, path: &str| {
+        format!(
+            "<DataItem Dimensions=\"{dims}\" NumberType=\"{number}\" Precision=\"{precision}\" Format=\"HDF\">{name}:{path}</DataItem>"
+        )
+    };
+    let mut s = String::new();
+    let _ = writeln!(s, "<?xml version=\"1.0\" ?>");
+    let _ = writeln!(s, "<Xdmf Version=\"3.0\">");
+    let _ = writeln!(s, " <Domain>");
+    let _ = writeln!(
+        s,
+        "  <Grid Name=\"elements\" GridType=\"Collection\" CollectionType=\"Temporal\">"
+    );
+    for &(step, time) in frames {
+        let g = format!("/frames/{step:010}");
+        let _ = writeln!(s, "   <Grid Name=\"step {step}\" GridType=\"Uniform\">");
+        let _ = writeln!(s, "    <Time Value=\"{time:e}\"/>");
+        let _ = writeln!(
+            s,
+            "    <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"{n}\" NodesPerElement=\"1\">{}</Topology>",
+            item(&n.to_string(), "UInt", 4, "/elements/id")
+        );
+        let _ = writeln!(
+            s,
+            "    <Geometry GeometryType=\"XYZ\">{}</Geometry>",
+            item(&format!("{n} 3"), "Float", 8, &format!("{g}/position"))
+        );
+        let _ = writeln!(
+            s,
+            "    <Attribute Name=\"radius\" AttributeType=\"Scalar\" Center=\"Node\">{}</Attribute>",
+            item(&n.to_string(), "Float", 8, "/elements/radius")
+        );
+        for f in fields.iter().filter(|f| **f != Field::Position) {
+            let kind = if f.width() == 3 { "Vector" } else { "Matrix" };
+            let _ = writeln!(
+                s,
+                "    <Attribute Name=\"{}\" AttributeType=\"{kind}\" Center=\"Node\">{}</Attribute>",
+                f.name(),
+                item(
+                    &format!("{n} {}", f.width()),
+                    "Float",
+                    8,
+                    &format!("{g}/{}", f.name())
+                )
+            );
+        }
+        let _ = writeln!(s, "   </Grid>");
+    }
+    let _ = writeln!(s, "  </Grid>");
+    let _ = writeln!(s, " </Domain>");
+    let _ = writeln!(s, "</Xdmf>");
+    let target = sidecar(h5);
+    let tmp = target.with_extension("xdmf.tmp");
+    std::fs::write(&tmp, s)
+        .and_then(|()| std::fs::rename(&tmp, &target))
+        .map_err(|e| CliError::Failure(format!("cannot write {}: {e}", target.display())))
+}
