@@ -189,7 +189,8 @@ pub fn build_run(plan: &Plan, sample: &Sample) -> Result<Run, CliError> {
         Some(schedule) => {
             let surface = Surface::convex_hull(&sample.positions).map_err(|e| {
                 CliError::Input(format!(
-                    "loading.pressure needs a closed outer surface: {e}"
+                    "{}: `loading.pressure` needs a closed outer surface through the element centres: {e}",
+                    schedule.origin
                 ))
             })?;
             let volume0 = surface.volume(&sample.positions);

@@ -240,6 +240,8 @@ pub struct Material {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Schedule {
     pub points: Vec<[f64; 2]>,
+    /// Where `loading.pressure` was written.
+    pub origin: Origin,
 }
 
 impl Schedule {
@@ -618,7 +620,10 @@ fn resolve_schedule(cx: &Ctx, p: &Spanned<Vec<[f64; 2]>>) -> Result<Schedule, Cl
             );
         }
     }
-    Ok(Schedule { points })
+    Ok(Schedule {
+        points,
+        origin: cx.at(p.span()),
+    })
 }
 
 fn resolve_condition(

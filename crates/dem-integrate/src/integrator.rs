@@ -67,6 +67,15 @@ pub enum Instability {
         ceiling: f64,
         speed: f64,
     },
+    #[error(
+        "step {step}: element {element} moved {distance:.3e} m in one step, more than its radius {radius:.3e} m: the run is unstable; lower the time step"
+    )]
+    TooFast {
+        step: u64,
+        element: usize,
+        distance: f64,
+        radius: f64,
+    },
     #[error("step {step}: force field: {message}")]
     Loads { step: u64, message: String },
 }
@@ -291,7 +300,10 @@ impl Integrator {
                 .for_each(|(q, w)| *q = UnitQuaternion::from_scaled_axis(w * dt) * *q);
         }
         self.step += 1;
-        self.evaluate(el, field)?;
+        if let Err(e) = self.evaluate(el, field) {
+            // A force field that fails on a state gone non-finite: report the state.
+            return Err(self.check(el).err().unwrap_or(e));
+        }
         self.kick(el);
         self.constrain(el);
         self.check(el)
@@ -319,6 +331,20 @@ impl Integrator {
                 step: self.step,
                 element: i,
                 quantity,
+            });
+        }
+        // No stable explicit run moves an element by its own radius in one step
+        // (spheres: r^2 = 5/2 I/m); an unstable one does long before it overflows.
+        let dt2 = self.dt * self.dt;
+        let fast = (0..el.len()).into_par_iter().find_first(|&i| {
+            el.velocity[i].norm_squared() * dt2 > 2.5 * el.inertia[i] / el.mass[i]
+        });
+        if let Some(i) = fast {
+            return Err(Instability::TooFast {
+                step: self.step,
+                element: i,
+                distance: el.velocity[i].norm() * self.dt,
+                radius: (2.5 * el.inertia[i] / el.mass[i]).sqrt(),
             });
         }
         if let Some(ceiling) = self.energy_ceiling {

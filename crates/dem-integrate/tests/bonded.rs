@@ -173,7 +173,9 @@ fn above_the_bound_is_refused_and_far_above_is_stopped() {
         .find_map(|_| it.step(&mut el, &mut field).err())
         .expect("must go unstable");
     match err {
-        Instability::Runaway { step, .. } | Instability::NotFinite { step, .. } => {
+        Instability::Runaway { step, .. }
+        | Instability::NotFinite { step, .. }
+        | Instability::TooFast { step, .. } => {
             assert!(step > 0)
         }
         other => panic!("unexpected {other}"),

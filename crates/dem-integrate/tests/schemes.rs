@@ -239,3 +239,30 @@ fn a_non_finite_load_stops_with_a_diagnostic() {
     let err = it.initialize(&mut el, &mut Bad).unwrap_err();
     assert_eq!(err.to_string(), "step 0: element 2: force is not finite");
 }
+
+#[test]
+fn an_element_moving_its_radius_in_one_step_stops_the_run() {
+    use dem_integrate::Instability;
+    // Radius 1 m (spheres: r^2 = 5/2 I/m), dt 0.1 s: 9 m/s moves 0.9 r per step and
+    // runs; 11 m/s moves 1.1 r and is refused at the first step, naming it.
+    for (speed, ok) in [(9.0, true), (11.0, false)] {
+        let mut el = Elements::spheres(&[Vector3::zeros(), Vector3::x() * 5.0], &[1.0, 1.0], 1.0);
+        el.velocity[1] = Vector3::y() * speed;
+        let mut it = Integrator::new(0.1, RotationScheme::default());
+        it.initialize(&mut el, &mut NoLoad).unwrap();
+        match it.step(&mut el, &mut NoLoad) {
+            Ok(()) => assert!(ok),
+            Err(Instability::TooFast {
+                step,
+                element,
+                distance,
+                radius,
+            }) => {
+                assert!(!ok);
+                assert_eq!((step, element), (1, 1));
+                assert!((distance - 1.1).abs() < 1e-12 && (radius - 1.0).abs() < 1e-12);
+            }
+            Err(e) => panic!("{e}"),
+        }
+    }
+}

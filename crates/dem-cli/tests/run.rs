@@ -1,0 +1,557 @@
+//! `dem run` and `dem check` end to end: beam solutions reached, balance of the
+//! loads, a killed run's file, resumed runs bitwise equal to uninterrupted ones,
+//! forced and unstable time steps, the XDMF sidecar, and bad scenes.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+use dem_cli::h5::H5Reader;
+
+fn dem() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_dem"))
+}
+
+fn run(cmd: &mut Command) -> Output {
+    cmd.output().expect("dem runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn scenes() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/scenes")
+}
+
+/// Writes `text` as `name` in `dir`, returns the path.
+fn scene(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// A small packed silica sphere under a pressure ramp: the pipeline at full.
+fn sphere_scene(n: usize, steps: u64, extra_output: &str) -> String {
+    format!(
+        r#"
+[domain.packing]
+diameter = 0.01
+n = {n}
+seed = 4
+
+[material]
+young = 129e9
+r_tilde = 0.6
+poisson = 0.3
+density = 3235.294
+
+[loading]
+pressure = [[0.0, 0.0], [4.0e-6, 5.0e8]]
+
+[solver]
+steps = {steps}
+damping = "local_non_viscous"
+
+[output]
+{extra_output}
+"#
+    )
+}
+
+fn frames(r: &H5Reader) -> Vec<String> {
+    r.groups("frames").unwrap()
+}
+
+fn vec3s(r: &H5Reader, path: &str) -> Vec<[f64; 3]> {
+    r.f64s(path)
+        .unwrap()
+        .chunks_exact(3)
+        .map(|c| [c[0], c[1], c[2]])
+        .collect()
+}
+
+#[test]
+fn the_cantilever_and_the_tension_bar_come_to_rest_at_the_beam_solutions() {
+    let dir = tempfile::tempdir().unwrap();
+    let (e, r, l): (f64, f64, f64) = (70e9, 0.6 * 0.5e-3, 1e-3);
+    let area = std::f64::consts::PI * r * r;
+    let inertia = std::f64::consts::PI * r.powi(4) / 4.0;
+
+    let out = dir.path().join("cantilever.h5");
+    let o = run(dem()
+        .arg("run")
+        .arg(scenes().join("cantilever.toml"))
+        .arg("-o")
+        .arg(&out));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let h = H5Reader::open(&out).unwrap();
+    let last = frames(&h).pop().unwrap();
+    assert_eq!(last, "0000020000");
+    let p = vec3s(&h, &format!("frames/{last}/position"));
+    let q = h.f64s(&format!("frames/{last}/orientation")).unwrap();
+    let f = 1e-3;
+    // Small deflection (7e-10 m on 1 mm): linear theory to 1e-6 relative. The
+    // rotation about z is 2 q_z for a small angle (second order: 1e-12).
+    let deflection = f * l.powi(3) / (3.0 * e * inertia);
+    let rotation = f * l * l / (2.0 * e * inertia);
+    assert!(
+        (p[1][1] - deflection).abs() < 1e-6 * deflection,
+        "{} vs {deflection}",
+        p[1][1]
+    );
+    assert!((2.0 * q[4 + 3] - rotation).abs() < 1e-6 * rotation);
+    // The clamped element has not moved.
+    assert_eq!(p[0], [0.0, 0.0, 0.0]);
+
+    let out = dir.path().join("bar.h5");
+    let o = run(dem()
+        .arg("run")
+        .arg(scenes().join("tension_bar.toml"))
+        .arg("-o")
+        .arg(&out));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let h = H5Reader::open(&out).unwrap();
+    let last = frames(&h).pop().unwrap();
+    let p = vec3s(&h, &format!("frames/{last}/position"));
+    let elongation = 4.0 * 1.0 * l / (e * area);
+    let got = p[4][0] - 4.0 * l;
+    assert!(
+        (got - elongation).abs() < 1e-6 * elongation,
+        "{got} vs {elongation}"
+    );
+}
+
+#[test]
+fn a_pressurised_sphere_balances_its_loads_and_compresses_linearly() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = scene(
+        dir.path(),
+        "sphere.toml",
+        &sphere_scene(
+            1,
+            1,
+            "frames = 4\nfields = [\"position\", \"force\"]\nseries_every = 5",
+        )
+        .replace("n = 1\n", "n = 1500\n")
+        // A ramp over 40 us, 16 transit times of a wave across the 10 mm sphere.
+        .replace("[4.0e-6, 5.0e8]", "[4.0e-5, 5.0e8]")
+        .replace("steps = 1\n", "duration = 4.0e-5\n"),
+    );
+    let out = dir.path().join("sphere.h5");
+    let o = run(dem().arg("run").arg(&s).arg("-o").arg(&out));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let h = H5Reader::open(&out).unwrap();
+    // Net force of beams plus pressure in every frame: zero to round-off against the
+    // pressure force on the surface, p times the area (pi d^2 at most).
+    for g in frames(&h) {
+        let f = vec3s(&h, &format!("frames/{g}/force"));
+        let total: [f64; 3] = f
+            .iter()
+            .fold([0.0; 3], |a, v| [a[0] + v[0], a[1] + v[1], a[2] + v[2]]);
+        let scale = 5e8 * std::f64::consts::PI * 0.01 * 0.01;
+        let norm = (total[0].powi(2) + total[1].powi(2) + total[2].powi(2)).sqrt();
+        assert!(norm < 1e-12 * scale, "frame {g}: net force {norm} N");
+    }
+    // Quasi-static ramp: the volume change is linear in the pressure. Secant bulk
+    // moduli -p / (dV/V0) along the ramp's second half agree within 4 % (the
+    // residual ringing of the ramp's start, measured 2 %), and lie within 15 % of
+    // the continuum's K = E/(3(1 - 2 nu)) = 36.4 GPa for silica (Table I's
+    // calibration is for 10 000 elements, where the run gives 35.7 GPa; 1 500
+    // elements carry more surface and give 40 GPa).
+    let p = h.f64s("series/pressure").unwrap();
+    let dv = h.f64s("series/volume_change").unwrap();
+    let t = h.f64s("series/time").unwrap();
+    let k: Vec<f64> = (0..p.len())
+        .filter(|&i| t[i] > 2e-5)
+        .map(|i| -p[i] / dv[i])
+        .collect();
+    assert!(k.len() > 10);
+    let (lo, hi) = k
+        .iter()
+        .fold((f64::MAX, 0.0f64), |(a, b), &x| (a.min(x), b.max(x)));
+    assert!(hi / lo < 1.04, "secant bulk moduli {lo:e} .. {hi:e}");
+    let k_continuum = 72e9 / (3.0 * (1.0 - 2.0 * 0.17));
+    assert!(
+        (lo / k_continuum - 1.0).abs() < 0.15,
+        "K {lo:e} vs {k_continuum:e}"
+    );
+}
+
+/// Every frame and series row of two run files, bitwise equal.
+fn assert_same_run(a: &Path, b: &Path) {
+    let (ha, hb) = (H5Reader::open(a).unwrap(), H5Reader::open(b).unwrap());
+    let (fa, fb) = (frames(&ha), frames(&hb));
+    assert_eq!(fa, fb);
+    for g in &fa {
+        for field in ["position", "velocity", "orientation", "angular_velocity"] {
+            let path = format!("frames/{g}/{field}");
+            let (x, y) = (ha.f64s(&path).unwrap(), hb.f64s(&path).unwrap());
+            assert!(
+                x.iter().zip(&y).all(|(u, v)| u.to_bits() == v.to_bits()) && x.len() == y.len(),
+                "{path} differs"
+            );
+        }
+    }
+    assert_eq!(
+        ha.u64s("series/step").unwrap(),
+        hb.u64s("series/step").unwrap()
+    );
+    for col in [
+        "time",
+        "kinetic_energy",
+        "pressure",
+        "volume",
+        "volume_change",
+    ] {
+        let path = format!("series/{col}");
+        let (x, y) = (ha.f64s(&path).unwrap(), hb.f64s(&path).unwrap());
+        assert!(
+            x.iter().zip(&y).all(|(u, v)| u.to_bits() == v.to_bits()) && x.len() == y.len(),
+            "{path}"
+        );
+    }
+}
+
+#[test]
+fn a_run_stopped_and_resumed_gives_the_bits_of_an_uninterrupted_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let fields = "frame_every = 20\nseries_every = 7\ncheckpoint_every = 30\nfields = [\"position\", \"velocity\", \"orientation\", \"angular_velocity\"]";
+    let s = scene(dir.path(), "s.toml", &sphere_scene(400, 200, fields));
+    let whole = dir.path().join("whole.h5");
+    let o = run(dem().arg("run").arg(&s).arg("-o").arg(&whole));
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    // Stopped at step 75: the checkpoint is there; frames and rows past the last
+    // periodic checkpoint (60) are dropped on resume and written again.
+    let parts = dir.path().join("parts.h5");
+    let o = run(dem()
+        .arg("run")
+        .arg(&s)
+        .arg("-o")
+        .arg(&parts)
+        .args(["--stop-after", "75"]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("stopped at step 75"), "{}", stdout(&o));
+    let o = run(dem().arg("run").arg(&s).arg("-o").arg(&parts).args([
+        "--resume",
+        "--stop-after",
+        "50",
+    ]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("resumed at step 75"), "{}", stdout(&o));
+    let o = run(dem()
+        .arg("run")
+        .arg(&s)
+        .arg("-o")
+        .arg(&parts)
+        .arg("--resume"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_same_run(&whole, &parts);
+
+    // A run on 1 thread gives the same bits too.
+    let one = dir.path().join("one.h5");
+    let o = run(dem()
+        .args(["--threads", "1", "run"])
+        .arg(&s)
+        .arg("-o")
+        .arg(&one));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_same_run(&whole, &one);
+
+    // Resuming needs the same scene.
+    let other = scene(dir.path(), "other.toml", &sphere_scene(400, 201, fields));
+    let o = run(dem()
+        .arg("run")
+        .arg(&other)
+        .arg("-o")
+        .arg(&parts)
+        .arg("--resume"));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("not the one this file was run with"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+/// Starts `dem run` in the background.
+fn spawn_run(scene: &Path, out: &Path) -> std::process::Child {
+    dem()
+        .arg("run")
+        .arg(scene)
+        .arg("-o")
+        .arg(out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
+/// Waits until the run file has grown past `bytes` (frames are being written).
+fn wait_for_growth(out: &Path, bytes: u64) {
+    let t0 = Instant::now();
+    while std::fs::metadata(out).map_or(0, |m| m.len()) < bytes {
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "the run wrote nothing"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn a_run_killed_at_any_moment_leaves_a_readable_file_that_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let fields = "frame_every = 10\nseries_every = 3\nfields = [\"position\", \"velocity\", \"orientation\", \"angular_velocity\"]";
+    let s = scene(dir.path(), "s.toml", &sphere_scene(1500, 3000, fields));
+    let out = dir.path().join("killed.h5");
+    for (attempt, delay_ms) in [0u64, 37, 113].into_iter().enumerate() {
+        if attempt > 0 {
+            std::fs::remove_file(&out).unwrap();
+        }
+        let mut child = spawn_run(&s, &out);
+        wait_for_growth(&out, 2_000_000);
+        std::thread::sleep(Duration::from_millis(delay_ms));
+        child.kill().unwrap(); // SIGKILL
+        child.wait().unwrap();
+        // Opens, every frame complete, series columns of one length.
+        let h = H5Reader::open(&out).unwrap();
+        let fr = frames(&h);
+        assert!(!fr.is_empty());
+        for g in &fr {
+            assert_eq!(
+                h.shape(&format!("frames/{g}/position")).unwrap(),
+                vec![1500, 3]
+            );
+            assert!(
+                h.f64s(&format!("frames/{g}/velocity"))
+                    .unwrap()
+                    .iter()
+                    .all(|v| v.is_finite())
+            );
+        }
+        let steps = h.u64s("series/step").unwrap();
+        assert!(steps.windows(2).all(|w| w[0] < w[1]));
+        for col in [
+            "time",
+            "kinetic_energy",
+            "pressure",
+            "volume",
+            "volume_change",
+        ] {
+            assert_eq!(
+                h.f64s(&format!("series/{col}")).unwrap().len(),
+                steps.len(),
+                "{col}"
+            );
+        }
+    }
+    // The last killed run resumes to the end, and equals an uninterrupted one.
+    let o = run(dem().arg("run").arg(&s).arg("-o").arg(&out).arg("--resume"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let whole = dir.path().join("whole.h5");
+    let o = run(dem().arg("run").arg(&s).arg("-o").arg(&whole));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_same_run(&whole, &out);
+}
+
+#[test]
+fn ctrl_c_stops_cleanly_with_a_resumable_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = scene(
+        dir.path(),
+        "s.toml",
+        &sphere_scene(1500, 3000, "frame_every = 10"),
+    );
+    let out = dir.path().join("int.h5");
+    let mut child = spawn_run(&s, &out);
+    wait_for_growth(&out, 1_000_000);
+    let pid = child.id().to_string();
+    assert!(
+        Command::new("kill")
+            .args(["-INT", &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130));
+    let o = run(dem().arg("run").arg(&s).arg("-o").arg(&out).arg("--resume"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let h = H5Reader::open(&out).unwrap();
+    assert_eq!(frames(&h).pop().unwrap(), "0000003000");
+}
+
+#[test]
+fn a_time_step_above_the_estimate_is_refused_unless_forced_and_then_said() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = std::fs::read_to_string(scenes().join("cantilever.toml")).unwrap();
+    // The cantilever's stable estimate is 3.3e-7 s.
+    let refused = scene(
+        dir.path(),
+        "refused.toml",
+        &base
+            .replace("safety = 0.5", "dt = 4e-7")
+            .replace("steps = 20000", "steps = 200"),
+    );
+    let out = dir.path().join("x.h5");
+    let o = run(dem().arg("run").arg(&refused).arg("-o").arg(&out));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("refused.toml:"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("exceeds the stable limit"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out.exists());
+
+    let forced = scene(
+        dir.path(),
+        "forced.toml",
+        &base
+            .replace("safety = 0.5", "dt = 4e-7\nforce_dt = true")
+            .replace("steps = 20000", "steps = 200"),
+    );
+    let o = run(dem().arg("run").arg(&forced).arg("-o").arg(&out));
+    assert!(
+        stderr(&o).contains("warning: dt 4.0000e-7 s is above the stable estimate"),
+        "{}",
+        stderr(&o)
+    );
+    let h = H5Reader::open(&out).unwrap();
+    assert_eq!(h.attrs("").unwrap()["forced_time_step"].as_u64(), Some(1));
+
+    // Far above it: the run blows up and stops with where and what, exit 3, and
+    // its file holds only finite frames.
+    let unstable = scene(
+        dir.path(),
+        "unstable.toml",
+        &base
+            .replace("safety = 0.5", "dt = 3e-6\nforce_dt = true")
+            .replace("damping = \"viscous\"\ndamping_rate = 3e6\n", "")
+            .replace("steps = 20000", "steps = 5000")
+            .replace("frames = 10", "frame_every = 1"),
+    );
+    let o = run(dem().arg("run").arg(&unstable).arg("-o").arg(&out));
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let msg = stderr(&o);
+    assert!(msg.contains("the run went unstable: step "), "{msg}");
+    assert!(
+        msg.contains("element ") && msg.contains("in one step, more than its radius"),
+        "{msg}"
+    );
+    let h = H5Reader::open(&out).unwrap();
+    for g in frames(&h) {
+        assert!(
+            h.f64s(&format!("frames/{g}/position"))
+                .unwrap()
+                .iter()
+                .all(|v| v.is_finite())
+        );
+    }
+}
+
+#[test]
+fn check_reports_the_pipeline_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = scene(
+        dir.path(),
+        "s.toml",
+        &sphere_scene(500, 100, "file = \"never.h5\""),
+    );
+    let o = run(dem().current_dir(dir.path()).arg("check").arg(&s));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let t = stdout(&o);
+    for expected in [
+        "valid",
+        "500 elements, 3300 bonds",
+        "pressure     (0e0 s, 0e0 Pa) (4e-6 s, 5e8 Pa) on a surface of",
+        "of the stable estimate",
+        "100 steps",
+        "run time",
+    ] {
+        assert!(t.contains(expected), "missing {expected:?} in\n{t}");
+    }
+    assert!(!dir.path().join("never.h5").exists());
+}
+
+#[test]
+fn the_xdmf_sidecar_points_at_every_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = scene(
+        dir.path(),
+        "s.toml",
+        &sphere_scene(
+            300,
+            60,
+            "frame_every = 20\nfields = [\"position\", \"velocity\", \"orientation\"]",
+        ),
+    );
+    let out = dir.path().join("x.h5");
+    let o = run(dem().arg("run").arg(&s).arg("-o").arg(&out).arg("--xdmf"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let x = std::fs::read_to_string(dir.path().join("x.xdmf")).unwrap();
+    assert_eq!(x.matches("<Grid Name=\"step ").count(), 4);
+    assert!(x.contains("x.h5:/frames/0000000060/position"));
+    assert!(x.contains("x.h5:/frames/0000000060/orientation"));
+    assert!(x.contains("Dimensions=\"300 4\""));
+    assert!(x.contains("x.h5:/elements/radius"));
+    // Every path it names exists in the file.
+    let h = H5Reader::open(&out).unwrap();
+    for piece in x.split("x.h5:").skip(1) {
+        let path = &piece[..piece.find('<').unwrap()];
+        assert!(h.exists(path.trim_start_matches('/')), "{path}");
+    }
+}
+
+/// Every file in tests/bad_scenes starts with `# error: <text>`; `dem check` and
+/// `dem run` on it exit 2 with that text and write nothing.
+#[test]
+fn bad_scenes_give_their_documented_errors() {
+    let inputs = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/bad_scenes");
+    let out_dir = tempfile::tempdir().unwrap();
+    let out = out_dir.path().join("never.h5");
+    let mut count = 0;
+    for entry in std::fs::read_dir(&inputs).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_none_or(|e| e != "toml") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&path).unwrap();
+        let expected = text
+            .lines()
+            .next()
+            .and_then(|l| l.strip_prefix("# error: "))
+            .unwrap_or_else(|| panic!("{} lacks its `# error:` line", path.display()));
+        let name = path.file_name().unwrap();
+        for cmd in ["check", "run"] {
+            let o = run(dem()
+                .current_dir(&inputs)
+                .arg(cmd)
+                .arg(name)
+                .arg("-o")
+                .arg(&out));
+            assert_eq!(
+                o.status.code(),
+                Some(2),
+                "{cmd} {}: {}",
+                path.display(),
+                stderr(&o)
+            );
+            assert!(
+                stderr(&o).contains(expected),
+                "{cmd} {}:\n expected: {expected}\n got:      {}",
+                path.display(),
+                stderr(&o)
+            );
+        }
+        assert!(!out.exists(), "{} left an output", path.display());
+        count += 1;
+    }
+    assert!(count >= 15, "only {count} bad scenes");
+}
