@@ -38,6 +38,27 @@ pub enum Command {
     /// Check a scene without running it: the resolved pipeline, time step, step
     /// count, memory and run-time estimates.
     Check(CheckCmd),
+    /// Draw the standard figures of a run file (pressure against volume change,
+    /// every scalar series against time) as PNG and SVG.
+    Plot(PlotCmd),
+}
+
+#[derive(Debug, Args)]
+pub struct PlotCmd {
+    /// Run file written by `dem run`.
+    pub file: PathBuf,
+    /// Directory for the figures (default: the file's).
+    #[arg(short, long, value_name = "DIR")]
+    pub out_dir: Option<PathBuf>,
+    /// Image formats (default both).
+    #[arg(long, value_enum, num_args = 1.., value_delimiter = ',')]
+    pub format: Option<Vec<ImageFormat>>,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum ImageFormat {
+    Png,
+    Svg,
 }
 
 #[derive(Debug, Args)]
@@ -236,6 +257,30 @@ pub fn run(cli: Cli) -> Result<i32, CliError> {
             } else {
                 Ok(0)
             }
+        }
+        Command::Plot(c) => {
+            let dir = c.out_dir.clone().unwrap_or_else(|| {
+                c.file
+                    .parent()
+                    .filter(|p| !p.as_os_str().is_empty())
+                    .map_or(PathBuf::from("."), |p| p.to_path_buf())
+            });
+            let formats: Vec<crate::plot::Format> = c
+                .format
+                .unwrap_or(vec![ImageFormat::Png, ImageFormat::Svg])
+                .into_iter()
+                .map(|f| match f {
+                    ImageFormat::Png => crate::plot::Format::Png,
+                    ImageFormat::Svg => crate::plot::Format::Svg,
+                })
+                .collect();
+            let written = crate::plot::plot(&c.file, &dir, &formats)?;
+            if !cli.quiet {
+                for p in written {
+                    let _ = writeln!(out, "{}", p.display());
+                }
+            }
+            Ok(0)
         }
         Command::Check(c) => {
             let r = crate::run::check_scene(&c.scene, c.output.as_deref())?;

@@ -394,6 +394,27 @@ impl H5Reader {
         Ok(names)
     }
 
+    /// Every attribute of the dataset at `path`.
+    pub fn dataset_attrs(
+        &self,
+        path: &str,
+    ) -> Result<std::collections::HashMap<String, AttrValue>, H5Error> {
+        self.dataset(path)?
+            .attrs()
+            .map_err(|e| self.err(&format!("attributes of /{path}"), e))
+    }
+
+    /// Names of the datasets in the group `path`, sorted.
+    pub fn datasets(&self, path: &str) -> Result<Vec<String>, H5Error> {
+        let mut names = self
+            .file
+            .group(path)
+            .and_then(|g| g.datasets())
+            .map_err(|e| self.err(&format!("listing /{path}"), e))?;
+        names.sort();
+        Ok(names)
+    }
+
     /// Whether a dataset or group exists at `path`.
     pub fn exists(&self, path: &str) -> bool {
         self.file.dataset(path).is_ok() || self.file.group(path).is_ok()

@@ -11,6 +11,7 @@ pub mod h5;
 pub mod model;
 pub mod origin;
 pub mod packing_config;
+pub mod plot;
 pub mod report;
 pub mod run;
 pub mod run_file;

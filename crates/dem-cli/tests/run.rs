@@ -555,3 +555,37 @@ fn bad_scenes_give_their_documented_errors() {
     }
     assert!(count >= 15, "only {count} bad scenes");
 }
+
+#[test]
+fn plot_draws_png_and_svg_of_every_series() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = scene(dir.path(), "s.toml", &sphere_scene(300, 40, "frames = 2"));
+    let out = dir.path().join("p.h5");
+    let o = run(dem().arg("run").arg(&s).arg("-o").arg(&out));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run(dem().arg("plot").arg(&out));
+    assert!(o.status.success(), "{}", stderr(&o));
+    for fig in [
+        "pressure_volume",
+        "kinetic_energy",
+        "pressure",
+        "volume",
+        "volume_change",
+    ] {
+        let png = std::fs::read(dir.path().join(format!("p_{fig}.png"))).unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{fig}");
+        let svg = std::fs::read_to_string(dir.path().join(format!("p_{fig}.svg"))).unwrap();
+        assert!(svg.contains("<svg") && svg.contains("<polyline"), "{fig}");
+    }
+    // A domain file is not a run: a clear refusal.
+    let domain = dir.path().join("d.h5");
+    let o = run(dem().args(["pack", "-n", "300", "-o"]).arg(&domain));
+    assert!(o.status.success());
+    let o = run(dem().arg("plot").arg(&domain));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("is not a dem run file"),
+        "{}",
+        stderr(&o)
+    );
+}
