@@ -47,6 +47,9 @@ pub struct RunOutcome {
     pub frames: usize,
 }
 
+/// Longest wall time between two commits of series rows.
+pub const FLUSH: std::time::Duration = std::time::Duration::from_secs(1);
+
 /// The cadences of a run, in steps.
 #[derive(Debug, Clone, Copy)]
 pub struct Cadences {
@@ -56,6 +59,15 @@ pub struct Cadences {
 }
 
 impl Cadences {
+    /// The first step after `step` at which something is written.
+    pub fn next_output(&self, step: u64) -> u64 {
+        [self.frame, self.series, self.checkpoint]
+            .iter()
+            .map(|&c| (step / c + 1) * c)
+            .min()
+            .expect("three cadences")
+    }
+
     pub fn of(plan: &Plan, total: u64) -> Cadences {
         let frame = plan.output.frames.every(total);
         Cadences {
@@ -115,7 +127,7 @@ pub fn run_scene(args: &RunArgs, stop: &AtomicBool) -> Result<RunOutcome, CliErr
             "--xdmf needs the \"position\" field in `output.fields`: ParaView places the elements by it".into(),
         ));
     }
-    let (file, mut run, mut frames) = if args.resume {
+    let (mut file, mut run, mut frames) = if args.resume {
         let (file, sample, ck) = RunFile::resume(&path, &plan)?;
         let mut run = build_run(&plan, &sample)?;
         let el = &mut run.elements;
@@ -153,8 +165,22 @@ pub fn run_scene(args: &RunArgs, stop: &AtomicBool) -> Result<RunOutcome, CliErr
     let cad = Cadences::of(&plan, run.total_steps);
     let total = run.total_steps;
     let first = run.integrator.step;
+    tracing::info!(
+        dt = run.integrator.dt,
+        stable = run.stable.map(|s| s.critical),
+        steps = total,
+        frame_every = cad.frame,
+        series_every = cad.series,
+        checkpoint_every = cad.checkpoint,
+        pressure_surface_triangles = run
+            .model
+            .pressure
+            .as_ref()
+            .map(|p| p.surface.triangles.len()),
+        "pipeline ready"
+    );
     if first == 0 {
-        file.series(&row(&run))?;
+        file.series(row(&run));
         file.frame(0, 0.0, &run.elements)?;
         file.checkpoint(0, 0.0, &run.elements)?;
         file.commit()?;
@@ -183,28 +209,53 @@ pub fn run_scene(args: &RunArgs, stop: &AtomicBool) -> Result<RunOutcome, CliErr
     };
     let mut interrupted = false;
     let mut step = first;
+    let mut last_commit = Instant::now();
     while step < end {
-        if stop.load(Ordering::Relaxed) {
-            interrupted = true;
-            break;
-        }
-        if let Err(e) = run.integrator.step(&mut run.elements, &mut run.model) {
-            bar.finish_and_clear();
-            // The state is not finite or ran away: nothing of it is written.
-            return Err(CliError::Failure(format!(
-                "the run went unstable: {e}; {} keeps everything up to its last commit (frames at steps {})",
-                path.display(),
-                frames
-                    .last()
-                    .map_or("none".to_string(), |f| format!("0..={}", f.0))
-            )));
+        // Step up to the next output inside the thread pool: its parallel loops then
+        // run from a worker, without handing each one over from this thread (which
+        // costs more than a small sample's whole step).
+        let target = cad.next_output(step).min(end);
+        let stepped: Result<bool, dem_integrate::Instability> = {
+            let (el, model, integrator) = (&mut run.elements, &mut run.model, &mut run.integrator);
+            let bar = &bar;
+            rayon::scope(move |_| {
+                while integrator.step < target {
+                    if stop.load(Ordering::Relaxed) {
+                        return Ok(false);
+                    }
+                    integrator.step(el, model)?;
+                    bar.set_position(integrator.step);
+                }
+                Ok(true)
+            })
+        };
+        match stepped {
+            Ok(true) => {}
+            Ok(false) => {
+                step = run.integrator.step;
+                interrupted = true;
+                break;
+            }
+            Err(e) => {
+                bar.finish_and_clear();
+                // The state is not finite or ran away: nothing of it is written.
+                return Err(CliError::Failure(format!(
+                    "the run went unstable: {e}; {} keeps everything up to its last commit (frames at steps {})",
+                    path.display(),
+                    frames
+                        .last()
+                        .map_or("none".to_string(), |f| format!("0..={}", f.0))
+                )));
+            }
         }
         step = run.integrator.step;
         let last = step == total;
+        // Series rows are committed with frames and checkpoints, and at least once a
+        // second (FLUSH) between them: a kill loses at most that much of the series.
         let mut staged = false;
         if step % cad.series == 0 || last {
-            file.series(&row(&run))?;
-            staged = true;
+            file.series(row(&run));
+            staged = file.pending_rows() > 0 && last_commit.elapsed() >= FLUSH;
         }
         let framed = step % cad.frame == 0 || last;
         if framed {
@@ -218,11 +269,11 @@ pub fn run_scene(args: &RunArgs, stop: &AtomicBool) -> Result<RunOutcome, CliErr
         }
         if staged {
             file.commit()?;
+            last_commit = Instant::now();
             if framed && args.xdmf {
                 xdmf::write(&path, &plan.output.fields, run.elements.len(), &frames)?;
             }
         }
-        bar.set_position(step);
     }
     if step < total {
         interrupted = true;
@@ -260,59 +311,80 @@ fn use_threads(plan: &Plan) {
     }
 }
 
-/// The summary `dem run` prints at the end.
+/// The summary table `dem run` prints at the end.
 pub fn summary(o: &RunOutcome) -> String {
     use std::fmt::Write;
-    let mut s = String::new();
     let done = o.last_step - o.first_step;
-    let _ = writeln!(
-        s,
-        "{} steps {} in {:.2} s ({:.1} steps/s, {:.3e} bond updates/s); {} elements, {} bonds; dt {:.4e} s{}",
-        done,
-        if o.first_step > 0 {
-            format!("(resumed at step {})", o.first_step)
-        } else {
-            String::new()
-        },
-        o.seconds,
-        done as f64 / o.seconds.max(1e-12),
-        (done as f64 * o.bonds as f64) / o.seconds.max(1e-12),
-        o.elements,
-        o.bonds,
-        o.dt,
-        if o.forced {
-            " (FORCED above the stable estimate)"
-        } else {
-            ""
-        }
-    );
-    let l = &o.last;
-    let _ = write!(
-        s,
-        "step {} of {}, time {:.4e} s, kinetic energy {:.4e} J",
-        o.last_step, o.total_steps, l.time, l.kinetic_energy
-    );
-    if let Some((p, v, dv)) = l.pressure {
-        let _ = write!(
-            s,
-            ", pressure {p:.4e} Pa, volume {v:.6e} m^3, volume change {dv:.4e}"
-        );
-    }
-    let _ = writeln!(s);
-    let _ = writeln!(
-        s,
-        "{} frames in {}{}",
-        o.frames,
-        o.file.display(),
-        if o.interrupted {
+    let rate = done as f64 / o.seconds.max(1e-12);
+    let mut rows: Vec<(&str, String)> = vec![
+        ("file", o.file.display().to_string()),
+        (
+            "sample",
+            format!("{} elements, {} bonds", o.elements, o.bonds),
+        ),
+        (
+            "time step",
+            match o.stable_dt {
+                Some(st) => format!(
+                    "{:.4e} s ({:.3} of the stable estimate {st:.4e} s){}",
+                    o.dt,
+                    o.dt / st,
+                    if o.forced { ", FORCED above it" } else { "" }
+                ),
+                None => format!("{:.4e} s", o.dt),
+            },
+        ),
+        (
+            "steps",
             format!(
-                "; stopped at step {}: continue with `dem run SCENE --resume`",
-                o.last_step
-            )
-        } else {
-            String::new()
+                "{done}{} -> step {} of {}",
+                if o.first_step > 0 {
+                    format!(" (resumed at step {})", o.first_step)
+                } else {
+                    String::new()
+                },
+                o.last_step,
+                o.total_steps
+            ),
+        ),
+        ("wall time", format!("{:.2} s", o.seconds)),
+        (
+            "speed",
+            format!(
+                "{rate:.1} steps/s, {:.3e} bond updates/s",
+                rate * o.bonds as f64
+            ),
+        ),
+        ("simulated time", format!("{:.4e} s", o.last.time)),
+        ("kinetic energy", format!("{:.4e} J", o.last.kinetic_energy)),
+    ];
+    if let Some((p, v, dv)) = o.last.pressure {
+        rows.push(("pressure", format!("{p:.4e} Pa")));
+        rows.push((
+            "volume",
+            format!("{v:.6e} m^3, change (V - V0)/V0 {dv:.4e}"),
+        ));
+        if p != 0.0 && dv != 0.0 {
+            rows.push((
+                "bulk modulus",
+                format!("{:.4e} Pa (secant, -p / (dV/V0))", -p / dv),
+            ));
         }
-    );
+    }
+    rows.push(("frames", o.frames.to_string()));
+    if o.interrupted {
+        rows.push((
+            "stopped",
+            format!(
+                "at step {}: continue with `dem run SCENE --resume`",
+                o.last_step
+            ),
+        ));
+    }
+    let mut s = String::new();
+    for (k, v) in rows {
+        let _ = writeln!(s, "{k:<15} {v}");
+    }
     s
 }
 

@@ -43,6 +43,9 @@ pub struct RunFile {
     editor: H5Editor,
     pub path: PathBuf,
     fields: Vec<Field>,
+    /// Series rows not yet staged: they go in at the next commit, one append per
+    /// column.
+    rows: Vec<SeriesRow>,
 }
 
 fn flat3(v: &[Vector3<f64>]) -> Data {
@@ -189,29 +192,49 @@ impl RunFile {
             editor,
             path: path.to_path_buf(),
             fields: plan.output.fields.clone(),
+            rows: Vec::new(),
         })
     }
 
-    /// Stages a series row.
-    pub fn series(&self, row: &SeriesRow) -> Result<(), CliError> {
+    /// Adds a series row; it is written at the next [`commit`](Self::commit).
+    pub fn series(&mut self, row: SeriesRow) {
+        self.rows.push(row);
+    }
+
+    /// Series rows waiting for a commit.
+    pub fn pending_rows(&self) -> usize {
+        self.rows.len()
+    }
+
+    fn stage_rows(&mut self) -> Result<(), CliError> {
+        if self.rows.is_empty() {
+            return Ok(());
+        }
         let e = &self.editor;
         let f = |err| fail(&self.path, err);
-        e.append("series/step", &Data::U64(vec![row.step]))
-            .map_err(f)?;
-        e.append("series/time", &Data::F64(vec![row.time]))
-            .map_err(f)?;
+        let col = |g: fn(&SeriesRow) -> f64| Data::F64(self.rows.iter().map(g).collect());
         e.append(
-            "series/kinetic_energy",
-            &Data::F64(vec![row.kinetic_energy]),
+            "series/step",
+            &Data::U64(self.rows.iter().map(|r| r.step).collect()),
         )
         .map_err(f)?;
-        if let Some((p, v, dv)) = row.pressure {
-            e.append("series/pressure", &Data::F64(vec![p]))
-                .map_err(f)?;
-            e.append("series/volume", &Data::F64(vec![v])).map_err(f)?;
-            e.append("series/volume_change", &Data::F64(vec![dv]))
-                .map_err(f)?;
+        e.append("series/time", &col(|r| r.time)).map_err(f)?;
+        e.append("series/kinetic_energy", &col(|r| r.kinetic_energy))
+            .map_err(f)?;
+        if self.rows[0].pressure.is_some() {
+            let p = |k: usize| {
+                Data::F64(
+                    self.rows
+                        .iter()
+                        .map(|r| r.pressure.map_or(f64::NAN, |t| [t.0, t.1, t.2][k]))
+                        .collect(),
+                )
+            };
+            e.append("series/pressure", &p(0)).map_err(f)?;
+            e.append("series/volume", &p(1)).map_err(f)?;
+            e.append("series/volume_change", &p(2)).map_err(f)?;
         }
+        self.rows.clear();
         Ok(())
     }
 
@@ -285,12 +308,14 @@ impl RunFile {
         .map_err(f)
     }
 
-    /// Makes everything staged durable, atomically.
-    pub fn commit(&self) -> Result<(), CliError> {
+    /// Makes everything staged, and the waiting series rows, durable, atomically.
+    pub fn commit(&mut self) -> Result<(), CliError> {
+        self.stage_rows()?;
         self.editor.commit().map_err(|e| fail(&self.path, e))
     }
 
-    pub fn close(self) -> Result<(), CliError> {
+    pub fn close(mut self) -> Result<(), CliError> {
+        self.stage_rows()?;
         let path = self.path.clone();
         self.editor.close().map_err(|e| fail(&path, e))
     }
@@ -415,6 +440,7 @@ impl RunFile {
                 editor,
                 path: path.to_path_buf(),
                 fields,
+                rows: Vec::new(),
             },
             sample,
             checkpoint,

@@ -236,7 +236,11 @@ fn a_run_stopped_and_resumed_gives_the_bits_of_an_uninterrupted_one() {
         .arg(&parts)
         .args(["--stop-after", "75"]));
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stdout(&o).contains("stopped at step 75"), "{}", stdout(&o));
+    assert!(
+        stdout(&o).contains("at step 75: continue with"),
+        "{}",
+        stdout(&o)
+    );
     let o = run(dem().arg("run").arg(&s).arg("-o").arg(&parts).args([
         "--resume",
         "--stop-after",
