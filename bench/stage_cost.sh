@@ -58,7 +58,7 @@ for k in 0 1 2 3; do
   best=""
   for _ in $(seq "$repeat"); do
     ./target/release/dem run "$tmp/s$k.toml" -o "$tmp/r$k.h5" > "$tmp/out"
-    sps=$(sed -n 's/.* in [0-9.]* s (\([0-9.]*\) steps\/s.*/\1/p' "$tmp/out")
+    sps=$(sed -n 's/^speed *\([0-9.]*\) steps\/s.*/\1/p' "$tmp/out")
     if [ -z "$best" ] || awk "BEGIN{exit !($sps > $best)}"; then best=$sps; fi
   done
   size=$(du -m "$tmp/r$k.h5" | cut -f1)
