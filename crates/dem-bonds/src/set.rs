@@ -31,6 +31,31 @@ pub struct Incidence {
     entries: Vec<u32>,
 }
 
+impl Incidence {
+    /// The bonds of element `e`, in bond order, each with `true` when `e` is the
+    /// bond's end 1 (`pairs[b][0]`).
+    pub fn of(&self, e: usize) -> impl Iterator<Item = (usize, bool)> + '_ {
+        let range = self.start[e] as usize..self.start[e + 1] as usize;
+        self.entries[range]
+            .iter()
+            .map(|&entry| ((entry >> 1) as usize, entry & 1 == 0))
+    }
+
+    /// Number of bonds of element `e`.
+    pub fn count(&self, e: usize) -> usize {
+        (self.start[e + 1] - self.start[e]) as usize
+    }
+
+    /// Number of elements.
+    pub fn len(&self) -> usize {
+        self.start.len().saturating_sub(1)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
 impl BeamBonds {
     /// Bonds between the given pairs, each with its section, frames taken from the
     /// current positions and orientations (the state at creation).

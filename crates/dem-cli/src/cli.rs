@@ -41,6 +41,15 @@ pub enum Command {
     /// Draw the standard figures of a run file (pressure against volume change,
     /// every scalar series against time) as PNG and SVG.
     Plot(PlotCmd),
+    /// The shape correction c of Eq. 17 from a run under hydrostatic pressure with
+    /// the virial stage (volume "boundary_corrected"): specimen / imposed pressure.
+    CalibrateShape(CalibrateShapeCmd),
+}
+
+#[derive(Debug, Args)]
+pub struct CalibrateShapeCmd {
+    /// Run file written by `dem run`.
+    pub file: PathBuf,
 }
 
 #[derive(Debug, Args)]
@@ -279,6 +288,23 @@ pub fn run(cli: Cli) -> Result<i32, CliError> {
                 for p in written {
                     let _ = writeln!(out, "{}", p.display());
                 }
+            }
+            Ok(0)
+        }
+        Command::CalibrateShape(c) => {
+            let f = crate::calibrate::calibrate_shape(&c.file)?;
+            if !cli.quiet {
+                let _ = writeln!(
+                    out,
+                    "c = {:.5}  ({} elements{}; {} rows at p >= p_max/2, specimen/imposed {:.5} .. {:.5}; the run used c = {})",
+                    f.c,
+                    f.elements,
+                    f.seed.map_or(String::new(), |s| format!(", seed {s}")),
+                    f.rows,
+                    f.ratio_range.0,
+                    f.ratio_range.1,
+                    f.c_used
+                );
             }
             Ok(0)
         }

@@ -3,6 +3,8 @@
 //! Only this crate knows about files, TOML and HDF5; the physics crates it
 //! composes (`dem-geometry`, ...) work on plain data.
 
+pub mod calibrate;
+pub mod calibration;
 pub mod cli;
 pub mod commands;
 pub mod domain_file;

@@ -94,10 +94,41 @@ pub fn build_sample(plan: &Plan) -> Result<Sample, CliError> {
 /// The force field of a run: beams, and the pressure on the outer surface.
 pub struct Model {
     pub bonds: BeamBonds,
-    incidence: Incidence,
-    loads: Vec<BeamLoads>,
+    pub incidence: Incidence,
+    /// The beam loads of the last evaluation (the current state's).
+    pub loads: Vec<BeamLoads>,
     /// Present only when the scene loads the specimen with a pressure.
     pub pressure: Option<Pressure>,
+    /// Present only when the scene asks for the virial stress.
+    pub virial: Option<VirialStage>,
+}
+
+/// The virial stage: evaluated only when an output needs it.
+pub struct VirialStage {
+    pub params: dem_virial::VirialParams,
+    /// Where `c` came from.
+    pub shape_correction_origin: String,
+    pub radii: Vec<f64>,
+    pub boundary: Vec<bool>,
+    pub out: dem_virial::Virial,
+}
+
+impl Model {
+    /// The virial stress of the current state (Eq. 12), when the stage exists.
+    pub fn update_virial(&mut self, positions: &[Vector3<f64>]) -> Option<&dem_virial::Virial> {
+        let v = self.virial.as_mut()?;
+        let loads = &self.loads;
+        dem_virial::compute(
+            &v.params,
+            &self.incidence,
+            &self.bonds.pairs,
+            positions,
+            &v.radii,
+            &|b| loads[b].f1,
+            &mut v.out,
+        );
+        Some(&v.out)
+    }
 }
 
 /// A pressure schedule on a surface.
@@ -261,11 +292,31 @@ pub fn build_run(plan: &Plan, sample: &Sample) -> Result<Run, CliError> {
             integrator.energy_ceiling = Some(10.0 * p_max * p.volume0);
         }
     }
+    let virial = plan.virial.as_ref().map(|v| {
+        // Eq. 15's n_mean: interior elements' mean bond count.
+        let n_mean = dem_virial::n_mean(&incidence, &sample.boundary).unwrap_or(1.0);
+        let (c, origin) = match &v.shape_correction {
+            Some((c, o)) => (*c, o.to_string()),
+            None => crate::calibration::shape_correction_for(n),
+        };
+        VirialStage {
+            params: dem_virial::VirialParams {
+                volume: v.volume,
+                n_mean,
+                shape_correction: c,
+            },
+            shape_correction_origin: origin,
+            radii: sample.radii.clone(),
+            boundary: sample.boundary.clone(),
+            out: dem_virial::Virial::default(),
+        }
+    });
     let mut model = Model {
         bonds,
         incidence,
         loads: Vec::new(),
         pressure,
+        virial,
     };
     integrator
         .initialize(&mut elements, &mut model)

@@ -78,7 +78,15 @@ impl Cadences {
     }
 }
 
-fn row(run: &Run) -> SeriesRow {
+/// The series row of the current state (evaluates the virial when the stage exists).
+fn row(run: &mut Run) -> SeriesRow {
+    run.model.update_virial(&run.elements.position);
+    let virial = run.model.virial.as_ref().map(|v| {
+        (
+            v.out.specimen_pressure(),
+            v.out.boundary_pressure(&v.boundary),
+        )
+    });
     let el = &run.elements;
     let (et, er) = el.kinetic_energy();
     let time = run.integrator.time();
@@ -90,6 +98,7 @@ fn row(run: &Run) -> SeriesRow {
             let v = p.surface.volume(&el.position);
             (p.schedule.at(time), v, (v - p.volume0) / p.volume0)
         }),
+        virial,
     }
 }
 
@@ -180,8 +189,14 @@ pub fn run_scene(args: &RunArgs, stop: &AtomicBool) -> Result<RunOutcome, CliErr
         "pipeline ready"
     );
     if first == 0 {
-        file.series(row(&run));
-        file.frame(0, 0.0, &run.elements)?;
+        file.series(row(&mut run));
+        run.model.update_virial(&run.elements.position);
+        file.frame(
+            0,
+            0.0,
+            &run.elements,
+            run.model.virial.as_ref().map(|v| &v.out),
+        )?;
         file.checkpoint(0, 0.0, &run.elements)?;
         file.commit()?;
         frames.push((0, 0.0));
@@ -254,12 +269,20 @@ pub fn run_scene(args: &RunArgs, stop: &AtomicBool) -> Result<RunOutcome, CliErr
         // second (FLUSH) between them: a kill loses at most that much of the series.
         let mut staged = false;
         if step % cad.series == 0 || last {
-            file.series(row(&run));
+            file.series(row(&mut run));
             staged = file.pending_rows() > 0 && last_commit.elapsed() >= FLUSH;
         }
         let framed = step % cad.frame == 0 || last;
         if framed {
-            file.frame(step, run.integrator.time(), &run.elements)?;
+            if !(step % cad.series == 0 || last) {
+                run.model.update_virial(&run.elements.position);
+            }
+            file.frame(
+                step,
+                run.integrator.time(),
+                &run.elements,
+                run.model.virial.as_ref().map(|v| &v.out),
+            )?;
             frames.push((step, run.integrator.time()));
             staged = true;
         }
@@ -294,7 +317,7 @@ pub fn run_scene(args: &RunArgs, stop: &AtomicBool) -> Result<RunOutcome, CliErr
         last_step: step,
         total_steps: total,
         seconds,
-        last: row(&run),
+        last: row(&mut run),
         interrupted,
         frames: frames.len(),
     };
@@ -472,6 +495,28 @@ impl CheckReport {
             }
             None => {
                 let _ = writeln!(s, "  pressure     none (no loading.pressure)");
+            }
+        }
+        match &r.model.virial {
+            Some(v) => {
+                let _ = writeln!(
+                    s,
+                    "  virial       Eq. 12, volume {} ({}), n_mean {:.3}{}; evaluated at outputs only",
+                    v.params.volume.name(),
+                    v.params.volume.equation(),
+                    v.params.n_mean,
+                    if v.params.volume == dem_virial::EffectiveVolume::ShapeCorrected {
+                        format!(
+                            ", c = {:.4} from {}",
+                            v.params.shape_correction, v.shape_correction_origin
+                        )
+                    } else {
+                        String::new()
+                    }
+                );
+            }
+            None => {
+                let _ = writeln!(s, "  virial       none (no [virial] table)");
             }
         }
         for (k, (cp, size)) in p.conditions.iter().zip(&r.condition_sizes).enumerate() {

@@ -27,6 +27,8 @@ pub struct SeriesRow {
     pub kinetic_energy: f64,
     /// Imposed pressure (Pa), enclosed volume (m^3), `(V - V0) / V0`: when loaded.
     pub pressure: Option<(f64, f64, f64)>,
+    /// Specimen and boundary numerical pressure (Pa): with the virial stage.
+    pub virial: Option<(f64, f64)>,
 }
 
 /// The state a run restarts from.
@@ -65,13 +67,25 @@ fn fail(path: &Path, e: impl std::fmt::Display) -> CliError {
 }
 
 /// Series columns: name, units.
-fn columns(pressure: bool) -> Vec<(&'static str, &'static str)> {
+fn columns(pressure: bool, virial: bool) -> Vec<(&'static str, &'static str)> {
     let mut c = vec![("time", "s"), ("kinetic_energy", "J")];
     if pressure {
         c.extend([
             ("pressure", "Pa"),
             ("volume", "m^3"),
             ("volume_change", "1 ((V - V0) / V0)"),
+        ]);
+    }
+    if virial {
+        c.extend([
+            (
+                "specimen_pressure",
+                "Pa (mean virial pressure of all elements)",
+            ),
+            (
+                "boundary_pressure",
+                "Pa (mean virial pressure of boundary elements)",
+            ),
         ]);
     }
     c
@@ -177,8 +191,13 @@ impl RunFile {
             );
             w.attr("surface", "volume0", p.volume0);
         }
+        if let Some(v) = &run.model.virial {
+            w.attr("", "virial_volume", v.params.volume.name())
+                .attr("", "shape_correction", v.params.shape_correction)
+                .attr("", "n_mean", v.params.n_mean);
+        }
         w.series("series", "step", Data::U64(vec![]), vec![]);
-        for (name, u) in columns(pressure) {
+        for (name, u) in columns(pressure, run.model.virial.is_some()) {
             w.series("series", name, Data::F64(vec![]), units(u));
         }
         w.attr(
@@ -234,12 +253,31 @@ impl RunFile {
             e.append("series/volume", &p(1)).map_err(f)?;
             e.append("series/volume_change", &p(2)).map_err(f)?;
         }
+        if self.rows[0].virial.is_some() {
+            let v = |k: usize| {
+                Data::F64(
+                    self.rows
+                        .iter()
+                        .map(|r| r.virial.map_or(f64::NAN, |t| [t.0, t.1][k]))
+                        .collect(),
+                )
+            };
+            e.append("series/specimen_pressure", &v(0)).map_err(f)?;
+            e.append("series/boundary_pressure", &v(1)).map_err(f)?;
+        }
         self.rows.clear();
         Ok(())
     }
 
-    /// Stages a frame of the requested fields.
-    pub fn frame(&self, step: u64, time: f64, el: &Elements) -> Result<(), CliError> {
+    /// Stages a frame of the requested fields (`virial`: the current virial, when
+    /// the stage exists).
+    pub fn frame(
+        &self,
+        step: u64,
+        time: f64,
+        el: &Elements,
+        virial: Option<&dem_virial::Virial>,
+    ) -> Result<(), CliError> {
         let g = format!("frames/{step:010}");
         let f = |err| fail(&self.path, err);
         self.editor.group(&g).map_err(f)?;
@@ -254,12 +292,25 @@ impl RunFile {
                 Field::AngularVelocity => flat3(&el.angular_velocity),
                 Field::Force => flat3(&el.force),
                 Field::Torque => flat3(&el.torque),
+                Field::Stress => Data::F64(
+                    virial
+                        .map(|v| v.stress.iter().flatten().copied().collect())
+                        .unwrap_or_default(),
+                ),
+                Field::Pressure => {
+                    Data::F64(virial.map(|v| v.pressure.clone()).unwrap_or_default())
+                }
+            };
+            let shape = if field.width() == 1 {
+                vec![n]
+            } else {
+                vec![n, field.width()]
             };
             self.editor
                 .dataset(
                     &format!("{g}/{}", field.name()),
                     data,
-                    &[n, field.width()],
+                    &shape,
                     units(field.units()),
                 )
                 .map_err(f)?;
@@ -393,10 +444,11 @@ impl RunFile {
         let steps = r.u64s("series/step").map_err(|e| bad(e.0))?;
         let keep = steps.iter().take_while(|&&s| s <= step).count();
         let pressure = r.exists("surface");
+        let virial = root.contains_key("virial_volume");
         let mut truncated = Vec::new();
         if keep < steps.len() {
             truncated.push(("step".to_string(), Data::U64(steps[..keep].to_vec()), ""));
-            for (name, u) in columns(pressure) {
+            for (name, u) in columns(pressure, virial) {
                 let v = r.f64s(&format!("series/{name}")).map_err(|e| bad(e.0))?;
                 truncated.push((name.to_string(), Data::F64(v[..keep].to_vec()), u));
             }

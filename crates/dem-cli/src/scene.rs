@@ -27,8 +27,9 @@ pub struct SceneFile {
     pub solver: Spanned<SolverTable>,
     #[serde(default)]
     pub output: OutputTable,
+    /// The virial stress stage (Eq. 12-17).
+    pub virial: Option<Spanned<VirialTable>>,
     /// Tables of stages not built yet: named so that the error says so.
-    pub virial: Option<Spanned<toml::Value>>,
     pub densification: Option<Spanned<toml::Value>>,
     pub calibration: Option<Spanned<toml::Value>>,
 }
@@ -126,6 +127,18 @@ pub struct Shell {
     pub outer: f64,
 }
 
+/// `[virial]`: per-element virial stress, and the specimen and boundary numerical
+/// pressures in the series.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VirialTable {
+    /// Effective volume: "constant" (Eq. 13), "variable" (Eq. 14),
+    /// "boundary_corrected" (Eq. 15), "shape_corrected" (Eq. 17, default).
+    pub volume: Option<Spanned<String>>,
+    /// `c` of Eq. 17; default: the shipped calibration (data/calibration/).
+    pub shape_correction: Option<Spanned<f64>>,
+}
+
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SolverTable {
@@ -172,16 +185,22 @@ pub enum Field {
     AngularVelocity,
     Force,
     Torque,
+    /// Virial stress (needs `[virial]`).
+    Stress,
+    /// Virial pressure `-tr(sigma)/3` (needs `[virial]`).
+    Pressure,
 }
 
 impl Field {
-    pub const ALL: [Field; 6] = [
+    pub const ALL: [Field; 8] = [
         Field::Position,
         Field::Orientation,
         Field::Velocity,
         Field::AngularVelocity,
         Field::Force,
         Field::Torque,
+        Field::Stress,
+        Field::Pressure,
     ];
 
     pub fn name(self) -> &'static str {
@@ -192,7 +211,14 @@ impl Field {
             Field::AngularVelocity => "angular_velocity",
             Field::Force => "force",
             Field::Torque => "torque",
+            Field::Stress => "stress",
+            Field::Pressure => "pressure",
         }
+    }
+
+    /// Whether the field comes from the virial stage.
+    pub fn needs_virial(self) -> bool {
+        matches!(self, Field::Stress | Field::Pressure)
     }
 
     pub fn units(self) -> &'static str {
@@ -203,12 +229,19 @@ impl Field {
             Field::AngularVelocity => "rad/s",
             Field::Force => "N",
             Field::Torque => "N m",
+            Field::Stress => "Pa (Voigt order xx, yy, zz, yz, xz, xy)",
+            Field::Pressure => "Pa (positive in compression)",
         }
     }
 
     /// Components per element.
     pub fn width(self) -> usize {
-        if self == Field::Orientation { 4 } else { 3 }
+        match self {
+            Field::Orientation => 4,
+            Field::Stress => 6,
+            Field::Pressure => 1,
+            _ => 3,
+        }
     }
 }
 
@@ -330,6 +363,15 @@ impl Cadence {
     }
 }
 
+/// The virial stage, resolved.
+#[derive(Debug, Clone)]
+pub struct VirialPlan {
+    pub volume: dem_virial::EffectiveVolume,
+    /// `c` given in the scene and where; `None`: the shipped calibration at the
+    /// sample's element count.
+    pub shape_correction: Option<(f64, Origin)>,
+}
+
 #[derive(Debug, Clone)]
 pub struct OutputPlan {
     pub file: PathBuf,
@@ -349,6 +391,7 @@ pub struct Plan {
     pub pressure: Option<Schedule>,
     pub conditions: Vec<ConditionPlan>,
     pub solver: SolverPlan,
+    pub virial: Option<VirialPlan>,
     pub output: OutputPlan,
 }
 
@@ -429,7 +472,6 @@ fn resolve(
 ) -> Result<Plan, CliError> {
     let cx = Ctx { path, text };
     for (name, table) in [
-        ("virial", &file.virial),
         ("densification", &file.densification),
         ("calibration", &file.calibration),
     ] {
@@ -477,7 +519,21 @@ fn resolve(
         .map(|(k, c)| resolve_condition(&cx, k, c))
         .collect::<Result<Vec<_>, _>>()?;
     let solver = resolve_solver(&cx, &file.solver)?;
+    let virial = match &file.virial {
+        None => None,
+        Some(v) => Some(resolve_virial(&cx, v)?),
+    };
     let output = resolve_output(&cx, path, &file.output, output)?;
+    if virial.is_none()
+        && let Some(f) = output.fields.iter().find(|f| f.needs_virial())
+        && let Some(list) = &file.output.fields
+    {
+        return Err(CliError::Input(format!(
+            "{}: `output.fields` has \"{}\", which the virial stage computes: add a [virial] table",
+            cx.at(list.span()),
+            f.name()
+        )));
+    }
     Ok(Plan {
         path: path.to_path_buf(),
         text: text.to_string(),
@@ -486,7 +542,38 @@ fn resolve(
         pressure,
         conditions,
         solver,
+        virial,
         output,
+    })
+}
+
+fn resolve_virial(cx: &Ctx, v: &Spanned<VirialTable>) -> Result<VirialPlan, CliError> {
+    use dem_virial::EffectiveVolume as V;
+    let t = v.get_ref();
+    let volume = match &t.volume {
+        None => V::default(),
+        Some(name) => cx.choice(name, "virial.volume", &V::ALL.map(|v| (v.name(), v)))?,
+    };
+    let shape_correction = match &t.shape_correction {
+        Some(c) => {
+            if volume != V::ShapeCorrected {
+                return cx.bad(
+                    c.span(),
+                    "virial.shape_correction",
+                    c.get_ref(),
+                    "no `shape_correction` unless `volume = \"shape_corrected\"` (Eq. 17)",
+                );
+            }
+            Some((
+                cx.positive(c, "virial.shape_correction", "a shape correction c")?,
+                cx.at(c.span()),
+            ))
+        }
+        None => None,
+    };
+    Ok(VirialPlan {
+        volume,
+        shape_correction,
     })
 }
 

@@ -74,17 +74,22 @@ pub fn write(h5: &Path, fields: &[Field], n: usize, frames: &[(u64, f64)]) -> Re
             item(&n.to_string(), "Float", 8, "/elements/radius")
         );
         for f in fields.iter().filter(|f| **f != Field::Position) {
-            let kind = if f.width() == 3 { "Vector" } else { "Matrix" };
+            let kind = match f.width() {
+                1 => "Scalar",
+                3 => "Vector",
+                6 => "Tensor6",
+                _ => "Matrix",
+            };
+            let dims = if f.width() == 1 {
+                n.to_string()
+            } else {
+                format!("{n} {}", f.width())
+            };
             let _ = writeln!(
                 s,
                 "    <Attribute Name=\"{}\" AttributeType=\"{kind}\" Center=\"Node\">{}</Attribute>",
                 f.name(),
-                item(
-                    &format!("{n} {}", f.width()),
-                    "Float",
-                    8,
-                    &format!("{g}/{}", f.name())
-                )
+                item(&dims, "Float", 8, &format!("{g}/{}", f.name()))
             );
         }
         let _ = writeln!(s, "   </Grid>");

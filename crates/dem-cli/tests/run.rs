@@ -593,3 +593,140 @@ fn plot_draws_png_and_svg_of_every_series() {
         stderr(&o)
     );
 }
+
+/// The 100 mm silica sphere of the virial scenes at `n` elements and `seed`.
+fn virial_scene(n: usize, seed: u64, volume: &str) -> String {
+    std::fs::read_to_string(scenes().join("virial_boundary_corrected.toml"))
+        .unwrap()
+        .replace("n = 10000", &format!("n = {n}"))
+        .replace("seed = 1", &format!("seed = {seed}"))
+        .replace(
+            "volume = \"boundary_corrected\"",
+            &format!("volume = \"{volume}\""),
+        )
+        .replace(
+            "fields = [\"position\", \"pressure\"]",
+            "fields = [\"position\", \"stress\", \"pressure\"]",
+        )
+}
+
+#[test]
+fn with_the_shipped_shape_correction_the_specimen_pressure_is_the_imposed_one() {
+    let dir = tempfile::tempdir().unwrap();
+    // Seed 4 is not among the study's seeds (1-3): a sample the calibration never saw.
+    let s = scene(
+        dir.path(),
+        "v.toml",
+        &virial_scene(2000, 4, "shape_corrected"),
+    );
+    let out = dir.path().join("v.h5");
+    let o = run(dem().arg("check").arg(&s).arg("-o").arg(&out));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("volume shape_corrected (Eq. 17)"),
+        "{}",
+        stdout(&o)
+    );
+    assert!(
+        stdout(&o).contains("data/calibration/shape_correction.toml at 2000 elements"),
+        "{}",
+        stdout(&o)
+    );
+    let o = run(dem().arg("run").arg(&s).arg("-o").arg(&out));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let h = H5Reader::open(&out).unwrap();
+    let p = h.f64s("series/pressure").unwrap();
+    let spec = h.f64s("series/specimen_pressure").unwrap();
+    // Over the hold (the last third of the run): within 3 % of the imposed pressure.
+    // The calibration's seed-to-seed spread at 2 000 elements is 0.5 %, the ringing of
+    // the ramp about 2 % (docs/virial.md).
+    let t = h.f64s("series/time").unwrap();
+    let hold: Vec<usize> = (0..p.len()).filter(|&i| t[i] > 2.2e-4).collect();
+    assert!(hold.len() > 5);
+    for &i in &hold {
+        assert!(
+            (spec[i] / p[i] - 1.0).abs() < 0.03,
+            "row {i}: {} vs {}",
+            spec[i],
+            p[i]
+        );
+    }
+    // Frames: the pressure field is -tr(stress)/3 element by element, and its mean is
+    // the series' specimen pressure at that step.
+    let steps = h.u64s("series/step").unwrap();
+    for g in frames(&h) {
+        let st = h.f64s(&format!("frames/{g}/stress")).unwrap();
+        let pr = h.f64s(&format!("frames/{g}/pressure")).unwrap();
+        assert_eq!(st.len(), 6 * pr.len());
+        for (k, s6) in st.chunks_exact(6).enumerate() {
+            let expected = -(s6[0] + s6[1] + s6[2]) / 3.0;
+            assert!((pr[k] - expected).abs() <= 1e-12 * expected.abs().max(1.0));
+        }
+        let step: u64 = g.parse().unwrap();
+        if let Some(row) = steps.iter().position(|&s| s == step) {
+            let mean = pr.iter().sum::<f64>() / pr.len() as f64;
+            assert!((mean - spec[row]).abs() <= 1e-9 * spec[row].abs().max(1.0));
+        }
+    }
+}
+
+#[test]
+fn calibrate_shape_gives_the_ratio_of_specimen_to_imposed_pressure() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = scene(
+        dir.path(),
+        "v.toml",
+        &virial_scene(1500, 2, "boundary_corrected"),
+    );
+    let out = dir.path().join("v.h5");
+    let o = run(dem().arg("run").arg(&s).arg("-o").arg(&out));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run(dem().arg("calibrate-shape").arg(&out));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    let c: f64 = text
+        .strip_prefix("c = ")
+        .and_then(|t| t.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("{text}"));
+    // The same ratio from the series directly (least squares over p >= p_max / 2).
+    let h = H5Reader::open(&out).unwrap();
+    let p = h.f64s("series/pressure").unwrap();
+    let spec = h.f64s("series/specimen_pressure").unwrap();
+    let pm = p.iter().copied().fold(0.0, f64::max);
+    let (num, den) = p
+        .iter()
+        .zip(&spec)
+        .filter(|(p, _)| **p >= 0.5 * pm)
+        .fold((0.0, 0.0), |(a, b), (p, s)| (a + p * s, b + p * p));
+    assert!((c - num / den).abs() < 1e-5, "{c} vs {}", num / den);
+    // Rerun with that c under Eq. 17: the specimen pressure now fits the imposed one.
+    let s2 = scene(
+        dir.path(),
+        "v2.toml",
+        &virial_scene(1500, 2, "shape_corrected").replace(
+            "volume = \"shape_corrected\"",
+            &format!("volume = \"shape_corrected\"\nshape_correction = {c}"),
+        ),
+    );
+    let out2 = dir.path().join("v2.h5");
+    let o = run(dem().arg("run").arg(&s2).arg("-o").arg(&out2));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run(dem().arg("calibrate-shape").arg(&out2));
+    let c2: f64 = stdout(&o)
+        .strip_prefix("c = ")
+        .and_then(|t| t.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+        .unwrap();
+    // Same dynamics, volumes scaled by c: the fitted c is the one given, to print
+    // precision (5 decimals).
+    assert!((c2 - c).abs() < 2e-5, "{c2} vs {c}");
+    // A run without the virial stage cannot be calibrated.
+    let plain = dir.path().join("plain.h5");
+    let s3 = scene(dir.path(), "p.toml", &sphere_scene(300, 20, ""));
+    let o = run(dem().arg("run").arg(&s3).arg("-o").arg(&plain));
+    assert!(o.status.success());
+    let o = run(dem().arg("calibrate-shape").arg(&plain));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("no virial stage"), "{}", stderr(&o));
+}
