@@ -30,21 +30,24 @@ pressure='[loading]
 pressure = [[0.0, 0.0], [1.0e-4, 1.0e9]]'
 # Variants: name, extra solver keys, extra tables.
 declare -a names=(
-  "beams only, series only"
+  "beams only, series every 10 steps"
   "+ pressure surface and volume"
   "+ local damping"
-  "+ frames of 6 fields every 20 steps"
+  "+ virial stress (Eq. 17) at each series row"
+  "+ virial stress at every step (series every step)"
+  "+ frames of 8 fields every 20 steps"
 )
 write_scene() {
   local k=$1 f=$tmp/s$k.toml
   base > "$f"
   [ "$k" -ge 2 ] && echo 'damping = "local_non_viscous"' >> "$f"
   [ "$k" -ge 1 ] && echo "$pressure" >> "$f"
+  [ "$k" -ge 3 ] && printf '[virial]\nvolume = "shape_corrected"\n' >> "$f"
   echo "[output]" >> "$f"
-  echo "series_every = 10" >> "$f"
-  if [ "$k" -ge 3 ]; then
+  if [ "$k" -eq 4 ]; then echo "series_every = 1" >> "$f"; else echo "series_every = 10" >> "$f"; fi
+  if [ "$k" -ge 5 ]; then
     echo 'frame_every = 20' >> "$f"
-    echo 'fields = ["position", "orientation", "velocity", "angular_velocity", "force", "torque"]' >> "$f"
+    echo 'fields = ["position", "orientation", "velocity", "angular_velocity", "force", "torque", "stress", "pressure"]' >> "$f"
   else
     echo "frames = 1" >> "$f"
   fi
@@ -53,7 +56,7 @@ echo "$n elements, $steps steps, best of $repeat, $(nproc) threads"
 echo
 echo "| stages | ms per step | steps per s | file MiB |"
 echo "|---|---|---|---|"
-for k in 0 1 2 3; do
+for k in 0 1 2 3 4 5; do
   write_scene "$k"
   best=""
   for _ in $(seq "$repeat"); do
