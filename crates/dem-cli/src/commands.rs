@@ -96,7 +96,7 @@ pub fn run_pack(args: &PackArgs) -> Result<PackOutcome, CliError> {
 }
 
 /// Refuses an output path whose directory does not exist, before any work.
-fn check_output_path(path: &Path) -> Result<(), CliError> {
+pub fn check_output_path(path: &Path) -> Result<(), CliError> {
     if path.as_os_str().is_empty() {
         return Err(CliError::Input("the output path is empty".into()));
     }

@@ -102,27 +102,7 @@ fn row(run: &mut Run) -> SeriesRow {
     }
 }
 
-/// Refuses an output path whose directory does not exist, before any work.
-pub fn check_output(path: &Path) -> Result<(), CliError> {
-    if path.is_dir() {
-        return Err(CliError::Input(format!(
-            "output {} is a directory; give a file name",
-            path.display()
-        )));
-    }
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    if !dir.is_dir() {
-        return Err(CliError::Input(format!(
-            "output directory {} does not exist (output {})",
-            dir.display(),
-            path.display()
-        )));
-    }
-    Ok(())
-}
+use crate::commands::check_output_path as check_output;
 
 /// Runs a scene. `stop` is raised by Ctrl-C: the run then checkpoints, closes
 /// its file and returns as interrupted.

@@ -670,6 +670,15 @@ fn with_the_shipped_shape_correction_the_specimen_pressure_is_the_imposed_one() 
     }
 }
 
+/// The `c` that `dem calibrate-shape` printed.
+fn printed_c(o: &Output) -> f64 {
+    let text = stdout(o);
+    text.strip_prefix("c = ")
+        .and_then(|t| t.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no c in {text:?}"))
+}
+
 #[test]
 fn calibrate_shape_gives_the_ratio_of_specimen_to_imposed_pressure() {
     let dir = tempfile::tempdir().unwrap();
@@ -683,12 +692,7 @@ fn calibrate_shape_gives_the_ratio_of_specimen_to_imposed_pressure() {
     assert!(o.status.success(), "{}", stderr(&o));
     let o = run(dem().arg("calibrate-shape").arg(&out));
     assert!(o.status.success(), "{}", stderr(&o));
-    let text = stdout(&o);
-    let c: f64 = text
-        .strip_prefix("c = ")
-        .and_then(|t| t.split_whitespace().next())
-        .and_then(|v| v.parse().ok())
-        .unwrap_or_else(|| panic!("{text}"));
+    let c = printed_c(&o);
     // The same ratio from the series directly (least squares over p >= p_max / 2).
     let h = H5Reader::open(&out).unwrap();
     let p = h.f64s("series/pressure").unwrap();
@@ -713,11 +717,7 @@ fn calibrate_shape_gives_the_ratio_of_specimen_to_imposed_pressure() {
     let o = run(dem().arg("run").arg(&s2).arg("-o").arg(&out2));
     assert!(o.status.success(), "{}", stderr(&o));
     let o = run(dem().arg("calibrate-shape").arg(&out2));
-    let c2: f64 = stdout(&o)
-        .strip_prefix("c = ")
-        .and_then(|t| t.split_whitespace().next())
-        .and_then(|v| v.parse().ok())
-        .unwrap();
+    let c2 = printed_c(&o);
     // Same dynamics, volumes scaled by c: the fitted c is the one given, to print
     // precision (5 decimals).
     assert!((c2 - c).abs() < 2e-5, "{c2} vs {c}");
