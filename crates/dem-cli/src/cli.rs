@@ -44,6 +44,21 @@ pub enum Command {
     /// The shape correction c of Eq. 17 from a run under hydrostatic pressure with
     /// the virial stage (volume "boundary_corrected"): specimen / imposed pressure.
     CalibrateShape(CalibrateShapeCmd),
+    /// Write a domain file as a LAMMPS data file (BPM package, atom style
+    /// bpm/sphere), so that the same bonded sample runs in LAMMPS.
+    Export(ExportCmd),
+}
+
+#[derive(Debug, Args)]
+pub struct ExportCmd {
+    /// Domain file written by `dem pack`.
+    pub file: PathBuf,
+    /// Output LAMMPS data file.
+    #[arg(short, long, value_name = "FILE")]
+    pub output: PathBuf,
+    /// Element density (kg/m^3); silica at volume fraction 0.68: 2200 / 0.68.
+    #[arg(long, default_value_t = 3235.294, allow_negative_numbers = true)]
+    pub density: f64,
 }
 
 #[derive(Debug, Args)]
@@ -288,6 +303,17 @@ pub fn run(cli: Cli) -> Result<i32, CliError> {
                 for p in written {
                     let _ = writeln!(out, "{}", p.display());
                 }
+            }
+            Ok(0)
+        }
+        Command::Export(c) => {
+            let (n, nb) = crate::export::export_lammps(&c.file, &c.output, c.density)?;
+            if !cli.quiet {
+                let _ = writeln!(
+                    out,
+                    "{n} atoms, {nb} bonds -> {} (LAMMPS data, atom_style bpm/sphere)",
+                    c.output.display()
+                );
             }
             Ok(0)
         }

@@ -9,6 +9,7 @@ pub mod cli;
 pub mod commands;
 pub mod domain_file;
 pub mod error;
+pub mod export;
 pub mod h5;
 pub mod model;
 pub mod origin;

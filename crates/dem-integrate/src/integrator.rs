@@ -169,11 +169,17 @@ impl Integrator {
             step: self.step,
             message,
         })?;
-        // A non-finite load is caught where it appears, before it spreads.
-        let bad = (0..el.len()).into_par_iter().find_first(|&i| {
-            !(el.force[i].iter().all(|v| v.is_finite())
-                && el.torque[i].iter().all(|v| v.is_finite()))
-        });
+        // A non-finite load is caught where it appears, before it spreads. The fast
+        // pass only says whether there is one; the slow one finds it.
+        let all_finite = poison_free(el.len(), |i| poison(&el.force[i]) + poison(&el.torque[i]));
+        let bad = (!all_finite)
+            .then(|| {
+                (0..el.len()).into_par_iter().find_first(|&i| {
+                    !(el.force[i].iter().all(|v| v.is_finite())
+                        && el.torque[i].iter().all(|v| v.is_finite()))
+                })
+            })
+            .flatten();
         if let Some(i) = bad {
             let quantity = if el.force[i].iter().all(|v| v.is_finite()) {
                 "torque"
@@ -311,6 +317,45 @@ impl Integrator {
 
     /// Stops on a non-finite value or a kinetic energy above the ceiling.
     fn check(&self, el: &Elements) -> Result<(), Instability> {
+        // One branch-free pass says whether anything is wrong; only then are the
+        // element and the quantity looked for.
+        let dt2 = self.dt * self.dt;
+        let healthy = poison_free(el.len(), |i| {
+            let q = &el.orientation[i].coords;
+            let too_fast = el.velocity[i].norm_squared() * dt2 - 2.5 * el.inertia[i] / el.mass[i];
+            poison(&el.position[i])
+                + poison(&el.velocity[i])
+                + poison(&el.angular_velocity[i])
+                + (q.x + q.y + q.z + q.w) * 0.0
+                // A positive margin turns into NaN: sqrt of a negative number.
+                + (-too_fast.max(0.0)).sqrt()
+        });
+        if !healthy {
+            self.locate_unhealthy(el)?;
+        }
+        if let Some(ceiling) = self.energy_ceiling {
+            let (et, er) = el.kinetic_energy();
+            if et + er > ceiling {
+                let (element, speed) = el
+                    .velocity
+                    .iter()
+                    .enumerate()
+                    .map(|(i, v)| (i, v.norm()))
+                    .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+                return Err(Instability::Runaway {
+                    step: self.step,
+                    element,
+                    energy: et + er,
+                    ceiling,
+                    speed,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The first element with a non-finite value, or moving too fast, as an error.
+    fn locate_unhealthy(&self, el: &Elements) -> Result<(), Instability> {
         let bad = (0..el.len()).into_par_iter().find_first(|&i| {
             !(el.position[i].iter().all(|v| v.is_finite())
                 && el.velocity[i].iter().all(|v| v.is_finite())
@@ -347,26 +392,27 @@ impl Integrator {
                 radius: (2.5 * el.inertia[i] / el.mass[i]).sqrt(),
             });
         }
-        if let Some(ceiling) = self.energy_ceiling {
-            let (et, er) = el.kinetic_energy();
-            if et + er > ceiling {
-                let (element, speed) = el
-                    .velocity
-                    .iter()
-                    .enumerate()
-                    .map(|(i, v)| (i, v.norm()))
-                    .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
-                return Err(Instability::Runaway {
-                    step: self.step,
-                    element,
-                    energy: et + er,
-                    ceiling,
-                    speed,
-                });
-            }
-        }
         Ok(())
     }
+}
+
+/// `0` for a finite vector, NaN otherwise (`0 x inf` and `0 x NaN` are NaN).
+#[inline]
+fn poison(v: &Vector3<f64>) -> f64 {
+    (v.x + v.y + v.z) * 0.0
+}
+
+/// Whether `term(i)` is `0` (not NaN) for every element: sums per chunk in a
+/// branch-free loop the compiler vectorises.
+fn poison_free(n: usize, term: impl Fn(usize) -> f64 + Sync) -> bool {
+    (0..n.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            (c * CHUNK..((c + 1) * CHUNK).min(n))
+                .map(&term)
+                .sum::<f64>()
+        })
+        .all(|s| !s.is_nan())
 }
 
 /// The load after damping, given the velocity it acts on and the inertia.
