@@ -273,3 +273,73 @@ fn bad_flags_and_files_are_refused_with_exit_code_two() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("output directory /nonexistent/dir does not exist"));
 }
+
+#[test]
+fn export_writes_the_sample_as_a_lammps_data_file_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let domain = dir.path().join("d.h5");
+    let o = run(dem()
+        .args(["pack", "-n", "400", "--seed", "5", "-o"])
+        .arg(&domain));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let data = dir.path().join("d.data");
+    let o = run(dem().arg("export").arg(&domain).arg("-o").arg(&data));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("400 atoms, 2640 bonds"),
+        "{}",
+        stdout(&o)
+    );
+    let text = std::fs::read_to_string(&data).unwrap();
+    assert!(text.contains("\n400 atoms\n2640 bonds\n1 atom types\n1 bond types\n"));
+    let d = dem_cli::domain_file::read_domain(&domain).unwrap();
+    let atoms: Vec<Vec<f64>> = text
+        .split("Atoms # bpm/sphere\n\n")
+        .nth(1)
+        .unwrap()
+        .lines()
+        .take_while(|l| !l.is_empty())
+        .map(|l| l.split_whitespace().map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(atoms.len(), 400);
+    for (k, a) in atoms.iter().enumerate() {
+        // id molecule type diameter density x y z; 17 significant digits round-trip.
+        assert_eq!(a[0] as usize, k + 1);
+        assert_eq!(a[3], 2.0 * d.radii[k]);
+        assert_eq!(
+            [a[5], a[6], a[7]],
+            [d.positions[k].x, d.positions[k].y, d.positions[k].z]
+        );
+    }
+    let bonds: Vec<[u32; 2]> = text
+        .split("Bonds\n\n")
+        .nth(1)
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let v: Vec<u32> = l.split_whitespace().map(|v| v.parse().unwrap()).collect();
+            [v[2] - 1, v[3] - 1]
+        })
+        .collect();
+    assert_eq!(bonds, d.bonds.pairs);
+    // Bad input: a density that is not one, a file that is not a domain.
+    let o = run(dem()
+        .arg("export")
+        .arg(&domain)
+        .arg("-o")
+        .arg(&data)
+        .args(["--density", "-1"]));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("`--density` = -1 is not allowed"),
+        "{}",
+        stderr(&o)
+    );
+    let o = run(dem()
+        .arg("export")
+        .arg(&data)
+        .arg("-o")
+        .arg(dir.path().join("x.data")));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("not an HDF5 file"), "{}", stderr(&o));
+}
