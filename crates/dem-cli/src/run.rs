@@ -169,8 +169,8 @@ pub fn run_scene(args: &RunArgs, stop: &AtomicBool) -> Result<RunOutcome, CliErr
         "pipeline ready"
     );
     if first == 0 {
+        // The row evaluates the virial of this state; the frame reuses it.
         file.series(row(&mut run));
-        run.model.update_virial(&run.elements.position);
         file.frame(
             0,
             0.0,
