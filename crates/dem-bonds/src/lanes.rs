@@ -161,11 +161,12 @@ fn compute(
         let t2 = x * -torsion - (y * (2.0 * t2y + t1y) + z * (2.0 * t2z + t1z)) * bb;
         out[k] = BeamLoads { f1, t1, t2 };
         // NaN fails every comparison, so non-finite input goes to the scalar kernel.
-        regular[k] = length > (1e-12 * rest).abs().max(f64::MIN_POSITIVE)
-            && length < f64::INFINITY
-            && c1 > 0.0
-            && c2 > 0.0
-            && ct > 0.0;
+        // `&`, not `&&`: no branch in the vector loop.
+        regular[k] = (length > (1e-12 * rest).abs().max(f64::MIN_POSITIVE))
+            & (length < f64::INFINITY)
+            & (c1 > 0.0)
+            & (c2 > 0.0)
+            & (ct > 0.0);
     }
 }
 
