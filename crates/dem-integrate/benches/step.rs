@@ -1,11 +1,27 @@
 //! Cost of one full step (beam loads, accumulation, Verlet, rotation update) on the
-//! 20 000-element silica sphere: `cargo bench -p dem-integrate --bench step`.
+//! 20 000-element silica sphere, and of the integration alone (the same step with
+//! no force field): `cargo bench -p dem-integrate --bench step`.
 
 #[path = "../tests/common/mod.rs"]
 mod common;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use dem_integrate::{Integrator, RotationScheme, stable_time_step};
+use dem_integrate::{Elements, ForceField, Integrator, RotationScheme, stable_time_step};
+use nalgebra::Vector3;
+
+/// Loads that cost nothing: what is left of a step is the integrator's own work.
+struct Held;
+impl ForceField for Held {
+    fn loads(
+        &mut self,
+        _time: f64,
+        _: &Elements,
+        _: &mut [Vector3<f64>],
+        _: &mut [Vector3<f64>],
+    ) -> Result<(), String> {
+        Ok(())
+    }
+}
 
 fn bench(c: &mut Criterion) {
     let (el0, field0) = common::silica_sample(20_000, 0.1);
@@ -30,6 +46,12 @@ fn bench(c: &mut Criterion) {
             g.bench_function(format!("{scheme:?}_{threads}_threads"), |b| {
                 b.iter(|| pool.install(|| it.step(&mut el, &mut field).unwrap()))
             });
+            // The forces of the last step stay as they are (`Held`), so the state
+            // keeps moving as in a run.
+            g.bench_function(
+                format!("{scheme:?}_integration_only_{threads}_threads"),
+                |b| b.iter(|| pool.install(|| it.step(&mut el, &mut Held).unwrap())),
+            );
         }
     }
     g.finish();
