@@ -168,9 +168,11 @@ pub fn run_scene(args: &RunArgs, stop: &AtomicBool) -> Result<RunOutcome, CliErr
             .map(|p| p.surface.triangles.len()),
         "pipeline ready"
     );
+    // The current series row (it evaluates the virial of this state, which the
+    // first frame reuses); the summary reuses the last one when it is current.
+    let mut last_row = row(&mut run);
     if first == 0 {
-        // The row evaluates the virial of this state; the frame reuses it.
-        file.series(row(&mut run));
+        file.series(last_row);
         file.frame(
             0,
             0.0,
@@ -249,7 +251,8 @@ pub fn run_scene(args: &RunArgs, stop: &AtomicBool) -> Result<RunOutcome, CliErr
         // second (FLUSH) between them: a kill loses at most that much of the series.
         let mut staged = false;
         if step % cad.series == 0 || last {
-            file.series(row(&mut run));
+            last_row = row(&mut run);
+            file.series(last_row);
             staged = file.pending_rows() > 0 && last_commit.elapsed() >= FLUSH;
         }
         let framed = step % cad.frame == 0 || last;
@@ -297,7 +300,11 @@ pub fn run_scene(args: &RunArgs, stop: &AtomicBool) -> Result<RunOutcome, CliErr
         last_step: step,
         total_steps: total,
         seconds,
-        last: row(&mut run),
+        last: if last_row.step == step {
+            last_row
+        } else {
+            row(&mut run)
+        },
         interrupted,
         frames: frames.len(),
     };
@@ -407,16 +414,15 @@ pub fn check_scene(scene: &Path, output: Option<&Path>) -> Result<CheckReport, C
     check_output(&plan.output.file)?;
     use_threads(&plan);
     let sample = build_sample(&plan)?;
-    let run = build_run(&plan, &sample)?;
+    let mut run = build_run(&plan, &sample)?;
     let cadences = Cadences::of(&plan, run.total_steps);
-    // Time steps on a scratch copy: the run to be reported stays at step 0.
-    let mut scratch = build_run(&plan, &sample)?;
+    // Time a few steps as a run takes them (inside the pool). Nothing the report
+    // shows depends on the state they leave.
     let probe = 20.min(run.total_steps).max(1);
     let t0 = Instant::now();
-    for _ in 0..probe {
-        scratch
-            .integrator
-            .step(&mut scratch.elements, &mut scratch.model)
+    {
+        let (el, model, integrator) = (&mut run.elements, &mut run.model, &mut run.integrator);
+        rayon::scope(move |_| (0..probe).try_for_each(|_| integrator.step(el, model)))
             .map_err(|e| CliError::Failure(format!("the first steps went unstable: {e}")))?;
     }
     let seconds_per_step = t0.elapsed().as_secs_f64() / probe as f64;
