@@ -1,23 +1,9 @@
 //! The `dem` binary end to end: pack, inspect, read the file back; bad input.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-fn dem() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_dem"))
-}
-
-fn run(cmd: &mut Command) -> Output {
-    cmd.output().expect("dem runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
+mod common;
+use common::{assert_refused, dem, documented_errors, run, stderr, stdout};
 
 /// Files in `dir`, for checking that nothing was left behind.
 fn listing(dir: &Path) -> Vec<PathBuf> {
@@ -152,40 +138,18 @@ fn inspect_exits_one_when_a_check_fails() {
 /// must exit 2 with that text and write nothing.
 #[test]
 fn bad_configuration_files_give_their_documented_errors() {
-    let inputs = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/bad_input");
     let out_dir = tempfile::tempdir().unwrap();
     let out = out_dir.path().join("never.h5");
     let mut count = 0;
-    for entry in std::fs::read_dir(&inputs).unwrap() {
-        let path = entry.unwrap().path();
-        let text = std::fs::read_to_string(&path).unwrap();
-        let expected = text
-            .lines()
-            .next()
-            .and_then(|l| l.strip_prefix("# error: "))
-            .unwrap_or_else(|| panic!("{} lacks its `# error:` line", path.display()));
-        let name = path.file_name().unwrap();
+    for (path, expected) in documented_errors("tests/bad_input") {
         let o = run(dem()
-            .current_dir(&inputs)
+            .current_dir(path.parent().unwrap())
             .arg("pack")
             .arg("-c")
-            .arg(name)
+            .arg(path.file_name().unwrap())
             .arg("-o")
             .arg(&out));
-        assert_eq!(
-            o.status.code(),
-            Some(2),
-            "{}: {}",
-            path.display(),
-            stderr(&o)
-        );
-        assert!(
-            stderr(&o).contains(expected),
-            "{}:\n expected: {expected}\n got:      {}",
-            path.display(),
-            stderr(&o)
-        );
-        assert!(!stderr(&o).contains("panicked"));
+        assert_refused(&o, &expected, &path.display().to_string());
         count += 1;
     }
     assert!(count >= 15);

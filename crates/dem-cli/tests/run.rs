@@ -8,21 +8,8 @@ use std::time::{Duration, Instant};
 
 use dem_cli::h5::H5Reader;
 
-fn dem() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_dem"))
-}
-
-fn run(cmd: &mut Command) -> Output {
-    cmd.output().expect("dem runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
+mod common;
+use common::{assert_refused, dem, documented_errors, run, stderr, stdout};
 
 fn scenes() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/scenes")
@@ -517,42 +504,18 @@ fn the_xdmf_sidecar_points_at_every_frame() {
 /// `dem run` on it exit 2 with that text and write nothing.
 #[test]
 fn bad_scenes_give_their_documented_errors() {
-    let inputs = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/bad_scenes");
     let out_dir = tempfile::tempdir().unwrap();
     let out = out_dir.path().join("never.h5");
     let mut count = 0;
-    for entry in std::fs::read_dir(&inputs).unwrap() {
-        let path = entry.unwrap().path();
-        if path.extension().is_none_or(|e| e != "toml") {
-            continue;
-        }
-        let text = std::fs::read_to_string(&path).unwrap();
-        let expected = text
-            .lines()
-            .next()
-            .and_then(|l| l.strip_prefix("# error: "))
-            .unwrap_or_else(|| panic!("{} lacks its `# error:` line", path.display()));
-        let name = path.file_name().unwrap();
+    for (path, expected) in documented_errors("tests/bad_scenes") {
         for cmd in ["check", "run"] {
             let o = run(dem()
-                .current_dir(&inputs)
+                .current_dir(path.parent().unwrap())
                 .arg(cmd)
-                .arg(name)
+                .arg(path.file_name().unwrap())
                 .arg("-o")
                 .arg(&out));
-            assert_eq!(
-                o.status.code(),
-                Some(2),
-                "{cmd} {}: {}",
-                path.display(),
-                stderr(&o)
-            );
-            assert!(
-                stderr(&o).contains(expected),
-                "{cmd} {}:\n expected: {expected}\n got:      {}",
-                path.display(),
-                stderr(&o)
-            );
+            assert_refused(&o, &expected, &format!("{cmd} {}", path.display()));
         }
         assert!(!out.exists(), "{} left an output", path.display());
         count += 1;
