@@ -5,7 +5,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use crate::error::CliError;
-use crate::model::{Run, Sample, build_run, build_sample};
+use crate::model::{Run, build_run, build_sample};
 use crate::run_file::{RunFile, SeriesRow};
 use crate::scene::{self, Plan};
 use crate::xdmf;
@@ -401,7 +401,6 @@ pub fn summary(o: &RunOutcome) -> String {
 /// What `dem check` reports: the resolved pipeline, before any step.
 pub struct CheckReport {
     pub plan: Plan,
-    pub sample: Sample,
     pub run: Run,
     pub cadences: Cadences,
     /// Measured cost of one step (s), over a few steps on a copy of the state.
@@ -428,7 +427,6 @@ pub fn check_scene(scene: &Path, output: Option<&Path>) -> Result<CheckReport, C
     let seconds_per_step = t0.elapsed().as_secs_f64() / probe as f64;
     Ok(CheckReport {
         plan,
-        sample,
         run,
         cadences,
         seconds_per_step,
