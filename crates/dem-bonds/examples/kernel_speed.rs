@@ -37,22 +37,48 @@ fn main() {
         *p += Vector3::new(s, -s, 0.5 * s) * 1e-7;
         *o = UnitQuaternion::from_scaled_axis(Vector3::new(s, 0.2, -s) * 1e-3);
     }
-    let variants: Vec<(String, RotationMeasure, Isa)> = [Isa::Portable, Isa::Avx2, Isa::Avx512]
-        .into_iter()
-        .filter(|isa| isa.available())
-        .map(|isa| {
-            (
-                format!("HalfAngleSine {isa:?}"),
-                RotationMeasure::HalfAngleSine,
-                isa,
-            )
-        })
-        .chain([(
+    // (name, measure, isa, summed on the elements: None = loads only, Some(fused)).
+    let mut variants: Vec<(String, RotationMeasure, Isa, Option<bool>)> =
+        [Isa::Portable, Isa::Avx2, Isa::Avx512]
+            .into_iter()
+            .filter(|isa| isa.available())
+            .map(|isa| {
+                (
+                    format!("HalfAngleSine {isa:?}"),
+                    RotationMeasure::HalfAngleSine,
+                    isa,
+                    None,
+                )
+            })
+            .collect();
+    let best = Isa::best();
+    variants.extend([
+        (
             "Exact (scalar)".to_string(),
             RotationMeasure::Exact,
             Isa::Portable,
-        )])
-        .collect();
+            None,
+        ),
+        (
+            "loads, accumulate".to_string(),
+            RotationMeasure::HalfAngleSine,
+            best,
+            Some(false),
+        ),
+        (
+            "element_loads (fused)".to_string(),
+            RotationMeasure::HalfAngleSine,
+            best,
+            Some(true),
+        ),
+    ]);
+    // KERNEL_SPEED_ONLY=text keeps the variants whose name contains it (profiling).
+    if let Ok(only) = std::env::var("KERNEL_SPEED_ONLY") {
+        variants.retain(|v| v.0.contains(&only));
+    }
+    let incidence = bonds.incidence(n);
+    let (mut f, mut t) = (vec![Vector3::zeros(); n], vec![Vector3::zeros(); n]);
+    let mut far = Vec::new();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
@@ -60,12 +86,20 @@ fn main() {
     let mut times = vec![Vec::new(); variants.len()];
     let mut loads: Vec<BeamLoads> = Vec::new();
     for _ in 0..rounds {
-        for (v, (_, measure, isa)) in variants.iter().enumerate() {
+        for (v, (_, measure, isa, sum)) in variants.iter().enumerate() {
             bonds.measure = *measure;
-            let t = Instant::now();
-            pool.install(|| bonds.compute_on(*isa, &x, &q, &mut loads))
-                .expect("loads");
-            times[v].push(t.elapsed().as_secs_f64());
+            let start = Instant::now();
+            pool.install(|| match sum {
+                None => bonds.compute_on(*isa, &x, &q, &mut loads),
+                Some(false) => bonds.compute_on(*isa, &x, &q, &mut loads).map(|()| {
+                    bonds.accumulate(&incidence, &loads, &mut f, &mut t);
+                }),
+                Some(true) => {
+                    bonds.element_loads_on(*isa, &incidence, &x, &q, &mut far, &mut f, &mut t)
+                }
+            })
+            .expect("loads");
+            times[v].push(start.elapsed().as_secs_f64());
         }
     }
     println!(
@@ -75,7 +109,7 @@ fn main() {
         Isa::best()
     );
     println!("{:<24} {:>12} {:>12}", "kernel", "best M/s", "median M/s");
-    for ((name, _, _), t) in variants.iter().zip(&mut times) {
+    for ((name, ..), t) in variants.iter().zip(&mut times) {
         t.sort_by(f64::total_cmp);
         let rate = |s: f64| bonds.len() as f64 / s / 1e6;
         println!(

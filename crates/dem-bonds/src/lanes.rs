@@ -20,63 +20,14 @@
 use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::BondError;
-use crate::beam::{BeamLoads, BeamSection, EndFrames, RotationMeasure, loads, strain_with};
+use crate::beam::{BeamLoads, BeamSection, EndFrames, RotationMeasure, strain_with};
+use crate::set::EndLoads;
 use crate::set::{BeamBonds, locate};
 
 /// Bonds per block: a block's gathered inputs (7 KiB) and its bond data and loads
 /// (11 KiB) stay in L1. Blocks of 16, 64 and 128 measure the same within this
 /// machine's noise (41-43 M bonds per second at best, examples/kernel_speed.rs).
 const BLOCK: usize = 64;
-
-type Lanes = [f64; BLOCK];
-
-/// A block's element inputs, one array per scalar quantity.
-struct Gathered {
-    /// Positions and orientations (w, i, j, k) of ends 1 and 2.
-    p1: [Lanes; 3],
-    p2: [Lanes; 3],
-    q1: [Lanes; 4],
-    q2: [Lanes; 4],
-}
-
-impl Gathered {
-    fn new() -> Box<Self> {
-        let zero = [0.0; BLOCK];
-        Box::new(Gathered {
-            p1: [zero; 3],
-            p2: [zero; 3],
-            q1: [zero; 4],
-            q2: [zero; 4],
-        })
-    }
-
-    #[inline(always)]
-    fn fill(
-        &mut self,
-        positions: &[Vector3<f64>],
-        orientations: &[UnitQuaternion<f64>],
-        pairs: &[[u32; 2]],
-    ) {
-        let quat = |q: &mut [Lanes; 4], k: usize, o: &UnitQuaternion<f64>| {
-            q[0][k] = o.w;
-            q[1][k] = o.i;
-            q[2][k] = o.j;
-            q[3][k] = o.k;
-        };
-        let point = |p: &mut [Lanes; 3], k: usize, v: &Vector3<f64>| {
-            p[0][k] = v.x;
-            p[1][k] = v.y;
-            p[2][k] = v.z;
-        };
-        for (k, &[i, j]) in pairs.iter().enumerate() {
-            let (i, j) = (i as usize, j as usize);
-            point(&mut self.p1, k, &positions[i]);
-            point(&mut self.p2, k, &positions[j]);
-            quat(&mut self.q1, k, &orientations[i]);
-            quat(&mut self.q2, k, &orientations[j]);
-        }
-    }
-}
 
 type V = Vector3<f64>;
 
@@ -100,74 +51,181 @@ fn axes(w: f64, v: V) -> (V, V) {
 
 /// The loads of every lane of the block, regular case: [`strain_with`] under
 /// HalfAngleSine and [`loads`] with the branches resolved for cosines > 0.
+///
+/// Two rewrites make it cheaper than the scalar kernel, both exact in real
+/// arithmetic. The loads do not depend on the choice of `y, z` across the chord: with
+/// `B = theta_1 + theta_2` across it, Eq. 1's `z (B . y) - y (B . z)` is `x cross B`
+/// and Eq. 2-4's `y (v . y) + z (v . z)` is `v`, so the bisector and its square root
+/// are never formed. And the five reciprocals (`1/L`, `1/(1 + c_i)`, `1/l`,
+/// `1/(1 + nu)`) come from one division of their product (prefix products, then
+/// back): a division costs ten to twenty multiplications on this hardware.
 #[inline(always)]
 fn compute(
-    g: &Gathered,
+    positions: &[Vector3<f64>],
+    orientations: &[UnitQuaternion<f64>],
+    pairs: &[[u32; 2]],
     frames: &[EndFrames],
     sections: &[BeamSection],
-    out: &mut [BeamLoads],
+    out: &mut BlockLoads,
     regular: &mut [bool; BLOCK],
 ) {
-    let n = out.len();
-    let (frames, sections) = (&frames[..n], &sections[..n]);
+    let n = pairs.len();
+    let (frames, sections, pairs) = (&frames[..n], &sections[..n], &pairs[..n]);
+    let top = pairs.iter().fold(0u32, |m, p| m.max(p[0]).max(p[1])) as usize;
+    assert!(top < positions.len() && top < orientations.len());
     for k in 0..n {
-        let v3 = |a: &[Lanes; 3]| V::new(a[0][k], a[1][k], a[2][k]);
-        let q = |a: &[Lanes; 4]| (a[0][k], V::new(a[1][k], a[2][k], a[3][k]));
-        let (p1, p2) = (v3(&g.p1), v3(&g.p2));
-        let ((q1w, q1v), (q2w, q2v)) = (q(&g.q1), q(&g.q2));
+        let [i, j] = pairs[k];
+        // SAFETY: every index of the block is below both lengths (checked above).
+        let (pi, pj, oi, oj) = unsafe {
+            (
+                positions.get_unchecked(i as usize),
+                positions.get_unchecked(j as usize),
+                orientations.get_unchecked(i as usize),
+                orientations.get_unchecked(j as usize),
+            )
+        };
+        let (p1, p2) = (*pi, *pj);
+        let ((q1w, q1v), (q2w, q2v)) = ((oi.w, oi.imag()), (oj.w, oj.imag()));
         let f = &frames[k];
         let (e1w, e1v) = (f.end1.w, f.end1.imag());
         let (e2w, e2v) = (f.end2.w, f.end2.imag());
         let s = &sections[k];
-        let (rest, radius, young, poisson) = (s.rest_length, s.radius, s.young, s.poisson);
+        let (rest, radius, young, nu1) = (s.rest_length, s.radius, s.young, 1.0 + s.poisson);
 
         // Strain.
         let d = p2 - p1;
         let length = d.dot(&d).sqrt();
-        let x = d * (1.0 / length);
         let (m1w, m1v) = qmul(q1w, q1v, e1w, e1v);
         let (m2w, m2v) = qmul(q2w, q2v, e2w, e2v);
         let (a1, b1) = axes(m1w, m1v);
         let (a2, b2) = axes(m2w, m2v);
-        let (w1, c1) = (x.cross(&a1), x.dot(&a1));
-        let (w2, c2) = (x.cross(&a2), x.dot(&a2));
-        let k1 = 1.0 / (1.0 + c1);
-        let k2 = 1.0 / (1.0 + c2);
+        // u_i = L (1 + c_i), formed before 1/L so that one division serves all.
+        let (da1, da2) = (d.dot(&a1), d.dot(&a2));
+        let (u1, u2) = (length + da1, length + da2);
+        let lu1 = length * u1;
+        let lu1u2 = lu1 * u2;
+        let lu1u2l = lu1u2 * rest;
+        let product = lu1u2l * nu1;
+        let r = 1.0 / product;
+        let inv_nu1 = r * lu1u2l;
+        let r = r * nu1;
+        let inv_rest = r * lu1u2;
+        let r = r * rest;
+        let inv_u2 = r * lu1;
+        let r = r * u2;
+        let inv_u1 = r * length;
+        let inv_length = r * u1;
+        let x = d * inv_length;
+        let (c1, c2) = (da1 * inv_length, da2 * inv_length);
+        let (k1, k2) = (length * inv_u1, length * inv_u2);
+        let (w1, w2) = (x.cross(&a1), x.cross(&a2));
         // Swing undone: R b = c b - w x b + w (w . b) / (1 + c).
         let r1 = b1 * c1 - w1.cross(&b1) + w1 * (w1.dot(&b1) * k1);
         let r2 = b2 * c2 - w2.cross(&b2) + w2 * (w2.dot(&b2) * k2);
         let ct = r1.dot(&r2);
         let phi = x.dot(&r1.cross(&r2)) * (2.0 / (1.0 + ct)).sqrt();
-        let sum = r1 + r2;
-        let y = sum * (1.0 / sum.dot(&sum).sqrt());
-        let z = x.cross(&y);
         let bend1 = w1 * (2.0 * k1).sqrt();
         let bend2 = w2 * (2.0 * k2).sqrt();
-        let (t1y, t1z) = (bend1.dot(&y), bend1.dot(&z));
-        let (t2y, t2z) = (bend2.dot(&y), bend2.dot(&z));
 
         // Loads (Eq. 1-4).
-        let inv_l = 1.0 / rest;
         let rr = radius * radius;
         let area = std::f64::consts::PI * rr;
         let inertia = std::f64::consts::FRAC_PI_4 * rr * rr;
         let ei = young * inertia;
-        let axial = young * area * (length - rest) * inv_l;
-        let shear = 6.0 * ei * inv_l / length;
-        let f1 = x * axial + (z * (t2y + t1y) - y * (t2z + t1z)) * shear;
-        let torsion = young / (2.0 * (1.0 + poisson)) * (2.0 * inertia) * phi * inv_l;
-        let bb = 2.0 * ei * inv_l;
-        let t1 = x * torsion - (y * (t2y + 2.0 * t1y) + z * (t2z + 2.0 * t1z)) * bb;
-        let t2 = x * -torsion - (y * (2.0 * t2y + t1y) + z * (2.0 * t2z + t1z)) * bb;
-        out[k] = BeamLoads { f1, t1, t2 };
-        // NaN fails every comparison, so non-finite input goes to the scalar kernel.
+        let axial = young * area * (length - rest) * inv_rest;
+        let shear = 6.0 * ei * inv_rest * inv_length;
+        let f1 = x * axial + x.cross(&(bend1 + bend2)) * shear;
+        // G I_o / l = E I / ((1 + nu) l).
+        let torsion = ei * inv_nu1 * phi * inv_rest;
+        let bb = 2.0 * ei * inv_rest;
+        let t1 = x * torsion - (bend2 + bend1 * 2.0) * bb;
+        let t2 = x * -torsion - (bend2 * 2.0 + bend1) * bb;
+        out.set(k, &BeamLoads { f1, t1, t2 });
+        // NaN fails every comparison, so non-finite input goes to the scalar kernel,
+        // and so does a product outside the normal range (reciprocals inexact).
         // `&`, not `&&`: no branch in the vector loop.
         regular[k] = (length > (1e-12 * rest).abs().max(f64::MIN_POSITIVE))
-            & (length < f64::INFINITY)
+            & (product > f64::MIN_POSITIVE)
+            & (product < f64::MAX)
             & (c1 > 0.0)
             & (c2 > 0.0)
             & (ct > 0.0);
     }
+}
+
+/// A block's loads, one array per component: the vector loop stores whole
+/// vectors, and what reads them back (a copy, the end-1 sums) reads them from L1.
+struct BlockLoads([[f64; BLOCK]; 9]);
+
+impl BlockLoads {
+    fn new() -> Box<Self> {
+        Box::new(BlockLoads([[0.0; BLOCK]; 9]))
+    }
+
+    #[inline(always)]
+    fn set(&mut self, k: usize, l: &BeamLoads) {
+        let c = &mut self.0;
+        (c[0][k], c[1][k], c[2][k]) = (l.f1.x, l.f1.y, l.f1.z);
+        (c[3][k], c[4][k], c[5][k]) = (l.t1.x, l.t1.y, l.t1.z);
+        (c[6][k], c[7][k], c[8][k]) = (l.t2.x, l.t2.y, l.t2.z);
+    }
+
+    #[inline(always)]
+    fn vector(&self, c: usize, k: usize) -> Vector3<f64> {
+        Vector3::new(self.0[c][k], self.0[c + 1][k], self.0[c + 2][k])
+    }
+
+    #[inline(always)]
+    fn f1(&self, k: usize) -> Vector3<f64> {
+        self.vector(0, k)
+    }
+
+    #[inline(always)]
+    fn t1(&self, k: usize) -> Vector3<f64> {
+        self.vector(3, k)
+    }
+
+    #[inline(always)]
+    fn t2(&self, k: usize) -> Vector3<f64> {
+        self.vector(6, k)
+    }
+}
+
+/// Loads of bonds `b0 .. b1` (at most a block) into `out`: the block kernel for
+/// HalfAngleSine, any irregular bond and every bond under Exact by the scalar kernel.
+/// `None` or the error of the first bad bond.
+#[inline(always)]
+fn block(
+    bonds: &BeamBonds,
+    positions: &[Vector3<f64>],
+    orientations: &[UnitQuaternion<f64>],
+    (b0, b1): (usize, usize),
+    out: &mut BlockLoads,
+    regular: &mut [bool; BLOCK],
+) -> Option<BondError> {
+    if bonds.measure == RotationMeasure::HalfAngleSine {
+        compute(
+            positions,
+            orientations,
+            &bonds.pairs[b0..b1],
+            &bonds.frames[b0..b1],
+            &bonds.sections[b0..b1],
+            out,
+            regular,
+        );
+    } else {
+        regular.fill(false);
+    }
+    for (k, &regular) in regular[..b1 - b0].iter().enumerate() {
+        if !regular {
+            let mut slot = BeamLoads::default();
+            if let Some(e) = scalar(bonds, positions, orientations, b0 + k, &mut slot) {
+                return Some(e);
+            }
+            out.set(k, &slot);
+        }
+    }
+    None
 }
 
 /// Loads of bonds `first .. first + out.len()`, a block at a time; `None` or the
@@ -180,26 +238,92 @@ fn run(
     first: usize,
     out: &mut [BeamLoads],
 ) -> Option<BondError> {
-    let mut g = Gathered::new();
     let mut regular = [false; BLOCK];
+    let mut loads = BlockLoads::new();
+    // A loop, not a closure: closures do not inherit `#[target_feature]`.
     for (n, slots) in out.chunks_mut(BLOCK).enumerate() {
         let b0 = first + n * BLOCK;
-        let b1 = b0 + slots.len();
-        g.fill(positions, orientations, &bonds.pairs[b0..b1]);
-        compute(
-            &g,
-            &bonds.frames[b0..b1],
-            &bonds.sections[b0..b1],
-            slots,
+        let range = (b0, b0 + slots.len());
+        if let Some(e) = block(
+            bonds,
+            positions,
+            orientations,
+            range,
+            &mut loads,
             &mut regular,
-        );
-        for (k, slot) in slots.iter_mut().enumerate() {
-            if !regular[k]
-                && let Some(e) = scalar(bonds, positions, orientations, b0 + k, slot)
-            {
-                return Some(e);
-            }
+        ) {
+            return Some(e);
         }
+        for (k, slot) in slots.iter_mut().enumerate() {
+            *slot = BeamLoads {
+                f1: loads.f1(k),
+                t1: loads.t1(k),
+                t2: loads.t2(k),
+            };
+        }
+    }
+    None
+}
+
+/// One segment of the fused pass ([`BeamBonds::element_loads`]): the loads of its
+/// bonds a block at a time, each bond's end-1 force and torque summed at once, in
+/// bond order, on its element (the segment owns every element its bonds have as end
+/// 1: `forces[i - first_element]`), and the force on end 1 and torque on end 2 kept
+/// for the far-end pass. The block's loads stay in L1; the full loads never go to
+/// memory.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn segment(
+    bonds: &BeamBonds,
+    positions: &[Vector3<f64>],
+    orientations: &[UnitQuaternion<f64>],
+    first_bond: usize,
+    first_element: usize,
+    forces: &mut [Vector3<f64>],
+    torques: &mut [Vector3<f64>],
+    far: &mut [EndLoads],
+) -> Option<BondError> {
+    forces.fill(Vector3::zeros());
+    torques.fill(Vector3::zeros());
+    let mut loads = BlockLoads::new();
+    let mut regular = [false; BLOCK];
+    // The sums of the current run of bonds with the same end 1, kept in registers
+    // (bonds sorted by end 1 make every element one run).
+    let (mut run, mut f, mut t) = (usize::MAX, Vector3::zeros(), Vector3::zeros());
+    for (n, far) in far.chunks_mut(BLOCK).enumerate() {
+        let b0 = first_bond + n * BLOCK;
+        let range = (b0, b0 + far.len());
+        if let Some(e) = block(
+            bonds,
+            positions,
+            orientations,
+            range,
+            &mut loads,
+            &mut regular,
+        ) {
+            return Some(e);
+        }
+        for (k, (slot, pair)) in far.iter_mut().zip(&bonds.pairs[b0..]).enumerate() {
+            let i = pair[0] as usize - first_element;
+            let f1 = loads.f1(k);
+            if i != run {
+                if run != usize::MAX {
+                    forces[run] += f;
+                    torques[run] += t;
+                }
+                (run, f, t) = (i, Vector3::zeros(), Vector3::zeros());
+            }
+            f += f1;
+            t += loads.t1(k);
+            *slot = EndLoads {
+                f1,
+                t2: loads.t2(k),
+            };
+        }
+    }
+    if run != usize::MAX {
+        forces[run] += f;
+        torques[run] += t;
     }
     None
 }
@@ -225,7 +349,7 @@ pub(crate) fn scalar(
         &orientations[j_],
     ) {
         Ok(s) => {
-            *slot = loads(&bonds.sections[b], &s);
+            *slot = crate::beam::loads(&bonds.sections[b], &s);
             None
         }
         Err(e) => Some(locate(e, b, i, j)),
@@ -267,9 +391,39 @@ impl Isa {
     }
 }
 
-/// [`run`] on the HalfAngleSine bonds `first ..`, with `isa`, which the caller has
-/// checked this processor has ([`Isa::available`]).
-pub(crate) fn half_angle_sine(
+/// Compiles `$body` (a call of an `#[inline(always)]` function) once per
+/// instruction set and runs the one for `$isa`, which the caller has checked this
+/// processor has ([`Isa::available`]).
+macro_rules! dispatch {
+    ($isa:expr, $ret:ty, ($($arg:ident: $ty:ty),*), $body:expr) => {{
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2")]
+        fn avx2($($arg: $ty),*) -> $ret {
+            $body
+        }
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx512f")]
+        fn avx512($($arg: $ty),*) -> $ret {
+            $body
+        }
+        fn portable($($arg: $ty),*) -> $ret {
+            $body
+        }
+        match $isa {
+            Isa::Portable => portable($($arg),*),
+            // SAFETY: the caller checked `isa.available()`.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => unsafe { avx2($($arg),*) },
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => unsafe { avx512($($arg),*) },
+            #[cfg(not(target_arch = "x86_64"))]
+            Isa::Avx2 | Isa::Avx512 => portable($($arg),*),
+        }
+    }};
+}
+
+/// [`run`] with `isa`, which the caller has checked this processor has.
+pub(crate) fn loads(
     isa: Isa,
     bonds: &BeamBonds,
     positions: &[Vector3<f64>],
@@ -277,39 +431,55 @@ pub(crate) fn half_angle_sine(
     first: usize,
     out: &mut [BeamLoads],
 ) -> Option<BondError> {
-    debug_assert_eq!(bonds.measure, RotationMeasure::HalfAngleSine);
-    match isa {
-        Isa::Portable => run(bonds, positions, orientations, first, out),
-        // SAFETY: the caller checked `isa.available()`.
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => unsafe { run_avx2(bonds, positions, orientations, first, out) },
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx512 => unsafe { run_avx512(bonds, positions, orientations, first, out) },
-        #[cfg(not(target_arch = "x86_64"))]
-        Isa::Avx2 | Isa::Avx512 => run(bonds, positions, orientations, first, out),
-    }
+    dispatch!(
+        isa,
+        Option<BondError>,
+        (
+            bonds: &BeamBonds,
+            positions: &[Vector3<f64>],
+            orientations: &[UnitQuaternion<f64>],
+            first: usize,
+            out: &mut [BeamLoads]
+        ),
+        run(bonds, positions, orientations, first, out)
+    )
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn run_avx2(
+/// [`segment`] with `isa`, which the caller has checked this processor has.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn fused(
+    isa: Isa,
     bonds: &BeamBonds,
     positions: &[Vector3<f64>],
     orientations: &[UnitQuaternion<f64>],
-    first: usize,
-    out: &mut [BeamLoads],
+    first_bond: usize,
+    first_element: usize,
+    forces: &mut [Vector3<f64>],
+    torques: &mut [Vector3<f64>],
+    far: &mut [EndLoads],
 ) -> Option<BondError> {
-    run(bonds, positions, orientations, first, out)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn run_avx512(
-    bonds: &BeamBonds,
-    positions: &[Vector3<f64>],
-    orientations: &[UnitQuaternion<f64>],
-    first: usize,
-    out: &mut [BeamLoads],
-) -> Option<BondError> {
-    run(bonds, positions, orientations, first, out)
+    dispatch!(
+        isa,
+        Option<BondError>,
+        (
+            bonds: &BeamBonds,
+            positions: &[Vector3<f64>],
+            orientations: &[UnitQuaternion<f64>],
+            first_bond: usize,
+            first_element: usize,
+            forces: &mut [Vector3<f64>],
+            torques: &mut [Vector3<f64>],
+            far: &mut [EndLoads]
+        ),
+        segment(
+            bonds,
+            positions,
+            orientations,
+            first_bond,
+            first_element,
+            forces,
+            torques,
+            far
+        )
+    )
 }

@@ -15,7 +15,7 @@ pub use beam::{
     loads, strain, strain_with,
 };
 pub use lanes::Isa;
-pub use set::BeamBonds;
+pub use set::{BeamBonds, EndLoads};
 
 /// What a bond evaluation can refuse.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

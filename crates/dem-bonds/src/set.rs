@@ -23,12 +23,28 @@ pub struct BeamBonds {
     pub measure: RotationMeasure,
 }
 
-/// Per-element list of the bonds that touch it, with the end it is (CSR).
+/// What the far end of a bond receives, kept by [`BeamBonds::element_loads`]: the
+/// force on end 1 (end 2 gets its opposite) and the torque on end 2.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct EndLoads {
+    pub f1: Vector3<f64>,
+    pub t2: Vector3<f64>,
+}
+
+/// Per-element list of the bonds that touch it, with the end it is (CSR), and the
+/// plan of the fused load pass.
 #[derive(Clone, Debug, Default)]
 pub struct Incidence {
     start: Vec<u32>,
     /// `bond index << 1 | end` (end 0 = element is end 1 of the bond).
     entries: Vec<u32>,
+    /// The bonds that have the element as end 2, in bond order (CSR).
+    far_start: Vec<u32>,
+    far_entries: Vec<u32>,
+    /// Segments of the fused pass: `(first bond, first element)`, then the totals.
+    /// Each segment owns the elements up to the next one's first: all its bonds have
+    /// their end 1 there, and no other segment's do.
+    segments: Vec<(u32, u32)>,
 }
 
 impl Incidence {
@@ -151,19 +167,103 @@ impl BeamBonds {
         let errors: Vec<Option<BondError>> = out
             .par_chunks_mut(CHUNK)
             .enumerate()
-            .map(|(c, chunk)| match self.measure {
-                RotationMeasure::HalfAngleSine => {
-                    lanes::half_angle_sine(isa, self, positions, orientations, c * CHUNK, chunk)
-                }
-                RotationMeasure::Exact => chunk.iter_mut().enumerate().find_map(|(k, slot)| {
-                    lanes::scalar(self, positions, orientations, c * CHUNK + k, slot)
-                }),
+            .map(|(c, chunk)| lanes::loads(isa, self, positions, orientations, c * CHUNK, chunk))
+            .collect();
+        first_error(errors)
+    }
+
+    /// The loads of every bond summed on the elements, `forces[e]` and `torques[e]`
+    /// overwritten: what [`compute`](Self::compute) then
+    /// [`accumulate`](Self::accumulate) give, up to the order of the sums, in one pass
+    /// over the bonds. `far` receives each bond's [`EndLoads`] (the force on end 1,
+    /// for the virial stress). `incidence` is this set's ([`incidence`](Self::incidence)).
+    ///
+    /// Why: the loads of a block of bonds are summed on their end-1 elements while in
+    /// L1, so the 72 bytes per bond of [`BeamLoads`] are neither written to memory nor
+    /// read back; only the far ends are gathered afterwards, from 48 bytes per bond.
+    /// Each element's sum has a fixed order (its end-1 bonds in bond order, then its
+    /// end-2 bonds in bond order), so results do not depend on the thread count. With
+    /// bonds sorted by end 1 (as `dem-geometry` makes them) the segments run in
+    /// parallel; otherwise the end-1 sums run as one.
+    pub fn element_loads(
+        &self,
+        incidence: &Incidence,
+        positions: &[Vector3<f64>],
+        orientations: &[UnitQuaternion<f64>],
+        far: &mut Vec<EndLoads>,
+        forces: &mut [Vector3<f64>],
+        torques: &mut [Vector3<f64>],
+    ) -> Result<(), BondError> {
+        self.element_loads_on(
+            Isa::best(),
+            incidence,
+            positions,
+            orientations,
+            far,
+            forces,
+            torques,
+        )
+    }
+
+    /// [`element_loads`](Self::element_loads) with the block kernel for `isa` (see
+    /// [`compute_on`](Self::compute_on)).
+    #[allow(clippy::too_many_arguments)]
+    pub fn element_loads_on(
+        &self,
+        isa: Isa,
+        incidence: &Incidence,
+        positions: &[Vector3<f64>],
+        orientations: &[UnitQuaternion<f64>],
+        far: &mut Vec<EndLoads>,
+        forces: &mut [Vector3<f64>],
+        torques: &mut [Vector3<f64>],
+    ) -> Result<(), BondError> {
+        let isa = if isa.available() { isa } else { Isa::Portable };
+        let n = incidence.len();
+        assert!(
+            incidence.entries.len() == 2 * self.len() && forces.len() == n && torques.len() == n,
+            "element_loads: incidence, forces and torques must be this set's and of one length"
+        );
+        far.resize(self.len(), EndLoads::default());
+        // Disjoint pieces of the outputs, one per segment.
+        let mut tasks = Vec::with_capacity(incidence.segments.len());
+        let (mut f, mut t, mut l) = (&mut forces[..], &mut torques[..], &mut far[..]);
+        for w in incidence.segments.windows(2) {
+            let ((b0, e0), (b1, e1)) = (w[0], w[1]);
+            let (fs, fr) = f.split_at_mut((e1 - e0) as usize);
+            let (ts, tr) = t.split_at_mut((e1 - e0) as usize);
+            let (ls, lr) = l.split_at_mut((b1 - b0) as usize);
+            (f, t, l) = (fr, tr, lr);
+            tasks.push((b0 as usize, e0 as usize, fs, ts, ls));
+        }
+        let errors: Vec<Option<BondError>> = tasks
+            .into_par_iter()
+            .map(|(b0, e0, f, t, l)| {
+                lanes::fused(isa, self, positions, orientations, b0, e0, f, t, l)
             })
             .collect();
-        match errors.into_iter().flatten().next() {
-            Some(e) => Err(e),
-            None => Ok(()),
-        }
+        first_error(errors)?;
+        let far = &far[..];
+        forces
+            .par_chunks_mut(CHUNK)
+            .zip(torques.par_chunks_mut(CHUNK))
+            .enumerate()
+            .for_each(|(c, (f, t))| {
+                for (k, (f, t)) in f.iter_mut().zip(t).enumerate() {
+                    let e = c * CHUNK + k;
+                    let range =
+                        incidence.far_start[e] as usize..incidence.far_start[e + 1] as usize;
+                    let (mut fs, mut ts) = (Vector3::zeros(), Vector3::zeros());
+                    for &b in &incidence.far_entries[range] {
+                        let l = &far[b as usize];
+                        fs -= l.f1;
+                        ts += l.t2;
+                    }
+                    *f += fs;
+                    *t += ts;
+                }
+            });
+        Ok(())
     }
 
     /// Which bonds touch each of `n` elements.
@@ -184,7 +284,49 @@ impl BeamBonds {
                 fill[e as usize] += 1;
             }
         }
-        Incidence { start, entries }
+        let mut far_start = vec![0u32; n + 1];
+        for &[_, j] in &self.pairs {
+            far_start[j as usize + 1] += 1;
+        }
+        for e in 0..n {
+            far_start[e + 1] += far_start[e];
+        }
+        let mut fill = far_start.clone();
+        let mut far_entries = vec![0u32; self.len()];
+        for (b, &[_, j]) in self.pairs.iter().enumerate() {
+            far_entries[fill[j as usize] as usize] = b as u32;
+            fill[j as usize] += 1;
+        }
+        Incidence {
+            start,
+            entries,
+            far_start,
+            far_entries,
+            segments: self.segments(n),
+        }
+    }
+
+    /// The segments of the fused pass (see [`Incidence`]): about [`CHUNK`] bonds
+    /// each, cut where end 1 changes, so that no element is end 1 in two segments;
+    /// one segment when the bonds are not sorted by end 1.
+    fn segments(&self, n: usize) -> Vec<(u32, u32)> {
+        let (nb, n32) = (self.len() as u32, n as u32);
+        let sorted = self.pairs.windows(2).all(|w| w[0][0] <= w[1][0]);
+        let mut segments = vec![(0, 0)];
+        if sorted {
+            let mut b = CHUNK;
+            while b < self.len() {
+                while b < self.len() && self.pairs[b][0] == self.pairs[b - 1][0] {
+                    b += 1;
+                }
+                if b < self.len() {
+                    segments.push((b as u32, self.pairs[b][0]));
+                }
+                b += CHUNK;
+            }
+        }
+        segments.push((nb, n32));
+        segments
     }
 
     /// Sums the bond loads on each element: `forces[e]`, `torques[e]` are overwritten.
@@ -217,6 +359,14 @@ impl BeamBonds {
                 *f = fs;
                 *t = ts;
             });
+    }
+}
+
+/// The error of the first chunk that failed, if any.
+fn first_error(errors: Vec<Option<BondError>>) -> Result<(), BondError> {
+    match errors.into_iter().flatten().next() {
+        Some(e) => Err(e),
+        None => Ok(()),
     }
 }
 

@@ -1,8 +1,9 @@
 //! A whole bonded sample: the set's loads obey Newton's third law in total, the
-//! force loop gives the same bits on 1 and 2 threads, and the block kernel gives the
-//! same bits on every instruction set and the scalar kernel's loads.
+//! force loop gives the same bits on 1 and 2 threads, the block kernel gives the
+//! same bits on every instruction set and the scalar kernel's loads, and the fused
+//! pass (`element_loads`) gives what loads then accumulation give.
 
-use dem_bonds::{BeamBonds, BeamLoads, Isa, RotationMeasure, beam_loads_with};
+use dem_bonds::{BeamBonds, BeamLoads, EndLoads, Isa, RotationMeasure, beam_loads_with};
 use dem_geometry::{BondParams, Domain, PackingParams, create_bonds, pack};
 use nalgebra::{UnitQuaternion, Vector3};
 
@@ -107,6 +108,136 @@ fn force_loop_is_bitwise_identical_on_one_and_two_threads() {
             .zip(b.iter())
             .all(|(u, v)| u.to_bits() == v.to_bits())
     }));
+}
+
+/// Loads then accumulation, the reference for the fused pass.
+fn two_pass(
+    bonds: &BeamBonds,
+    x: &[Vector3<f64>],
+    q: &[UnitQuaternion<f64>],
+) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>, Vec<BeamLoads>) {
+    let mut loads = Vec::new();
+    bonds.compute(x, q, &mut loads).unwrap();
+    let (mut f, mut t) = (
+        vec![Vector3::zeros(); x.len()],
+        vec![Vector3::zeros(); x.len()],
+    );
+    bonds.accumulate(&bonds.incidence(x.len()), &loads, &mut f, &mut t);
+    (f, t, loads)
+}
+
+fn fused(
+    bonds: &BeamBonds,
+    x: &[Vector3<f64>],
+    q: &[UnitQuaternion<f64>],
+    threads: usize,
+) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>, Vec<EndLoads>) {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    let inc = bonds.incidence(x.len());
+    // Stale values in every buffer: the pass must overwrite them all.
+    let (mut f, mut t) = (
+        vec![Vector3::repeat(7.0); x.len()],
+        vec![Vector3::repeat(-3.0); x.len()],
+    );
+    let mut far = vec![EndLoads::default(); 5];
+    pool.install(|| bonds.element_loads(&inc, x, q, &mut far, &mut f, &mut t))
+        .unwrap();
+    (f, t, far)
+}
+
+fn bits(v: &[Vector3<f64>]) -> Vec<[u64; 3]> {
+    v.iter()
+        .map(|v| [v.x, v.y, v.z].map(f64::to_bits))
+        .collect()
+}
+
+/// The fused pass sums the same loads in another order (end-1 bonds, then end-2
+/// bonds, against bond order): each element's sum of about 13 loads may differ by a
+/// few ulps of its largest term. Bound: 1e-13 of the largest bond load at the element
+/// (measured: 2e-16).
+fn assert_same_sums(
+    bonds: &BeamBonds,
+    x: &[Vector3<f64>],
+    q: &[UnitQuaternion<f64>],
+    (f, t, far): &(Vec<Vector3<f64>>, Vec<Vector3<f64>>, Vec<EndLoads>),
+) {
+    let (f0, t0, loads) = two_pass(bonds, x, q);
+    let inc = bonds.incidence(x.len());
+    for e in 0..x.len() {
+        let (fs, ts) = inc.of(e).fold((0.0f64, 0.0f64), |(a, b), (k, _)| {
+            let l = &loads[k];
+            (a.max(l.f1.norm()), b.max(l.t1.norm()).max(l.t2.norm()))
+        });
+        assert!((f[e] - f0[e]).norm() <= 1e-13 * fs, "element {e} force");
+        assert!((t[e] - t0[e]).norm() <= 1e-13 * ts, "element {e} torque");
+    }
+    for (b, (l, e)) in loads.iter().zip(far).enumerate() {
+        assert_eq!((bits(&[l.f1, l.t2]), b), (bits(&[e.f1, e.t2]), b));
+    }
+}
+
+#[test]
+fn the_fused_pass_sums_what_loads_then_accumulation_give() {
+    let (mut x, mut q, bonds) = sample(12_000);
+    deform(&mut x, &mut q, 1e-6);
+    let one = fused(&bonds, &x, &q, 1);
+    assert_same_sums(&bonds, &x, &q, &one);
+    // Bitwise the same on two threads.
+    let two = fused(&bonds, &x, &q, 2);
+    assert_eq!(bits(&one.0), bits(&two.0));
+    assert_eq!(bits(&one.1), bits(&two.1));
+    // Under Exact too (scalar kernel in the same pass).
+    let mut exact = bonds.clone();
+    exact.measure = RotationMeasure::Exact;
+    assert_same_sums(&exact, &x, &q, &fused(&exact, &x, &q, 2));
+}
+
+#[test]
+fn the_fused_pass_takes_bonds_in_any_order() {
+    // Reversed pairs (end 1 now the larger index, the bond order reversed): no longer
+    // sorted by end 1, so the end-1 sums run as one segment.
+    let (mut x, mut q, bonds) = sample(3000);
+    deform(&mut x, &mut q, 1e-6);
+    let mut pairs: Vec<[u32; 2]> = bonds.pairs.iter().map(|&[i, j]| [j, i]).collect();
+    pairs.reverse();
+    let sections: Vec<_> = bonds.sections.iter().rev().copied().collect();
+    let (x0, q0, _) = sample(3000);
+    let reversed = BeamBonds::create(&pairs, sections, &x0, &q0).unwrap();
+    let one = fused(&reversed, &x, &q, 1);
+    assert_same_sums(&reversed, &x, &q, &one);
+    assert_eq!(bits(&one.0), bits(&fused(&reversed, &x, &q, 2).0));
+}
+
+#[test]
+fn the_fused_pass_names_the_first_coincident_bond() {
+    let (mut x, q, bonds) = sample(12_000);
+    // Two bad bonds in different segments: the lower index is reported on any
+    // thread count.
+    let (early, late) = (100, bonds.len() - 100);
+    for b in [late, early] {
+        let [i, j] = bonds.pairs[b];
+        x[j as usize] = x[i as usize];
+    }
+    let [i, j] = bonds.pairs[early];
+    let inc = bonds.incidence(x.len());
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let (mut f, mut t) = (
+            vec![Vector3::zeros(); x.len()],
+            vec![Vector3::zeros(); x.len()],
+        );
+        let err = pool
+            .install(|| bonds.element_loads(&inc, &x, &q, &mut Vec::new(), &mut f, &mut t))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains(&format!("elements {i}, {j}")), "{err}");
+    }
 }
 
 #[test]

@@ -4,7 +4,7 @@
 //! A stage the scene does not ask for is not built: no pressure schedule, no
 //! surface, no volume in the series.
 
-use dem_bonds::{BeamBonds, BeamLoads, set::Incidence};
+use dem_bonds::{BeamBonds, EndLoads, set::Incidence};
 use dem_geometry::{Surface, create_bonds, pack};
 use dem_integrate::{
     BondStiffness, Condition, Elements, ForceField, Integrator, StableTimeStep, stable_time_step,
@@ -95,8 +95,9 @@ pub fn build_sample(plan: &Plan) -> Result<Sample, CliError> {
 pub struct Model {
     pub bonds: BeamBonds,
     pub incidence: Incidence,
-    /// The beam loads of the last evaluation (the current state's).
-    pub loads: Vec<BeamLoads>,
+    /// The far-end beam loads of the last evaluation (the current state's): the
+    /// force on end 1 of each bond is what the virial stress needs.
+    pub loads: Vec<EndLoads>,
     /// Present only when the scene loads the specimen with a pressure.
     pub pressure: Option<Pressure>,
     /// Present only when the scene asks for the virial stress.
@@ -148,10 +149,15 @@ impl ForceField for Model {
         torque: &mut [Vector3<f64>],
     ) -> Result<(), String> {
         self.bonds
-            .compute(&el.position, &el.orientation, &mut self.loads)
+            .element_loads(
+                &self.incidence,
+                &el.position,
+                &el.orientation,
+                &mut self.loads,
+                force,
+                torque,
+            )
             .map_err(|e| e.to_string())?;
-        self.bonds
-            .accumulate(&self.incidence, &self.loads, force, torque);
         if let Some(p) = &self.pressure {
             p.surface
                 .add_pressure_forces(&el.position, p.schedule.at(time), force);

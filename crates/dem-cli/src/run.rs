@@ -435,7 +435,7 @@ pub fn check_scene(scene: &Path, output: Option<&Path>) -> Result<CheckReport, C
 
 /// Bytes held per element and per bond by the run's arrays (docs/integration.md).
 pub const BYTES_PER_ELEMENT: usize = 168;
-pub const BYTES_PER_BOND: usize = 184;
+pub const BYTES_PER_BOND: usize = 164;
 
 impl CheckReport {
     /// The text `dem check` prints.
