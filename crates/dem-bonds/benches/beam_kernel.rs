@@ -85,6 +85,16 @@ fn bench(c: &mut Criterion) {
                 })
             })
         });
+        let mut far = Vec::new();
+        g.bench_function(format!("element_loads_fused_{threads}_threads"), |b| {
+            b.iter(|| {
+                pool.install(|| {
+                    bonds
+                        .element_loads(&inc, &x, &q, &mut far, &mut f, &mut t)
+                        .unwrap()
+                })
+            })
+        });
     }
     g.finish();
 }

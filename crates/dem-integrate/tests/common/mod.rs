@@ -1,7 +1,7 @@
 //! A bonded silica sample and its beam force field, for the integration tests.
 #![allow(dead_code)]
 
-use dem_bonds::{BeamBonds, BeamLoads, strain_with};
+use dem_bonds::{BeamBonds, EndLoads, strain_with};
 use dem_geometry::{BondParams, Domain, PackingParams, create_bonds, pack};
 use dem_integrate::{BondStiffness, Elements, ForceField};
 use nalgebra::Vector3;
@@ -9,7 +9,7 @@ use nalgebra::Vector3;
 pub struct BeamField {
     pub bonds: BeamBonds,
     incidence: dem_bonds::set::Incidence,
-    loads: Vec<BeamLoads>,
+    loads: Vec<EndLoads>,
 }
 
 impl ForceField for BeamField {
@@ -21,11 +21,15 @@ impl ForceField for BeamField {
         torque: &mut [Vector3<f64>],
     ) -> Result<(), String> {
         self.bonds
-            .compute(&el.position, &el.orientation, &mut self.loads)
-            .map_err(|e| e.to_string())?;
-        self.bonds
-            .accumulate(&self.incidence, &self.loads, force, torque);
-        Ok(())
+            .element_loads(
+                &self.incidence,
+                &el.position,
+                &el.orientation,
+                &mut self.loads,
+                force,
+                torque,
+            )
+            .map_err(|e| e.to_string())
     }
 }
 
