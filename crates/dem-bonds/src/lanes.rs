@@ -2,15 +2,17 @@
 //! [`RotationMeasure::HalfAngleSine`](crate::RotationMeasure::HalfAngleSine), written
 //! for the loop vectoriser.
 //!
-//! Why: LLVM does not vectorise the scalar kernel across bonds (its branches, and
-//! elements gathered through indices, stop it). Here the bonds go through in blocks
-//! of [`BLOCK`]: a scalar gather copies the two elements' positions and orientations
-//! into one contiguous array per component, one branch-free loop over the block
-//! computes the regular case (every swing and the twist below a quarter turn, a
-//! proper chord) from those and the bond's own arrays, and any other bond is then
-//! recomputed by the scalar kernel ([`strain_with`](crate::strain_with)), which
-//! defines the semantics. The block loop is compiled once per instruction set
-//! (`#[target_feature]`) and chosen at run time ([`Isa::best`]).
+//! Why: LLVM does not vectorise the scalar kernel across bonds (its branches stop
+//! it). Here the bonds go through in blocks of [`BLOCK`]: one branch-free loop over
+//! the block reads the two elements' positions and orientations (vector gathers) and
+//! the bond's own arrays, computes the regular case (every swing and the twist below
+//! a quarter turn, a proper chord) and stores one array per load component; any
+//! other bond is then recomputed by the scalar kernel
+//! ([`strain_with`](crate::strain_with)), which defines the semantics. The block
+//! loop is compiled once per instruction set (`#[target_feature]`) and chosen at run
+//! time ([`Isa::best`]). The block's loads are then either copied out
+//! ([`BeamBonds::compute`]) or summed on the elements at once
+//! ([`BeamBonds::element_loads`]).
 //!
 //! Rust never contracts `a * b + c` into a fused multiply-add, and IEEE division and
 //! square root are exact, so every instruction set, and the scalar remainder of a
@@ -21,12 +23,11 @@ use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::BondError;
 use crate::beam::{BeamLoads, BeamSection, EndFrames, RotationMeasure, strain_with};
-use crate::set::EndLoads;
-use crate::set::{BeamBonds, locate};
+use crate::set::{BeamBonds, EndLoads, locate};
 
-/// Bonds per block: a block's gathered inputs (7 KiB) and its bond data and loads
-/// (11 KiB) stay in L1. Blocks of 16, 64 and 128 measure the same within this
-/// machine's noise (41-43 M bonds per second at best, examples/kernel_speed.rs).
+/// Bonds per block: a block's bond data and loads (11 KiB) stay in L1. Blocks of 16,
+/// 64 and 128 measured the same within this machine's noise (session 2,
+/// examples/kernel_speed.rs).
 const BLOCK: usize = 64;
 
 type V = Vector3<f64>;
