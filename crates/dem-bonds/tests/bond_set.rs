@@ -212,6 +212,26 @@ fn the_fused_pass_takes_bonds_in_any_order() {
 }
 
 #[test]
+fn the_fused_pass_takes_far_ends_from_later_segments() {
+    // Ends swapped, then sorted by the new end 1: sorted, so many segments, but every
+    // far end now comes from a later segment than its element's (summed last).
+    let (mut x, mut q, bonds) = sample(12_000);
+    deform(&mut x, &mut q, 1e-6);
+    let mut order: Vec<usize> = (0..bonds.len()).collect();
+    order.sort_by_key(|&b| (bonds.pairs[b][1], bonds.pairs[b][0]));
+    let pairs: Vec<[u32; 2]> = order
+        .iter()
+        .map(|&b| [bonds.pairs[b][1], bonds.pairs[b][0]])
+        .collect();
+    let sections = order.iter().map(|&b| bonds.sections[b]).collect();
+    let (x0, q0, _) = sample(12_000);
+    let swapped = BeamBonds::create(&pairs, sections, &x0, &q0).unwrap();
+    let one = fused(&swapped, &x, &q, 1);
+    assert_same_sums(&swapped, &x, &q, &one);
+    assert_eq!(bits(&one.0), bits(&fused(&swapped, &x, &q, 2).0));
+}
+
+#[test]
 fn the_fused_pass_names_the_first_coincident_bond() {
     let (mut x, q, bonds) = sample(12_000);
     // Two bad bonds in different segments: the lower index is reported on any
