@@ -14,10 +14,14 @@
 //! ([`BeamBonds::compute`]) or summed on the elements at once
 //! ([`BeamBonds::element_loads`]).
 //!
-//! Rust never contracts `a * b + c` into a fused multiply-add, and IEEE division and
-//! square root are exact, so every instruction set, and the scalar remainder of a
-//! vector loop, gives bitwise the same loads: results depend neither on the thread
-//! count nor on the machine.
+//! The kernel's products and sums are fused multiply-adds where it writes them
+//! (`f64::mul_add`, one rounding), and plain operations elsewhere (Rust never
+//! contracts `a * b + c` on its own). A fused multiply-add is one instruction under
+//! AVX2+FMA, AVX-512 and on aarch64, and the C library's correctly rounded `fma`
+//! elsewhere; IEEE division and square root are exact too. So every instruction
+//! set, and the scalar remainder of a vector loop, gives bitwise the same loads:
+//! results depend neither on the thread count nor on the machine. (The portable
+//! build on an x86-64 without FMA, before 2013, is correct but several times slower.)
 
 use nalgebra::{UnitQuaternion, Vector3};
 
@@ -32,21 +36,61 @@ const BLOCK: usize = 64;
 
 type V = Vector3<f64>;
 
+/// `a b + c` with one rounding (a fused multiply-add on every instruction set this
+/// is compiled for, and the correctly rounded `fma` of the C library elsewhere, so
+/// all give the same bits).
+#[inline(always)]
+fn fma(a: f64, b: f64, c: f64) -> f64 {
+    a.mul_add(b, c)
+}
+
+#[inline(always)]
+fn dot(a: &V, b: &V) -> f64 {
+    fma(a.x, b.x, fma(a.y, b.y, a.z * b.z))
+}
+
+#[inline(always)]
+fn cross(a: &V, b: &V) -> V {
+    V::new(
+        fma(a.y, b.z, -(a.z * b.y)),
+        fma(a.z, b.x, -(a.x * b.z)),
+        fma(a.x, b.y, -(a.y * b.x)),
+    )
+}
+
+/// `a s + c`, by components.
+#[inline(always)]
+fn axpy(a: &V, s: f64, c: &V) -> V {
+    V::new(fma(a.x, s, c.x), fma(a.y, s, c.y), fma(a.z, s, c.z))
+}
+
 /// Hamilton product of `(w, v)` quaternions.
 #[inline(always)]
 fn qmul(aw: f64, av: V, bw: f64, bv: V) -> (f64, V) {
-    (aw * bw - av.dot(&bv), bv * aw + av * bw + av.cross(&bv))
+    let c = cross(&av, &bv);
+    (
+        fma(aw, bw, -dot(&av, &bv)),
+        axpy(&av, bw, &axpy(&bv, aw, &c)),
+    )
 }
 
 /// The images of `e_x` and `e_y` under the unit quaternion `(w, v)`.
 #[inline(always)]
 fn axes(w: f64, v: V) -> (V, V) {
     let (x, y, z) = (v.x, v.y, v.z);
-    let (xx, yy, zz) = (x * x, y * y, z * z);
-    let (xy, xz, yz, wx, wy, wz) = (x * y, x * z, y * z, w * x, w * y, w * z);
+    let (x2, y2, z2) = (2.0 * x, 2.0 * y, 2.0 * z);
+    let (wx2, wy2, wz2) = (w * x2, w * y2, w * z2);
     (
-        V::new(1.0 - 2.0 * (yy + zz), 2.0 * (xy + wz), 2.0 * (xz - wy)),
-        V::new(2.0 * (xy - wz), 1.0 - 2.0 * (xx + zz), 2.0 * (yz + wx)),
+        V::new(
+            fma(-y, y2, fma(-z, z2, 1.0)),
+            fma(x, y2, wz2),
+            fma(x, z2, -wy2),
+        ),
+        V::new(
+            fma(x, y2, -wz2),
+            fma(-x, x2, fma(-z, z2, 1.0)),
+            fma(y, z2, wx2),
+        ),
     )
 }
 
@@ -95,13 +139,13 @@ fn compute(
 
         // Strain.
         let d = p2 - p1;
-        let length = d.dot(&d).sqrt();
+        let length = dot(&d, &d).sqrt();
         let (m1w, m1v) = qmul(q1w, q1v, e1w, e1v);
         let (m2w, m2v) = qmul(q2w, q2v, e2w, e2v);
         let (a1, b1) = axes(m1w, m1v);
         let (a2, b2) = axes(m2w, m2v);
         // u_i = L (1 + c_i), formed before 1/L so that one division serves all.
-        let (da1, da2) = (d.dot(&a1), d.dot(&a2));
+        let (da1, da2) = (dot(&d, &a1), dot(&d, &a2));
         let (u1, u2) = (length + da1, length + da2);
         let lu1 = length * u1;
         let lu1u2 = lu1 * u2;
@@ -119,12 +163,12 @@ fn compute(
         let x = d * inv_length;
         let (c1, c2) = (da1 * inv_length, da2 * inv_length);
         let (k1, k2) = (length * inv_u1, length * inv_u2);
-        let (w1, w2) = (x.cross(&a1), x.cross(&a2));
+        let (w1, w2) = (cross(&x, &a1), cross(&x, &a2));
         // Swing undone: R b = c b - w x b + w (w . b) / (1 + c).
-        let r1 = b1 * c1 - w1.cross(&b1) + w1 * (w1.dot(&b1) * k1);
-        let r2 = b2 * c2 - w2.cross(&b2) + w2 * (w2.dot(&b2) * k2);
-        let ct = r1.dot(&r2);
-        let phi = x.dot(&r1.cross(&r2)) * (2.0 / (1.0 + ct)).sqrt();
+        let r1 = axpy(&w1, dot(&w1, &b1) * k1, &axpy(&b1, c1, &-cross(&w1, &b1)));
+        let r2 = axpy(&w2, dot(&w2, &b2) * k2, &axpy(&b2, c2, &-cross(&w2, &b2)));
+        let ct = dot(&r1, &r2);
+        let phi = dot(&x, &cross(&r1, &r2)) * (2.0 / (1.0 + ct)).sqrt();
         let bend1 = w1 * (2.0 * k1).sqrt();
         let bend2 = w2 * (2.0 * k2).sqrt();
 
@@ -135,12 +179,12 @@ fn compute(
         let ei = young * inertia;
         let axial = young * area * (length - rest) * inv_rest;
         let shear = 6.0 * ei * inv_rest * inv_length;
-        let f1 = x * axial + x.cross(&(bend1 + bend2)) * shear;
+        let f1 = axpy(&x, axial, &(cross(&x, &(bend1 + bend2)) * shear));
         // G I_o / l = E I / ((1 + nu) l).
         let torsion = ei * inv_nu1 * phi * inv_rest;
         let bb = 2.0 * ei * inv_rest;
-        let t1 = x * torsion - (bend2 + bend1 * 2.0) * bb;
-        let t2 = x * -torsion - (bend2 * 2.0 + bend1) * bb;
+        let t1 = axpy(&x, torsion, &(axpy(&bend1, 2.0, &bend2) * -bb));
+        let t2 = axpy(&x, -torsion, &(axpy(&bend2, 2.0, &bend1) * -bb));
         out.set(k, &BeamLoads { f1, t1, t2 });
         // NaN fails every comparison, so non-finite input goes to the scalar kernel,
         // and so does a product outside the normal range (reciprocals inexact).
@@ -363,7 +407,7 @@ pub(crate) fn scalar(
 pub enum Isa {
     /// Whatever the compilation target has (two lanes of SSE2 on plain x86-64).
     Portable,
-    /// Four lanes (x86-64).
+    /// Four lanes (x86-64 with AVX2 and FMA).
     Avx2,
     /// Eight lanes (x86-64).
     Avx512,
@@ -383,9 +427,15 @@ impl Isa {
         match self {
             Isa::Portable => true,
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            Isa::Avx2 => {
+                std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+            }
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
+            Isa::Avx512 => {
+                std::arch::is_x86_feature_detected!("avx512f")
+                    && std::arch::is_x86_feature_detected!("fma")
+            }
             #[cfg(not(target_arch = "x86_64"))]
             Isa::Avx2 | Isa::Avx512 => false,
         }
@@ -398,12 +448,12 @@ impl Isa {
 macro_rules! dispatch {
     ($isa:expr, $ret:ty, ($($arg:ident: $ty:ty),*), $body:expr) => {{
         #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = "avx2")]
+        #[target_feature(enable = "avx2,fma")]
         fn avx2($($arg: $ty),*) -> $ret {
             $body
         }
         #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = "avx512f")]
+        #[target_feature(enable = "avx512f,fma")]
         fn avx512($($arg: $ty),*) -> $ret {
             $body
         }

@@ -301,9 +301,9 @@ impl Integrator {
             .for_each(|(x, v)| *x += v * dt);
         if rotation == RotationScheme::ExponentialMap {
             el.orientation
-                .par_iter_mut()
-                .zip(el.angular_velocity.par_iter())
-                .for_each(|(q, w)| *q = UnitQuaternion::from_scaled_axis(w * dt) * *q);
+                .par_chunks_mut(CHUNK)
+                .zip(el.angular_velocity.par_chunks(CHUNK))
+                .for_each(|(q, w)| rotate(q, w, dt));
         }
         self.step += 1;
         if let Err(e) = self.evaluate(el, field) {
@@ -402,6 +402,43 @@ fn poison(v: &Vector3<f64>) -> f64 {
     (v.x + v.y + v.z) * 0.0
 }
 
+/// Rotations per step (rad) up to which [`rotate`] uses the series.
+const SERIES_LIMIT: f64 = 1e-2;
+
+/// Whether a rotation of squared angle `a2` is served by the series (not NaN).
+#[inline(always)]
+fn in_series(a2: f64) -> bool {
+    a2 < SERIES_LIMIT * SERIES_LIMIT
+}
+
+/// `q <- exp(w dt) q`, the exponential map of each element's rotation in a step:
+/// `(cos(a/2), sin(a/2) h/a)` for `h = w dt`, `a = |h|`. Below [`SERIES_LIMIT`] the
+/// two functions are their Taylor series to `a^6` (the first term left out is
+/// below `1e-23`, under the rounding of the result), so the loop vectorises; the
+/// rare larger rotation is then redone with `sin_cos`.
+fn rotate(q: &mut [UnitQuaternion<f64>], w: &[Vector3<f64>], dt: f64) {
+    let mut large = false;
+    for (q, w) in q.iter_mut().zip(w) {
+        let h = w * dt;
+        let a2 = h.norm_squared();
+        let c = 1.0 + a2 * (-1.0 / 8.0 + a2 * (1.0 / 384.0 + a2 * (-1.0 / 46080.0)));
+        let s = 0.5 + a2 * (-1.0 / 48.0 + a2 * (1.0 / 3840.0 + a2 * (-1.0 / 645120.0)));
+        let e = Quaternion::from_parts(c, h * s);
+        let small = in_series(a2);
+        large |= !small;
+        let turned = UnitQuaternion::new_unchecked(e * q.into_inner());
+        *q = if small { turned } else { *q };
+    }
+    if large {
+        for (q, w) in q.iter_mut().zip(w) {
+            let h = w * dt;
+            if !in_series(h.norm_squared()) {
+                *q = UnitQuaternion::from_scaled_axis(h) * *q;
+            }
+        }
+    }
+}
+
 /// Whether `term(i)` is `0` (not NaN) for every element: sums per chunk in a
 /// branch-free loop the compiler vectorises.
 fn poison_free(n: usize, term: impl Fn(usize) -> f64 + Sync) -> bool {
@@ -435,5 +472,33 @@ fn sign(x: f64) -> f64 {
         -1.0
     } else {
         0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The series agrees with `sin_cos` to the rounding of the result below the
+    /// limit, and above it the rotation is `sin_cos`'s, bit for bit.
+    #[test]
+    fn rotation_series_matches_sin_cos() {
+        let q0 = UnitQuaternion::from_euler_angles(0.3, -1.1, 2.0);
+        let mut worst: f64 = 0.0;
+        for k in 0..400 {
+            let a = 10f64.powf(-12.0 + 10.0 * k as f64 / 399.0) * 0.999;
+            let axis = Vector3::new((k as f64).sin(), (k as f64 * 1.7).cos(), 0.3).normalize();
+            let w = axis * (a / 1e-7);
+            let mut q = [q0];
+            rotate(&mut q, &[w], 1e-7);
+            let exact = UnitQuaternion::from_scaled_axis(w * 1e-7) * q0;
+            let err = (q[0].coords - exact.coords).amax();
+            worst = worst.max(err);
+            if a >= SERIES_LIMIT {
+                assert_eq!(q[0], exact, "above the limit, a = {a}");
+            }
+        }
+        // Unit quaternions: a few units in the last place of 1.
+        assert!(worst < 4.0 * f64::EPSILON, "worst difference {worst:e}");
     }
 }

@@ -278,3 +278,47 @@ fn steps_are_bitwise_identical_on_one_and_two_threads() {
             .all(|(x, y)| x.to_bits() == y.to_bits())
     }));
 }
+
+fn same_bits(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> bool {
+    a.len() == b.len()
+        && a.iter().zip(b).all(|(u, v)| {
+            u.iter()
+                .zip(v.iter())
+                .all(|(x, y)| x.to_bits() == y.to_bits())
+        })
+}
+
+fn same_quaternions(a: &[UnitQuaternion<f64>], b: &[UnitQuaternion<f64>]) -> bool {
+    a.len() == b.len()
+        && a.iter().zip(b).all(|(u, v)| {
+            u.coords
+                .iter()
+                .zip(v.coords.iter())
+                .all(|(x, y)| x.to_bits() == y.to_bits())
+        })
+}
+
+#[test]
+fn exponential_map_steps_are_bitwise_identical_on_one_and_two_threads() {
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let (mut el, mut field) = silica_sample(9000, 0.02);
+            shake(&mut el, 1e-3, 1e3);
+            let stable = stable_time_step(&el.mass, &el.inertia, &field.stiffness()).unwrap();
+            let mut it = Integrator::new(0.5 * stable.critical, RotationScheme::ExponentialMap);
+            it.initialize(&mut el, &mut field).unwrap();
+            for _ in 0..30 {
+                it.step(&mut el, &mut field).unwrap();
+            }
+            el
+        })
+    };
+    let (a, b) = (run(1), run(2));
+    assert!(same_bits(&a.position, &b.position));
+    assert!(same_bits(&a.angular_velocity, &b.angular_velocity));
+    assert!(same_quaternions(&a.orientation, &b.orientation));
+}
