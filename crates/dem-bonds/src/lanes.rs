@@ -74,36 +74,36 @@ fn qmul(aw: f64, av: V, bw: f64, bv: V) -> (f64, V) {
     )
 }
 
-/// The images of `e_x` and `e_y` under the unit quaternion `(w, v)`.
+/// The image of `e_x` under the unit quaternion `(w, v)`.
 #[inline(always)]
-fn axes(w: f64, v: V) -> (V, V) {
-    let (x, y, z) = (v.x, v.y, v.z);
-    let (x2, y2, z2) = (2.0 * x, 2.0 * y, 2.0 * z);
-    let (wx2, wy2, wz2) = (w * x2, w * y2, w * z2);
-    (
-        V::new(
-            fma(-y, y2, fma(-z, z2, 1.0)),
-            fma(x, y2, wz2),
-            fma(x, z2, -wy2),
-        ),
-        V::new(
-            fma(x, y2, -wz2),
-            fma(-x, x2, fma(-z, z2, 1.0)),
-            fma(y, z2, wx2),
-        ),
+fn axis_x(w: f64, v: V) -> V {
+    let (y2, z2) = (2.0 * v.y, 2.0 * v.z);
+    V::new(
+        fma(-v.y, y2, fma(-v.z, z2, 1.0)),
+        fma(v.x, y2, w * z2),
+        fma(v.x, z2, -(w * y2)),
     )
 }
 
 /// The loads of every lane of the block, regular case: [`strain_with`] under
 /// HalfAngleSine and [`loads`] with the branches resolved for cosines > 0.
 ///
-/// Two rewrites make it cheaper than the scalar kernel, both exact in real
+/// Three rewrites make it cheaper than the scalar kernel, all exact in real
 /// arithmetic. The loads do not depend on the choice of `y, z` across the chord: with
 /// `B = theta_1 + theta_2` across it, Eq. 1's `z (B . y) - y (B . z)` is `x cross B`
 /// and Eq. 2-4's `y (v . y) + z (v . z)` is `v`, so the bisector and its square root
-/// are never formed. And the five reciprocals (`1/L`, `1/(1 + c_i)`, `1/l`,
+/// are never formed. The five reciprocals (`1/L`, `1/(1 + c_i)`, `1/l`,
 /// `1/(1 + nu)`) come from one division of their product (prefix products, then
-/// back): a division costs ten to twenty multiplications on this hardware.
+/// back): a division costs ten to twenty multiplications on this hardware. And the
+/// twist comes from quaternions, not from the end frames' `y` axes: with
+/// `s_i = (1 + c_i, a_i x x)` the unnormalised swing that turns end `i`'s axis `a_i`
+/// onto the chord `x`, `V = s_2 m_2 m_1* s_1*` is the relative rotation of the two
+/// swung frames, a turn about `x` by the twist angle `t`, of norm
+/// `2 sqrt((1 + c_1)(1 + c_2))`; `V . x = U . (x + a_1)` and
+/// `V_w = U_w (1 + c_1) + U . (a_1 x x)` for `U = s_2 m_2 m_1*` (`s_1 . x = 0`), and
+/// `2 sin(t/2) = sign(V_w) (V . x) sqrt(k_1 k_2)` with `k_i = 1/(1 + c_i)`, whose root
+/// is the product of the two bending roots `sqrt(2 k_i)` over 2. No division and
+/// no root of its own.
 #[inline(always)]
 fn compute(
     positions: &[Vector3<f64>],
@@ -142,8 +142,7 @@ fn compute(
         let length = dot(&d, &d).sqrt();
         let (m1w, m1v) = qmul(q1w, q1v, e1w, e1v);
         let (m2w, m2v) = qmul(q2w, q2v, e2w, e2v);
-        let (a1, b1) = axes(m1w, m1v);
-        let (a2, b2) = axes(m2w, m2v);
+        let (a1, a2) = (axis_x(m1w, m1v), axis_x(m2w, m2v));
         // u_i = L (1 + c_i), formed before 1/L so that one division serves all.
         let (da1, da2) = (dot(&d, &a1), dot(&d, &a2));
         let (u1, u2) = (length + da1, length + da2);
@@ -164,13 +163,14 @@ fn compute(
         let (c1, c2) = (da1 * inv_length, da2 * inv_length);
         let (k1, k2) = (length * inv_u1, length * inv_u2);
         let (w1, w2) = (cross(&x, &a1), cross(&x, &a2));
-        // Swing undone: R b = c b - w x b + w (w . b) / (1 + c).
-        let r1 = axpy(&w1, dot(&w1, &b1) * k1, &axpy(&b1, c1, &-cross(&w1, &b1)));
-        let r2 = axpy(&w2, dot(&w2, &b2) * k2, &axpy(&b2, c2, &-cross(&w2, &b2)));
-        let ct = dot(&r1, &r2);
-        let phi = dot(&x, &cross(&r1, &r2)) * (2.0 / (1.0 + ct)).sqrt();
-        let bend1 = w1 * (2.0 * k1).sqrt();
-        let bend2 = w2 * (2.0 * k2).sqrt();
+        let (s1, s2) = ((2.0 * k1).sqrt(), (2.0 * k2).sqrt());
+        let (bend1, bend2) = (w1 * s1, w2 * s2);
+        // Twist: U = s_2 (m_2 m_1*), with s_2 = (1 + c_2, -w_2) (see above).
+        let (pw, pv) = qmul(m2w, m2v, m1w, -m1v);
+        let (uw, uv) = qmul(1.0 + c2, -w2, pw, pv);
+        let along = dot(&uv, &(x + a1));
+        let vw = fma(uw, 1.0 + c1, -dot(&uv, &w1));
+        let phi = along * (0.5 * s1 * s2).copysign(vw);
 
         // Loads (Eq. 1-4).
         let rr = radius * radius;
@@ -194,7 +194,8 @@ fn compute(
             & (product < f64::MAX)
             & (c1 > 0.0)
             & (c2 > 0.0)
-            & (ct > 0.0);
+            // The twist below a quarter turn: cos(t/2) above sin(t/2).
+            & (vw.abs() > along.abs());
     }
 }
 

@@ -417,6 +417,22 @@ fn in_series(a2: f64) -> bool {
 /// below `1e-23`, under the rounding of the result), so the loop vectorises; the
 /// rare larger rotation is then redone with `sin_cos`.
 fn rotate(q: &mut [UnitQuaternion<f64>], w: &[Vector3<f64>], dt: f64) {
+    // Compiled for AVX-512 too, chosen at run time: eight lanes instead of SSE2's
+    // two. Plain products and sums only, so both give the same bits.
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        #[target_feature(enable = "avx512f")]
+        fn wide(q: &mut [UnitQuaternion<f64>], w: &[Vector3<f64>], dt: f64) {
+            rotate_with(q, w, dt)
+        }
+        // SAFETY: the processor has AVX-512F (checked above).
+        return unsafe { wide(q, w, dt) };
+    }
+    rotate_with(q, w, dt)
+}
+
+#[inline(always)]
+fn rotate_with(q: &mut [UnitQuaternion<f64>], w: &[Vector3<f64>], dt: f64) {
     let mut large = false;
     for (q, w) in q.iter_mut().zip(w) {
         let h = w * dt;
