@@ -433,17 +433,42 @@ fn rotate(q: &mut [UnitQuaternion<f64>], w: &[Vector3<f64>], dt: f64) {
 
 #[inline(always)]
 fn rotate_with(q: &mut [UnitQuaternion<f64>], w: &[Vector3<f64>], dt: f64) {
+    // Blocks of eight elements, copied into one array per component, because the
+    // loop vectoriser does not take the 3- and 4-component records as they are.
+    const L: usize = 8;
     let mut large = false;
-    for (q, w) in q.iter_mut().zip(w) {
-        let h = w * dt;
-        let a2 = h.norm_squared();
-        let c = 1.0 + a2 * (-1.0 / 8.0 + a2 * (1.0 / 384.0 + a2 * (-1.0 / 46080.0)));
-        let s = 0.5 + a2 * (-1.0 / 48.0 + a2 * (1.0 / 3840.0 + a2 * (-1.0 / 645120.0)));
-        let e = Quaternion::from_parts(c, h * s);
-        let small = in_series(a2);
-        large |= !small;
-        let turned = UnitQuaternion::new_unchecked(e * q.into_inner());
-        *q = if small { turned } else { *q };
+    for (q, w) in q.chunks_mut(L).zip(w.chunks(L)) {
+        let n = q.len();
+        let (mut h, mut p) = ([[0.0; L]; 3], [[0.0; L]; 4]);
+        for k in 0..n {
+            let (wk, qk) = (w[k] * dt, &q[k].coords);
+            (h[0][k], h[1][k], h[2][k]) = (wk.x, wk.y, wk.z);
+            (p[0][k], p[1][k], p[2][k], p[3][k]) = (qk.w, qk.x, qk.y, qk.z);
+        }
+        let mut small = [false; L];
+        for k in 0..L {
+            let (hx, hy, hz) = (h[0][k], h[1][k], h[2][k]);
+            let a2 = hx * hx + hy * hy + hz * hz;
+            let c = 1.0 + a2 * (-1.0 / 8.0 + a2 * (1.0 / 384.0 + a2 * (-1.0 / 46080.0)));
+            let s = 0.5 + a2 * (-1.0 / 48.0 + a2 * (1.0 / 3840.0 + a2 * (-1.0 / 645120.0)));
+            let (ex, ey, ez) = (hx * s, hy * s, hz * s);
+            let (pw, px, py, pz) = (p[0][k], p[1][k], p[2][k], p[3][k]);
+            // (c, e) (pw, p), Hamilton product.
+            p[0][k] = c * pw - (ex * px + ey * py + ez * pz);
+            p[1][k] = pw * ex + c * px + (ey * pz - ez * py);
+            p[2][k] = pw * ey + c * py + (ez * px - ex * pz);
+            p[3][k] = pw * ez + c * pz + (ex * py - ey * px);
+            small[k] = in_series(a2);
+        }
+        for k in 0..n {
+            if small[k] {
+                q[k] = UnitQuaternion::new_unchecked(Quaternion::new(
+                    p[0][k], p[1][k], p[2][k], p[3][k],
+                ));
+            } else {
+                large = true;
+            }
+        }
     }
     if large {
         for (q, w) in q.iter_mut().zip(w) {
