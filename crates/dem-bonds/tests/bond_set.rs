@@ -311,9 +311,10 @@ fn block_kernel_matches_the_scalar_kernel_bitwise_across_instruction_sets() {
         );
     }
     eprintln!("instruction sets compared with Portable: {tested}");
-    // Against the scalar kernel, bond by bond: the block kernel's formulas are the
-    // scalar ones with the branches resolved, so only round-off separates them (a few
-    // hundred operations, measured worst 3e-16; 1e-14 leaves a margin of 30). Scale:
+    // Against the scalar kernel, bond by bond: the block kernel's formulas are exact
+    // rewrites of the scalar ones with the branches resolved (docs/bonds.md), so only
+    // round-off separates them (a few hundred operations, measured worst 7.6e-16;
+    // 1e-14 leaves a margin of 13). Scale:
     // the force of a unit strain E S and its moment E S l.
     let mut past_quarter_turn = 0;
     let mut worst = 0f64;
