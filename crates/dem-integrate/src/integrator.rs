@@ -542,4 +542,34 @@ mod tests {
         // Unit quaternions: a few units in the last place of 1.
         assert!(worst < 4.0 * f64::EPSILON, "worst difference {worst:e}");
     }
+
+    /// A slice is rotated element by element: blocks of eight, a partial last
+    /// block, and large rotations among small ones give each element the bits it
+    /// gets alone, on the wide build and the portable one.
+    #[test]
+    fn rotation_pass_is_elementwise() {
+        let n = 8 * 5 + 3;
+        let w: Vec<Vector3<f64>> = (0..n)
+            .map(|k| {
+                let t = k as f64;
+                let a = if k % 7 == 3 { 0.3 } else { 1e-6 * (1.0 + t) };
+                Vector3::new(t.sin(), (1.3 * t).cos(), 0.5).normalize() * (a / 1e-7)
+            })
+            .collect();
+        let q0: Vec<UnitQuaternion<f64>> = (0..n)
+            .map(|k| UnitQuaternion::from_euler_angles(0.1 * k as f64, -0.2, 0.05 * k as f64))
+            .collect();
+        let mut all = q0.clone();
+        rotate(&mut all, &w, 1e-7);
+        // The portable build of the same pass (the dispatched one is AVX-512 here).
+        let mut portable = q0.clone();
+        rotate_with(&mut portable, &w, 1e-7);
+        assert_eq!(all, portable);
+        for k in 0..n {
+            let mut one = [q0[k]];
+            rotate(&mut one, &w[k..k + 1], 1e-7);
+            assert_eq!(all[k], one[0], "element {k}");
+            assert_ne!(all[k], q0[k], "element {k} did not turn");
+        }
+    }
 }
