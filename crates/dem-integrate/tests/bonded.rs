@@ -246,39 +246,6 @@ fn extreme_cases_keep_invariants() {
     }
 }
 
-#[test]
-fn steps_are_bitwise_identical_on_one_and_two_threads() {
-    let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
-            let (mut el, mut field) = silica_sample(6000, 0.02);
-            shake(&mut el, 1e-3, 1.0);
-            let stable = stable_time_step(&el.mass, &el.inertia, &field.stiffness()).unwrap();
-            let mut it = Integrator::new(0.5 * stable.critical, RotationScheme::QuaternionVerlet);
-            it.initialize(&mut el, &mut field).unwrap();
-            for _ in 0..50 {
-                it.step(&mut el, &mut field).unwrap();
-            }
-            (el.position, el.orientation)
-        })
-    };
-    let (a, b) = (run(1), run(2));
-    assert!(a.0.iter().zip(&b.0).all(|(u, v)| {
-        u.iter()
-            .zip(v.iter())
-            .all(|(x, y)| x.to_bits() == y.to_bits())
-    }));
-    assert!(a.1.iter().zip(&b.1).all(|(u, v)| {
-        u.coords
-            .iter()
-            .zip(v.coords.iter())
-            .all(|(x, y)| x.to_bits() == y.to_bits())
-    }));
-}
-
 fn same_bits(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> bool {
     a.len() == b.len()
         && a.iter().zip(b).all(|(u, v)| {
@@ -298,27 +265,40 @@ fn same_quaternions(a: &[UnitQuaternion<f64>], b: &[UnitQuaternion<f64>]) -> boo
         })
 }
 
+/// Both rotation schemes: (scheme, elements, spin in rad/s, steps). The exponential
+/// map's spin is large enough for its series to matter in every digit.
 #[test]
-fn exponential_map_steps_are_bitwise_identical_on_one_and_two_threads() {
-    let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
-            let (mut el, mut field) = silica_sample(9000, 0.02);
-            shake(&mut el, 1e-3, 1e3);
-            let stable = stable_time_step(&el.mass, &el.inertia, &field.stiffness()).unwrap();
-            let mut it = Integrator::new(0.5 * stable.critical, RotationScheme::ExponentialMap);
-            it.initialize(&mut el, &mut field).unwrap();
-            for _ in 0..30 {
-                it.step(&mut el, &mut field).unwrap();
-            }
-            el
-        })
-    };
-    let (a, b) = (run(1), run(2));
-    assert!(same_bits(&a.position, &b.position));
-    assert!(same_bits(&a.angular_velocity, &b.angular_velocity));
-    assert!(same_quaternions(&a.orientation, &b.orientation));
+fn steps_are_bitwise_identical_on_one_and_two_threads() {
+    for (scheme, n, spin, steps) in [
+        (RotationScheme::QuaternionVerlet, 6000, 1.0, 50),
+        (RotationScheme::ExponentialMap, 9000, 1e3, 30),
+    ] {
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let (mut el, mut field) = silica_sample(n, 0.02);
+                shake(&mut el, 1e-3, spin);
+                let stable = stable_time_step(&el.mass, &el.inertia, &field.stiffness()).unwrap();
+                let mut it = Integrator::new(0.5 * stable.critical, scheme);
+                it.initialize(&mut el, &mut field).unwrap();
+                for _ in 0..steps {
+                    it.step(&mut el, &mut field).unwrap();
+                }
+                el
+            })
+        };
+        let (a, b) = (run(1), run(2));
+        assert!(same_bits(&a.position, &b.position), "{scheme:?}");
+        assert!(
+            same_bits(&a.angular_velocity, &b.angular_velocity),
+            "{scheme:?}"
+        );
+        assert!(
+            same_quaternions(&a.orientation, &b.orientation),
+            "{scheme:?}"
+        );
+    }
 }
