@@ -284,30 +284,67 @@ pub fn strain_with(
     })
 }
 
-/// Loads of a beam in the deformation `s` (Eq. 1-4, with the twist as the difference
-/// `theta_2x - theta_1x`, model.md section 2).
-///
-/// The shear force is Eq. 1's `6 E I / l^2 (theta_1 + theta_2)` with one `l` of the
-/// lever arm taken as the current length `L`: `6 E I / (l L)`. Torque balance
-/// `T1 + T2 + (p2 - p1) x F2 = 0` then holds exactly at any stretch, and the two agree
-/// to `O(dl / l)`.
+/// Loads of a beam in the deformation `s`: [`BeamStiffness::loads`] of the section.
 #[inline]
 pub fn loads(section: &BeamSection, s: &BeamStrain) -> BeamLoads {
-    let inv_l = section.rest_length.recip();
-    let e = section.young;
-    let ei = e * section.inertia();
-    let axial = e * section.area() * s.dl * inv_l;
-    let (t1, t2) = (&s.theta1, &s.theta2);
-    let shear = 6.0 * ei * inv_l / s.length;
-    let f1 = s.x * axial + (s.y * -(t2.z + t1.z) + s.z * (t2.y + t1.y)) * shear;
-    let torsion = section.shear_modulus() * section.polar_inertia() * s.twist() * inv_l;
-    let b = 2.0 * ei * inv_l;
-    let t1w = s.x * torsion - (s.y * (t2.y + 2.0 * t1.y) + s.z * (t2.z + 2.0 * t1.z)) * b;
-    let t2w = -s.x * torsion - (s.y * (2.0 * t2.y + t1.y) + s.z * (2.0 * t2.z + t1.z)) * b;
-    BeamLoads {
-        f1,
-        t1: t1w,
-        t2: t2w,
+    BeamStiffness::of(section).loads(s)
+}
+
+/// A section's stiffnesses over its rest length, the coefficients of Eq. 1-4.
+///
+/// Why: they are what the force loop needs per bond, so a set of beams forms them
+/// once, when a section is set ([`BeamBonds::set_section`](crate::BeamBonds::set_section),
+/// which densification calls when it changes one), not at every step: the block
+/// kernel then reads 32 bytes per bond as before, and does about fifteen fewer
+/// multiplications with a shorter dependency chain (5 % on the fused pass).
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct BeamStiffness {
+    /// Rest length `l` (m).
+    pub rest_length: f64,
+    /// Axial stiffness `E S / l` (N/m).
+    pub axial: f64,
+    /// Bending stiffness `2 E I / l` (N m); Eq. 1's shear coefficient `6 E I / (l L)`
+    /// is `3 bending / L`.
+    pub bending: f64,
+    /// Torsional stiffness `G I_o / l = E I / ((1 + nu) l)` (N m), since `I_o = 2 I`
+    /// and `G = E / (2 (1 + nu))`.
+    pub torsion: f64,
+}
+
+impl BeamStiffness {
+    pub fn of(section: &BeamSection) -> Self {
+        let inv_l = section.rest_length.recip();
+        let ei = section.young * section.inertia();
+        BeamStiffness {
+            rest_length: section.rest_length,
+            axial: section.young * section.area() * inv_l,
+            bending: 2.0 * ei * inv_l,
+            torsion: ei / (1.0 + section.poisson) * inv_l,
+        }
+    }
+
+    /// Loads of the beam in the deformation `s` (Eq. 1-4, with the twist as the
+    /// difference `theta_2x - theta_1x`, model.md section 2).
+    ///
+    /// The shear force is Eq. 1's `6 E I / l^2 (theta_1 + theta_2)` with one `l` of
+    /// the lever arm taken as the current length `L`: `6 E I / (l L)`. Torque balance
+    /// `T1 + T2 + (p2 - p1) x F2 = 0` then holds exactly at any stretch, and the two
+    /// agree to `O(dl / l)`.
+    #[inline]
+    pub fn loads(&self, s: &BeamStrain) -> BeamLoads {
+        let axial = self.axial * s.dl;
+        let (t1, t2) = (&s.theta1, &s.theta2);
+        let b = self.bending;
+        let shear = 3.0 * b / s.length;
+        let f1 = s.x * axial + (s.y * -(t2.z + t1.z) + s.z * (t2.y + t1.y)) * shear;
+        let torsion = self.torsion * s.twist();
+        let t1w = s.x * torsion - (s.y * (t2.y + 2.0 * t1.y) + s.z * (t2.z + 2.0 * t1.z)) * b;
+        let t2w = -s.x * torsion - (s.y * (2.0 * t2.y + t1.y) + s.z * (2.0 * t2.z + t1.z)) * b;
+        BeamLoads {
+            f1,
+            t1: t1w,
+            t2: t2w,
+        }
     }
 }
 

@@ -26,7 +26,7 @@
 use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::BondError;
-use crate::beam::{BeamLoads, BeamSection, EndFrames, RotationMeasure, strain_with};
+use crate::beam::{BeamLoads, BeamStiffness, EndFrames, RotationMeasure, strain_with};
 use crate::set::{BeamBonds, EndLoads, locate};
 
 /// Bonds per block: a block's bond data and loads (11 KiB) stay in L1. Blocks of 16,
@@ -92,9 +92,10 @@ fn axis_x(w: f64, v: V) -> V {
 /// arithmetic. The loads do not depend on the choice of `y, z` across the chord: with
 /// `B = theta_1 + theta_2` across it, Eq. 1's `z (B . y) - y (B . z)` is `x cross B`
 /// and Eq. 2-4's `y (v . y) + z (v . z)` is `v`, so the bisector and its square root
-/// are never formed. The five reciprocals (`1/L`, `1/(1 + c_i)`, `1/l`,
-/// `1/(1 + nu)`) come from one division of their product (prefix products, then
-/// back): a division costs ten to twenty multiplications on this hardware. And the
+/// are never formed. The three reciprocals (`1/L`, `1/(1 + c_i)`) come from one
+/// division of their product (prefix products, then back): a division costs ten to
+/// twenty multiplications on this hardware; the section's own (`1/l`, `1/(1 + nu)`)
+/// are in its [`BeamStiffness`]. And the
 /// twist comes from quaternions, not from the end frames' `y` axes: with
 /// `s_i = (1 + c_i, a_i x x)` the unnormalised swing that turns end `i`'s axis `a_i`
 /// onto the chord `x`, `V = s_2 m_2 m_1* s_1*` is the relative rotation of the two
@@ -110,12 +111,12 @@ fn compute(
     orientations: &[UnitQuaternion<f64>],
     pairs: &[[u32; 2]],
     frames: &[EndFrames],
-    sections: &[BeamSection],
+    stiffness: &[BeamStiffness],
     out: &mut BlockLoads,
     regular: &mut [bool; BLOCK],
 ) {
     let n = pairs.len();
-    let (frames, sections, pairs) = (&frames[..n], &sections[..n], &pairs[..n]);
+    let (frames, stiffness, pairs) = (&frames[..n], &stiffness[..n], &pairs[..n]);
     let top = pairs.iter().fold(0u32, |m, p| m.max(p[0]).max(p[1])) as usize;
     assert!(top < positions.len() && top < orientations.len());
     for k in 0..n {
@@ -134,8 +135,8 @@ fn compute(
         let f = &frames[k];
         let (e1w, e1v) = (f.end1.w, f.end1.imag());
         let (e2w, e2v) = (f.end2.w, f.end2.imag());
-        let s = &sections[k];
-        let (rest, radius, young, nu1) = (s.rest_length, s.radius, s.young, 1.0 + s.poisson);
+        let s = &stiffness[k];
+        let rest = s.rest_length;
 
         // Strain.
         let d = p2 - p1;
@@ -147,14 +148,8 @@ fn compute(
         let (da1, da2) = (dot(&d, &a1), dot(&d, &a2));
         let (u1, u2) = (length + da1, length + da2);
         let lu1 = length * u1;
-        let lu1u2 = lu1 * u2;
-        let lu1u2l = lu1u2 * rest;
-        let product = lu1u2l * nu1;
+        let product = lu1 * u2;
         let r = 1.0 / product;
-        let inv_nu1 = r * lu1u2l;
-        let r = r * nu1;
-        let inv_rest = r * lu1u2;
-        let r = r * rest;
         let inv_u2 = r * lu1;
         let r = r * u2;
         let inv_u1 = r * length;
@@ -172,17 +167,12 @@ fn compute(
         let vw = fma(uw, 1.0 + c1, -dot(&uv, &w1));
         let phi = along * (0.5 * s1 * s2).copysign(vw);
 
-        // Loads (Eq. 1-4).
-        let rr = radius * radius;
-        let area = std::f64::consts::PI * rr;
-        let inertia = std::f64::consts::FRAC_PI_4 * rr * rr;
-        let ei = young * inertia;
-        let axial = young * area * (length - rest) * inv_rest;
-        let shear = 6.0 * ei * inv_rest * inv_length;
+        // Loads (Eq. 1-4, BeamStiffness::loads).
+        let axial = s.axial * (length - rest);
+        let bb = s.bending;
+        let shear = 3.0 * bb * inv_length;
         let f1 = axpy(&x, axial, &(cross(&x, &(bend1 + bend2)) * shear));
-        // G I_o / l = E I / ((1 + nu) l).
-        let torsion = ei * inv_nu1 * phi * inv_rest;
-        let bb = 2.0 * ei * inv_rest;
+        let torsion = s.torsion * phi;
         let t1 = axpy(&x, torsion, &(axpy(&bend1, 2.0, &bend2) * -bb));
         let t2 = axpy(&x, -torsion, &(axpy(&bend2, 2.0, &bend1) * -bb));
         out.set(k, &BeamLoads { f1, t1, t2 });
@@ -255,7 +245,7 @@ fn block(
             orientations,
             &bonds.pairs[b0..b1],
             &bonds.frames[b0..b1],
-            &bonds.sections[b0..b1],
+            &bonds.stiffness()[b0..b1],
             out,
             regular,
         );
@@ -387,7 +377,7 @@ pub(crate) fn scalar(
     let (i_, j_) = (i as usize, j as usize);
     match strain_with(
         bonds.measure,
-        &bonds.sections[b],
+        &bonds.sections()[b],
         &bonds.frames[b],
         &positions[i_],
         &orientations[i_],
@@ -395,7 +385,7 @@ pub(crate) fn scalar(
         &orientations[j_],
     ) {
         Ok(s) => {
-            *slot = crate::beam::loads(&bonds.sections[b], &s);
+            *slot = bonds.stiffness()[b].loads(&s);
             None
         }
         Err(e) => Some(locate(e, b, i, j)),

@@ -11,8 +11,8 @@ mod lanes;
 pub mod set;
 
 pub use beam::{
-    BeamLoads, BeamSection, BeamStrain, EndFrames, RotationMeasure, beam_loads, beam_loads_with,
-    loads, strain, strain_with,
+    BeamLoads, BeamSection, BeamStiffness, BeamStrain, EndFrames, RotationMeasure, beam_loads,
+    beam_loads_with, loads, strain, strain_with,
 };
 pub use lanes::Isa;
 pub use set::{BeamBonds, EndLoads};

@@ -5,19 +5,22 @@ use nalgebra::{UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
 use crate::BondError;
-use crate::beam::{BeamLoads, BeamSection, EndFrames, RotationMeasure};
+use crate::beam::{BeamLoads, BeamSection, BeamStiffness, EndFrames, RotationMeasure};
 use crate::lanes::{self, Isa};
 
 /// Bonds processed per parallel task; fixed so that results never depend on the
 /// thread count.
 pub const CHUNK: usize = 4096;
 
-/// A set of beams. Every per-bond quantity may be changed between steps.
+/// A set of beams. Every per-bond quantity may be changed between steps: pairs and
+/// frames directly, sections through [`set_section`](Self::set_section), which keeps
+/// each bond's [`BeamStiffness`] (what the kernels read) in step with its section.
 #[derive(Clone, Debug, Default)]
 pub struct BeamBonds {
     /// Element indices of each bond, `[i, j]` with `i` the bond's end 1.
     pub pairs: Vec<[u32; 2]>,
-    pub sections: Vec<BeamSection>,
+    sections: Vec<BeamSection>,
+    stiffness: Vec<BeamStiffness>,
     pub frames: Vec<EndFrames>,
     /// How end rotations are read off the quaternions.
     pub measure: RotationMeasure,
@@ -97,6 +100,7 @@ impl BeamBonds {
             .collect::<Result<Vec<_>, _>>()?;
         Ok(BeamBonds {
             pairs: pairs.to_vec(),
+            stiffness: sections.iter().map(BeamStiffness::of).collect(),
             sections,
             frames,
             measure: RotationMeasure::default(),
@@ -131,6 +135,23 @@ impl BeamBonds {
             })
             .collect();
         Self::create(pairs, sections, positions, orientations)
+    }
+
+    /// Each bond's section.
+    pub fn sections(&self) -> &[BeamSection] {
+        &self.sections
+    }
+
+    /// Each bond's stiffnesses, formed from its section.
+    pub fn stiffness(&self) -> &[BeamStiffness] {
+        &self.stiffness
+    }
+
+    /// Changes bond `b`'s section (densification: its modulus, radius or rest length)
+    /// and the stiffnesses the kernels read.
+    pub fn set_section(&mut self, b: usize, section: BeamSection) {
+        self.sections[b] = section;
+        self.stiffness[b] = BeamStiffness::of(&section);
     }
 
     pub fn len(&self) -> usize {

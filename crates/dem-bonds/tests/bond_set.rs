@@ -3,7 +3,9 @@
 //! same bits on every instruction set and the scalar kernel's loads, and the fused
 //! pass (`element_loads`) gives what loads then accumulation give.
 
-use dem_bonds::{BeamBonds, BeamLoads, EndLoads, Isa, RotationMeasure, beam_loads_with};
+use dem_bonds::{
+    BeamBonds, BeamLoads, BeamSection, EndLoads, Isa, RotationMeasure, beam_loads_with,
+};
 use dem_geometry::{BondParams, Domain, PackingParams, create_bonds, pack};
 use nalgebra::{UnitQuaternion, Vector3};
 
@@ -69,7 +71,7 @@ fn a_deformed_sample_is_in_global_balance() {
     // against the force of a unit strain E S and the torque E S l.
     let (x0, q0, _) = sample(3000);
     bonds.compute(&x0, &q0, &mut loads).unwrap();
-    for (l, s) in loads.iter().zip(&bonds.sections) {
+    for (l, s) in loads.iter().zip(bonds.sections()) {
         let fs = s.young * s.area();
         assert!(l.f1.norm() < 1e-13 * fs && l.t1.norm() < 1e-13 * fs * s.rest_length);
     }
@@ -196,6 +198,73 @@ fn the_fused_pass_sums_what_loads_then_accumulation_give() {
 }
 
 #[test]
+fn a_changed_section_gives_the_loads_of_a_set_built_with_it() {
+    // What densification does mid-run: change some sections in place. The loads are
+    // then those of a set created with the new sections (the stiffnesses the kernels
+    // read follow), and Eq. 1-4 are linear in E: twice the modulus, exactly twice
+    // the loads (a factor of two rounds exactly), bond by bond.
+    let (mut x, mut q, mut bonds) = sample(3000);
+    let (x0, q0) = (x.clone(), q.clone());
+    deform(&mut x, &mut q, 1e-6);
+    let mut before = Vec::new();
+    bonds.compute(&x, &q, &mut before).unwrap();
+    let stiffer: Vec<usize> = (0..bonds.len()).step_by(3).collect();
+    let shorter: Vec<usize> = (1..bonds.len()).step_by(3).collect();
+    for &b in &stiffer {
+        let s = bonds.sections()[b];
+        bonds.set_section(
+            b,
+            BeamSection {
+                young: 2.0 * s.young,
+                ..s
+            },
+        );
+    }
+    for &b in &shorter {
+        let s = bonds.sections()[b];
+        bonds.set_section(
+            b,
+            BeamSection {
+                rest_length: 0.99 * s.rest_length,
+                ..s
+            },
+        );
+    }
+    let rebuilt = BeamBonds::create(&bonds.pairs, bonds.sections().to_vec(), &x0, &q0).unwrap();
+    assert_eq!(rebuilt.stiffness(), bonds.stiffness());
+    let mut after = Vec::new();
+    bonds.compute(&x, &q, &mut after).unwrap();
+    let mut again = Vec::new();
+    rebuilt.compute(&x, &q, &mut again).unwrap();
+    assert_eq!(after, again);
+    assert_same_sums(&bonds, &x, &q, &fused(&bonds, &x, &q, 2));
+    for &b in &stiffer {
+        let (l, l0) = (&after[b], &before[b]);
+        assert_eq!(
+            (l.f1, l.t1, l.t2),
+            (l0.f1 * 2.0, l0.t1 * 2.0, l0.t2 * 2.0),
+            "bond {b}"
+        );
+    }
+    // A shorter rest length: the bond now pulls, with Eq. 1's axial force
+    // `E S (L - l) / l` at the new `l` (the shear force is across the chord), to
+    // rounding: at 1 % strain `L - l` loses two digits, and the projection on the
+    // chord adds the shear force's rounding, so 1e-12.
+    for &b in &shorter {
+        let [i, j] = bonds.pairs[b];
+        let d = x[j as usize] - x[i as usize];
+        let s = &bonds.sections()[b];
+        let axial = s.young * s.area() * (d.norm() - s.rest_length) / s.rest_length;
+        assert!(axial > 0.0);
+        let measured = after[b].f1.dot(&d.normalize());
+        assert!(
+            (measured - axial).abs() < 1e-12 * axial,
+            "bond {b}: {measured} {axial}"
+        );
+    }
+}
+
+#[test]
 fn the_fused_pass_takes_bonds_in_any_order() {
     // Reversed pairs (end 1 now the larger index, the bond order reversed): no longer
     // sorted by end 1, so the end-1 sums run as one segment.
@@ -203,7 +272,7 @@ fn the_fused_pass_takes_bonds_in_any_order() {
     deform(&mut x, &mut q, 1e-6);
     let mut pairs: Vec<[u32; 2]> = bonds.pairs.iter().map(|&[i, j]| [j, i]).collect();
     pairs.reverse();
-    let sections: Vec<_> = bonds.sections.iter().rev().copied().collect();
+    let sections: Vec<_> = bonds.sections().iter().rev().copied().collect();
     let (x0, q0, _) = sample(3000);
     let reversed = BeamBonds::create(&pairs, sections, &x0, &q0).unwrap();
     let one = fused(&reversed, &x, &q, 1);
@@ -223,7 +292,7 @@ fn the_fused_pass_takes_far_ends_from_later_segments() {
         .iter()
         .map(|&b| [bonds.pairs[b][1], bonds.pairs[b][0]])
         .collect();
-    let sections = order.iter().map(|&b| bonds.sections[b]).collect();
+    let sections = order.iter().map(|&b| bonds.sections()[b]).collect();
     let (x0, q0, _) = sample(12_000);
     let swapped = BeamBonds::create(&pairs, sections, &x0, &q0).unwrap();
     let one = fused(&swapped, &x, &q, 1);
@@ -320,7 +389,7 @@ fn block_kernel_matches_the_scalar_kernel_bitwise_across_instruction_sets() {
     let mut worst = 0f64;
     for (b, l) in reference.iter().enumerate() {
         let [i, j] = bonds.pairs[b].map(|e| e as usize);
-        let s = &bonds.sections[b];
+        let s = &bonds.sections()[b];
         let scalar = beam_loads_with(
             RotationMeasure::HalfAngleSine,
             s,

@@ -186,7 +186,7 @@ pub fn stiffnesses(bonds: &BeamBonds) -> Vec<BondStiffness> {
     bonds
         .pairs
         .iter()
-        .zip(&bonds.sections)
+        .zip(bonds.sections())
         .map(|(&[i, j], s)| {
             let l = s.rest_length;
             BondStiffness {

@@ -209,7 +209,7 @@ fn extreme_cases_keep_invariants() {
     let (mut el, field) = common::silica_sample_chi(400, 0.006, 0.5);
     let sections: Vec<BeamSection> = field
         .bonds
-        .sections
+        .sections()
         .iter()
         .map(|s| BeamSection {
             young: 1e12,

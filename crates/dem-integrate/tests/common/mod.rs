@@ -51,7 +51,7 @@ impl BeamField {
             .map(|k| {
                 let [i, j] = b.pairs[k];
                 let (i, j) = (i as usize, j as usize);
-                let s = &b.sections[k];
+                let s = &b.sections()[k];
                 let st = strain_with(
                     b.measure,
                     s,
@@ -79,7 +79,7 @@ impl BeamField {
         self.bonds
             .pairs
             .iter()
-            .zip(&self.bonds.sections)
+            .zip(self.bonds.sections())
             .map(|(&[i, j], s)| {
                 let l = s.rest_length;
                 BondStiffness {
