@@ -216,14 +216,10 @@ pub fn run_scene(args: &RunArgs, stop: &AtomicBool) -> Result<RunOutcome, CliErr
             let (el, model, integrator) = (&mut run.elements, &mut run.model, &mut run.integrator);
             let bar = &bar;
             rayon::scope(move |_| {
-                while integrator.step < target {
-                    if stop.load(Ordering::Relaxed) {
-                        return Ok(false);
-                    }
-                    integrator.step(el, model)?;
-                    bar.set_position(integrator.step);
-                }
-                Ok(true)
+                integrator.advance(el, model, target, |step| {
+                    bar.set_position(step);
+                    !stop.load(Ordering::Relaxed)
+                })
             })
         };
         match stepped {
@@ -421,7 +417,8 @@ pub fn check_scene(scene: &Path, output: Option<&Path>) -> Result<CheckReport, C
     let t0 = Instant::now();
     {
         let (el, model, integrator) = (&mut run.elements, &mut run.model, &mut run.integrator);
-        rayon::scope(move |_| (0..probe).try_for_each(|_| integrator.step(el, model)))
+        let target = integrator.step + probe;
+        rayon::scope(move |_| integrator.advance(el, model, target, |_| true))
             .map_err(|e| CliError::Failure(format!("the first steps went unstable: {e}")))?;
     }
     let seconds_per_step = t0.elapsed().as_secs_f64() / probe as f64;

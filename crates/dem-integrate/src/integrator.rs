@@ -1,6 +1,9 @@
 //! Velocity Verlet with two rotation schemes, damping, conditions and blow-up
 //! detection.
 
+use std::collections::BTreeMap;
+use std::ops::Range;
+
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
@@ -171,7 +174,11 @@ impl Integrator {
         })?;
         // A non-finite load is caught where it appears, before it spreads. The fast
         // pass only says whether there is one; the slow one finds it.
-        let all_finite = poison_free(el.len(), |i| poison(&el.force[i]) + poison(&el.torque[i]));
+        let all_finite = el
+            .force
+            .par_chunks(CHUNK)
+            .zip(el.torque.par_chunks(CHUNK))
+            .all(|(f, t)| loads_finite(f, t));
         let bad = (!all_finite)
             .then(|| {
                 (0..el.len()).into_par_iter().find_first(|&i| {
@@ -206,168 +213,282 @@ impl Integrator {
         Ok(())
     }
 
-    /// Half a velocity kick with the current loads, damped.
-    fn kick(&self, el: &mut Elements) {
-        let h = 0.5 * self.dt;
-        let damping = self.damping;
-        el.velocity
-            .par_chunks_mut(CHUNK)
-            .zip(el.angular_velocity.par_chunks_mut(CHUNK))
-            .enumerate()
-            .for_each(|(c, (v, w))| {
-                for k in 0..v.len() {
-                    let i = c * CHUNK + k;
-                    let (m, inertia) = (el.mass[i], el.inertia[i]);
-                    let f = damped(damping, el.force[i], v[k], m);
-                    let t = damped(damping, el.torque[i], w[k], inertia);
-                    v[k] += f * (h / m);
-                    w[k] += t * (h / inertia);
-                }
-            });
-    }
-
-    /// Which elements have their rotation prescribed; `None` when none has.
-    fn prescribed_rotation(&self, n: usize) -> Option<Vec<bool>> {
-        let mut mask: Option<Vec<bool>> = None;
-        for c in &self.conditions {
-            if matches!(
-                c.kind,
-                ConditionKind::Fixed | ConditionKind::AngularVelocity(_)
-            ) {
-                let m = mask.get_or_insert_with(|| vec![false; n]);
-                c.elements.iter().for_each(|&i| m[i as usize] = true);
-            }
-        }
-        mask
-    }
-
-    /// Imposes the kinematic conditions on velocities.
-    fn constrain(&self, el: &mut Elements) {
-        for c in &self.conditions {
-            for &i in &c.elements {
-                let i = i as usize;
-                match c.kind {
-                    ConditionKind::Fixed => {
-                        el.velocity[i] = Vector3::zeros();
-                        el.angular_velocity[i] = Vector3::zeros();
-                    }
-                    ConditionKind::Velocity(v) => el.velocity[i] = v,
-                    ConditionKind::AngularVelocity(w) => el.angular_velocity[i] = w,
-                    _ => {}
-                }
-            }
-        }
-    }
-
     /// One step of `dt`: kick, drift, loads, kick (velocity Verlet, Eq. 5).
     pub fn step(
         &mut self,
         el: &mut Elements,
         field: &mut impl ForceField,
     ) -> Result<(), Instability> {
-        let dt = self.dt;
-        if self.rotation == RotationScheme::QuaternionVerlet {
-            // Eq. 6 needs w(t) and dw/dt(t): before the kick. Elements whose rotation
-            // is prescribed (fixed, imposed spin) have no angular acceleration.
-            let prescribed = self.prescribed_rotation(el.len());
-            let damping = self.damping;
-            el.orientation
-                .par_chunks_mut(CHUNK)
-                .enumerate()
-                .for_each(|(c, qs)| {
-                    for (k, q) in qs.iter_mut().enumerate() {
-                        let i = c * CHUNK + k;
-                        let w = el.angular_velocity[i];
-                        let alpha = if prescribed.as_ref().is_some_and(|p| p[i]) {
-                            Vector3::zeros()
-                        } else {
-                            damped(damping, el.torque[i], w, el.inertia[i]) / el.inertia[i]
-                        };
-                        let qv = q.into_inner();
-                        let wq = Quaternion::from_imag(w) * qv;
-                        let d1 = wq * 0.5;
-                        let d2 = Quaternion::from_imag(alpha) * qv * 0.5
-                            - qv * (0.25 * w.norm_squared());
-                        *q = UnitQuaternion::new_normalize(qv + d1 * dt + d2 * (0.5 * dt * dt));
-                    }
+        self.advance(el, field, self.step + 1, |_| true).map(|_| ())
+    }
+
+    /// Steps until `step == target`, or until `go_on(step)`, asked before each step,
+    /// says to stop; `Ok(true)` when `target` is reached. The states are those of
+    /// [`step`](Self::step) called as many times, bit for bit.
+    ///
+    /// Why: a step sweeps the element arrays (168 bytes an element, more than the L2
+    /// of this machine at 20 000 elements) for each of its stages. Here the second
+    /// half of one step (kick, conditions, checks) and the first half of the next
+    /// (kick, conditions, drift, rotation) run tile by tile ([`TILE`] elements that
+    /// stay in L1) in one sweep. Each element goes through the same operations in
+    /// the same order, so nothing changes but the memory traffic.
+    pub fn advance(
+        &mut self,
+        el: &mut Elements,
+        field: &mut impl ForceField,
+        target: u64,
+        mut go_on: impl FnMut(u64) -> bool,
+    ) -> Result<bool, Instability> {
+        if self.step >= target {
+            return Ok(true);
+        }
+        if !go_on(self.step) {
+            return Ok(false);
+        }
+        let imposed = self.imposed();
+        let factors = self.factors(el);
+        let sweep = |it: &Self, el: &mut Elements, what| it.sweep(el, &factors, &imposed, what);
+        sweep(self, el, Sweep::Open)?;
+        loop {
+            self.step += 1;
+            if let Err(e) = self.evaluate(el, field) {
+                // A force field that fails on a state gone non-finite: report the state.
+                return Err(self.check(el, &factors).err().unwrap_or(e));
+            }
+            if self.step < target && go_on(self.step) {
+                sweep(self, el, Sweep::CloseOpen)?;
+            } else {
+                sweep(self, el, Sweep::Close)?;
+                return Ok(self.step >= target);
+            }
+        }
+    }
+
+    /// Per element, `(dt/2) / m`, `(dt/2) / I` and `5/2 I / m`: the kick's and the
+    /// speed check's quotients, formed once per call of [`advance`](Self::advance)
+    /// instead of three divisions per element and step (the same bits).
+    fn factors(&self, el: &Elements) -> Vec<[f64; 3]> {
+        let h = 0.5 * self.dt;
+        el.mass
+            .par_iter()
+            .zip(el.inertia.par_iter())
+            .map(|(&m, &i)| [h / m, h / i, 2.5 * i / m])
+            .collect()
+    }
+
+    /// The kinematic conditions resolved per element, by element: what imposing
+    /// every condition in scene order leaves.
+    fn imposed(&self) -> Vec<Imposed> {
+        let mut by_element: BTreeMap<u32, Imposed> = BTreeMap::new();
+        for c in &self.conditions {
+            let (v, w) = match c.kind {
+                ConditionKind::Fixed => (Some(Vector3::zeros()), Some(Vector3::zeros())),
+                ConditionKind::Velocity(v) => (Some(v), None),
+                ConditionKind::AngularVelocity(w) => (None, Some(w)),
+                ConditionKind::Force(_) | ConditionKind::Torque(_) => continue,
+            };
+            for &e in &c.elements {
+                let slot = by_element.entry(e).or_insert(Imposed {
+                    element: e as usize,
+                    velocity: None,
+                    angular_velocity: None,
                 });
+                slot.velocity = v.or(slot.velocity);
+                slot.angular_velocity = w.or(slot.angular_velocity);
+            }
         }
-        self.kick(el);
-        self.constrain(el);
-        let rotation = self.rotation;
-        el.position
-            .par_iter_mut()
-            .zip(el.velocity.par_iter())
-            .for_each(|(x, v)| *x += v * dt);
-        if rotation == RotationScheme::ExponentialMap {
-            el.orientation
-                .par_chunks_mut(CHUNK)
-                .zip(el.angular_velocity.par_chunks(CHUNK))
-                .for_each(|(q, w)| rotate(q, w, dt));
+        by_element.into_values().collect()
+    }
+
+    /// Imposes the kinematic conditions on velocities.
+    fn constrain(&self, el: &mut Elements) {
+        for m in self.imposed() {
+            if let Some(v) = m.velocity {
+                el.velocity[m.element] = v;
+            }
+            if let Some(w) = m.angular_velocity {
+                el.angular_velocity[m.element] = w;
+            }
         }
-        self.step += 1;
-        if let Err(e) = self.evaluate(el, field) {
-            // A force field that fails on a state gone non-finite: report the state.
-            return Err(self.check(el).err().unwrap_or(e));
+    }
+
+    /// One sweep over the elements, tile by tile, in parallel parts of [`CHUNK`].
+    /// A tile found unhealthy at the end of a step is not advanced further, so that
+    /// the element at fault is then found in the state it had.
+    fn sweep(
+        &self,
+        el: &mut Elements,
+        factors: &[[f64; 3]],
+        imposed: &[Imposed],
+        what: Sweep,
+    ) -> Result<(), Instability> {
+        let energy = self.energy_ceiling.is_some() && what != Sweep::Open;
+        let found: Vec<Found> = parts(el, factors)
+            .into_par_iter()
+            .map(|p| {
+                // Compiled for AVX-512 too, chosen at run time; plain products and
+                // sums only, so both give the same bits.
+                #[cfg(target_arch = "x86_64")]
+                if std::arch::is_x86_feature_detected!("avx512f") {
+                    #[target_feature(enable = "avx512f")]
+                    fn wide(it: &Integrator, p: Part, m: &[Imposed], w: Sweep, e: bool) -> Found {
+                        it.sweep_part(p, m, w, e)
+                    }
+                    // SAFETY: the processor has AVX-512F (checked above).
+                    return unsafe { wide(self, p, imposed, what, energy) };
+                }
+                self.sweep_part(p, imposed, what, energy)
+            })
+            .collect();
+        self.verdict(el, &found, energy)
+    }
+
+    /// [`sweep`](Self::sweep) on one part, tile by tile.
+    #[inline(always)]
+    fn sweep_part(&self, mut p: Part, imposed: &[Imposed], what: Sweep, energy: bool) -> Found {
+        let mut found = Found::default();
+        for start in (0..p.len()).step_by(TILE) {
+            let r = start..(start + TILE).min(p.len());
+            let here = within(imposed, p.first + r.start..p.first + r.end);
+            if what != Sweep::Open {
+                self.kick(&mut p, r.clone());
+                p.constrain(here);
+                let v = p.view(r.clone());
+                if !v.healthy(self.dt) {
+                    found.unhealthy.push(p.first + r.start..p.first + r.end);
+                    continue;
+                }
+                if energy {
+                    v.add_energy(&mut found);
+                }
+                if what == Sweep::Close {
+                    continue;
+                }
+            }
+            if self.rotation == RotationScheme::QuaternionVerlet {
+                self.quaternion_verlet(&mut p, r.clone(), here);
+            }
+            self.kick(&mut p, r.clone());
+            p.constrain(here);
+            let dt = self.dt;
+            for (x, v) in p.x[r.clone()].iter_mut().zip(&p.v[r.clone()]) {
+                *x += v * dt;
+            }
+            if self.rotation == RotationScheme::ExponentialMap {
+                rotate_with(&mut p.q[r.clone()], &p.w[r], dt);
+            }
         }
-        self.kick(el);
-        self.constrain(el);
-        self.check(el)
+        found
+    }
+
+    /// Half a velocity kick with the current loads, damped.
+    #[inline(always)]
+    fn kick(&self, p: &mut Part, r: Range<usize>) {
+        let damping = self.damping;
+        let (v, w) = (&mut p.v[r.clone()], &mut p.w[r.clone()]);
+        let (f, t, c) = (&p.f[r.clone()], &p.t[r.clone()], &p.c[r.clone()]);
+        let (m, inertia) = (&p.m[r.clone()], &p.inertia[r]);
+        for k in 0..v.len() {
+            let fd = damped(damping, f[k], v[k], m[k]);
+            let td = damped(damping, t[k], w[k], inertia[k]);
+            v[k] += fd * c[k][0];
+            w[k] += td * c[k][1];
+        }
+    }
+
+    /// Eq. 6 on the tile's orientations; it needs `w(t)` and `dw/dt(t)`, so it runs
+    /// before the kick. Elements whose rotation is prescribed (fixed, imposed spin)
+    /// have no angular acceleration.
+    fn quaternion_verlet(&self, p: &mut Part, r: Range<usize>, imposed: &[Imposed]) {
+        let dt = self.dt;
+        for k in r {
+            let i = p.first + k;
+            let w = p.w[k];
+            let prescribed = imposed
+                .binary_search_by_key(&i, |m| m.element)
+                .is_ok_and(|j| imposed[j].angular_velocity.is_some());
+            let alpha = if prescribed {
+                Vector3::zeros()
+            } else {
+                damped(self.damping, p.t[k], w, p.inertia[k]) / p.inertia[k]
+            };
+            let qv = p.q[k].into_inner();
+            let wq = Quaternion::from_imag(w) * qv;
+            let d1 = wq * 0.5;
+            let d2 = Quaternion::from_imag(alpha) * qv * 0.5 - qv * (0.25 * w.norm_squared());
+            p.q[k] = UnitQuaternion::new_normalize(qv + d1 * dt + d2 * (0.5 * dt * dt));
+        }
     }
 
     /// Stops on a non-finite value or a kinetic energy above the ceiling.
-    fn check(&self, el: &Elements) -> Result<(), Instability> {
-        // One branch-free pass says whether anything is wrong; only then are the
-        // element and the quantity looked for.
-        let dt2 = self.dt * self.dt;
-        let healthy = poison_free(el.len(), |i| {
-            let q = &el.orientation[i].coords;
-            let too_fast = el.velocity[i].norm_squared() * dt2 - 2.5 * el.inertia[i] / el.mass[i];
-            poison(&el.position[i])
-                + poison(&el.velocity[i])
-                + poison(&el.angular_velocity[i])
-                + (q.x + q.y + q.z + q.w) * 0.0
-                // A positive margin turns into NaN: sqrt of a negative number.
-                + (-too_fast.max(0.0)).sqrt()
-        });
-        if !healthy {
-            self.locate_unhealthy(el)?;
+    fn check(&self, el: &Elements, factors: &[[f64; 3]]) -> Result<(), Instability> {
+        let energy = self.energy_ceiling.is_some();
+        let found: Vec<Found> = (0..el.len().div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let r = c * CHUNK..((c + 1) * CHUNK).min(el.len());
+                let v = View::of(el, factors, r.clone());
+                let mut found = Found::default();
+                if !v.healthy(self.dt) {
+                    found.unhealthy.push(r);
+                } else if energy {
+                    v.add_energy(&mut found);
+                }
+                found
+            })
+            .collect();
+        self.verdict(el, &found, energy)
+    }
+
+    /// What the checks of a sweep found, as the run's error: a non-finite value or
+    /// an element too fast first, then a kinetic energy above the ceiling.
+    fn verdict(&self, el: &Elements, found: &[Found], energy: bool) -> Result<(), Instability> {
+        let unhealthy: Vec<Range<usize>> = found
+            .iter()
+            .flat_map(|f| f.unhealthy.iter().cloned())
+            .collect();
+        if !unhealthy.is_empty() {
+            return self.locate_unhealthy(el, &unhealthy);
         }
-        if let Some(ceiling) = self.energy_ceiling {
-            let (et, er) = el.kinetic_energy();
+        if let (true, Some(ceiling)) = (energy, self.energy_ceiling) {
+            // Summed as `Elements::kinetic_energy`: chunk by chunk, then in order.
+            let (et, er) = found
+                .iter()
+                .fold((0.0, 0.0), |a, f| (a.0 + f.energy.0, a.1 + f.energy.1));
             if et + er > ceiling {
-                let (element, speed) = el
-                    .velocity
+                let (element, v2) = found
                     .iter()
-                    .enumerate()
-                    .map(|(i, v)| (i, v.norm()))
+                    .map(|f| f.fastest)
                     .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
                 return Err(Instability::Runaway {
                     step: self.step,
                     element,
                     energy: et + er,
                     ceiling,
-                    speed,
+                    speed: v2.sqrt(),
                 });
             }
         }
         Ok(())
     }
 
-    /// The first element with a non-finite value, or moving too fast, as an error.
-    fn locate_unhealthy(&self, el: &Elements) -> Result<(), Instability> {
-        let bad = (0..el.len()).into_par_iter().find_first(|&i| {
-            !(el.position[i].iter().all(|v| v.is_finite())
-                && el.velocity[i].iter().all(|v| v.is_finite())
-                && el.angular_velocity[i].iter().all(|v| v.is_finite())
+    /// The first element of `ranges` with a non-finite value, or else the first
+    /// moving too fast, as an error.
+    fn locate_unhealthy(&self, el: &Elements, ranges: &[Range<usize>]) -> Result<(), Instability> {
+        let all = || ranges.iter().flat_map(|r| r.clone());
+        let finite = |v: &Vector3<f64>| v.iter().all(|c| c.is_finite());
+        let bad = all().find(|&i| {
+            !(finite(&el.position[i])
+                && finite(&el.velocity[i])
+                && finite(&el.angular_velocity[i])
                 && el.orientation[i].coords.iter().all(|v| v.is_finite()))
         });
         if let Some(i) = bad {
-            let quantity = if !el.position[i].iter().all(|v| v.is_finite()) {
+            let quantity = if !finite(&el.position[i]) {
                 "position"
-            } else if !el.velocity[i].iter().all(|v| v.is_finite()) {
+            } else if !finite(&el.velocity[i]) {
                 "velocity"
-            } else if !el.angular_velocity[i].iter().all(|v| v.is_finite()) {
+            } else if !finite(&el.angular_velocity[i]) {
                 "angular velocity"
             } else {
                 "orientation"
@@ -381,9 +502,8 @@ impl Integrator {
         // No stable explicit run moves an element by its own radius in one step
         // (spheres: r^2 = 5/2 I/m); an unstable one does long before it overflows.
         let dt2 = self.dt * self.dt;
-        let fast = (0..el.len()).into_par_iter().find_first(|&i| {
-            el.velocity[i].norm_squared() * dt2 > 2.5 * el.inertia[i] / el.mass[i]
-        });
+        let fast =
+            all().find(|&i| el.velocity[i].norm_squared() * dt2 > 2.5 * el.inertia[i] / el.mass[i]);
         if let Some(i) = fast {
             return Err(Instability::TooFast {
                 step: self.step,
@@ -393,6 +513,178 @@ impl Integrator {
             });
         }
         Ok(())
+    }
+}
+
+/// Elements per tile of a sweep: a tile's state (168 bytes an element, 42 KiB) stays
+/// in L1 while every stage of the sweep runs over it.
+const TILE: usize = 256;
+
+/// A kinematic condition resolved on one element.
+#[derive(Clone, Copy, Debug)]
+struct Imposed {
+    element: usize,
+    velocity: Option<Vector3<f64>>,
+    angular_velocity: Option<Vector3<f64>>,
+}
+
+/// The entries of `imposed` (sorted by element) in `range`.
+fn within(imposed: &[Imposed], range: Range<usize>) -> &[Imposed] {
+    let lo = imposed.partition_point(|m| m.element < range.start);
+    let hi = imposed.partition_point(|m| m.element < range.end);
+    &imposed[lo..hi]
+}
+
+/// What a sweep does to each tile.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Sweep {
+    /// The first half of a step: (Eq. 6,) kick, conditions, drift, (rotation).
+    Open,
+    /// The second half: kick, conditions, checks.
+    Close,
+    /// The second half of a step, then the first half of the next.
+    CloseOpen,
+}
+
+/// What the checks of a sweep found in one part, at the end of the step it closed.
+#[derive(Default)]
+struct Found {
+    /// Tiles with a non-finite value or an element too fast.
+    unhealthy: Vec<Range<usize>>,
+    /// Kinetic energy of translation and rotation, summed as `Elements::kinetic_energy`.
+    energy: (f64, f64),
+    /// The first element of largest `|v|^2`, and that value.
+    fastest: (usize, f64),
+}
+
+/// One parallel part of the state: elements `first..first + len`, disjoint slices.
+struct Part<'a> {
+    first: usize,
+    x: &'a mut [Vector3<f64>],
+    v: &'a mut [Vector3<f64>],
+    w: &'a mut [Vector3<f64>],
+    q: &'a mut [UnitQuaternion<f64>],
+    f: &'a [Vector3<f64>],
+    t: &'a [Vector3<f64>],
+    m: &'a [f64],
+    inertia: &'a [f64],
+    /// [`Integrator::factors`].
+    c: &'a [[f64; 3]],
+}
+
+impl Part<'_> {
+    fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    fn constrain(&mut self, imposed: &[Imposed]) {
+        for m in imposed {
+            let k = m.element - self.first;
+            if let Some(v) = m.velocity {
+                self.v[k] = v;
+            }
+            if let Some(w) = m.angular_velocity {
+                self.w[k] = w;
+            }
+        }
+    }
+
+    fn view(&self, r: Range<usize>) -> View<'_> {
+        View {
+            first: self.first + r.start,
+            x: &self.x[r.clone()],
+            v: &self.v[r.clone()],
+            w: &self.w[r.clone()],
+            q: &self.q[r.clone()],
+            m: &self.m[r.clone()],
+            inertia: &self.inertia[r.clone()],
+            c: &self.c[r],
+        }
+    }
+}
+
+/// The state in parts of [`CHUNK`] elements.
+fn parts<'a>(el: &'a mut Elements, factors: &'a [[f64; 3]]) -> Vec<Part<'a>> {
+    let n = el.len();
+    let mut parts = Vec::with_capacity(n.div_ceil(CHUNK));
+    let (mut x, mut v) = (&mut el.position[..], &mut el.velocity[..]);
+    let (mut w, mut q) = (&mut el.angular_velocity[..], &mut el.orientation[..]);
+    for first in (0..n).step_by(CHUNK) {
+        let len = CHUNK.min(n - first);
+        let r = first..first + len;
+        let (xs, xr) = std::mem::take(&mut x).split_at_mut(len);
+        let (vs, vr) = std::mem::take(&mut v).split_at_mut(len);
+        let (ws, wr) = std::mem::take(&mut w).split_at_mut(len);
+        let (qs, qr) = std::mem::take(&mut q).split_at_mut(len);
+        (x, v, w, q) = (xr, vr, wr, qr);
+        parts.push(Part {
+            first,
+            x: xs,
+            v: vs,
+            w: ws,
+            q: qs,
+            f: &el.force[r.clone()],
+            t: &el.torque[r.clone()],
+            m: &el.mass[r.clone()],
+            inertia: &el.inertia[r.clone()],
+            c: &factors[r],
+        });
+    }
+    parts
+}
+
+/// Elements `first..first + len` of the state, read only: what the checks read.
+struct View<'a> {
+    first: usize,
+    x: &'a [Vector3<f64>],
+    v: &'a [Vector3<f64>],
+    w: &'a [Vector3<f64>],
+    q: &'a [UnitQuaternion<f64>],
+    m: &'a [f64],
+    inertia: &'a [f64],
+    c: &'a [[f64; 3]],
+}
+
+impl View<'_> {
+    fn of<'a>(el: &'a Elements, factors: &'a [[f64; 3]], r: Range<usize>) -> View<'a> {
+        View {
+            first: r.start,
+            x: &el.position[r.clone()],
+            v: &el.velocity[r.clone()],
+            w: &el.angular_velocity[r.clone()],
+            q: &el.orientation[r.clone()],
+            m: &el.mass[r.clone()],
+            inertia: &el.inertia[r.clone()],
+            c: &factors[r],
+        }
+    }
+
+    /// No non-finite value and no element moving its radius in one step.
+    #[inline(always)]
+    fn healthy(&self, dt: f64) -> bool {
+        let dt2 = dt * dt;
+        nan_free(self.x.len(), |k| {
+            let q = &self.q[k].coords;
+            let too_fast = self.v[k].norm_squared() * dt2 > self.c[k][2];
+            poison(&self.x[k])
+                + poison(&self.v[k])
+                + poison(&self.w[k])
+                + (q.x + q.y + q.z + q.w) * 0.0
+                + if too_fast { f64::NAN } else { 0.0 }
+        })
+    }
+
+    /// Adds the kinetic energy and the fastest element to `found`.
+    #[inline(always)]
+    fn add_energy(&self, found: &mut Found) {
+        for k in 0..self.x.len() {
+            let v2 = self.v[k].norm_squared();
+            found.energy.0 += 0.5 * self.m[k] * v2;
+            found.energy.1 += 0.5 * self.inertia[k] * self.w[k].norm_squared();
+            if v2 > found.fastest.1 {
+                found.fastest = (self.first + k, v2);
+            }
+        }
     }
 }
 
@@ -416,21 +708,9 @@ fn in_series(a2: f64) -> bool {
 /// two functions are their Taylor series to `a^6` (the first term left out is
 /// below `1e-23`, under the rounding of the result), so the loop vectorises; the
 /// rare larger rotation is then redone with `sin_cos`.
-fn rotate(q: &mut [UnitQuaternion<f64>], w: &[Vector3<f64>], dt: f64) {
-    // Compiled for AVX-512 too, chosen at run time: eight lanes instead of SSE2's
-    // two. Plain products and sums only, so both give the same bits.
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx512f") {
-        #[target_feature(enable = "avx512f")]
-        fn wide(q: &mut [UnitQuaternion<f64>], w: &[Vector3<f64>], dt: f64) {
-            rotate_with(q, w, dt)
-        }
-        // SAFETY: the processor has AVX-512F (checked above).
-        return unsafe { wide(q, w, dt) };
-    }
-    rotate_with(q, w, dt)
-}
-
+///
+/// Runs inside the sweep, which is compiled for AVX-512 too (eight lanes instead
+/// of SSE2's two).
 #[inline(always)]
 fn rotate_with(q: &mut [UnitQuaternion<f64>], w: &[Vector3<f64>], dt: f64) {
     // Blocks of eight elements, copied into one array per component, because the
@@ -480,17 +760,41 @@ fn rotate_with(q: &mut [UnitQuaternion<f64>], w: &[Vector3<f64>], dt: f64) {
     }
 }
 
-/// Whether `term(i)` is `0` (not NaN) for every element: sums per chunk in a
-/// branch-free loop the compiler vectorises.
-fn poison_free(n: usize, term: impl Fn(usize) -> f64 + Sync) -> bool {
-    (0..n.div_ceil(CHUNK))
-        .into_par_iter()
-        .map(|c| {
-            (c * CHUNK..((c + 1) * CHUNK).min(n))
-                .map(&term)
-                .sum::<f64>()
-        })
-        .all(|s| !s.is_nan())
+/// Whether `term(k)` is `0`, not NaN, for every `k < n`: one branch-free sum, in
+/// eight lanes so that the loop vectorises (only whether it is NaN matters, not
+/// its order).
+#[inline(always)]
+fn nan_free(n: usize, term: impl Fn(usize) -> f64) -> bool {
+    let mut lanes = [0.0f64; 8];
+    let full = n - n % 8;
+    for b in (0..full).step_by(8) {
+        for (l, lane) in lanes.iter_mut().enumerate() {
+            *lane += term(b + l);
+        }
+    }
+    for k in full..n {
+        lanes[0] += term(k);
+    }
+    !lanes.iter().sum::<f64>().is_nan()
+}
+
+/// Whether every force and torque is finite.
+fn loads_finite(f: &[Vector3<f64>], t: &[Vector3<f64>]) -> bool {
+    #[inline(always)]
+    fn with(f: &[Vector3<f64>], t: &[Vector3<f64>]) -> bool {
+        let n = f.len().min(t.len());
+        nan_free(n, |k| poison(&f[k]) + poison(&t[k]))
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        #[target_feature(enable = "avx512f")]
+        fn wide(f: &[Vector3<f64>], t: &[Vector3<f64>]) -> bool {
+            with(f, t)
+        }
+        // SAFETY: the processor has AVX-512F (checked above).
+        return unsafe { wide(f, t) };
+    }
+    with(f, t)
 }
 
 /// The load after damping, given the velocity it acts on and the inertia.
@@ -519,6 +823,22 @@ fn sign(x: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// [`rotate_with`] as the sweep runs it on this processor.
+    fn rotate(q: &mut [UnitQuaternion<f64>], w: &[Vector3<f64>], dt: f64) {
+        // Compiled for AVX-512 too, chosen at run time: eight lanes instead of SSE2's
+        // two. Plain products and sums only, so both give the same bits.
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            #[target_feature(enable = "avx512f")]
+            fn wide(q: &mut [UnitQuaternion<f64>], w: &[Vector3<f64>], dt: f64) {
+                rotate_with(q, w, dt)
+            }
+            // SAFETY: the processor has AVX-512F (checked above).
+            return unsafe { wide(q, w, dt) };
+        }
+        rotate_with(q, w, dt)
+    }
 
     /// The series agrees with `sin_cos` to the rounding of the result below the
     /// limit, and above it the rotation is `sin_cos`'s, bit for bit.

@@ -6,7 +6,8 @@ mod common;
 use common::{shake, silica_sample};
 use dem_bonds::{BeamBonds, BeamSection};
 use dem_integrate::{
-    Damping, Elements, ForceField, Instability, Integrator, RotationScheme, stable_time_step,
+    Condition, ConditionKind, Damping, Elements, ForceField, Instability, Integrator,
+    RotationScheme, stable_time_step,
 };
 use nalgebra::{DMatrix, SymmetricEigen, UnitQuaternion, Vector3};
 
@@ -300,5 +301,118 @@ fn steps_are_bitwise_identical_on_one_and_two_threads() {
             same_quaternions(&a.orientation, &b.orientation),
             "{scheme:?}"
         );
+    }
+}
+
+/// `advance` over many steps gives `step` after `step`, bit for bit: a sample of
+/// three parallel parts, kinematic conditions that overlap (a later one wins on
+/// what it imposes), a force condition, local damping, the energy check, both
+/// rotation schemes. Stopped by `go_on`, it ends on a whole step and resumes.
+#[test]
+fn advance_is_step_after_step_bit_for_bit() {
+    for scheme in [
+        RotationScheme::QuaternionVerlet,
+        RotationScheme::ExponentialMap,
+    ] {
+        let setup = || {
+            let (mut el, mut field) = silica_sample(9000, 0.02);
+            shake(&mut el, 1e-3, 10.0);
+            let stable = stable_time_step(&el.mass, &el.inertia, &field.stiffness()).unwrap();
+            let mut it = Integrator::new(0.5 * stable.critical, scheme);
+            it.damping = Damping::LocalNonViscous { coefficient: 0.3 };
+            it.conditions = vec![
+                Condition::new((0..300).collect(), ConditionKind::Fixed),
+                Condition::new(
+                    (200..500).collect(),
+                    ConditionKind::Velocity(Vector3::new(1e-3, 0.0, 0.0)),
+                ),
+                Condition::new(
+                    (4000..4600).step_by(3).collect(),
+                    ConditionKind::AngularVelocity(Vector3::new(0.0, 0.0, 5.0)),
+                ),
+                Condition::new(
+                    (8900..9000).collect(),
+                    ConditionKind::Force(Vector3::new(0.0, 0.0, 1e-3)),
+                ),
+            ];
+            let (et, er) = el.kinetic_energy();
+            it.energy_ceiling = Some(1e6 * (et + er));
+            it.initialize(&mut el, &mut field).unwrap();
+            (el, field, it)
+        };
+        let (mut a, mut fa, mut ia) = setup();
+        let x0 = a.position.clone();
+        for _ in 0..40 {
+            ia.step(&mut a, &mut fa).unwrap();
+        }
+        let (mut b, mut fb, mut ib) = setup();
+        assert!(!ib.advance(&mut b, &mut fb, 40, |s| s < 17).unwrap());
+        assert_eq!(ib.step, 17);
+        assert!(ib.advance(&mut b, &mut fb, 40, |_| true).unwrap());
+        assert_eq!(ib.step, 40);
+        assert!(same_bits(&a.position, &b.position), "{scheme:?}");
+        assert!(same_bits(&a.velocity, &b.velocity), "{scheme:?}");
+        assert!(
+            same_bits(&a.angular_velocity, &b.angular_velocity),
+            "{scheme:?}"
+        );
+        assert!(
+            same_quaternions(&a.orientation, &b.orientation),
+            "{scheme:?}"
+        );
+        // The conditions held: fixed, then the later velocity on 200..300 (still
+        // without rotation), the spin, and everything else moved.
+        assert_eq!(&b.position[..200], &x0[..200]);
+        assert!(
+            b.velocity[200..500]
+                .iter()
+                .all(|v| *v == Vector3::new(1e-3, 0.0, 0.0))
+        );
+        assert!(
+            b.angular_velocity[..300]
+                .iter()
+                .all(|w| *w == Vector3::zeros())
+        );
+        assert!(
+            b.angular_velocity[4000..4600]
+                .iter()
+                .step_by(3)
+                .all(|w| w.z == 5.0)
+        );
+        assert!((500..9000).all(|i| b.position[i] != x0[i]));
+    }
+}
+
+/// A run driven unstable (four times the stable step) stops at the same step, on
+/// the same element, with the same figures, stepped one step at a time or
+/// advanced in one call: by the energy ceiling, and without it by the check of
+/// each element.
+#[test]
+fn advance_stops_an_unstable_run_as_step_does() {
+    for ceiling in [true, false] {
+        let setup = || {
+            let (mut el, mut field) = silica_sample(5000, 0.02);
+            shake(&mut el, 1e-3, 1.0);
+            let stable = stable_time_step(&el.mass, &el.inertia, &field.stiffness()).unwrap();
+            let mut it = Integrator::new(4.0 * stable.critical, RotationScheme::default());
+            let (et, er) = el.kinetic_energy();
+            it.energy_ceiling = ceiling.then_some(1e3 * (et + er));
+            it.initialize(&mut el, &mut field).unwrap();
+            (el, field, it)
+        };
+        let (mut a, mut fa, mut ia) = setup();
+        let stepped = (0..100_000)
+            .find_map(|_| ia.step(&mut a, &mut fa).err())
+            .expect("must go unstable");
+        let (mut b, mut fb, mut ib) = setup();
+        let advanced = ib.advance(&mut b, &mut fb, 100_000, |_| true).unwrap_err();
+        assert_eq!(stepped, advanced);
+        match stepped {
+            Instability::Runaway { step, .. } => assert!(ceiling && step > 1),
+            Instability::TooFast { step, .. } | Instability::NotFinite { step, .. } => {
+                assert!(!ceiling && step > 1)
+            }
+            other => panic!("unexpected {other}"),
+        }
     }
 }
