@@ -85,7 +85,7 @@ fn bench(c: &mut Criterion) {
                 })
             })
         });
-        let mut far = Vec::new();
+        let mut far = dem_bonds::LoadBuffers::default();
         g.bench_function(format!("element_loads_fused_{threads}_threads"), |b| {
             b.iter(|| {
                 pool.install(|| {

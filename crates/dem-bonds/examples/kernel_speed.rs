@@ -78,7 +78,7 @@ fn main() {
     }
     let incidence = bonds.incidence(n);
     let (mut f, mut t) = (vec![Vector3::zeros(); n], vec![Vector3::zeros(); n]);
-    let mut far = Vec::new();
+    let mut far = dem_bonds::LoadBuffers::default();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()

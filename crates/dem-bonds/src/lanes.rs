@@ -301,45 +301,68 @@ fn run(
     None
 }
 
-/// One segment of the fused pass ([`BeamBonds::element_loads`]): the loads of its
-/// bonds a block at a time, each bond's end-1 force and torque summed at once, in
-/// bond order, on its element (the segment owns every element its bonds have as end
-/// 1: `forces[i - first_element]`), and the force on end 1 and torque on end 2 kept
-/// for the far-end pass. The block's loads stay in L1; the full loads never go to
-/// memory.
+/// One segment of the fused pass ([`BeamBonds::element_loads`]) and what it writes.
+pub(crate) struct Segment<'a> {
+    pub first_bond: usize,
+    pub bonds: usize,
+    /// The segment owns elements `first_element..first_element + forces.len()`.
+    pub first_element: usize,
+    pub forces: &'a mut [Vector3<f64>],
+    pub torques: &'a mut [Vector3<f64>],
+    /// The far ends outside the segment, in bond order.
+    pub deferred: &'a mut [EndLoads],
+    /// Every bond's force on end 1, or empty when not asked for.
+    pub bond_forces: &'a mut [Vector3<f64>],
+}
+
+/// The loads of a segment's bonds a block at a time, each summed at once, in bond
+/// order, on the elements of the segment: the end-1 loads over each run of bonds
+/// with the same end 1 (kept in registers), the end-2 loads when end 2 is in the
+/// segment; the other far ends are kept for the far-end pass. The block's loads
+/// stay in L1; the full loads never go to memory.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn segment(
     bonds: &BeamBonds,
     positions: &[Vector3<f64>],
     orientations: &[UnitQuaternion<f64>],
-    first_bond: usize,
-    first_element: usize,
-    forces: &mut [Vector3<f64>],
-    torques: &mut [Vector3<f64>],
-    far: &mut [EndLoads],
+    out: Segment,
 ) -> Option<BondError> {
+    let Segment {
+        first_bond,
+        bonds: n,
+        first_element,
+        forces,
+        torques,
+        deferred,
+        bond_forces,
+    } = out;
     forces.fill(Vector3::zeros());
     torques.fill(Vector3::zeros());
+    let owned = forces.len();
+    let keep_forces = !bond_forces.is_empty();
     let mut loads = BlockLoads::new();
     let mut regular = [false; BLOCK];
     // The sums of the current run of bonds with the same end 1, kept in registers
     // (bonds sorted by end 1 make every element one run).
     let (mut run, mut f, mut t) = (usize::MAX, Vector3::zeros(), Vector3::zeros());
-    for (n, far) in far.chunks_mut(BLOCK).enumerate() {
-        let b0 = first_bond + n * BLOCK;
-        let range = (b0, b0 + far.len());
+    let mut next = 0;
+    for (c, pairs) in bonds.pairs[first_bond..first_bond + n]
+        .chunks(BLOCK)
+        .enumerate()
+    {
+        let b0 = first_bond + c * BLOCK;
+        let b1 = b0 + pairs.len();
         if let Some(e) = block(
             bonds,
             positions,
             orientations,
-            range,
+            (b0, b1),
             &mut loads,
             &mut regular,
         ) {
             return Some(e);
         }
-        for (k, (slot, pair)) in far.iter_mut().zip(&bonds.pairs[b0..]).enumerate() {
+        for (k, pair) in pairs.iter().enumerate() {
             let i = pair[0] as usize - first_element;
             let f1 = loads.f1(k);
             if i != run {
@@ -351,16 +374,27 @@ fn segment(
             }
             f += f1;
             t += loads.t1(k);
-            *slot = EndLoads {
-                f1,
-                t2: loads.t2(k),
-            };
+            let j = (pair[1] as usize).wrapping_sub(first_element);
+            if j < owned {
+                forces[j] -= f1;
+                torques[j] += loads.t2(k);
+            } else {
+                deferred[next] = EndLoads {
+                    f1,
+                    t2: loads.t2(k),
+                };
+                next += 1;
+            }
+            if keep_forces {
+                bond_forces[b0 - first_bond + k] = f1;
+            }
         }
     }
     if run != usize::MAX {
         forces[run] += f;
         torques[run] += t;
     }
+    debug_assert_eq!(next, deferred.len());
     None
 }
 
@@ -488,17 +522,12 @@ pub(crate) fn loads(
 }
 
 /// [`segment`] with `isa`, which the caller has checked this processor has.
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn fused(
     isa: Isa,
     bonds: &BeamBonds,
     positions: &[Vector3<f64>],
     orientations: &[UnitQuaternion<f64>],
-    first_bond: usize,
-    first_element: usize,
-    forces: &mut [Vector3<f64>],
-    torques: &mut [Vector3<f64>],
-    far: &mut [EndLoads],
+    out: Segment,
 ) -> Option<BondError> {
     dispatch!(
         isa,
@@ -507,21 +536,8 @@ pub(crate) fn fused(
             bonds: &BeamBonds,
             positions: &[Vector3<f64>],
             orientations: &[UnitQuaternion<f64>],
-            first_bond: usize,
-            first_element: usize,
-            forces: &mut [Vector3<f64>],
-            torques: &mut [Vector3<f64>],
-            far: &mut [EndLoads]
+            out: Segment
         ),
-        segment(
-            bonds,
-            positions,
-            orientations,
-            first_bond,
-            first_element,
-            forces,
-            torques,
-            far
-        )
+        segment(bonds, positions, orientations, out)
     )
 }

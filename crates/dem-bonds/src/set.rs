@@ -12,6 +12,13 @@ use crate::lanes::{self, Isa};
 /// thread count.
 pub const CHUNK: usize = 4096;
 
+/// Bonds per segment of the fused load pass (cut where end 1 changes). Fixed, so
+/// that the sums do not depend on the thread count; large, because a bond whose
+/// end 2 falls in its own segment is summed there while its loads are in L1, and
+/// only the others go through memory to the far-end pass: 16.5 % of them at 20 000
+/// elements with 8192 (23 % with 4096, 11 % with 16384, which measured the same).
+pub const SEGMENT: usize = 8192;
+
 /// A set of beams. Every per-bond quantity may be changed between steps: pairs and
 /// frames directly, sections through [`set_section`](Self::set_section), which keeps
 /// each bond's [`BeamStiffness`] (what the kernels read) in step with its section.
@@ -26,8 +33,8 @@ pub struct BeamBonds {
     pub measure: RotationMeasure,
 }
 
-/// What the far end of a bond receives, kept by [`BeamBonds::element_loads`]: the
-/// force on end 1 (end 2 gets its opposite) and the torque on end 2.
+/// What the far end of a bond receives, kept by [`BeamBonds::element_loads`] for the
+/// far-end pass: the force on end 1 (end 2 gets its opposite) and the torque on end 2.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct EndLoads {
     pub f1: Vector3<f64>,
@@ -41,13 +48,16 @@ pub struct Incidence {
     start: Vec<u32>,
     /// `bond index << 1 | end` (end 0 = element is end 1 of the bond).
     entries: Vec<u32>,
-    /// The bonds that have the element as end 2, in bond order (CSR).
+    /// Per element, the deferred far ends it receives (bonds whose end 2 it is, from
+    /// another segment), in bond order (CSR of positions in [`LoadBuffers::deferred`]).
     far_start: Vec<u32>,
     far_entries: Vec<u32>,
-    /// Segments of the fused pass: `(first bond, first element)`, then the totals.
-    /// Each segment owns the elements up to the next one's first: all its bonds have
-    /// their end 1 there, and no other segment's do.
-    segments: Vec<(u32, u32)>,
+    /// The bond of each deferred far end, in bond order.
+    deferred: Vec<u32>,
+    /// Segments of the fused pass: `(first bond, first element, first deferred far
+    /// end)`, then the totals. Each segment owns the elements up to the next one's
+    /// first: all its bonds have their end 1 there, and no other segment's do.
+    segments: Vec<(u32, u32, u32)>,
 }
 
 impl Incidence {
@@ -72,6 +82,34 @@ impl Incidence {
 
     pub fn is_empty(&self) -> bool {
         self.len() == 0
+    }
+
+    /// The bonds whose far end the fused pass defers to its far-end pass (their end
+    /// 2 lies outside their segment), in bond order: what
+    /// [`LoadBuffers::deferred`] holds, entry by entry.
+    pub fn deferred(&self) -> &[u32] {
+        &self.deferred
+    }
+}
+
+/// The working buffers of [`BeamBonds::element_loads`], kept between calls.
+#[derive(Clone, Debug, Default)]
+pub struct LoadBuffers {
+    /// The deferred far ends of the last pass ([`Incidence::deferred`] gives their
+    /// bonds).
+    pub deferred: Vec<EndLoads>,
+    /// When `Some`, the pass also writes every bond's force on end 1 here, in bond
+    /// order (24 bytes a bond; what the virial stress needs). `None` costs nothing.
+    pub bond_forces: Option<Vec<Vector3<f64>>>,
+}
+
+impl LoadBuffers {
+    /// Buffers that also keep every bond's force on end 1.
+    pub fn with_bond_forces() -> Self {
+        LoadBuffers {
+            deferred: Vec::new(),
+            bond_forces: Some(Vec::new()),
+        }
     }
 }
 
@@ -196,22 +234,27 @@ impl BeamBonds {
     /// The loads of every bond summed on the elements, `forces[e]` and `torques[e]`
     /// overwritten: what [`compute`](Self::compute) then
     /// [`accumulate`](Self::accumulate) give, up to the order of the sums, in one pass
-    /// over the bonds. `far` receives each bond's [`EndLoads`] (the force on end 1,
-    /// for the virial stress). `incidence` is this set's ([`incidence`](Self::incidence)).
+    /// over the bonds. `incidence` is this set's ([`incidence`](Self::incidence));
+    /// `buffers` are kept between calls, and give every bond's force on end 1 when
+    /// asked ([`LoadBuffers::bond_forces`]).
     ///
-    /// Why: the loads of a block of bonds are summed on their end-1 elements while in
-    /// L1, so the 72 bytes per bond of [`BeamLoads`] are neither written to memory nor
-    /// read back; only the far ends are gathered afterwards, from 48 bytes per bond.
-    /// Each element's sum has a fixed order (its end-1 bonds in bond order, then its
-    /// end-2 bonds in bond order), so results do not depend on the thread count. With
-    /// bonds sorted by end 1 (as `dem-geometry` makes them) the segments run in
-    /// parallel; otherwise the end-1 sums run as one.
+    /// Why: the loads of a block of bonds are summed on their elements while in L1,
+    /// so the 72 bytes per bond of [`BeamLoads`] are neither written to memory nor
+    /// read back. The bonds run in segments of about [`SEGMENT`] (bonds sorted by
+    /// end 1, as `dem-geometry` makes them, cut where end 1 changes), each owning
+    /// the elements its bonds have as end 1. A bond's end-1 loads go to its element
+    /// at once, and so do its end-2 loads when end 2 is in the segment; the other
+    /// far ends (16.5 % at 20 000 elements) are kept, 48 bytes each, and gathered
+    /// afterwards. Each element's sum has a fixed order (the end-2 loads from its
+    /// own segment and its end-1 loads in bond order, then the deferred end-2 loads
+    /// in bond order), so results do not depend on the thread count. Unsorted bonds
+    /// run as one segment.
     pub fn element_loads(
         &self,
         incidence: &Incidence,
         positions: &[Vector3<f64>],
         orientations: &[UnitQuaternion<f64>],
-        far: &mut Vec<EndLoads>,
+        buffers: &mut LoadBuffers,
         forces: &mut [Vector3<f64>],
         torques: &mut [Vector3<f64>],
     ) -> Result<(), BondError> {
@@ -220,7 +263,7 @@ impl BeamBonds {
             incidence,
             positions,
             orientations,
-            far,
+            buffers,
             forces,
             torques,
         )
@@ -235,7 +278,7 @@ impl BeamBonds {
         incidence: &Incidence,
         positions: &[Vector3<f64>],
         orientations: &[UnitQuaternion<f64>],
-        far: &mut Vec<EndLoads>,
+        buffers: &mut LoadBuffers,
         forces: &mut [Vector3<f64>],
         torques: &mut [Vector3<f64>],
     ) -> Result<(), BondError> {
@@ -245,22 +288,46 @@ impl BeamBonds {
             incidence.entries.len() == 2 * self.len() && forces.len() == n && torques.len() == n,
             "element_loads: incidence, forces and torques must be this set's and of one length"
         );
-        far.resize(self.len(), EndLoads::default());
+        let far = &mut buffers.deferred;
+        far.resize(incidence.deferred.len(), EndLoads::default());
+        let mut no_bond_forces: [Vector3<f64>; 0] = [];
+        let bond_forces: &mut [Vector3<f64>] = match &mut buffers.bond_forces {
+            Some(v) => {
+                v.resize(self.len(), Vector3::zeros());
+                v
+            }
+            None => &mut no_bond_forces,
+        };
         // Disjoint pieces of the outputs, one per segment.
         let mut tasks = Vec::with_capacity(incidence.segments.len());
         let (mut f, mut t, mut l) = (&mut forces[..], &mut torques[..], &mut far[..]);
+        let mut bf = bond_forces;
         for w in incidence.segments.windows(2) {
-            let ((b0, e0), (b1, e1)) = (w[0], w[1]);
+            let ((b0, e0, d0), (b1, e1, d1)) = (w[0], w[1]);
             let (fs, fr) = f.split_at_mut((e1 - e0) as usize);
             let (ts, tr) = t.split_at_mut((e1 - e0) as usize);
-            let (ls, lr) = l.split_at_mut((b1 - b0) as usize);
-            (f, t, l) = (fr, tr, lr);
-            tasks.push((b0 as usize, e0 as usize, fs, ts, ls));
+            let (ls, lr) = l.split_at_mut((d1 - d0) as usize);
+            let (bs, br) = if bf.is_empty() {
+                (&mut [][..], &mut [][..])
+            } else {
+                std::mem::take(&mut bf).split_at_mut((b1 - b0) as usize)
+            };
+            (f, t, l, bf) = (fr, tr, lr, br);
+            tasks.push((b0 as usize, (b1 - b0) as usize, e0 as usize, fs, ts, ls, bs));
         }
         let errors: Vec<Option<BondError>> = tasks
             .into_par_iter()
-            .map(|(b0, e0, f, t, l)| {
-                lanes::fused(isa, self, positions, orientations, b0, e0, f, t, l)
+            .map(|(b0, nb, e0, f, t, l, bf)| {
+                let out = lanes::Segment {
+                    first_bond: b0,
+                    bonds: nb,
+                    first_element: e0,
+                    forces: f,
+                    torques: t,
+                    deferred: l,
+                    bond_forces: bf,
+                };
+                lanes::fused(isa, self, positions, orientations, out)
             })
             .collect();
         first_error(errors)?;
@@ -274,9 +341,12 @@ impl BeamBonds {
                     let e = c * CHUNK + k;
                     let range =
                         incidence.far_start[e] as usize..incidence.far_start[e + 1] as usize;
+                    if range.is_empty() {
+                        continue;
+                    }
                     let (mut fs, mut ts) = (Vector3::zeros(), Vector3::zeros());
-                    for &b in &incidence.far_entries[range] {
-                        let l = &far[b as usize];
+                    for &d in &incidence.far_entries[range] {
+                        let l = &far[d as usize];
                         fs -= l.f1;
                         ts += l.t2;
                     }
@@ -305,29 +375,45 @@ impl BeamBonds {
                 fill[e as usize] += 1;
             }
         }
+        // The deferred far ends: end 2 outside the segment of the bond.
+        let bounds = self.segments(n);
+        let mut segments = Vec::with_capacity(bounds.len());
+        let mut deferred = Vec::new();
+        for w in bounds.windows(2) {
+            let ((b0, e0), (b1, e1)) = (w[0], w[1]);
+            segments.push((b0, e0, deferred.len() as u32));
+            deferred.extend((b0..b1).filter(|&b| {
+                let j = self.pairs[b as usize][1];
+                !(e0..e1).contains(&j)
+            }));
+        }
+        let last = *bounds.last().expect("segments end with the totals");
+        segments.push((last.0, last.1, deferred.len() as u32));
         let mut far_start = vec![0u32; n + 1];
-        for &[_, j] in &self.pairs {
-            far_start[j as usize + 1] += 1;
+        for &b in &deferred {
+            far_start[self.pairs[b as usize][1] as usize + 1] += 1;
         }
         for e in 0..n {
             far_start[e + 1] += far_start[e];
         }
         let mut fill = far_start.clone();
-        let mut far_entries = vec![0u32; self.len()];
-        for (b, &[_, j]) in self.pairs.iter().enumerate() {
-            far_entries[fill[j as usize] as usize] = b as u32;
-            fill[j as usize] += 1;
+        let mut far_entries = vec![0u32; deferred.len()];
+        for (d, &b) in deferred.iter().enumerate() {
+            let j = self.pairs[b as usize][1] as usize;
+            far_entries[fill[j] as usize] = d as u32;
+            fill[j] += 1;
         }
         Incidence {
             start,
             entries,
             far_start,
             far_entries,
-            segments: self.segments(n),
+            deferred,
+            segments,
         }
     }
 
-    /// The segments of the fused pass (see [`Incidence`]): about [`CHUNK`] bonds
+    /// The segments of the fused pass (see [`Incidence`]): about [`SEGMENT`] bonds
     /// each, cut where end 1 changes, so that no element is end 1 in two segments;
     /// one segment when the bonds are not sorted by end 1.
     fn segments(&self, n: usize) -> Vec<(u32, u32)> {
@@ -335,7 +421,7 @@ impl BeamBonds {
         let sorted = self.pairs.windows(2).all(|w| w[0][0] <= w[1][0]);
         let mut segments = vec![(0, 0)];
         if sorted {
-            let mut b = CHUNK;
+            let mut b = SEGMENT;
             while b < self.len() {
                 while b < self.len() && self.pairs[b][0] == self.pairs[b - 1][0] {
                     b += 1;
@@ -343,7 +429,7 @@ impl BeamBonds {
                 if b < self.len() {
                     segments.push((b as u32, self.pairs[b][0]));
                 }
-                b += CHUNK;
+                b += SEGMENT;
             }
         }
         segments.push((nb, n32));

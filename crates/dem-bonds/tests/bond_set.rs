@@ -4,7 +4,7 @@
 //! pass (`element_loads`) gives what loads then accumulation give.
 
 use dem_bonds::{
-    BeamBonds, BeamLoads, BeamSection, EndLoads, Isa, RotationMeasure, beam_loads_with,
+    BeamBonds, BeamLoads, BeamSection, EndLoads, Isa, LoadBuffers, RotationMeasure, beam_loads_with,
 };
 use dem_geometry::{BondParams, Domain, PackingParams, create_bonds, pack};
 use nalgebra::{UnitQuaternion, Vector3};
@@ -133,7 +133,7 @@ fn fused(
     x: &[Vector3<f64>],
     q: &[UnitQuaternion<f64>],
     threads: usize,
-) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>, Vec<EndLoads>) {
+) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>, LoadBuffers) {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -144,10 +144,13 @@ fn fused(
         vec![Vector3::repeat(7.0); x.len()],
         vec![Vector3::repeat(-3.0); x.len()],
     );
-    let mut far = vec![EndLoads::default(); 5];
-    pool.install(|| bonds.element_loads(&inc, x, q, &mut far, &mut f, &mut t))
+    let mut buffers = LoadBuffers {
+        deferred: vec![EndLoads::default(); 5],
+        bond_forces: Some(vec![Vector3::repeat(1.0); 3]),
+    };
+    pool.install(|| bonds.element_loads(&inc, x, q, &mut buffers, &mut f, &mut t))
         .unwrap();
-    (f, t, far)
+    (f, t, buffers)
 }
 
 fn bits(v: &[Vector3<f64>]) -> Vec<[u64; 3]> {
@@ -156,15 +159,18 @@ fn bits(v: &[Vector3<f64>]) -> Vec<[u64; 3]> {
         .collect()
 }
 
-/// The fused pass sums the same loads in another order (end-1 bonds, then end-2
-/// bonds, against bond order): each element's sum of about 13 loads may differ by a
-/// few ulps of its largest term. Bound: 1e-13 of the largest bond load at the element
-/// (measured: 2e-16).
+/// The fused pass sums the same loads in another order (its own segment's in bond
+/// order, then the deferred far ends, against the incidence order of the two-pass
+/// path): each element's sum of about 13 loads may differ by a few ulps of its
+/// largest term. Bound: 1e-13 of the largest bond load at the element (measured:
+/// 2e-16). The kept loads are the kernel's, bit for bit: every bond's force on end
+/// 1, and the deferred far ends of exactly the bonds whose end 2 is outside their
+/// segment.
 fn assert_same_sums(
     bonds: &BeamBonds,
     x: &[Vector3<f64>],
     q: &[UnitQuaternion<f64>],
-    (f, t, far): &(Vec<Vector3<f64>>, Vec<Vector3<f64>>, Vec<EndLoads>),
+    (f, t, buffers): &(Vec<Vector3<f64>>, Vec<Vector3<f64>>, LoadBuffers),
 ) {
     let (f0, t0, loads) = two_pass(bonds, x, q);
     let inc = bonds.incidence(x.len());
@@ -176,7 +182,15 @@ fn assert_same_sums(
         assert!((f[e] - f0[e]).norm() <= 1e-13 * fs, "element {e} force");
         assert!((t[e] - t0[e]).norm() <= 1e-13 * ts, "element {e} torque");
     }
-    for (b, (l, e)) in loads.iter().zip(far).enumerate() {
+    let forces = buffers.bond_forces.as_deref().unwrap();
+    assert_eq!(forces.len(), bonds.len());
+    for (b, (l, f1)) in loads.iter().zip(forces).enumerate() {
+        assert_eq!((bits(&[l.f1]), b), (bits(&[*f1]), b));
+    }
+    let deferred = inc.deferred();
+    assert_eq!(deferred.len(), buffers.deferred.len());
+    for (&b, e) in deferred.iter().zip(&buffers.deferred) {
+        let l = &loads[b as usize];
         assert_eq!((bits(&[l.f1, l.t2]), b), (bits(&[e.f1, e.t2]), b));
     }
 }
@@ -187,6 +201,10 @@ fn the_fused_pass_sums_what_loads_then_accumulation_give() {
     deform(&mut x, &mut q, 1e-6);
     let one = fused(&bonds, &x, &q, 1);
     assert_same_sums(&bonds, &x, &q, &one);
+    // In Z order most far ends are in their bond's own segment (about 10 segments
+    // here): some, not most, go through the far-end pass.
+    let deferred = bonds.incidence(x.len()).deferred().len();
+    assert!(deferred > 0 && deferred < bonds.len() / 4, "{deferred}");
     // Bitwise the same on two threads.
     let two = fused(&bonds, &x, &q, 2);
     assert_eq!(bits(&one.0), bits(&two.0));
@@ -322,7 +340,9 @@ fn the_fused_pass_names_the_first_coincident_bond() {
             vec![Vector3::zeros(); x.len()],
         );
         let err = pool
-            .install(|| bonds.element_loads(&inc, &x, &q, &mut Vec::new(), &mut f, &mut t))
+            .install(|| {
+                bonds.element_loads(&inc, &x, &q, &mut LoadBuffers::default(), &mut f, &mut t)
+            })
             .unwrap_err()
             .to_string();
         assert!(err.contains(&format!("elements {i}, {j}")), "{err}");

@@ -4,7 +4,7 @@
 //! A stage the scene does not ask for is not built: no pressure schedule, no
 //! surface, no volume in the series.
 
-use dem_bonds::{BeamBonds, EndLoads, set::Incidence};
+use dem_bonds::{BeamBonds, LoadBuffers, set::Incidence};
 use dem_geometry::{Surface, create_bonds, pack};
 use dem_integrate::{
     BondStiffness, Condition, Elements, ForceField, Integrator, StableTimeStep, stable_time_step,
@@ -95,9 +95,9 @@ pub fn build_sample(plan: &Plan) -> Result<Sample, CliError> {
 pub struct Model {
     pub bonds: BeamBonds,
     pub incidence: Incidence,
-    /// The far-end beam loads of the last evaluation (the current state's): the
-    /// force on end 1 of each bond is what the virial stress needs.
-    pub loads: Vec<EndLoads>,
+    /// The fused pass's buffers; they keep every bond's force on end 1 of the last
+    /// evaluation (the current state's) only when the virial stress needs it.
+    pub loads: LoadBuffers,
     /// Present only when the scene loads the specimen with a pressure.
     pub pressure: Option<Pressure>,
     /// Present only when the scene asks for the virial stress.
@@ -118,14 +118,18 @@ impl Model {
     /// The virial stress of the current state (Eq. 12), when the stage exists.
     pub fn update_virial(&mut self, positions: &[Vector3<f64>]) -> Option<&dem_virial::Virial> {
         let v = self.virial.as_mut()?;
-        let loads = &self.loads;
+        let loads = self
+            .loads
+            .bond_forces
+            .as_deref()
+            .expect("bond forces are kept when the virial stage exists");
         dem_virial::compute(
             &v.params,
             &self.incidence,
             &self.bonds.pairs,
             positions,
             &v.radii,
-            &|b| loads[b].f1,
+            &|b| loads[b],
             &mut v.out,
         );
         Some(&v.out)
@@ -317,10 +321,16 @@ pub fn build_run(plan: &Plan, sample: &Sample) -> Result<Run, CliError> {
             out: dem_virial::Virial::default(),
         }
     });
+    // A scene pays only for what it uses: the per-bond forces only with the virial.
+    let loads = if virial.is_some() {
+        LoadBuffers::with_bond_forces()
+    } else {
+        LoadBuffers::default()
+    };
     let mut model = Model {
         bonds,
         incidence,
-        loads: Vec::new(),
+        loads,
         pressure,
         virial,
     };

@@ -1,7 +1,7 @@
 //! A bonded silica sample and its beam force field, for the integration tests.
 #![allow(dead_code)]
 
-use dem_bonds::{BeamBonds, EndLoads, strain_with};
+use dem_bonds::{BeamBonds, LoadBuffers, strain_with};
 use dem_geometry::{BondParams, Domain, PackingParams, create_bonds, pack};
 use dem_integrate::{BondStiffness, Elements, ForceField};
 use nalgebra::Vector3;
@@ -9,7 +9,7 @@ use nalgebra::Vector3;
 pub struct BeamField {
     pub bonds: BeamBonds,
     incidence: dem_bonds::set::Incidence,
-    loads: Vec<EndLoads>,
+    loads: LoadBuffers,
 }
 
 impl ForceField for BeamField {
@@ -39,7 +39,7 @@ impl BeamField {
         BeamField {
             bonds,
             incidence,
-            loads: Vec::new(),
+            loads: LoadBuffers::default(),
         }
     }
 
@@ -126,7 +126,7 @@ pub fn silica_sample_chi(n: usize, diameter: f64, chi: f64) -> (Elements, BeamFi
         BeamField {
             bonds,
             incidence,
-            loads: Vec::new(),
+            loads: LoadBuffers::default(),
         },
     )
 }
