@@ -336,16 +336,9 @@ fn segment(
         deferred,
         bond_forces,
     } = out;
-    forces.fill(Vector3::zeros());
-    torques.fill(Vector3::zeros());
-    let owned = forces.len();
-    let keep_forces = !bond_forces.is_empty();
     let mut loads = BlockLoads::new();
     let mut regular = [false; BLOCK];
-    // The sums of the current run of bonds with the same end 1, kept in registers
-    // (bonds sorted by end 1 make every element one run).
-    let (mut run, mut f, mut t) = (usize::MAX, Vector3::zeros(), Vector3::zeros());
-    let mut next = 0;
+    let mut sums = Sums::new(first_element, forces, torques, deferred, bond_forces);
     for (c, pairs) in bonds.pairs[first_bond..first_bond + n]
         .chunks(BLOCK)
         .enumerate()
@@ -362,8 +355,64 @@ fn segment(
         ) {
             return Some(e);
         }
+        sums.add(&loads, pairs, c * BLOCK);
+    }
+    sums.finish();
+    None
+}
+
+/// The sums of a segment on its elements, a block at a time (see [`segment`]).
+struct Sums<'a> {
+    first_element: usize,
+    forces: &'a mut [Vector3<f64>],
+    torques: &'a mut [Vector3<f64>],
+    deferred: &'a mut [EndLoads],
+    bond_forces: &'a mut [Vector3<f64>],
+    /// The current run of bonds with the same end 1 and its sums, kept in
+    /// registers (bonds sorted by end 1 make every element one run).
+    run: usize,
+    f: Vector3<f64>,
+    t: Vector3<f64>,
+    /// The next deferred far end.
+    next: usize,
+}
+
+impl<'a> Sums<'a> {
+    fn new(
+        first_element: usize,
+        forces: &'a mut [Vector3<f64>],
+        torques: &'a mut [Vector3<f64>],
+        deferred: &'a mut [EndLoads],
+        bond_forces: &'a mut [Vector3<f64>],
+    ) -> Self {
+        assert_eq!(forces.len(), torques.len());
+        forces.fill(Vector3::zeros());
+        torques.fill(Vector3::zeros());
+        Sums {
+            first_element,
+            forces,
+            torques,
+            deferred,
+            bond_forces,
+            run: usize::MAX,
+            f: Vector3::zeros(),
+            t: Vector3::zeros(),
+            next: 0,
+        }
+    }
+
+    /// Adds a block's loads, the block starting at bond `offset` of the segment.
+    /// Not inlined: on its own the loop keeps its state in registers, where inside
+    /// the block kernel's function it reloaded it from the stack at every bond.
+    #[inline(never)]
+    fn add(&mut self, loads: &BlockLoads, pairs: &[[u32; 2]], offset: usize) {
+        let owned = self.forces.len();
+        // One length for both, so that one comparison checks both indices.
+        let (forces, torques) = (&mut self.forces[..], &mut self.torques[..owned]);
+        let keep_forces = !self.bond_forces.is_empty();
+        let (mut run, mut f, mut t, mut next) = (self.run, self.f, self.t, self.next);
         for (k, pair) in pairs.iter().enumerate() {
-            let i = pair[0] as usize - first_element;
+            let i = pair[0] as usize - self.first_element;
             let f1 = loads.f1(k);
             if i != run {
                 if run != usize::MAX {
@@ -374,28 +423,31 @@ fn segment(
             }
             f += f1;
             t += loads.t1(k);
-            let j = (pair[1] as usize).wrapping_sub(first_element);
+            let j = (pair[1] as usize).wrapping_sub(self.first_element);
             if j < owned {
                 forces[j] -= f1;
                 torques[j] += loads.t2(k);
             } else {
-                deferred[next] = EndLoads {
+                self.deferred[next] = EndLoads {
                     f1,
                     t2: loads.t2(k),
                 };
                 next += 1;
             }
             if keep_forces {
-                bond_forces[b0 - first_bond + k] = f1;
+                self.bond_forces[offset + k] = f1;
             }
         }
+        (self.run, self.f, self.t, self.next) = (run, f, t, next);
     }
-    if run != usize::MAX {
-        forces[run] += f;
-        torques[run] += t;
+
+    fn finish(self) {
+        if self.run != usize::MAX {
+            self.forces[self.run] += self.f;
+            self.torques[self.run] += self.t;
+        }
+        debug_assert_eq!(self.next, self.deferred.len());
     }
-    debug_assert_eq!(next, deferred.len());
-    None
 }
 
 /// One bond by the scalar kernel.

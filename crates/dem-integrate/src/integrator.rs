@@ -264,16 +264,21 @@ impl Integrator {
         }
     }
 
-    /// Per element, `(dt/2) / m`, `(dt/2) / I` and `5/2 I / m`: the kick's and the
-    /// speed check's quotients, formed once per call of [`advance`](Self::advance)
-    /// instead of three divisions per element and step (the same bits).
-    fn factors(&self, el: &Elements) -> Vec<[f64; 3]> {
+    /// The kick's and the speed check's quotients, formed once per call of
+    /// [`advance`](Self::advance) instead of three divisions per element and step
+    /// (the same bits).
+    fn factors(&self, el: &Elements) -> Factors {
         let h = 0.5 * self.dt;
-        el.mass
-            .par_iter()
-            .zip(el.inertia.par_iter())
-            .map(|(&m, &i)| [h / m, h / i, 2.5 * i / m])
-            .collect()
+        Factors {
+            kv: el.mass.par_iter().map(|&m| [h / m; 3]).collect(),
+            kw: el.inertia.par_iter().map(|&i| [h / i; 3]).collect(),
+            limit: el
+                .mass
+                .par_iter()
+                .zip(el.inertia.par_iter())
+                .map(|(&m, &i)| 2.5 * i / m)
+                .collect(),
+        }
     }
 
     /// The kinematic conditions resolved per element, by element: what imposing
@@ -318,7 +323,7 @@ impl Integrator {
     fn sweep(
         &self,
         el: &mut Elements,
-        factors: &[[f64; 3]],
+        factors: &Factors,
         imposed: &[Imposed],
         what: Sweep,
     ) -> Result<(), Instability> {
@@ -371,7 +376,11 @@ impl Integrator {
             self.kick(&mut p, r.clone());
             p.constrain(here);
             let dt = self.dt;
-            for (x, v) in p.x[r.clone()].iter_mut().zip(&p.v[r.clone()]) {
+            // On the components as one array: the loop then vectorises with whole
+            // vector loads, not gathers of every third number.
+            let (x, v) = (&mut p.x[r.clone()], &p.v[r.clone()]);
+            let x: &mut [f64] = bytemuck::cast_slice_mut(x);
+            for (x, v) in x.iter_mut().zip(bytemuck::cast_slice::<_, f64>(v)) {
                 *x += v * dt;
             }
             if self.rotation == RotationScheme::ExponentialMap {
@@ -384,15 +393,30 @@ impl Integrator {
     /// Half a velocity kick with the current loads, damped.
     #[inline(always)]
     fn kick(&self, p: &mut Part, r: Range<usize>) {
-        let damping = self.damping;
         let (v, w) = (&mut p.v[r.clone()], &mut p.w[r.clone()]);
-        let (f, t, c) = (&p.f[r.clone()], &p.t[r.clone()], &p.c[r.clone()]);
-        let (m, inertia) = (&p.m[r.clone()], &p.inertia[r]);
-        for k in 0..v.len() {
-            let fd = damped(damping, f[k], v[k], m[k]);
-            let td = damped(damping, t[k], w[k], inertia[k]);
-            v[k] += fd * c[k][0];
-            w[k] += td * c[k][1];
+        let (f, t) = (&p.f[r.clone()], &p.t[r.clone()]);
+        let (kv, kw) = (&p.kv[r.clone()], &p.kw[r.clone()]);
+        match self.damping {
+            // Componentwise, so on the components as one array: the loop then
+            // vectorises with whole vector loads, not gathers of every third number.
+            Damping::None => {
+                kick_flat(v, f, kv, |f, _| f);
+                kick_flat(w, t, kw, |f, _| f);
+            }
+            Damping::LocalNonViscous { coefficient } => {
+                let local = |f: f64, v: f64| f - coefficient * f.abs() * sign(v);
+                kick_flat(v, f, kv, local);
+                kick_flat(w, t, kw, local);
+            }
+            Damping::Viscous { .. } => {
+                let (m, inertia) = (&p.m[r.clone()], &p.inertia[r]);
+                for k in 0..v.len() {
+                    let fd = damped(self.damping, f[k], v[k], m[k]);
+                    let td = damped(self.damping, t[k], w[k], inertia[k]);
+                    v[k] += fd * kv[k][0];
+                    w[k] += td * kw[k][0];
+                }
+            }
         }
     }
 
@@ -421,7 +445,7 @@ impl Integrator {
     }
 
     /// Stops on a non-finite value or a kinetic energy above the ceiling.
-    fn check(&self, el: &Elements, factors: &[[f64; 3]]) -> Result<(), Instability> {
+    fn check(&self, el: &Elements, factors: &Factors) -> Result<(), Instability> {
         let energy = self.energy_ceiling.is_some();
         let found: Vec<Found> = (0..el.len().div_ceil(CHUNK))
             .into_par_iter()
@@ -557,6 +581,30 @@ struct Found {
     fastest: (usize, f64),
 }
 
+/// Per element, [`Integrator::factors`]: `(dt/2) / m` and `(dt/2) / I`, each three
+/// times (one per component, so that the kicks run on the components as one
+/// array), and `5/2 I / m`, the square of the radius a step must not exceed.
+struct Factors {
+    kv: Vec<[f64; 3]>,
+    kw: Vec<[f64; 3]>,
+    limit: Vec<f64>,
+}
+
+/// `v += damped(f, v) k` on every component, the vectors seen as one array.
+#[inline(always)]
+fn kick_flat(
+    v: &mut [Vector3<f64>],
+    f: &[Vector3<f64>],
+    k: &[[f64; 3]],
+    damped: impl Fn(f64, f64) -> f64,
+) {
+    let v: &mut [f64] = bytemuck::cast_slice_mut(v);
+    let (f, k): (&[f64], &[f64]) = (bytemuck::cast_slice(f), bytemuck::cast_slice(k));
+    for ((v, f), k) in v.iter_mut().zip(f).zip(k) {
+        *v += damped(*f, *v) * k;
+    }
+}
+
 /// One parallel part of the state: elements `first..first + len`, disjoint slices.
 struct Part<'a> {
     first: usize,
@@ -569,7 +617,9 @@ struct Part<'a> {
     m: &'a [f64],
     inertia: &'a [f64],
     /// [`Integrator::factors`].
-    c: &'a [[f64; 3]],
+    kv: &'a [[f64; 3]],
+    kw: &'a [[f64; 3]],
+    limit: &'a [f64],
 }
 
 impl Part<'_> {
@@ -598,13 +648,13 @@ impl Part<'_> {
             q: &self.q[r.clone()],
             m: &self.m[r.clone()],
             inertia: &self.inertia[r.clone()],
-            c: &self.c[r],
+            limit: &self.limit[r],
         }
     }
 }
 
 /// The state in parts of [`CHUNK`] elements.
-fn parts<'a>(el: &'a mut Elements, factors: &'a [[f64; 3]]) -> Vec<Part<'a>> {
+fn parts<'a>(el: &'a mut Elements, factors: &'a Factors) -> Vec<Part<'a>> {
     let n = el.len();
     let mut parts = Vec::with_capacity(n.div_ceil(CHUNK));
     let (mut x, mut v) = (&mut el.position[..], &mut el.velocity[..]);
@@ -627,7 +677,9 @@ fn parts<'a>(el: &'a mut Elements, factors: &'a [[f64; 3]]) -> Vec<Part<'a>> {
             t: &el.torque[r.clone()],
             m: &el.mass[r.clone()],
             inertia: &el.inertia[r.clone()],
-            c: &factors[r],
+            kv: &factors.kv[r.clone()],
+            kw: &factors.kw[r.clone()],
+            limit: &factors.limit[r],
         });
     }
     parts
@@ -642,11 +694,11 @@ struct View<'a> {
     q: &'a [UnitQuaternion<f64>],
     m: &'a [f64],
     inertia: &'a [f64],
-    c: &'a [[f64; 3]],
+    limit: &'a [f64],
 }
 
 impl View<'_> {
-    fn of<'a>(el: &'a Elements, factors: &'a [[f64; 3]], r: Range<usize>) -> View<'a> {
+    fn of<'a>(el: &'a Elements, factors: &'a Factors, r: Range<usize>) -> View<'a> {
         View {
             first: r.start,
             x: &el.position[r.clone()],
@@ -655,7 +707,7 @@ impl View<'_> {
             q: &el.orientation[r.clone()],
             m: &el.mass[r.clone()],
             inertia: &el.inertia[r.clone()],
-            c: &factors[r],
+            limit: &factors.limit[r],
         }
     }
 
@@ -665,7 +717,7 @@ impl View<'_> {
         let dt2 = dt * dt;
         nan_free(self.x.len(), |k| {
             let q = &self.q[k].coords;
-            let too_fast = self.v[k].norm_squared() * dt2 > self.c[k][2];
+            let too_fast = self.v[k].norm_squared() * dt2 > self.limit[k];
             poison(&self.x[k])
                 + poison(&self.v[k])
                 + poison(&self.w[k])
