@@ -540,9 +540,9 @@ impl Integrator {
     }
 }
 
-/// Elements per tile of a sweep: a tile's state (168 bytes an element, 42 KiB) stays
+/// Elements per tile of a sweep: a tile's state (224 bytes an element with the factors, 28 KiB) stays
 /// in L1 while every stage of the sweep runs over it.
-const TILE: usize = 256;
+const TILE: usize = 128;
 
 /// A kinematic condition resolved on one element.
 #[derive(Clone, Copy, Debug)]
