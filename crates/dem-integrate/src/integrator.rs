@@ -94,6 +94,8 @@ pub struct Integrator {
     pub energy_ceiling: Option<f64>,
     /// Steps taken.
     pub step: u64,
+    /// [`Factors`] and what they were formed from, kept between calls.
+    factors: FactorCache,
 }
 
 /// A time step refused against the stable limit.
@@ -146,6 +148,7 @@ impl Integrator {
             conditions: Vec::new(),
             energy_ceiling: None,
             step: 0,
+            factors: FactorCache::default(),
         }
     }
 
@@ -246,14 +249,30 @@ impl Integrator {
             return Ok(false);
         }
         let imposed = self.imposed();
-        let factors = self.factors(el);
-        let sweep = |it: &Self, el: &mut Elements, what| it.sweep(el, &factors, &imposed, what);
+        let mut cache = std::mem::take(&mut self.factors);
+        cache.refresh(self.dt, el);
+        let result = self.advance_with(el, field, target, go_on, &cache.factors, &imposed);
+        self.factors = cache;
+        result
+    }
+
+    /// [`advance`](Self::advance) once its first step is granted.
+    fn advance_with(
+        &mut self,
+        el: &mut Elements,
+        field: &mut impl ForceField,
+        target: u64,
+        mut go_on: impl FnMut(u64) -> bool,
+        factors: &Factors,
+        imposed: &[Imposed],
+    ) -> Result<bool, Instability> {
+        let sweep = |it: &Self, el: &mut Elements, what| it.sweep(el, factors, imposed, what);
         sweep(self, el, Sweep::Open)?;
         loop {
             self.step += 1;
             if let Err(e) = self.evaluate(el, field) {
                 // A force field that fails on a state gone non-finite: report the state.
-                return Err(self.check(el, &factors).err().unwrap_or(e));
+                return Err(self.check(el, factors).err().unwrap_or(e));
             }
             if self.step < target && go_on(self.step) {
                 sweep(self, el, Sweep::CloseOpen)?;
@@ -261,23 +280,6 @@ impl Integrator {
                 sweep(self, el, Sweep::Close)?;
                 return Ok(self.step >= target);
             }
-        }
-    }
-
-    /// The kick's and the speed check's quotients, formed once per call of
-    /// [`advance`](Self::advance) instead of three divisions per element and step
-    /// (the same bits).
-    fn factors(&self, el: &Elements) -> Factors {
-        let h = 0.5 * self.dt;
-        Factors {
-            kv: el.mass.par_iter().map(|&m| [h / m; 3]).collect(),
-            kw: el.inertia.par_iter().map(|&i| [h / i; 3]).collect(),
-            limit: el
-                .mass
-                .par_iter()
-                .zip(el.inertia.par_iter())
-                .map(|(&m, &i)| 2.5 * i / m)
-                .collect(),
         }
     }
 
@@ -581,13 +583,52 @@ struct Found {
     fastest: (usize, f64),
 }
 
-/// Per element, [`Integrator::factors`]: `(dt/2) / m` and `(dt/2) / I`, each three
-/// times (one per component, so that the kicks run on the components as one
-/// array), and `5/2 I / m`, the square of the radius a step must not exceed.
+/// Per element, `(dt/2) / m` and `(dt/2) / I`, each three times (one per
+/// component, so that the kicks run on the components as one array), and
+/// `5/2 I / m`, the square of the radius a step must not exceed: the kick's and
+/// the speed check's quotients, formed once instead of three divisions per element
+/// and step (the same bits).
+#[derive(Clone, Debug, Default)]
 struct Factors {
     kv: Vec<[f64; 3]>,
     kw: Vec<[f64; 3]>,
     limit: Vec<f64>,
+}
+
+/// [`Factors`] with the time step, masses and inertias they were formed from:
+/// formed again only when one of these changed (the state's fields are public).
+#[derive(Clone, Debug, Default)]
+struct FactorCache {
+    dt: f64,
+    mass: Vec<f64>,
+    inertia: Vec<f64>,
+    factors: Factors,
+}
+
+impl FactorCache {
+    fn refresh(&mut self, dt: f64, el: &Elements) {
+        let same = |a: &[f64], b: &[f64]| {
+            a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+        };
+        if dt.to_bits() == self.dt.to_bits()
+            && same(&self.mass, &el.mass)
+            && same(&self.inertia, &el.inertia)
+        {
+            return;
+        }
+        let h = 0.5 * dt;
+        self.factors = Factors {
+            kv: el.mass.par_iter().map(|&m| [h / m; 3]).collect(),
+            kw: el.inertia.par_iter().map(|&i| [h / i; 3]).collect(),
+            limit: el
+                .mass
+                .par_iter()
+                .zip(el.inertia.par_iter())
+                .map(|(&m, &i)| 2.5 * i / m)
+                .collect(),
+        };
+        (self.dt, self.mass, self.inertia) = (dt, el.mass.clone(), el.inertia.clone());
+    }
 }
 
 /// `v += damped(f, v) k` on every component, the vectors seen as one array.
@@ -616,7 +657,7 @@ struct Part<'a> {
     t: &'a [Vector3<f64>],
     m: &'a [f64],
     inertia: &'a [f64],
-    /// [`Integrator::factors`].
+    /// [`Factors`].
     kv: &'a [[f64; 3]],
     kw: &'a [[f64; 3]],
     limit: &'a [f64],

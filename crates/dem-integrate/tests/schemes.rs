@@ -72,6 +72,36 @@ fn constant_force_is_integrated_exactly() {
 }
 
 #[test]
+fn a_mass_or_a_time_step_changed_between_steps_is_used_at_once() {
+    // The integrator keeps the quotients dt/2m between calls: changing the mass,
+    // the inertia or dt must still change the next kicks. Under a constant force
+    // and torque, one step adds F dt / m to v and T dt / I to w.
+    let (f, t) = (Vector3::new(1.0, -2.0, 0.5), Vector3::new(0.0, 0.0, 3.0));
+    let mut el = one(2.0, 1.0);
+    let mut it = Integrator::new(1e-3, RotationScheme::default());
+    it.conditions = vec![
+        Condition::new(vec![0], ConditionKind::Force(f)),
+        Condition::new(vec![0], ConditionKind::Torque(t)),
+    ];
+    it.initialize(&mut el, &mut NoLoad).unwrap();
+    let close = |a: Vector3<f64>, b: Vector3<f64>| (a - b).norm() <= 1e-14 * b.norm();
+    it.step(&mut el, &mut NoLoad).unwrap();
+    assert!(close(el.velocity[0], f * (1e-3 / 2.0)));
+    (el.mass[0], el.inertia[0]) = (4.0, 0.5);
+    let (v0, w0) = (el.velocity[0], el.angular_velocity[0]);
+    it.step(&mut el, &mut NoLoad).unwrap();
+    assert!(close(el.velocity[0] - v0, f * (1e-3 / 4.0)));
+    assert!(close(el.angular_velocity[0] - w0, t * (1e-3 / 0.5)));
+    it.dt = 2e-3;
+    let v1 = el.velocity[0];
+    assert!(
+        it.advance(&mut el, &mut NoLoad, it.step + 3, |_| true)
+            .unwrap()
+    );
+    assert!(close(el.velocity[0] - v1, f * (3.0 * 2e-3 / 4.0)));
+}
+
+#[test]
 fn free_rotation_is_exact_with_the_exponential_map_and_second_order_with_eq6() {
     let w = Vector3::new(3.0, -1.0, 2.0);
     let exact = UnitQuaternion::from_scaled_axis(w * 1.0);
