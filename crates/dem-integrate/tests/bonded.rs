@@ -292,16 +292,22 @@ fn steps_are_bitwise_identical_on_one_and_two_threads() {
             })
         };
         let (a, b) = (run(1), run(2));
-        assert!(same_bits(&a.position, &b.position), "{scheme:?}");
-        assert!(
-            same_bits(&a.angular_velocity, &b.angular_velocity),
-            "{scheme:?}"
-        );
-        assert!(
-            same_quaternions(&a.orientation, &b.orientation),
-            "{scheme:?}"
-        );
+        assert_same_state(&a, &b, scheme);
     }
+}
+
+/// Positions, velocities, angular velocities and orientations, bit for bit.
+fn assert_same_state(a: &Elements, b: &Elements, scheme: RotationScheme) {
+    assert!(same_bits(&a.position, &b.position), "{scheme:?}");
+    assert!(same_bits(&a.velocity, &b.velocity), "{scheme:?}");
+    assert!(
+        same_bits(&a.angular_velocity, &b.angular_velocity),
+        "{scheme:?}"
+    );
+    assert!(
+        same_quaternions(&a.orientation, &b.orientation),
+        "{scheme:?}"
+    );
 }
 
 /// `advance` over many steps gives `step` after `step`, bit for bit: a sample of
@@ -350,16 +356,7 @@ fn advance_is_step_after_step_bit_for_bit() {
         assert_eq!(ib.step, 17);
         assert!(ib.advance(&mut b, &mut fb, 40, |_| true).unwrap());
         assert_eq!(ib.step, 40);
-        assert!(same_bits(&a.position, &b.position), "{scheme:?}");
-        assert!(same_bits(&a.velocity, &b.velocity), "{scheme:?}");
-        assert!(
-            same_bits(&a.angular_velocity, &b.angular_velocity),
-            "{scheme:?}"
-        );
-        assert!(
-            same_quaternions(&a.orientation, &b.orientation),
-            "{scheme:?}"
-        );
+        assert_same_state(&a, &b, scheme);
         // The conditions held: fixed, then the later velocity on 200..300 (still
         // without rotation), the spin, and everything else moved.
         assert_eq!(&b.position[..200], &x0[..200]);
