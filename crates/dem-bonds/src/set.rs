@@ -48,8 +48,10 @@ pub struct Incidence {
     start: Vec<u32>,
     /// `bond index << 1 | end` (end 0 = element is end 1 of the bond).
     entries: Vec<u32>,
-    /// Per element, the deferred far ends it receives (bonds whose end 2 it is, from
-    /// another segment), in bond order (CSR of positions in [`LoadBuffers::deferred`]).
+    /// The elements that receive deferred far ends (end 2 of a bond of another
+    /// segment), ascending, and theirs in bond order (CSR of positions in
+    /// [`LoadBuffers::deferred`]): the far-end pass visits only them.
+    far_elements: Vec<u32>,
     far_start: Vec<u32>,
     far_entries: Vec<u32>,
     /// The bond of each deferred far end, in bond order.
@@ -332,26 +334,28 @@ impl BeamBonds {
             .collect();
         first_error(errors)?;
         let far = &far[..];
+        let receivers = &incidence.far_elements;
         forces
             .par_chunks_mut(CHUNK)
             .zip(torques.par_chunks_mut(CHUNK))
             .enumerate()
             .for_each(|(c, (f, t))| {
-                for (k, (f, t)) in f.iter_mut().zip(t).enumerate() {
-                    let e = c * CHUNK + k;
+                // This chunk's receivers, a run of the ascending list.
+                let (e0, e1) = ((c * CHUNK) as u32, (c * CHUNK + f.len()) as u32);
+                let r0 = receivers.partition_point(|&e| e < e0);
+                let r1 = receivers.partition_point(|&e| e < e1);
+                for (r, &e) in (r0..r1).zip(&receivers[r0..r1]) {
+                    let k = (e - e0) as usize;
                     let range =
-                        incidence.far_start[e] as usize..incidence.far_start[e + 1] as usize;
-                    if range.is_empty() {
-                        continue;
-                    }
+                        incidence.far_start[r] as usize..incidence.far_start[r + 1] as usize;
                     let (mut fs, mut ts) = (Vector3::zeros(), Vector3::zeros());
                     for &d in &incidence.far_entries[range] {
                         let l = &far[d as usize];
                         fs -= l.f1;
                         ts += l.t2;
                     }
-                    *f += fs;
-                    *t += ts;
+                    f[k] += fs;
+                    t[k] += ts;
                 }
             });
         Ok(())
@@ -389,14 +393,18 @@ impl BeamBonds {
         }
         let last = *bounds.last().expect("segments end with the totals");
         segments.push((last.0, last.1, deferred.len() as u32));
-        let mut far_start = vec![0u32; n + 1];
+        let mut count = vec![0u32; n];
         for &b in &deferred {
-            far_start[self.pairs[b as usize][1] as usize + 1] += 1;
+            count[self.pairs[b as usize][1] as usize] += 1;
         }
-        for e in 0..n {
-            far_start[e + 1] += far_start[e];
+        let far_elements: Vec<u32> = (0..n as u32).filter(|&e| count[e as usize] > 0).collect();
+        let mut far_start = vec![0u32; far_elements.len() + 1];
+        // Where each receiver's entries go, by element.
+        let mut fill = vec![0u32; n];
+        for (r, &e) in far_elements.iter().enumerate() {
+            far_start[r + 1] = far_start[r] + count[e as usize];
+            fill[e as usize] = far_start[r];
         }
-        let mut fill = far_start.clone();
         let mut far_entries = vec![0u32; deferred.len()];
         for (d, &b) in deferred.iter().enumerate() {
             let j = self.pairs[b as usize][1] as usize;
@@ -406,6 +414,7 @@ impl BeamBonds {
         Incidence {
             start,
             entries,
+            far_elements,
             far_start,
             far_entries,
             deferred,
