@@ -406,13 +406,28 @@ impl<'a> Sums<'a> {
     /// the block kernel's function it reloaded it from the stack at every bond.
     #[inline(never)]
     fn add(&mut self, loads: &BlockLoads, pairs: &[[u32; 2]], offset: usize) {
+        if self.bond_forces.is_empty() {
+            self.add_with::<false>(loads, pairs, offset)
+        } else {
+            self.add_with::<true>(loads, pairs, offset)
+        }
+    }
+
+    /// [`add`](Self::add), with or without every bond's force kept.
+    #[inline(always)]
+    fn add_with<const KEEP_FORCES: bool>(
+        &mut self,
+        loads: &BlockLoads,
+        pairs: &[[u32; 2]],
+        offset: usize,
+    ) {
         let owned = self.forces.len();
+        let first = self.first_element;
         // One length for both, so that one comparison checks both indices.
         let (forces, torques) = (&mut self.forces[..], &mut self.torques[..owned]);
-        let keep_forces = !self.bond_forces.is_empty();
         let (mut run, mut f, mut t, mut next) = (self.run, self.f, self.t, self.next);
         for (k, pair) in pairs.iter().enumerate() {
-            let i = pair[0] as usize - self.first_element;
+            let i = pair[0] as usize - first;
             let f1 = loads.f1(k);
             if i != run {
                 if run != usize::MAX {
@@ -423,7 +438,7 @@ impl<'a> Sums<'a> {
             }
             f += f1;
             t += loads.t1(k);
-            let j = (pair[1] as usize).wrapping_sub(self.first_element);
+            let j = (pair[1] as usize).wrapping_sub(first);
             if j < owned {
                 forces[j] -= f1;
                 torques[j] += loads.t2(k);
@@ -434,7 +449,7 @@ impl<'a> Sums<'a> {
                 };
                 next += 1;
             }
-            if keep_forces {
+            if KEEP_FORCES {
                 self.bond_forces[offset + k] = f1;
             }
         }
