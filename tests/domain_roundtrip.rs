@@ -1,9 +1,9 @@
 //! The domain crates used together: a packing made by dem-geometry, written by the
 //! CLI's HDF5 layer, read back bit for bit, judged the same way.
 
-use dem_cli::domain_file::{DomainData, read_domain, write_domain};
 use dem_geometry::checks::targets_of;
 use dem_geometry::{BondParams, Domain, PackingParams, create_bonds, inspect, pack};
+use dem_io::domain_file::{DomainData, read_domain, write_domain};
 
 fn roundtrip(domain: Domain, n: usize) {
     let mut params = PackingParams::new(domain, n);

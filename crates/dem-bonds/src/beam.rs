@@ -323,6 +323,18 @@ impl BeamStiffness {
         }
     }
 
+    /// Elastic energy of the beam in the deformation `s` (J): the potential whose
+    /// small-strain gradient is Eq. 1-4,
+    /// `1/2 (E S / l) dl^2 + 1/2 (G I_o / l) phi^2 + (2 E I / l) (t1^2 + t1 t2 + t2^2)`
+    /// in each bending plane (`t` the end rotations about y, then about z).
+    #[inline]
+    pub fn energy(&self, s: &BeamStrain) -> f64 {
+        let (a, c) = (&s.theta1, &s.theta2);
+        let phi = s.twist();
+        let bend = a.y * a.y + a.y * c.y + c.y * c.y + a.z * a.z + a.z * c.z + c.z * c.z;
+        0.5 * (self.axial * s.dl * s.dl + self.torsion * phi * phi) + self.bending * bend
+    }
+
     /// Loads of the beam in the deformation `s` (Eq. 1-4, with the twist as the
     /// difference `theta_2x - theta_1x`, model.md section 2).
     ///

@@ -15,7 +15,7 @@ pub use beam::{
     beam_loads_with, loads, strain, strain_with,
 };
 pub use lanes::Isa;
-pub use set::{BeamBonds, EndLoads, LoadBuffers};
+pub use set::{BeamBonds, EndLoads, Incidence, LoadBuffers};
 
 /// What a bond evaluation can refuse.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -194,6 +194,63 @@ impl BeamBonds {
         self.stiffness[b] = BeamStiffness::of(&section);
     }
 
+    /// Changes the sections `f` returns `Some` for (`f(b, current)`), in parallel,
+    /// with their stiffnesses; returns how many changed. What a stage that
+    /// densifies or softens bonds every step calls.
+    pub fn update_sections(
+        &mut self,
+        f: impl Fn(usize, &BeamSection) -> Option<BeamSection> + Sync,
+    ) -> usize {
+        self.sections
+            .par_chunks_mut(CHUNK)
+            .zip(self.stiffness.par_chunks_mut(CHUNK))
+            .enumerate()
+            .map(|(c, (sections, stiffness))| {
+                let mut changed = 0;
+                for (k, (s, k_s)) in sections.iter_mut().zip(stiffness).enumerate() {
+                    if let Some(new) = f(c * CHUNK + k, s) {
+                        *s = new;
+                        *k_s = BeamStiffness::of(&new);
+                        changed += 1;
+                    }
+                }
+                changed
+            })
+            .sum()
+    }
+
+    /// The elastic energy of all the beams (J, [`BeamStiffness::energy`]), summed
+    /// in fixed chunks so that it does not depend on the thread count.
+    pub fn elastic_energy(
+        &self,
+        positions: &[Vector3<f64>],
+        orientations: &[UnitQuaternion<f64>],
+    ) -> Result<f64, BondError> {
+        let parts: Vec<Result<f64, BondError>> = (0..self.len().div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let mut e = 0.0;
+                for b in c * CHUNK..((c + 1) * CHUNK).min(self.len()) {
+                    let [i, j] = self.pairs[b];
+                    let (i_, j_) = (i as usize, j as usize);
+                    let s = crate::beam::strain_with(
+                        self.measure,
+                        &self.sections[b],
+                        &self.frames[b],
+                        &positions[i_],
+                        &orientations[i_],
+                        &positions[j_],
+                        &orientations[j_],
+                    )
+                    .map_err(|e| locate(e, b, i, j))?;
+                    e += self.stiffness[b].energy(&s);
+                }
+                Ok(e)
+            })
+            .collect();
+        parts.into_iter().sum()
+    }
+
     pub fn len(&self) -> usize {
         self.pairs.len()
     }

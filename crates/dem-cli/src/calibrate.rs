@@ -6,8 +6,8 @@
 use std::path::Path;
 
 use crate::error::CliError;
-use crate::h5::H5Reader;
-use crate::run_file::FORMAT;
+use dem_io::h5::H5Reader;
+use dem_io::run_file::FORMAT;
 
 /// The fit and what it rests on.
 #[derive(Clone, Debug, PartialEq)]

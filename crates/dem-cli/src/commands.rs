@@ -6,12 +6,12 @@ use std::time::Instant;
 use dem_geometry::checks::QualityReport;
 use dem_geometry::{create_bonds, inspect, pack_observed};
 
-use crate::domain_file::{DomainData, read_domain, write_domain};
 use crate::error::CliError;
 use crate::packing_config::{
     PackingFile, PackingFlags, PackingTable, ResolvedPacking, parse_toml, read_text,
 };
 use crate::report;
+use dem_io::domain_file::{DomainData, read_domain, write_domain};
 
 /// Everything `dem pack` needs.
 #[derive(Debug, Clone)]

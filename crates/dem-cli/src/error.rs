@@ -43,8 +43,8 @@ impl fmt::Display for CliError {
 
 impl std::error::Error for CliError {}
 
-impl From<crate::h5::H5Error> for CliError {
-    fn from(e: crate::h5::H5Error) -> Self {
+impl From<dem_io::h5::H5Error> for CliError {
+    fn from(e: dem_io::h5::H5Error) -> Self {
         CliError::Input(e.0)
     }
 }

@@ -6,8 +6,8 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use crate::domain_file::read_domain;
 use crate::error::CliError;
+use dem_io::domain_file::read_domain;
 
 /// Writes the LAMMPS data file of the domain file `domain` to `out`, elements of
 /// density `density` (kg/m^3, SI units).

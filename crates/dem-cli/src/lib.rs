@@ -3,21 +3,18 @@
 //! Only this crate knows about files, TOML and HDF5; the physics crates it
 //! composes (`dem-geometry`, ...) work on plain data.
 
+pub mod build;
 pub mod calibrate;
 pub mod calibration;
 pub mod cli;
 pub mod commands;
-pub mod domain_file;
 pub mod error;
 pub mod export;
-pub mod h5;
-pub mod model;
 pub mod origin;
 pub mod packing_config;
 pub mod plot;
 pub mod report;
 pub mod run;
-pub mod run_file;
 pub mod scene;
 pub mod xdmf;
 

@@ -13,8 +13,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::error::CliError;
-use crate::h5::H5Reader;
-use crate::run_file::FORMAT;
+use dem_io::h5::H5Reader;
+use dem_io::run_file::FORMAT;
 
 static FONT: &[u8] = include_bytes!("../assets/DejaVuSansMono.ttf");
 

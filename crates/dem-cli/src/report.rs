@@ -5,7 +5,7 @@ use std::fmt::Write;
 use dem_geometry::checks::QualityReport;
 use serde_json::json;
 
-use crate::domain_file::DomainData;
+use dem_io::domain_file::DomainData;
 
 fn domain_line(d: &DomainData) -> String {
     use dem_geometry::Domain::*;

@@ -4,9 +4,11 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
+use dem_io::{IoError, RunFile, RunHeader};
+use dem_sim::{Cadences, Observation, Observer, RunError, Simulation};
+
+use crate::build::{build_run, build_sample, total_steps};
 use crate::error::CliError;
-use crate::model::{Run, build_run, build_sample};
-use crate::run_file::{RunFile, SeriesRow};
 use crate::scene::{self, Plan};
 use crate::xdmf;
 
@@ -41,68 +43,66 @@ pub struct RunOutcome {
     pub last_step: u64,
     pub total_steps: u64,
     pub seconds: f64,
-    pub last: SeriesRow,
+    pub last: Observation,
     /// Stopped before the end (Ctrl-C or `--stop-after`): resumable.
     pub interrupted: bool,
     pub frames: usize,
 }
 
-/// Longest wall time between two commits of series rows.
-pub const FLUSH: std::time::Duration = std::time::Duration::from_secs(1);
-
-/// The cadences of a run, in steps.
-#[derive(Debug, Clone, Copy)]
-pub struct Cadences {
-    pub frame: u64,
-    pub series: u64,
-    pub checkpoint: u64,
-}
-
-impl Cadences {
-    /// The first step after `step` at which something is written.
-    pub fn next_output(&self, step: u64) -> u64 {
-        [self.frame, self.series, self.checkpoint]
-            .iter()
-            .map(|&c| (step / c + 1) * c)
-            .min()
-            .expect("three cadences")
-    }
-
-    pub fn of(plan: &Plan, total: u64) -> Cadences {
-        let frame = plan.output.frames.every(total);
-        Cadences {
-            frame,
-            series: plan.output.series.every(total),
-            checkpoint: plan.output.checkpoint.unwrap_or(frame),
-        }
-    }
-}
-
-/// The series row of the current state (evaluates the virial when the stage exists).
-fn row(run: &mut Run) -> SeriesRow {
-    run.model.update_virial(&run.elements.position);
-    let virial = run.model.virial.as_ref().map(|v| {
-        (
-            v.out.specimen_pressure(),
-            v.out.boundary_pressure(&v.boundary),
-        )
-    });
-    let el = &run.elements;
-    let (et, er) = el.kinetic_energy();
-    let time = run.integrator.time();
-    SeriesRow {
-        step: run.integrator.step,
-        time,
-        kinetic_energy: et + er,
-        pressure: run.model.pressure.as_ref().map(|p| {
-            let v = p.surface.volume(&el.position);
-            (p.schedule.at(time), v, (v - p.volume0) / p.volume0)
-        }),
-        virial,
+/// The cadences of a plan's run of `total` steps.
+pub fn cadences(plan: &Plan, total: u64) -> Cadences {
+    let frame = plan.output.frames.every(total);
+    Cadences {
+        frame,
+        series: plan.output.series.every(total),
+        checkpoint: plan.output.checkpoint.unwrap_or(frame),
     }
 }
 
 use crate::commands::check_output_path as check_output;
+
+fn io(e: IoError) -> CliError {
+    match e {
+        IoError::Input(m) => CliError::Input(m),
+        IoError::Write(m) => CliError::Failure(m),
+    }
+}
+
+/// The run file, and the XDMF sidecar rewritten after each committed frame.
+struct Outputs {
+    file: RunFile,
+    xdmf: bool,
+    framed: bool,
+    elements: usize,
+}
+
+impl Observer for Outputs {
+    type Error = IoError;
+    fn series(&mut self, sim: &mut Simulation, row: &Observation) -> Result<(), IoError> {
+        self.file.series(sim, row)
+    }
+    fn frame(&mut self, sim: &mut Simulation) -> Result<(), IoError> {
+        self.framed = true;
+        Observer::frame(&mut self.file, sim)
+    }
+    fn checkpoint(&mut self, sim: &mut Simulation) -> Result<(), IoError> {
+        Observer::checkpoint(&mut self.file, sim)
+    }
+    fn commit(&mut self, step: u64, durable: bool) -> Result<(), IoError> {
+        Observer::commit(&mut self.file, step, durable)?;
+        if durable && self.framed && self.xdmf {
+            self.framed = false;
+            xdmf::write(
+                self.file.path(),
+                self.file.fields(),
+                self.elements,
+                self.file.frames(),
+            )
+            .map_err(|e| IoError::Write(e.to_string()))?;
+        }
+        Ok(())
+    }
+}
 
 /// Runs a scene. `stop` is raised by Ctrl-C: the run then checkpoints, closes
 /// its file and returns as interrupted.
@@ -116,76 +116,47 @@ pub fn run_scene(args: &RunArgs, stop: &AtomicBool) -> Result<RunOutcome, CliErr
             "--xdmf needs the \"position\" field in `output.fields`: ParaView places the elements by it".into(),
         ));
     }
-    let (mut file, mut run, mut frames) = if args.resume {
-        let (file, sample, ck) = RunFile::resume(&path, &plan)?;
-        let mut run = build_run(&plan, &sample)?;
-        let el = &mut run.elements;
-        el.position = ck.position;
-        el.velocity = ck.velocity;
-        el.orientation = ck.orientation;
-        el.angular_velocity = ck.angular_velocity;
-        run.integrator.step = ck.step;
-        // The loads at the checkpoint are a function of the state and the time: the
-        // same bits as when the run was there.
-        run.integrator
-            .initialize(&mut run.elements, &mut run.model)
-            .map_err(|e| CliError::Failure(format!("loads at the checkpoint: {e}")))?;
-        let frames = xdmf::frames_in(&path, ck.step)?;
-        tracing::info!(step = ck.step, "resuming from the checkpoint");
-        (file, run, frames)
+    let (file, mut sim) = if args.resume {
+        let (file, sample, ck) = RunFile::resume(&path, Some(&plan.text)).map_err(io)?;
+        let mut sim = build_run(&plan, sample)?;
+        sim.restore(ck)
+            .map_err(|e| CliError::Input(format!("--resume: {}: {e}", path.display())))?;
+        tracing::info!(step = sim.step(), "resuming from the checkpoint");
+        (file, sim)
     } else {
         let sample = build_sample(&plan)?;
         tracing::info!(
-            elements = sample.positions.len(),
-            bonds = sample.pairs.len(),
+            elements = sample.len(),
+            bonds = sample.bonds(),
             "sample built"
         );
-        let run = build_run(&plan, &sample)?;
-        let file = RunFile::create(&path, &plan, &sample, &run)?;
-        (file, run, Vec::new())
+        let sim = build_run(&plan, sample)?;
+        let header = RunHeader {
+            scene: Some((plan.text.clone(), plan.path.display().to_string())),
+            total_steps: Some(total_steps(&plan, sim.dt())),
+            fields: plan.output.fields.clone(),
+        };
+        (RunFile::create(&path, &header, &sim).map_err(io)?, sim)
     };
-    if run.forced && args.announce {
+    if sim.forced() && args.announce {
         eprintln!(
             "warning: dt {:.4e} s is above the stable estimate {:.4e} s and runs only because solver.force_dt = true: the run may go unstable (the file records forced_time_step = 1)",
-            run.integrator.dt,
-            run.stable.map_or(f64::NAN, |s| s.critical)
+            sim.dt(),
+            sim.stable_time_step().map_or(f64::NAN, |s| s.critical)
         );
     }
-    let cad = Cadences::of(&plan, run.total_steps);
-    let total = run.total_steps;
-    let first = run.integrator.step;
+    let total = total_steps(&plan, sim.dt());
+    let cad = cadences(&plan, total);
+    let first = sim.step();
     tracing::info!(
-        dt = run.integrator.dt,
-        stable = run.stable.map(|s| s.critical),
+        dt = sim.dt(),
+        stable = sim.stable_time_step().map(|s| s.critical),
         steps = total,
         frame_every = cad.frame,
         series_every = cad.series,
         checkpoint_every = cad.checkpoint,
-        pressure_surface_triangles = run
-            .model
-            .pressure
-            .as_ref()
-            .map(|p| p.surface.triangles.len()),
         "pipeline ready"
     );
-    // The current series row (it evaluates the virial of this state, which the
-    // first frame reuses); the summary reuses the last one when it is current.
-    let mut last_row = row(&mut run);
-    if first == 0 {
-        file.series(last_row);
-        file.frame(
-            0,
-            0.0,
-            &run.elements,
-            run.model.virial.as_ref().map(|v| &v.out),
-        )?;
-        file.checkpoint(0, 0.0, &run.elements)?;
-        file.commit()?;
-        frames.push((0, 0.0));
-        if args.xdmf {
-            xdmf::write(&path, &plan.output.fields, run.elements.len(), &frames)?;
-        }
-    }
     let bar = if args.progress {
         let b = indicatif::ProgressBar::new(total);
         b.set_style(
@@ -199,112 +170,59 @@ pub fn run_scene(args: &RunArgs, stop: &AtomicBool) -> Result<RunOutcome, CliErr
     } else {
         indicatif::ProgressBar::hidden()
     };
-    let t0 = Instant::now();
-    let end = match args.stop_after {
-        Some(k) => total.min(first + k),
-        None => total,
+    let stop_at = args.stop_after.map_or(total, |k| total.min(first + k));
+    let mut out = Outputs {
+        file,
+        xdmf: args.xdmf,
+        framed: false,
+        elements: sim.elements().len(),
     };
-    let mut interrupted = false;
-    let mut step = first;
-    let mut last_commit = Instant::now();
-    while step < end {
-        // Step up to the next output inside the thread pool: its parallel loops then
-        // run from a worker, without handing each one over from this thread (which
-        // costs more than a small sample's whole step).
-        let target = cad.next_output(step).min(end);
-        let stepped: Result<bool, dem_integrate::Instability> = {
-            let (el, model, integrator) = (&mut run.elements, &mut run.model, &mut run.integrator);
-            let bar = &bar;
-            rayon::scope(move |_| {
-                integrator.advance(el, model, target, |step| {
-                    bar.set_position(step);
-                    !stop.load(Ordering::Relaxed)
-                })
-            })
-        };
-        match stepped {
-            Ok(true) => {}
-            Ok(false) => {
-                step = run.integrator.step;
-                interrupted = true;
-                break;
-            }
-            Err(e) => {
-                bar.finish_and_clear();
-                // The state is not finite or ran away: nothing of it is written.
-                return Err(CliError::Failure(format!(
-                    "the run went unstable: {e}; {} keeps everything up to its last commit (frames at steps {})",
-                    path.display(),
-                    frames
-                        .last()
-                        .map_or("none".to_string(), |f| format!("0..={}", f.0))
-                )));
-            }
-        }
-        step = run.integrator.step;
-        let last = step == total;
-        // Series rows are committed with frames and checkpoints, and at least once a
-        // second (FLUSH) between them: a kill loses at most that much of the series.
-        let mut staged = false;
-        if step % cad.series == 0 || last {
-            last_row = row(&mut run);
-            file.series(last_row);
-            staged = file.pending_rows() > 0 && last_commit.elapsed() >= FLUSH;
-        }
-        let framed = step % cad.frame == 0 || last;
-        if framed {
-            if !(step % cad.series == 0 || last) {
-                run.model.update_virial(&run.elements.position);
-            }
-            file.frame(
-                step,
-                run.integrator.time(),
-                &run.elements,
-                run.model.virial.as_ref().map(|v| &v.out),
-            )?;
-            frames.push((step, run.integrator.time()));
-            staged = true;
-        }
-        if step % cad.checkpoint == 0 || last {
-            file.checkpoint(step, run.integrator.time(), &run.elements)?;
-            staged = true;
-        }
-        if staged {
-            file.commit()?;
-            last_commit = Instant::now();
-            if framed && args.xdmf {
-                xdmf::write(&path, &plan.output.fields, run.elements.len(), &frames)?;
-            }
-        }
-    }
-    if step < total {
-        interrupted = true;
-        // A resumable stop: the state where it stopped.
-        file.checkpoint(step, run.integrator.time(), &run.elements)?;
-        file.commit()?;
-    }
+    let t0 = Instant::now();
+    let ended = dem_sim::run(&mut sim, total, cad, &mut out, |step| {
+        bar.set_position(step);
+        step < stop_at && !stop.load(Ordering::Relaxed)
+    });
     bar.finish_and_clear();
     let seconds = t0.elapsed().as_secs_f64();
+    let ended = match ended {
+        Ok(e) => e,
+        Err(RunError::Observer(e)) => return Err(io(e)),
+        Err(RunError::Simulation(e)) => {
+            let frames = out.file.frames();
+            // The state is not finite, ran away or broke the energy balance:
+            // nothing of it is written.
+            return Err(CliError::Failure(format!(
+                "{e}; {} keeps everything up to its last commit (frames at steps {})",
+                path.display(),
+                frames
+                    .last()
+                    .map_or("none".to_string(), |f| format!("0..={}", f.0))
+            )));
+        }
+    };
+    let step = ended.step;
+    let last = match ended.last {
+        Some(r) if r.step == step => r,
+        _ => sim
+            .observe()
+            .map_err(|e| CliError::Failure(format!("the last state: {e}")))?,
+    };
     let outcome = RunOutcome {
         file: path,
-        elements: run.elements.len(),
-        bonds: run.model.bonds.len(),
-        dt: run.integrator.dt,
-        stable_dt: run.stable.map(|s| s.critical),
-        forced: run.forced,
+        elements: sim.elements().len(),
+        bonds: sim.bonds().len(),
+        dt: sim.dt(),
+        stable_dt: sim.stable_time_step().map(|s| s.critical),
+        forced: sim.forced(),
         first_step: first,
         last_step: step,
         total_steps: total,
         seconds,
-        last: if last_row.step == step {
-            last_row
-        } else {
-            row(&mut run)
-        },
-        interrupted,
-        frames: frames.len(),
+        last,
+        interrupted: ended.interrupted,
+        frames: out.file.frames().len(),
     };
-    file.close()?;
+    out.file.close().map_err(io)?;
     Ok(outcome)
 }
 
@@ -362,9 +280,25 @@ pub fn summary(o: &RunOutcome) -> String {
             ),
         ),
         ("simulated time", format!("{:.4e} s", o.last.time)),
-        ("kinetic energy", format!("{:.4e} J", o.last.kinetic_energy)),
+        (
+            "kinetic energy",
+            format!("{:.4e} J", o.last.energies.kinetic),
+        ),
+        (
+            "elastic energy",
+            format!("{:.4e} J", o.last.energies.elastic),
+        ),
+        (
+            "energy balance",
+            format!(
+                "{:+.3e} of the energy put in ({:.4e} J of work)",
+                o.last.energies.relative_imbalance(),
+                o.last.energies.work()
+            ),
+        ),
     ];
-    if let Some((p, v, dv)) = o.last.pressure {
+    if let Some(ps) = o.last.pressure {
+        let (p, v, dv) = (ps.pressure, ps.volume, ps.volume_change);
         rows.push(("pressure", format!("{p:.4e} Pa")));
         rows.push((
             "volume",
@@ -397,7 +331,8 @@ pub fn summary(o: &RunOutcome) -> String {
 /// What `dem check` reports: the resolved pipeline, before any step.
 pub struct CheckReport {
     pub plan: Plan,
-    pub run: Run,
+    pub sim: Simulation,
+    pub total_steps: u64,
     pub cadences: Cadences,
     /// Measured cost of one step (s), over a few steps on a copy of the state.
     pub seconds_per_step: f64,
@@ -409,38 +344,32 @@ pub fn check_scene(scene: &Path, output: Option<&Path>) -> Result<CheckReport, C
     check_output(&plan.output.file)?;
     use_threads(&plan);
     let sample = build_sample(&plan)?;
-    let mut run = build_run(&plan, &sample)?;
-    let cadences = Cadences::of(&plan, run.total_steps);
+    let mut sim = build_run(&plan, sample)?;
+    let total = total_steps(&plan, sim.dt());
+    let cadences = cadences(&plan, total);
     // Time a few steps as a run takes them (inside the pool). Nothing the report
     // shows depends on the state they leave.
-    let probe = 20.min(run.total_steps).max(1);
+    let probe = 20.min(total).max(1);
     let t0 = Instant::now();
-    {
-        let (el, model, integrator) = (&mut run.elements, &mut run.model, &mut run.integrator);
-        let target = integrator.step + probe;
-        rayon::scope(move |_| integrator.advance(el, model, target, |_| true))
-            .map_err(|e| CliError::Failure(format!("the first steps went unstable: {e}")))?;
-    }
+    sim.advance(probe, |_| true)
+        .map_err(|e| CliError::Failure(format!("the first steps went unstable: {e}")))?;
     let seconds_per_step = t0.elapsed().as_secs_f64() / probe as f64;
     Ok(CheckReport {
         plan,
-        run,
+        sim,
+        total_steps: total,
         cadences,
         seconds_per_step,
     })
 }
 
-/// Bytes held per element and per bond by the run's arrays (docs/integration.md).
-pub const BYTES_PER_ELEMENT: usize = 168;
-pub const BYTES_PER_BOND: usize = 164;
-
 impl CheckReport {
     /// The text `dem check` prints.
     pub fn text(&self) -> String {
         use std::fmt::Write;
-        let (p, r, c) = (&self.plan, &self.run, &self.cadences);
-        let n = r.elements.len();
-        let nb = r.model.bonds.len();
+        let (p, r, c) = (&self.plan, &self.sim, &self.cadences);
+        let n = r.elements().len();
+        let nb = r.bonds().len();
         let mut s = String::new();
         let _ = writeln!(s, "scene {}: valid", p.path.display());
         let _ = writeln!(s, "stages:");
@@ -455,12 +384,14 @@ impl CheckReport {
         let _ = writeln!(
             s,
             "  beams        E_mu {:.4e} Pa, r_tilde {}, nu_mu {}, rotation measure {:?}",
-            p.material.young, p.material.r_tilde, p.material.poisson, r.model.bonds.measure
+            p.material.young,
+            p.material.r_tilde,
+            p.material.poisson,
+            r.bonds().measure
         );
-        match &r.model.pressure {
-            Some(pr) => {
-                let pts: Vec<String> = pr
-                    .schedule
+        match (r.pressure_surface(), &p.pressure) {
+            (Some((surface, volume0)), Some(schedule)) => {
+                let pts: Vec<String> = schedule
                     .points
                     .iter()
                     .map(|[t, v]| format!("({t:e} s, {v:e} Pa)"))
@@ -469,27 +400,28 @@ impl CheckReport {
                     s,
                     "  pressure     {} on a surface of {} triangles over {} elements, V0 {:.6e} m^3",
                     pts.join(" "),
-                    pr.surface.triangles.len(),
-                    pr.surface.vertices.len(),
-                    pr.volume0
+                    surface.triangles.len(),
+                    surface.vertices.len(),
+                    volume0
                 );
             }
-            None => {
+            _ => {
                 let _ = writeln!(s, "  pressure     none (no loading.pressure)");
             }
         }
-        match &r.model.virial {
+        match r.virial_params() {
             Some(v) => {
                 let _ = writeln!(
                     s,
                     "  virial       Eq. 12, volume {} ({}), n_mean {:.3}{}; evaluated at outputs only",
-                    v.params.volume.name(),
-                    v.params.volume.equation(),
-                    v.params.n_mean,
-                    if v.params.volume == dem_virial::EffectiveVolume::ShapeCorrected {
+                    v.volume.name(),
+                    v.volume.equation(),
+                    v.n_mean,
+                    if v.volume == dem_virial::EffectiveVolume::ShapeCorrected {
                         format!(
                             ", c = {:.4} from {}",
-                            v.params.shape_correction, v.shape_correction_origin
+                            v.shape_correction,
+                            crate::build::shape_correction(p, n).map_or(String::new(), |c| c.1)
                         )
                     } else {
                         String::new()
@@ -500,25 +432,26 @@ impl CheckReport {
                 let _ = writeln!(s, "  virial       none (no [virial] table)");
             }
         }
-        for (k, (cp, size)) in p.conditions.iter().zip(&r.condition_sizes).enumerate() {
+        for (k, (cp, size)) in p.conditions.iter().zip(r.condition_sizes()).enumerate() {
             let _ = writeln!(s, "  condition {k}  {:?} on {size} elements", cp.kind);
         }
         let _ = writeln!(
             s,
             "  integrator   velocity Verlet, rotation {:?}, damping {:?}",
-            r.integrator.rotation, r.integrator.damping
+            r.integrator().rotation,
+            r.integrator().damping
         );
         let _ = writeln!(s, "time step:");
-        match r.stable {
+        match r.stable_time_step() {
             Some(st) => {
                 let _ = writeln!(
                     s,
                     "  dt {:.4e} s = {:.3} of the stable estimate {:.4e} s (set by element {}){}",
-                    r.integrator.dt,
-                    r.integrator.dt / st.critical,
+                    r.dt(),
+                    r.dt() / st.critical,
                     st.critical,
                     st.element,
-                    if r.forced {
+                    if r.forced() {
                         "; ABOVE IT, forced by solver.force_dt"
                     } else {
                         ""
@@ -526,21 +459,17 @@ impl CheckReport {
                 );
             }
             None => {
-                let _ = writeln!(
-                    s,
-                    "  dt {:.4e} s (no bonds: no stable estimate)",
-                    r.integrator.dt
-                );
+                let _ = writeln!(s, "  dt {:.4e} s (no bonds: no stable estimate)", r.dt());
             }
         }
-        let total = r.total_steps;
+        let total = self.total_steps;
         let _ = writeln!(
             s,
             "  {total} steps, {:.4e} s simulated",
-            total as f64 * r.integrator.dt
+            total as f64 * r.dt()
         );
-        let frames = total / c.frame + 1 + u64::from(total % c.frame != 0);
-        let rows = total / c.series + 1 + u64::from(total % c.series != 0);
+        let frames = total / c.frame + 1 + u64::from(!total.is_multiple_of(c.frame));
+        let rows = total / c.series + 1 + u64::from(!total.is_multiple_of(c.series));
         let fields: Vec<&str> = p.output.fields.iter().map(|f| f.name()).collect();
         let width: usize = p.output.fields.iter().map(|f| f.width()).sum();
         let file_bytes = frames as usize * n * width * 8
@@ -556,7 +485,7 @@ impl CheckReport {
             c.series,
             c.checkpoint
         );
-        let mem = n * BYTES_PER_ELEMENT + nb * BYTES_PER_BOND;
+        let mem = r.memory_estimate();
         let _ = writeln!(
             s,
             "estimates: memory {:.1} MiB (state and bonds), file {:.1} MiB, run time {:.1} s ({:.3} ms per step, measured over {} steps)",

@@ -176,74 +176,8 @@ pub struct OutputTable {
     pub checkpoint_every: Option<Spanned<i64>>,
 }
 
-/// Per-element fields a frame can hold.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Field {
-    Position,
-    Orientation,
-    Velocity,
-    AngularVelocity,
-    Force,
-    Torque,
-    /// Virial stress (needs `[virial]`).
-    Stress,
-    /// Virial pressure `-tr(sigma)/3` (needs `[virial]`).
-    Pressure,
-}
-
-impl Field {
-    pub const ALL: [Field; 8] = [
-        Field::Position,
-        Field::Orientation,
-        Field::Velocity,
-        Field::AngularVelocity,
-        Field::Force,
-        Field::Torque,
-        Field::Stress,
-        Field::Pressure,
-    ];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Field::Position => "position",
-            Field::Orientation => "orientation",
-            Field::Velocity => "velocity",
-            Field::AngularVelocity => "angular_velocity",
-            Field::Force => "force",
-            Field::Torque => "torque",
-            Field::Stress => "stress",
-            Field::Pressure => "pressure",
-        }
-    }
-
-    /// Whether the field comes from the virial stage.
-    pub fn needs_virial(self) -> bool {
-        matches!(self, Field::Stress | Field::Pressure)
-    }
-
-    pub fn units(self) -> &'static str {
-        match self {
-            Field::Position => "m",
-            Field::Orientation => "1 (unit quaternion w, x, y, z)",
-            Field::Velocity => "m/s",
-            Field::AngularVelocity => "rad/s",
-            Field::Force => "N",
-            Field::Torque => "N m",
-            Field::Stress => "Pa (Voigt order xx, yy, zz, yz, xz, xy)",
-            Field::Pressure => "Pa (positive in compression)",
-        }
-    }
-
-    /// Components per element.
-    pub fn width(self) -> usize {
-        match self {
-            Field::Orientation => 4,
-            Field::Stress => 6,
-            Field::Pressure => 1,
-            _ => 3,
-        }
-    }
-}
+/// Per-element fields a frame can hold (the run file's).
+pub use dem_io::FrameField as Field;
 
 /// Where the elements come from, resolved.
 #[derive(Debug, Clone)]
@@ -261,13 +195,7 @@ pub enum DomainSource {
     },
 }
 
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Material {
-    pub young: f64,
-    pub r_tilde: f64,
-    pub poisson: f64,
-    pub density: f64,
-}
+pub use dem_sim::Material;
 
 /// A piecewise-linear pressure schedule (time s, pressure Pa), held after the end.
 #[derive(Debug, Clone, PartialEq)]

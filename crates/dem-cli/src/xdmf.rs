@@ -7,8 +7,8 @@ use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
 use crate::error::CliError;
-use crate::h5::H5Reader;
 use crate::scene::Field;
+use dem_io::h5::H5Reader;
 
 /// `run.h5` -> `run.xdmf`.
 pub fn sidecar(h5: &Path) -> PathBuf {

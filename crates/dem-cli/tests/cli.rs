@@ -54,7 +54,7 @@ fn pack_then_inspect_a_small_sphere() {
     );
 
     // The file reads back into exactly what a second run with the same seed makes.
-    let data = dem_cli::domain_file::read_domain(&out).unwrap();
+    let data = dem_io::domain_file::read_domain(&out).unwrap();
     assert_eq!(data.positions.len(), 1500);
     assert_eq!(data.seed, Some(3));
     let again = dir.path().join("again.h5");
@@ -73,7 +73,7 @@ fn pack_then_inspect_a_small_sphere() {
         .arg(&again));
     assert!(o.status.success());
     assert!(stdout(&o).is_empty(), "--quiet prints nothing");
-    let data2 = dem_cli::domain_file::read_domain(&again).unwrap();
+    let data2 = dem_io::domain_file::read_domain(&again).unwrap();
     assert_eq!(data.positions, data2.positions);
     assert_eq!(data.bonds, data2.bonds);
 }
@@ -95,7 +95,7 @@ fn pack_from_a_config_file_and_flags_override_it() {
         .args(["-n", "900", "-o"])
         .arg(&out));
     assert!(o.status.success(), "{}", stderr(&o));
-    let d = dem_cli::domain_file::read_domain(&out).unwrap();
+    let d = dem_io::domain_file::read_domain(&out).unwrap();
     assert_eq!(d.positions.len(), 900, "the flag wins over the file");
     assert_eq!(d.bonds.len(), 4500, "coordination 10 from the file");
     assert_eq!(
@@ -105,7 +105,7 @@ fn pack_from_a_config_file_and_flags_override_it() {
         }
     );
     // The configuration is stored in the file.
-    let f = dem_cli::h5::H5Reader::open(&out).unwrap();
+    let f = dem_io::h5::H5Reader::open(&out).unwrap();
     let attrs = f.attrs("").unwrap();
     assert!(
         attrs["config"]
@@ -221,7 +221,7 @@ fn bad_flags_and_files_are_refused_with_exit_code_two() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("is not an HDF5 file"));
     let foreign = dir.path().join("foreign.h5");
-    let mut w = dem_cli::h5::H5Writer::new();
+    let mut w = dem_io::h5::H5Writer::new();
     w.attr("", "format", "something-else");
     w.write(&foreign).unwrap();
     let o = run(dem().arg("inspect").arg(&foreign));
@@ -256,7 +256,7 @@ fn export_writes_the_sample_as_a_lammps_data_file_bit_for_bit() {
     );
     let text = std::fs::read_to_string(&data).unwrap();
     assert!(text.contains("\n400 atoms\n2640 bonds\n1 atom types\n1 bond types\n"));
-    let d = dem_cli::domain_file::read_domain(&domain).unwrap();
+    let d = dem_io::domain_file::read_domain(&domain).unwrap();
     let atoms: Vec<Vec<f64>> = text
         .split("Atoms # bpm/sphere\n\n")
         .nth(1)

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
-use dem_cli::h5::H5Reader;
+use dem_io::h5::H5Reader;
 
 mod common;
 use common::{assert_refused, dem, documented_errors, run, stderr, stdout};

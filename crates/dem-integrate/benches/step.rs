@@ -14,6 +14,7 @@ struct Held;
 impl ForceField for Held {
     fn loads(
         &mut self,
+        _step: u64,
         _time: f64,
         _: &Elements,
         _: &mut [Vector3<f64>],

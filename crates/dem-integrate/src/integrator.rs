@@ -11,11 +11,17 @@ use crate::conditions::{Condition, ConditionKind};
 use crate::state::{CHUNK, Elements};
 
 /// Computes the net force and torque on every element from the current state
-/// (bonds, pressure, ...) at time `time` (s; `step x dt`, so a resumed run sees the
-/// same times). Both slices are to be overwritten.
+/// (bonds, pressure, ...) of step `step`, at time `time` (s; `step x dt`, so a
+/// resumed run sees the same times). Both slices are to be overwritten.
+///
+/// The integrator evaluates each step once, after its drift, when the elements hold
+/// the step's positions and the half-kicked velocities `v(t - dt/2)` (what a field
+/// needs for the work of its loads over the step); [`Integrator::initialize`]
+/// evaluates the initial step.
 pub trait ForceField {
     fn loads(
         &mut self,
+        step: u64,
         time: f64,
         elements: &Elements,
         force: &mut [Vector3<f64>],
@@ -94,6 +100,19 @@ pub struct Integrator {
     pub energy_ceiling: Option<f64>,
     /// Steps taken.
     pub step: u64,
+    /// Energy taken out by damping since the start (J): in each half kick, the
+    /// damping force's impulse times the mean of the velocities before and after,
+    /// which is its exact share of the kick's change of kinetic energy. Elements
+    /// whose velocity a condition imposes are left out (their reaction does the
+    /// work; see `dem-sim`'s energy balance). Stays 0 without damping.
+    pub dissipated: f64,
+    /// With damping, `dt/4 sum f . (v_after - v_before)` over the free elements,
+    /// added for each closing half kick and taken away for each opening one (J):
+    /// with it, the kinetic energy minus this balances the trapezoidal work of the
+    /// loads exactly for linear loads (`dem-sim`'s energy balance). Without
+    /// damping the sum telescopes to `dt^2/8 sum |f|^2/m` of the state, and it is
+    /// not kept.
+    pub kick_gap: f64,
     /// [`Factors`] and what they were formed from, kept between calls.
     factors: FactorCache,
 }
@@ -148,6 +167,8 @@ impl Integrator {
             conditions: Vec::new(),
             energy_ceiling: None,
             step: 0,
+            dissipated: 0.0,
+            kick_gap: 0.0,
             factors: FactorCache::default(),
         }
     }
@@ -168,7 +189,7 @@ impl Integrator {
         let mut torque = std::mem::take(&mut el.torque);
         force.resize(el.len(), Vector3::zeros());
         torque.resize(el.len(), Vector3::zeros());
-        let r = field.loads(self.time(), el, &mut force, &mut torque);
+        let r = field.loads(self.step, self.time(), el, &mut force, &mut torque);
         el.force = force;
         el.torque = torque;
         r.map_err(|message| Instability::Loads {
@@ -266,7 +287,17 @@ impl Integrator {
         factors: &Factors,
         imposed: &[Imposed],
     ) -> Result<bool, Instability> {
-        let sweep = |it: &Self, el: &mut Elements, what| it.sweep(el, factors, imposed, what);
+        // The damping's share of each half kick is added in the order of the kicks
+        // (a step's closing kick, then the next one's opening kick), so the total
+        // is the same bits however the run is cut into calls.
+        let sweep = |it: &mut Self, el: &mut Elements, what| {
+            let [close, open, closing_kick, opening_kick] = it.sweep(el, factors, imposed, what)?;
+            it.dissipated += close;
+            it.dissipated += open;
+            it.kick_gap += closing_kick;
+            it.kick_gap -= opening_kick;
+            Ok::<(), Instability>(())
+        };
         sweep(self, el, Sweep::Open)?;
         loop {
             self.step += 1;
@@ -328,7 +359,7 @@ impl Integrator {
         factors: &Factors,
         imposed: &[Imposed],
         what: Sweep,
-    ) -> Result<(), Instability> {
+    ) -> Result<[f64; 4], Instability> {
         let energy = self.energy_ceiling.is_some() && what != Sweep::Open;
         let found: Vec<Found> = parts(el, factors)
             .into_par_iter()
@@ -347,7 +378,15 @@ impl Integrator {
                 self.sweep_part(p, imposed, what, energy)
             })
             .collect();
-        self.verdict(el, &found, energy)
+        self.verdict(el, &found, energy)?;
+        Ok(found.iter().fold([0.0; 4], |a, f| {
+            [
+                a[0] + f.dissipated[0],
+                a[1] + f.dissipated[1],
+                a[2] + f.kicked[0],
+                a[3] + f.kicked[1],
+            ]
+        }))
     }
 
     /// [`sweep`](Self::sweep) on one part, tile by tile.
@@ -358,7 +397,9 @@ impl Integrator {
             let r = start..(start + TILE).min(p.len());
             let here = within(imposed, p.first + r.start..p.first + r.end);
             if what != Sweep::Open {
-                self.kick(&mut p, r.clone());
+                let (taken, kicked) = self.kick(&mut p, r.clone(), here);
+                found.dissipated[0] += taken;
+                found.kicked[0] += kicked;
                 p.constrain(here);
                 let v = p.view(r.clone());
                 if !v.healthy(self.dt) {
@@ -375,7 +416,9 @@ impl Integrator {
             if self.rotation == RotationScheme::QuaternionVerlet {
                 self.quaternion_verlet(&mut p, r.clone(), here);
             }
-            self.kick(&mut p, r.clone());
+            let (taken, kicked) = self.kick(&mut p, r.clone(), here);
+            found.dissipated[1] += taken;
+            found.kicked[1] += kicked;
             p.constrain(here);
             let dt = self.dt;
             // On the components as one array: the loop then vectorises with whole
@@ -392,32 +435,89 @@ impl Integrator {
         found
     }
 
-    /// Half a velocity kick with the current loads, damped.
+    /// Half a velocity kick with the current loads, damped. Returns, over the
+    /// tile's free elements, the energy the damping took out and `dt/4 sum f .
+    /// (v_after - v_before)` (J); both 0 without damping.
     #[inline(always)]
-    fn kick(&self, p: &mut Part, r: Range<usize>) {
+    fn kick(&self, p: &mut Part, r: Range<usize>, imposed: &[Imposed]) -> (f64, f64) {
+        if self.damping == Damping::None {
+            // Componentwise, on the components as one array: the loop then
+            // vectorises with whole vector loads, not gathers of every third number.
+            let (v, w) = (&mut p.v[r.clone()], &mut p.w[r.clone()]);
+            kick_flat(v, &p.f[r.clone()], &p.kv[r.clone()], |f, _| f);
+            kick_flat(w, &p.t[r.clone()], &p.kw[r], |f, _| f);
+            return (0.0, 0.0);
+        }
+        // The share of elements whose velocity is imposed, formed before the kick
+        // from the same operations, is taken out again.
+        let mut imposed_share = [0.0; 2];
+        let mut leave_out = |(vb, d): (Vector3<f64>, f64), v: Vector3<f64>, f: Vector3<f64>| {
+            imposed_share[0] += d;
+            imposed_share[1] += f.dot(&(vb - v));
+        };
+        for m in imposed {
+            let k = m.element - p.first;
+            if m.velocity.is_some() {
+                let kicked = self.damped_kick(p.v[k], p.f[k], p.kv[k][0], p.m[k]);
+                leave_out(kicked, p.v[k], p.f[k]);
+            }
+            if m.angular_velocity.is_some() {
+                let kicked = self.damped_kick(p.w[k], p.t[k], p.kw[k][0], p.inertia[k]);
+                leave_out(kicked, p.w[k], p.t[k]);
+            }
+        }
         let (v, w) = (&mut p.v[r.clone()], &mut p.w[r.clone()]);
         let (f, t) = (&p.f[r.clone()], &p.t[r.clone()]);
         let (kv, kw) = (&p.kv[r.clone()], &p.kw[r.clone()]);
-        match self.damping {
-            // Componentwise, so on the components as one array: the loop then
-            // vectorises with whole vector loads, not gathers of every third number.
-            Damping::None => {
-                kick_flat(v, f, kv, |f, _| f);
-                kick_flat(w, t, kw, |f, _| f);
-            }
+        let taken = match self.damping {
             Damping::LocalNonViscous { coefficient } => {
                 let local = |f: f64, v: f64| f - coefficient * f.abs() * sign(v);
-                kick_flat(v, f, kv, local);
-                kick_flat(w, t, kw, local);
+                let (a, b) = (
+                    kick_flat_dissipating(v, f, kv, local),
+                    kick_flat_dissipating(w, t, kw, local),
+                );
+                [a[0] + b[0], a[1] + b[1]]
             }
-            Damping::Viscous { .. } => {
+            _ => {
                 let (m, inertia) = (&p.m[r.clone()], &p.inertia[r]);
+                let mut taken = [0.0; 2];
                 for k in 0..v.len() {
-                    let fd = damped(self.damping, f[k], v[k], m[k]);
-                    let td = damped(self.damping, t[k], w[k], inertia[k]);
-                    v[k] += fd * kv[k][0];
-                    w[k] += td * kw[k][0];
+                    let (vb, dv) = self.damped_kick(v[k], f[k], kv[k][0], m[k]);
+                    let (wb, dw) = self.damped_kick(w[k], t[k], kw[k][0], inertia[k]);
+                    taken[0] += dv + dw;
+                    taken[1] += f[k].dot(&(vb - v[k])) + t[k].dot(&(wb - w[k]));
+                    (v[k], w[k]) = (vb, wb);
                 }
+                taken
+            }
+        };
+        let q = 0.25 * self.dt;
+        (
+            (taken[0] - imposed_share[0]) * q,
+            (taken[1] - imposed_share[1]) * q,
+        )
+    }
+
+    /// One element's damped half kick: the new velocity, and the damping's share of
+    /// the kick in units of `4 / dt` J (`(f - f_damped) . (v_before + v_after)`).
+    #[inline(always)]
+    fn damped_kick(
+        &self,
+        v: Vector3<f64>,
+        f: Vector3<f64>,
+        k: f64,
+        inertia: f64,
+    ) -> (Vector3<f64>, f64) {
+        match self.damping {
+            Damping::LocalNonViscous { coefficient } => {
+                let fd = Vector3::from_fn(|c, _| f[c] - coefficient * f[c].abs() * sign(v[c]));
+                let vb = Vector3::from_fn(|c, _| v[c] + fd[c] * k);
+                (vb, (0..3).map(|c| (f[c] - fd[c]) * (v[c] + vb[c])).sum())
+            }
+            _ => {
+                let fd = damped(self.damping, f, v, inertia);
+                let vb = v + fd * k;
+                (vb, (f - fd).dot(&(v + vb)))
             }
         }
     }
@@ -581,6 +681,10 @@ struct Found {
     energy: (f64, f64),
     /// The first element of largest `|v|^2`, and that value.
     fastest: (usize, f64),
+    /// Energy taken by damping in the closing and in the opening kicks (J).
+    dissipated: [f64; 2],
+    /// [`Integrator::kick_gap`]'s shares of the closing and the opening kicks.
+    kicked: [f64; 2],
 }
 
 /// Per element, `(dt/2) / m` and `(dt/2) / I`, each three times (one per
@@ -644,6 +748,28 @@ fn kick_flat(
     for ((v, f), k) in v.iter_mut().zip(f).zip(k) {
         *v += damped(*f, *v) * k;
     }
+}
+
+/// [`kick_flat`] that also returns `sum (f - damped) (v_before + v_after)` and
+/// `sum f (v_after - v_before)` over the components.
+#[inline(always)]
+fn kick_flat_dissipating(
+    v: &mut [Vector3<f64>],
+    f: &[Vector3<f64>],
+    k: &[[f64; 3]],
+    damped: impl Fn(f64, f64) -> f64,
+) -> [f64; 2] {
+    let v: &mut [f64] = bytemuck::cast_slice_mut(v);
+    let (f, k): (&[f64], &[f64]) = (bytemuck::cast_slice(f), bytemuck::cast_slice(k));
+    let (mut taken, mut kicked) = (0.0, 0.0);
+    for ((v, f), k) in v.iter_mut().zip(f).zip(k) {
+        let fd = damped(*f, *v);
+        let vb = *v + fd * k;
+        taken += (f - fd) * (*v + vb);
+        kicked += f * (vb - *v);
+        *v = vb;
+    }
+    [taken, kicked]
 }
 
 /// One parallel part of the state: elements `first..first + len`, disjoint slices.

@@ -17,7 +17,7 @@ pub struct BondStiffness {
     pub j: u32,
     /// `E S / l` (N/m).
     pub axial: f64,
-    /// `E I / l` (N m).
+    /// `2 E I / l` (N m), as `dem_bonds::BeamStiffness::bending`.
     pub bending: f64,
     /// `G I_o / l` (N m).
     pub torsion: f64,
@@ -56,7 +56,8 @@ pub fn stable_time_step(
     for b in bonds {
         let (i, j) = (b.i as usize, b.j as usize);
         let (m1, m2, i1, i2) = (mass[i], mass[j], inertia[i], inertia[j]);
-        let (ka, kb, kt, l) = (b.axial, b.bending, b.torsion, b.length);
+        // `E I / l`: the bound below is written with it.
+        let (ka, kb, kt, l) = (b.axial, 0.5 * b.bending, b.torsion, b.length);
         let diag = |m: f64, r: f64| {
             (ka / m).max(kt / r).max(sym2_max(
                 12.0 * kb / (l * l * m),

@@ -31,7 +31,7 @@ fn exact_critical_two_elements() -> (f64, f64) {
     };
     let loads = |el: &Elements, field: &mut common::BeamField| {
         let (mut f, mut t) = (vec![Vector3::zeros(); 2], vec![Vector3::zeros(); 2]);
-        field.loads(0.0, el, &mut f, &mut t).unwrap();
+        field.loads(0, 0.0, el, &mut f, &mut t).unwrap();
         let mut g = [0.0; 12];
         for e in 0..2 {
             for a in 0..3 {

@@ -10,6 +10,7 @@ struct NoLoad;
 impl ForceField for NoLoad {
     fn loads(
         &mut self,
+        _step: u64,
         _time: f64,
         _: &Elements,
         f: &mut [Vector3<f64>],
@@ -29,6 +30,7 @@ struct Springs {
 impl ForceField for Springs {
     fn loads(
         &mut self,
+        _step: u64,
         _time: f64,
         el: &Elements,
         f: &mut [Vector3<f64>],
@@ -244,6 +246,7 @@ fn a_non_finite_load_stops_with_a_diagnostic() {
     impl ForceField for Bad {
         fn loads(
             &mut self,
+            _step: u64,
             _time: f64,
             el: &Elements,
             f: &mut [Vector3<f64>],

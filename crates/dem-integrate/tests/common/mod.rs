@@ -15,6 +15,7 @@ pub struct BeamField {
 impl ForceField for BeamField {
     fn loads(
         &mut self,
+        _step: u64,
         _time: f64,
         el: &Elements,
         force: &mut [Vector3<f64>],
@@ -86,7 +87,7 @@ impl BeamField {
                     i,
                     j,
                     axial: s.young * s.area() / l,
-                    bending: s.young * s.inertia() / l,
+                    bending: 2.0 * s.young * s.inertia() / l,
                     torsion: s.shear_modulus() * s.polar_inertia() / l,
                     length: l,
                 }

@@ -17,17 +17,24 @@ pub const FORMAT_VERSION: u64 = 1;
 /// A domain as stored: elements, bonds and what they were asked to be.
 #[derive(Clone, Debug)]
 pub struct DomainData {
+    /// The domain the sample fills.
     pub domain: Domain,
+    /// Element centres (m).
     pub positions: Vec<Vector3<f64>>,
+    /// Element radii (m).
     pub radii: Vec<f64>,
+    /// Whether each element is within one mean diameter of the domain surface.
     pub boundary: Vec<bool>,
+    /// Bonded pairs and their rest lengths.
     pub bonds: Bonds,
+    /// What the sample was asked to be (volume fraction, coordination): the checks' targets.
     pub targets: Targets,
     /// The seed, when the domain was generated.
     pub seed: Option<u64>,
 }
 
 impl DomainData {
+    /// The record of a packing and its bonds.
     pub fn from_packing(p: &Packing, bonds: Bonds, coordination: f64) -> Self {
         DomainData {
             domain: p.params.domain,

@@ -13,11 +13,17 @@ use hdf5_pure::{AttrValue, DatasetBuilder, FileBuilder, GroupBuilder};
 /// A scalar or small array attribute.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Attr {
+    /// A float.
     F64(f64),
+    /// An array of floats.
     F64s(Vec<f64>),
+    /// A signed integer.
     I64(i64),
+    /// An unsigned integer.
     U64(u64),
+    /// A flag (stored as a `u8`, as h5py writes numpy bools).
     Bool(bool),
+    /// A string (variable length: h5py reads a `str`).
     Str(String),
 }
 
@@ -70,10 +76,15 @@ impl Attr {
 /// Dataset contents.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Data {
+    /// Floats.
     F64(Vec<f64>),
+    /// Unsigned 64-bit integers.
     U64(Vec<u64>),
+    /// Unsigned 32-bit integers.
     U32(Vec<u32>),
+    /// Bytes (flags).
     U8(Vec<u8>),
+    /// Strings.
     Strings(Vec<String>),
 }
 
@@ -116,6 +127,7 @@ pub struct H5Writer {
 }
 
 impl H5Writer {
+    /// An empty file.
     pub fn new() -> Self {
         Self::default()
     }
@@ -365,18 +377,21 @@ impl H5Reader {
         Ok(s.into_iter().map(|d| d as usize).collect())
     }
 
+    /// A float dataset, flattened.
     pub fn f64s(&self, path: &str) -> Result<Vec<f64>, H5Error> {
         self.dataset(path)?
             .read_f64()
             .map_err(|e| self.err(&format!("reading /{path}"), e))
     }
 
+    /// A `u32` dataset, flattened.
     pub fn u32s(&self, path: &str) -> Result<Vec<u32>, H5Error> {
         self.dataset(path)?
             .read_u32()
             .map_err(|e| self.err(&format!("reading /{path}"), e))
     }
 
+    /// A `u64` dataset, flattened.
     pub fn u64s(&self, path: &str) -> Result<Vec<u64>, H5Error> {
         self.dataset(path)?
             .read_u64()
@@ -420,6 +435,7 @@ impl H5Reader {
         self.file.dataset(path).is_ok() || self.file.group(path).is_ok()
     }
 
+    /// A `u8` dataset, flattened.
     pub fn u8s(&self, path: &str) -> Result<Vec<u8>, H5Error> {
         self.dataset(path)?
             .read_u8()

@@ -1,0 +1,162 @@
+//! A scene's plan mapped onto `dem-sim`: the sample, the setup, the simulation;
+//! the library's errors given the scene's file, line and key.
+
+use dem_sim::{
+    Condition, Loading, PressureSchedule, Sample, SimError, Simulation, Solver, TimeStep,
+    VirialSettings,
+};
+use nalgebra::Vector3;
+
+use crate::error::CliError;
+use crate::scene::{DomainSource, End, Plan, Selector};
+
+/// Builds the initial sample the plan describes.
+pub fn build_sample(plan: &Plan) -> Result<Sample, CliError> {
+    match &plan.domain {
+        DomainSource::Packing {
+            params,
+            bonds,
+            resolved,
+        } => Sample::pack(params, bonds).map_err(|e| match e {
+            dem_sim::SampleError::Packing(g) => resolved.explain(g),
+            other => CliError::Failure(format!("the packing: {other}")),
+        }),
+        DomainSource::File(path) => {
+            let d = dem_io::read_domain(path)
+                .map_err(|e| CliError::Input(format!("domain.file: {e}")))?;
+            let s = Sample::new(
+                d.positions,
+                d.radii,
+                d.boundary,
+                d.bonds.pairs,
+                d.bonds.rest_length,
+            )
+            .map_err(|e| CliError::Input(format!("domain.file {}: {e}", path.display())))?;
+            Ok(match d.seed {
+                Some(seed) => s.with_seed(seed),
+                None => s,
+            })
+        }
+        DomainSource::Explicit {
+            positions,
+            radii,
+            pairs,
+        } => Sample::listed(
+            positions.iter().map(|p| Vector3::from(*p)).collect(),
+            radii.clone(),
+            pairs.clone(),
+        )
+        .map_err(|e| CliError::Input(format!("{}: `domain`: {e}", plan.path.display()))),
+    }
+}
+
+/// The library's selector of a scene's.
+fn selector(s: &Selector) -> dem_sim::Selector {
+    match s {
+        Selector::Ids(ids) => dem_sim::Selector::Ids(ids.clone()),
+        Selector::Boundary => dem_sim::Selector::Boundary,
+        Selector::All => dem_sim::Selector::All,
+        Selector::HalfSpace(h) => dem_sim::Selector::HalfSpace {
+            point: h.point.into(),
+            normal: h.normal.into(),
+        },
+        Selector::Box(b) => dem_sim::Selector::Box {
+            min: b.min.into(),
+            max: b.max.into(),
+        },
+        Selector::Shell(sh) => dem_sim::Selector::Shell {
+            center: sh.center.into(),
+            inner: sh.inner,
+            outer: sh.outer,
+        },
+    }
+}
+
+/// The shape correction of the virial stage and where it came from, for a sample
+/// of `n` elements.
+pub fn shape_correction(plan: &Plan, n: usize) -> Option<(f64, String)> {
+    let v = plan.virial.as_ref()?;
+    Some(match &v.shape_correction {
+        Some((c, o)) => (*c, o.to_string()),
+        None => crate::calibration::shape_correction_for(n),
+    })
+}
+
+/// The setup of a plan, for a sample of `n` elements.
+pub fn setup(plan: &Plan, n: usize) -> Result<dem_sim::Setup, CliError> {
+    let s = &plan.solver;
+    let time_step = match s.time_step {
+        crate::scene::TimeStep::Safety(f) => TimeStep::Safety(f),
+        crate::scene::TimeStep::Given(dt) if s.force_dt => TimeStep::Forced(dt),
+        crate::scene::TimeStep::Given(dt) => TimeStep::Given(dt),
+    };
+    let pressure = match &plan.pressure {
+        None => None,
+        Some(p) => Some(
+            PressureSchedule::new(p.points.clone())
+                .map_err(|e| CliError::Input(format!("{}: `loading.pressure`: {e}", p.origin)))?,
+        ),
+    };
+    let mut setup = dem_sim::Setup::new(plan.material);
+    setup.loading = Loading {
+        pressure,
+        conditions: plan
+            .conditions
+            .iter()
+            .map(|c| Condition {
+                elements: selector(&c.selector),
+                kind: c.kind,
+            })
+            .collect(),
+        initial: Vec::new(),
+    };
+    setup.solver = Solver {
+        time_step,
+        rotation: s.rotation,
+        measure: s.measure,
+        damping: s.damping,
+    };
+    setup.virial = plan.virial.as_ref().map(|v| VirialSettings {
+        volume: v.volume,
+        shape_correction: shape_correction(plan, n).map_or(1.0, |c| c.0),
+    });
+    Ok(setup)
+}
+
+/// Builds the simulation of `plan` on `sample` (at rest, in its initial state).
+pub fn build_run(plan: &Plan, sample: Sample) -> Result<Simulation, CliError> {
+    let setup = setup(plan, sample.len())?;
+    let origin = &plan.solver.time_step_origin;
+    Simulation::new(sample, setup).map_err(|e| match e {
+        SimError::TimeStep(t) => CliError::Input(format!(
+            "{origin}: `solver.dt`: {t} (`solver.force_dt = true`)"
+        )),
+        SimError::NoStableTimeStep => CliError::Input(format!("{origin}: {e}: give `solver.dt`")),
+        SimError::Selection { index, message, .. } => {
+            let c = &plan.conditions[index];
+            let sep = if message.starts_with("selects") {
+                " "
+            } else {
+                ": "
+            };
+            CliError::Input(format!("{}: `{}.elements`{sep}{message}", c.origin, c.key))
+        }
+        SimError::Surface(m) => CliError::Input(format!(
+            "{}: `loading.pressure` needs a closed outer surface through the element centres: {m}",
+            plan.pressure
+                .as_ref()
+                .map_or(String::new(), |p| p.origin.to_string())
+        )),
+        SimError::Bonds(b) => CliError::Input(format!("the sample's bonds: {b}")),
+        SimError::Parameter(p) => CliError::Input(format!("{}: {p}", plan.path.display())),
+        other => CliError::Failure(format!("initial loads: {other}")),
+    })
+}
+
+/// The run's step count at time step `dt`.
+pub fn total_steps(plan: &Plan, dt: f64) -> u64 {
+    match plan.solver.end {
+        End::Steps(k) => k,
+        End::Duration(d) => (d / dt).ceil().max(1.0) as u64,
+    }
+}

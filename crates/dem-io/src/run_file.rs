@@ -1,0 +1,798 @@
+//! The run file (layout: docs/output.md, "Run files"), written by any driver of
+//! `dem-sim` through [`RunFile`], an [`Observer`] of its run loop.
+//!
+//! Written as the run goes: the header (scene, code version, seed, the initial
+//! sample and bonds) first, atomically; then every frame and checkpoint is a
+//! commit, and series rows are committed with them and at least once every
+//! [`FLUSH`], so a run killed at any moment leaves a file that opens, with
+//! everything committed before the kill.
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use dem_bonds::BeamSection;
+use dem_sim::{Checkpoint, Damping, Observation, Observer, Sample, Simulation, StageState};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+
+use crate::IoError;
+use crate::h5::{Attr, Data, H5Editor, H5Error, H5Reader, H5Writer};
+
+/// Value of the root attribute `format` of a run file.
+pub const FORMAT: &str = "dem-run";
+/// 2: checkpoints hold the loads, the energy accumulators and, with stages, the
+/// bond sections and the stages' state.
+pub const FORMAT_VERSION: u64 = 2;
+
+/// Longest wall time between two commits of series rows.
+pub const FLUSH: Duration = Duration::from_secs(1);
+
+/// Per-element fields a frame can hold.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FrameField {
+    /// Element centres (m).
+    Position,
+    /// Orientations (unit quaternions w, x, y, z).
+    Orientation,
+    /// Velocities (m/s).
+    Velocity,
+    /// Angular velocities, world frame (rad/s).
+    AngularVelocity,
+    /// Net forces (N).
+    Force,
+    /// Net torques (N m).
+    Torque,
+    /// Virial stress (needs the virial stage), in VTK's order of a symmetric
+    /// tensor: xx, yy, zz, xy, yz, xz (what ParaView reads as such).
+    Stress,
+    /// Virial pressure `-tr(sigma)/3` (needs the virial stage).
+    Pressure,
+}
+
+impl FrameField {
+    /// Every field, in file order.
+    pub const ALL: [FrameField; 8] = [
+        FrameField::Position,
+        FrameField::Orientation,
+        FrameField::Velocity,
+        FrameField::AngularVelocity,
+        FrameField::Force,
+        FrameField::Torque,
+        FrameField::Stress,
+        FrameField::Pressure,
+    ];
+
+    /// The dataset name, also the scene's.
+    pub fn name(self) -> &'static str {
+        match self {
+            FrameField::Position => "position",
+            FrameField::Orientation => "orientation",
+            FrameField::Velocity => "velocity",
+            FrameField::AngularVelocity => "angular_velocity",
+            FrameField::Force => "force",
+            FrameField::Torque => "torque",
+            FrameField::Stress => "stress",
+            FrameField::Pressure => "pressure",
+        }
+    }
+
+    /// The field of this name.
+    pub fn named(name: &str) -> Option<FrameField> {
+        FrameField::ALL.iter().copied().find(|f| f.name() == name)
+    }
+
+    /// Whether the field comes from the virial stage.
+    pub fn needs_virial(self) -> bool {
+        matches!(self, FrameField::Stress | FrameField::Pressure)
+    }
+
+    /// The units attribute of the field's dataset.
+    pub fn units(self) -> &'static str {
+        match self {
+            FrameField::Position => "m",
+            FrameField::Orientation => "1 (unit quaternion w, x, y, z)",
+            FrameField::Velocity => "m/s",
+            FrameField::AngularVelocity => "rad/s",
+            FrameField::Force => "N",
+            FrameField::Torque => "N m",
+            FrameField::Stress => "Pa (xx, yy, zz, xy, yz, xz: VTK's symmetric tensor order)",
+            FrameField::Pressure => "Pa (positive in compression)",
+        }
+    }
+
+    /// Components per element.
+    pub fn width(self) -> usize {
+        match self {
+            FrameField::Orientation => 4,
+            FrameField::Stress => 6,
+            FrameField::Pressure => 1,
+            _ => 3,
+        }
+    }
+}
+
+/// What a run file records besides the simulation: the scene it was run from and
+/// what to write.
+#[derive(Clone, Debug, Default)]
+pub struct RunHeader {
+    /// The scene's text and file name, when run from a scene.
+    pub scene: Option<(String, String)>,
+    /// The run's total step count, when known.
+    pub total_steps: Option<u64>,
+    /// The per-element fields of each frame.
+    pub fields: Vec<FrameField>,
+}
+
+/// The series columns of a run (name, units), in file order.
+fn columns(sim_has: [bool; 4]) -> Vec<(&'static str, &'static str)> {
+    let [pressure, loads, damping, virial] = sim_has;
+    let mut c = vec![
+        ("time", "s"),
+        ("kinetic_energy", "J"),
+        ("elastic_energy", "J (the beams)"),
+    ];
+    if pressure {
+        c.push(("pressure_work", "J (-integral P dV)"));
+    }
+    if loads {
+        c.push((
+            "load_work",
+            "J (applied forces and torques, imposed motions)",
+        ));
+    }
+    if damping {
+        c.push(("dissipated_energy", "J (damping)"));
+    }
+    c.push((
+        "energy_balance",
+        "1 ((kinetic + elastic - work + dissipated - initial) / energy put in)",
+    ));
+    if pressure {
+        c.extend([
+            ("pressure", "Pa"),
+            ("volume", "m^3"),
+            ("volume_change", "1 ((V - V0) / V0)"),
+        ]);
+    }
+    if virial {
+        c.extend([
+            (
+                "specimen_pressure",
+                "Pa (mean virial pressure of all elements)",
+            ),
+            (
+                "boundary_pressure",
+                "Pa (mean virial pressure of boundary elements)",
+            ),
+        ]);
+    }
+    c
+}
+
+/// A column's value in a row.
+fn value(name: &str, r: &Observation) -> f64 {
+    let e = &r.energies;
+    let p = r.pressure;
+    let v = r.virial;
+    match name {
+        "time" => r.time,
+        "kinetic_energy" => e.kinetic,
+        "elastic_energy" => e.elastic,
+        "pressure_work" => e.pressure_work,
+        "load_work" => e.load_work,
+        "dissipated_energy" => e.dissipated,
+        "energy_balance" => e.relative_imbalance(),
+        "pressure" => p.map_or(f64::NAN, |p| p.pressure),
+        "volume" => p.map_or(f64::NAN, |p| p.volume),
+        "volume_change" => p.map_or(f64::NAN, |p| p.volume_change),
+        "specimen_pressure" => v.map_or(f64::NAN, |v| v.0),
+        "boundary_pressure" => v.map_or(f64::NAN, |v| v.1),
+        _ => unreachable!("a column of `columns`"),
+    }
+}
+
+fn has(sim: &Simulation) -> [bool; 4] {
+    [
+        sim.pressure_surface().is_some(),
+        !sim.setup().loading.conditions.is_empty(),
+        sim.setup().solver.damping != Damping::None,
+        sim.virial_params().is_some(),
+    ]
+}
+
+/// An open run file.
+pub struct RunFile {
+    editor: H5Editor,
+    path: PathBuf,
+    fields: Vec<FrameField>,
+    columns: Vec<(&'static str, &'static str)>,
+    /// Series rows not yet staged: they go in at the next commit, one append per
+    /// column.
+    rows: Vec<Observation>,
+    last_commit: Instant,
+    /// `(step, time)` of every frame in the file.
+    frames: Vec<(u64, f64)>,
+}
+
+pub(crate) fn flat3(v: &[Vector3<f64>]) -> Data {
+    Data::F64(v.iter().flat_map(|p| [p.x, p.y, p.z]).collect())
+}
+
+fn flat4(q: &[UnitQuaternion<f64>]) -> Data {
+    Data::F64(q.iter().flat_map(|q| [q.w, q.i, q.j, q.k]).collect())
+}
+
+fn units(u: &str) -> Vec<(&'static str, Attr)> {
+    vec![("units", Attr::from(u))]
+}
+
+fn fail(path: &Path, e: impl std::fmt::Display) -> IoError {
+    IoError::Write(format!("cannot write {}: {e}", path.display()))
+}
+
+fn header(w: &mut H5Writer, h: &RunHeader, sim: &Simulation) {
+    let it = sim.integrator();
+    w.attr("", "format", FORMAT)
+        .attr("", "format_version", FORMAT_VERSION)
+        .attr("", "code", "dem")
+        .attr("", "code_version", env!("CARGO_PKG_VERSION"))
+        .attr("", "units", "SI (m, kg, s, N, Pa)")
+        .attr("", "dt", sim.dt())
+        .attr("", "forced_time_step", sim.forced())
+        .attr(
+            "",
+            "fields",
+            h.fields
+                .iter()
+                .map(|f| f.name())
+                .collect::<Vec<_>>()
+                .join(","),
+        )
+        .attr("", "rotation", format!("{:?}", it.rotation))
+        .attr("", "measure", format!("{:?}", sim.bonds().measure))
+        .attr("", "damping", format!("{:?}", it.damping))
+        .attr("", "stages", sim.stage_names().join(","));
+    if let Some((text, file)) = &h.scene {
+        w.attr("", "scene", text.as_str())
+            .attr("", "scene_file", file.as_str());
+    }
+    if let Some(t) = h.total_steps {
+        w.attr("", "total_steps", t);
+    }
+    if let Some(st) = sim.stable_time_step() {
+        w.attr("", "stable_dt", st.critical);
+    }
+    if let Some(seed) = sim.sample().seed() {
+        w.attr("", "seed", seed);
+    }
+    if let Some(v) = sim.virial_params() {
+        w.attr("", "virial_volume", v.volume.name())
+            .attr("", "shape_correction", v.shape_correction)
+            .attr("", "n_mean", v.n_mean);
+    }
+}
+
+impl RunFile {
+    /// Writes the header of a new run file at `path` (replacing any file there),
+    /// then opens it for the run.
+    pub fn create(path: &Path, h: &RunHeader, sim: &Simulation) -> Result<Self, IoError> {
+        let mut w = H5Writer::new();
+        header(&mut w, h, sim);
+        let s = sim.sample();
+        let n = s.len();
+        w.dataset(
+            "elements",
+            "position",
+            flat3(s.positions()),
+            &[n, 3],
+            units("m"),
+        );
+        w.dataset(
+            "elements",
+            "radius",
+            Data::F64(s.radii().to_vec()),
+            &[n],
+            units("m"),
+        );
+        // For the XDMF sidecar's point topology.
+        w.dataset(
+            "elements",
+            "id",
+            Data::U32((0..n as u32).collect()),
+            &[n],
+            vec![],
+        );
+        w.dataset(
+            "elements",
+            "boundary",
+            Data::U8(s.boundary().iter().map(|&b| b as u8).collect()),
+            &[n],
+            vec![],
+        );
+        w.dataset(
+            "elements",
+            "mass",
+            Data::F64(sim.elements().mass.clone()),
+            &[n],
+            units("kg"),
+        );
+        let nb = s.bonds();
+        w.dataset(
+            "bonds",
+            "pairs",
+            Data::U32(s.pairs().iter().flatten().copied().collect()),
+            &[nb, 2],
+            vec![],
+        );
+        w.dataset(
+            "bonds",
+            "rest_length",
+            Data::F64(s.rest_length().to_vec()),
+            &[nb],
+            units("m"),
+        );
+        if let Some((surface, volume0)) = sim.pressure_surface() {
+            let t = &surface.triangles;
+            w.dataset(
+                "surface",
+                "triangles",
+                Data::U32(t.iter().flatten().copied().collect()),
+                &[t.len(), 3],
+                vec![(
+                    "description",
+                    Attr::from("element ids, counter-clockwise seen from outside"),
+                )],
+            );
+            w.attr("surface", "volume0", volume0);
+        }
+        let columns = columns(has(sim));
+        w.series("series", "step", Data::U64(vec![]), vec![]);
+        for (name, u) in &columns {
+            w.series("series", name, Data::F64(vec![]), units(u));
+        }
+        w.attr(
+            "frames",
+            "description",
+            "one group per frame, named by its step",
+        );
+        w.write(path).map_err(|e| fail(path, e))?;
+        let editor = H5Editor::open(path).map_err(|e| fail(path, e))?;
+        Ok(RunFile {
+            editor,
+            path: path.to_path_buf(),
+            fields: h.fields.clone(),
+            columns,
+            rows: Vec::new(),
+            last_commit: Instant::now(),
+            frames: Vec::new(),
+        })
+    }
+
+    /// Where the file is.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// `(step, time)` of every frame in the file, in order.
+    pub fn frames(&self) -> &[(u64, f64)] {
+        &self.frames
+    }
+
+    /// The fields of each frame.
+    pub fn fields(&self) -> &[FrameField] {
+        &self.fields
+    }
+
+    fn stage_rows(&mut self) -> Result<(), IoError> {
+        if self.rows.is_empty() {
+            return Ok(());
+        }
+        let e = &self.editor;
+        let f = |err| fail(&self.path, err);
+        e.append(
+            "series/step",
+            &Data::U64(self.rows.iter().map(|r| r.step).collect()),
+        )
+        .map_err(f)?;
+        for (name, _) in &self.columns {
+            let col = Data::F64(self.rows.iter().map(|r| value(name, r)).collect());
+            e.append(&format!("series/{name}"), &col).map_err(f)?;
+        }
+        self.rows.clear();
+        Ok(())
+    }
+
+    /// Stages a frame of the requested fields.
+    fn write_frame(&mut self, sim: &mut Simulation) -> Result<(), IoError> {
+        let (step, time) = (sim.step(), sim.time());
+        let g = format!("frames/{step:010}");
+        let path = self.path.clone();
+        let f = |err| fail(&path, err);
+        self.editor.group(&g).map_err(f)?;
+        self.editor.attr(&g, "step", step).map_err(f)?;
+        self.editor.attr(&g, "time", time).map_err(f)?;
+        let n = sim.elements().len();
+        for field in self.fields.clone() {
+            let data = match field {
+                FrameField::Stress | FrameField::Pressure => {
+                    let v = sim
+                        .virial()
+                        .map_err(|e| IoError::Write(e.to_string()))?
+                        .ok_or_else(|| {
+                            IoError::Input(format!(
+                                "the frame field \"{}\" needs the virial stage",
+                                field.name()
+                            ))
+                        })?;
+                    if field == FrameField::Stress {
+                        // Voigt (xx, yy, zz, yz, xz, xy) to VTK (xx, yy, zz, xy, yz, xz).
+                        Data::F64(
+                            v.stress
+                                .iter()
+                                .flat_map(|s| [s[0], s[1], s[2], s[5], s[3], s[4]])
+                                .collect(),
+                        )
+                    } else {
+                        Data::F64(v.pressure.clone())
+                    }
+                }
+                other => {
+                    let el = sim.elements();
+                    match other {
+                        FrameField::Position => flat3(&el.position),
+                        FrameField::Orientation => flat4(&el.orientation),
+                        FrameField::Velocity => flat3(&el.velocity),
+                        FrameField::AngularVelocity => flat3(&el.angular_velocity),
+                        FrameField::Force => flat3(&el.force),
+                        _ => flat3(&el.torque),
+                    }
+                }
+            };
+            let shape = if field.width() == 1 {
+                vec![n]
+            } else {
+                vec![n, field.width()]
+            };
+            self.editor
+                .dataset(
+                    &format!("{g}/{}", field.name()),
+                    data,
+                    &shape,
+                    units(field.units()),
+                )
+                .map_err(f)?;
+        }
+        self.frames.push((step, time));
+        Ok(())
+    }
+
+    /// Stages the restart state, replacing the previous one.
+    fn write_checkpoint(&self, ck: &Checkpoint, time: f64) -> Result<(), IoError> {
+        let f = |err| fail(&self.path, err);
+        let e = &self.editor;
+        if e.exists("checkpoint") {
+            e.delete("checkpoint").map_err(f)?;
+        }
+        e.group("checkpoint").map_err(f)?;
+        e.attr("checkpoint", "step", ck.step).map_err(f)?;
+        e.attr("checkpoint", "time", time).map_err(f)?;
+        e.attr("checkpoint", "energy", Attr::F64s(ck.energy.to_vec()))
+            .map_err(f)?;
+        let n = ck.position.len();
+        for (name, data, u) in [
+            ("position", &ck.position, "m"),
+            ("velocity", &ck.velocity, "m/s"),
+            ("angular_velocity", &ck.angular_velocity, "rad/s"),
+            ("force", &ck.force, "N"),
+            ("torque", &ck.torque, "N m"),
+        ] {
+            e.dataset(
+                &format!("checkpoint/{name}"),
+                flat3(data),
+                &[n, 3],
+                units(u),
+            )
+            .map_err(f)?;
+        }
+        e.dataset(
+            "checkpoint/orientation",
+            flat4(&ck.orientation),
+            &[n, 4],
+            units("1"),
+        )
+        .map_err(f)?;
+        if let Some(s) = &ck.sections {
+            let nb = s.len();
+            e.group("checkpoint/bonds").map_err(f)?;
+            for (name, get, u) in [
+                (
+                    "rest_length",
+                    (|s: &BeamSection| s.rest_length) as fn(&BeamSection) -> f64,
+                    "m",
+                ),
+                ("radius", |s| s.radius, "m"),
+                ("young", |s| s.young, "Pa"),
+                ("poisson", |s| s.poisson, "1"),
+            ] {
+                e.dataset(
+                    &format!("checkpoint/bonds/{name}"),
+                    Data::F64(s.iter().map(get).collect()),
+                    &[nb],
+                    units(u),
+                )
+                .map_err(f)?;
+            }
+        }
+        let names: Vec<&str> = ck.stages.iter().map(|(n, _)| n.as_str()).collect();
+        e.attr("checkpoint", "stages", names.join(",")).map_err(f)?;
+        if !ck.stages.is_empty() {
+            e.group("checkpoint/stages").map_err(f)?;
+        }
+        for (name, state) in &ck.stages {
+            e.group(&format!("checkpoint/stages/{name}")).map_err(f)?;
+            for (array, v) in &state.arrays {
+                e.dataset(
+                    &format!("checkpoint/stages/{name}/{array}"),
+                    Data::F64(v.clone()),
+                    &[v.len()],
+                    vec![],
+                )
+                .map_err(f)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Makes everything staged, and the waiting series rows, durable, atomically.
+    pub fn commit(&mut self) -> Result<(), IoError> {
+        self.stage_rows()?;
+        self.editor.commit().map_err(|e| fail(&self.path, e))?;
+        self.last_commit = Instant::now();
+        Ok(())
+    }
+
+    /// Writes the waiting rows and closes the file.
+    pub fn close(mut self) -> Result<(), IoError> {
+        self.stage_rows()?;
+        let path = self.path.clone();
+        self.editor.close().map_err(|e| fail(&path, e))
+    }
+
+    /// Reopens a run file to continue it: checks that it is a run file of this
+    /// format (and of `scene`, when given: the text it was run with), drops the
+    /// series rows and frames written after its checkpoint, and returns its
+    /// initial sample and the checkpoint.
+    pub fn resume(path: &Path, scene: Option<&str>) -> Result<(Self, Sample, Checkpoint), IoError> {
+        let bad = |m: String| IoError::Input(format!("--resume: {}: {m}", path.display()));
+        let h5 = |e: H5Error| bad(e.0);
+        let r = H5Reader::open(path).map_err(h5)?;
+        let root = r.attrs("").map_err(h5)?;
+        if root.get("format").and_then(|v| v.as_str()) != Some(FORMAT) {
+            return Err(bad(format!("not a dem run file (format = \"{FORMAT}\")")));
+        }
+        let version = root.get("format_version").and_then(|v| v.as_u64());
+        if version != Some(FORMAT_VERSION) {
+            return Err(bad(format!(
+                "written in run file format {} (this dem reads {FORMAT_VERSION} for a resume): start the run again without --resume",
+                version.map_or("?".into(), |v| v.to_string())
+            )));
+        }
+        if let Some(text) = scene
+            && root.get("scene").and_then(|v| v.as_str()) != Some(text)
+        {
+            return Err(bad(
+                "the scene is not the one this file was run with (its text differs from the root attribute `scene`); a resumed run must use the same scene".into(),
+            ));
+        }
+        if !r.exists("checkpoint") {
+            return Err(bad(
+                "no checkpoint yet (the run stopped before its first one): start it again without --resume".into(),
+            ));
+        }
+        let sample = read_sample(&r, &root).map_err(|e| bad(e.to_string()))?;
+        let checkpoint = read_checkpoint(&r).map_err(|e| bad(e.to_string()))?;
+        let step = checkpoint.step;
+        // What was written after the checkpoint is written again by the resumed run.
+        let steps = r.u64s("series/step").map_err(h5)?;
+        let keep = steps.iter().take_while(|&&s| s <= step).count();
+        let mut names: Vec<String> = r.datasets("series").map_err(h5)?;
+        names.retain(|n| n != "step");
+        let known = columns([true; 4]);
+        let columns: Vec<(&'static str, &'static str)> = known
+            .into_iter()
+            .filter(|(n, _)| names.iter().any(|m| m == n))
+            .collect();
+        let mut truncated = Vec::new();
+        if keep < steps.len() {
+            truncated.push(("step", Data::U64(steps[..keep].to_vec()), ""));
+            for &(name, u) in &columns {
+                let v = r.f64s(&format!("series/{name}")).map_err(h5)?;
+                truncated.push((name, Data::F64(v[..keep].to_vec()), u));
+            }
+        }
+        let mut frames = Vec::new();
+        let mut late_frames = Vec::new();
+        for g in r.groups("frames").map_err(h5)? {
+            let Ok(s) = g.parse::<u64>() else { continue };
+            if s > step {
+                late_frames.push(g);
+            } else {
+                let t = r
+                    .attrs(&format!("frames/{g}"))
+                    .map_err(h5)?
+                    .get("time")
+                    .and_then(|v| v.as_f64())
+                    .unwrap_or(f64::NAN);
+                frames.push((s, t));
+            }
+        }
+        frames.sort_by_key(|f| f.0);
+        let fields = root
+            .get("fields")
+            .and_then(|v| v.as_str())
+            .unwrap_or("")
+            .split(',')
+            .filter_map(FrameField::named)
+            .collect();
+        drop(r);
+        let editor = H5Editor::open(path).map_err(h5)?;
+        let f = |e: H5Error| fail(path, e);
+        for g in &late_frames {
+            editor.delete(&format!("frames/{g}")).map_err(f)?;
+        }
+        if !truncated.is_empty() {
+            // Replaced in the same commit: a kill in between keeps the old rows.
+            editor.delete("series").map_err(f)?;
+            editor.group("series").map_err(f)?;
+            for (name, data, u) in truncated {
+                editor
+                    .series(
+                        &format!("series/{name}"),
+                        data,
+                        if u.is_empty() { vec![] } else { units(u) },
+                    )
+                    .map_err(f)?;
+            }
+        }
+        editor.commit().map_err(f)?;
+        Ok((
+            RunFile {
+                editor,
+                path: path.to_path_buf(),
+                fields,
+                columns,
+                rows: Vec::new(),
+                last_commit: Instant::now(),
+                frames,
+            },
+            sample,
+            checkpoint,
+        ))
+    }
+}
+
+fn read3(r: &H5Reader, p: &str) -> Result<Vec<Vector3<f64>>, H5Error> {
+    Ok(r.f64s(p)?
+        .chunks_exact(3)
+        .map(|c| Vector3::new(c[0], c[1], c[2]))
+        .collect())
+}
+
+fn read_sample(
+    r: &H5Reader,
+    root: &std::collections::HashMap<String, hdf5_pure::AttrValue>,
+) -> Result<Sample, IoError> {
+    let h5 = |e: H5Error| IoError::Input(e.0);
+    let pairs = r.u32s("bonds/pairs").map_err(h5)?;
+    let sample = Sample::new(
+        read3(r, "elements/position").map_err(h5)?,
+        r.f64s("elements/radius").map_err(h5)?,
+        r.u8s("elements/boundary")
+            .map_err(h5)?
+            .into_iter()
+            .map(|b| b != 0)
+            .collect(),
+        pairs.chunks_exact(2).map(|c| [c[0], c[1]]).collect(),
+        r.f64s("bonds/rest_length").map_err(h5)?,
+    )
+    .map_err(|e| IoError::Input(format!("its initial sample: {e}")))?;
+    Ok(match root.get("seed").and_then(|v| v.as_u64()) {
+        Some(seed) => sample.with_seed(seed),
+        None => sample,
+    })
+}
+
+fn read_checkpoint(r: &H5Reader) -> Result<Checkpoint, IoError> {
+    let h5 = |e: H5Error| IoError::Input(e.0);
+    let ck = r.attrs("checkpoint").map_err(h5)?;
+    let step = ck
+        .get("step")
+        .and_then(|v| v.as_u64())
+        .ok_or_else(|| IoError::Input("checkpoint without a step".into()))?;
+    let energy: Vec<f64> = ck
+        .get("energy")
+        .and_then(|v| v.to_f64s())
+        .unwrap_or_default();
+    let energy: [f64; 5] = energy
+        .try_into()
+        .map_err(|_| IoError::Input("checkpoint without its 5 energy accumulators".into()))?;
+    let sections = if r.exists("checkpoint/bonds") {
+        let col = |name: &str| r.f64s(&format!("checkpoint/bonds/{name}")).map_err(h5);
+        let (l, rad, e, nu) = (
+            col("rest_length")?,
+            col("radius")?,
+            col("young")?,
+            col("poisson")?,
+        );
+        if [rad.len(), e.len(), nu.len()] != [l.len(); 3] {
+            return Err(IoError::Input(
+                "checkpoint bond arrays of different lengths".into(),
+            ));
+        }
+        Some(
+            (0..l.len())
+                .map(|b| BeamSection {
+                    rest_length: l[b],
+                    radius: rad[b],
+                    young: e[b],
+                    poisson: nu[b],
+                })
+                .collect(),
+        )
+    } else {
+        None
+    };
+    let names = ck.get("stages").and_then(|v| v.as_str()).unwrap_or("");
+    let mut stages = Vec::new();
+    for name in names.split(',').filter(|n| !n.is_empty()) {
+        let g = format!("checkpoint/stages/{name}");
+        let mut state = StageState::default();
+        for array in r.datasets(&g).map_err(h5)? {
+            let v = r.f64s(&format!("{g}/{array}")).map_err(h5)?;
+            state.arrays.push((array, v));
+        }
+        stages.push((name.to_string(), state));
+    }
+    Ok(Checkpoint {
+        step,
+        position: read3(r, "checkpoint/position").map_err(h5)?,
+        velocity: read3(r, "checkpoint/velocity").map_err(h5)?,
+        orientation: r
+            .f64s("checkpoint/orientation")
+            .map_err(h5)?
+            .chunks_exact(4)
+            .map(|c| UnitQuaternion::new_unchecked(Quaternion::new(c[0], c[1], c[2], c[3])))
+            .collect(),
+        angular_velocity: read3(r, "checkpoint/angular_velocity").map_err(h5)?,
+        force: read3(r, "checkpoint/force").map_err(h5)?,
+        torque: read3(r, "checkpoint/torque").map_err(h5)?,
+        energy,
+        sections,
+        stages,
+    })
+}
+
+impl Observer for RunFile {
+    type Error = IoError;
+
+    fn series(&mut self, _sim: &mut Simulation, row: &Observation) -> Result<(), IoError> {
+        self.rows.push(*row);
+        Ok(())
+    }
+
+    fn frame(&mut self, sim: &mut Simulation) -> Result<(), IoError> {
+        self.write_frame(sim)
+    }
+
+    fn checkpoint(&mut self, sim: &mut Simulation) -> Result<(), IoError> {
+        self.write_checkpoint(&sim.checkpoint(), sim.time())
+    }
+
+    /// Commits frames and checkpoints at once, series rows at least every
+    /// [`FLUSH`]: a kill loses at most that much of the series.
+    fn commit(&mut self, _step: u64, durable: bool) -> Result<(), IoError> {
+        if durable || (!self.rows.is_empty() && self.last_commit.elapsed() >= FLUSH) {
+            self.commit()?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,63 @@
+//! The energy balance of a run (docs/model.md, "Energies").
+//!
+//! `kinetic + elastic - work + dissipated` equals the initial `kinetic + elastic`
+//! for exact dynamics. With velocity Verlet and the work summed by the trapezoid
+//! rule, the identity holds exactly for linear loads once the kinetic energy of
+//! the last half kick is taken out ([`Energies::half_kick`]); nonlinear beams and
+//! damping leave a small, bounded imbalance while the run is stable. An unstable run breaks it long before a state overflows, so
+//! the run loop checks it before every output.
+
+/// The energies of a state and the path integrals that led to it (J).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Energies {
+    /// Translational plus rotational kinetic energy.
+    pub kinetic: f64,
+    /// The beams' elastic energy.
+    pub elastic: f64,
+    /// Work of the pressure on the specimen, `-integral P dV` (trapezoid per step).
+    pub pressure_work: f64,
+    /// Work of applied forces and torques and of imposed motions (the reactions
+    /// that hold an imposed velocity), `integral F . v dt` (trapezoid per step).
+    pub load_work: f64,
+    /// Energy taken out by damping.
+    pub dissipated: f64,
+    /// `dt^2/8 sum |F|^2/m + |T|^2/I` over the motions no condition imposes: the
+    /// kinetic energy the state's last half kick gave before the loads moved
+    /// anything. Velocity Verlet balances `kinetic - half_kick` against the
+    /// trapezoidal work exactly for linear loads, so the balance uses it.
+    pub half_kick: f64,
+    /// `kinetic - half_kick + elastic` of the initial state.
+    pub initial: f64,
+    /// The beams' energy at a uniform strain of `1e-9`: below it, energies are
+    /// rounding noise, and the balance is measured against it instead.
+    pub floor: f64,
+}
+
+impl Energies {
+    /// All the work done on the sample.
+    pub fn work(&self) -> f64 {
+        self.pressure_work + self.load_work
+    }
+
+    /// `kinetic - half_kick + elastic - work + dissipated - initial` (J): what the
+    /// integration created or lost.
+    pub fn imbalance(&self) -> f64 {
+        self.kinetic - self.half_kick + self.elastic - self.work() + self.dissipated - self.initial
+    }
+
+    /// The energy the balance is measured against: what went in (`|work| +
+    /// initial`), or what the sample holds when that is larger (a runaway), or
+    /// the noise [`floor`](Self::floor).
+    pub fn scale(&self) -> f64 {
+        (self.work().abs() + self.initial.abs())
+            .max(self.kinetic + self.elastic)
+            .max(self.floor)
+    }
+
+    /// [`imbalance`](Self::imbalance) over [`scale`](Self::scale); 0 while nothing
+    /// went in.
+    pub fn relative_imbalance(&self) -> f64 {
+        let s = self.scale();
+        if s > 0.0 { self.imbalance() / s } else { 0.0 }
+    }
+}

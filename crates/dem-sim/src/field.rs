@@ -1,0 +1,235 @@
+//! The force field a run steps: the beams, then the stages, the pressure on the
+//! outer surface and the applied loads, with the work of each load accumulated
+//! per step.
+
+use dem_bonds::{BeamBonds, Incidence, LoadBuffers};
+use dem_geometry::Surface;
+use dem_integrate::{ConditionKind, Elements, ForceField};
+use nalgebra::Vector3;
+
+use crate::loading::PressureSchedule;
+use crate::stage::{BondsMut, Stage, StageContext};
+
+/// The pressure on the convex hull of the initial centres, and its work.
+pub(crate) struct PressureLoad {
+    pub schedule: PressureSchedule,
+    pub surface: Surface,
+    /// Enclosed volume at the start (m^3).
+    pub volume0: f64,
+    /// Pressure and volume at the last evaluation.
+    pub last: (f64, f64),
+    /// `-integral P dV` (J).
+    pub work: f64,
+}
+
+/// The virial stress, evaluated when an output or a stage asks.
+pub(crate) struct VirialStage {
+    pub params: dem_virial::VirialParams,
+    pub out: dem_virial::Virial,
+    /// The step whose state `out` is, when current.
+    pub at: Option<u64>,
+}
+
+/// An element whose velocity or angular velocity a condition imposes.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Imposed {
+    pub element: u32,
+    pub velocity: bool,
+    pub angular_velocity: bool,
+    /// The loads on it at the last evaluation.
+    pub last: (Vector3<f64>, Vector3<f64>),
+}
+
+pub(crate) struct Field {
+    pub bonds: BeamBonds,
+    pub incidence: Incidence,
+    pub buffers: LoadBuffers,
+    pub pressure: Option<PressureLoad>,
+    /// Force and torque conditions: elements and what each receives.
+    pub applied: Vec<(Vec<u32>, ConditionKind)>,
+    pub imposed: Vec<Imposed>,
+    /// Work of applied loads and imposed motions (J).
+    pub load_work: f64,
+    pub virial: Option<VirialStage>,
+    pub radii: Vec<f64>,
+    pub boundary: Vec<bool>,
+    pub stages: Vec<Box<dyn Stage>>,
+    pub dt: f64,
+    /// The step of the last evaluation.
+    pub evaluated: Option<u64>,
+    /// Whether `buffers.bond_forces` holds the current state's (not after a restore).
+    pub bond_forces_current: bool,
+}
+
+impl Field {
+    /// The virial stress of the state the bond forces are of (Eq. 12).
+    pub fn update_virial(&mut self, step: u64, positions: &[Vector3<f64>]) {
+        let Some(v) = self.virial.as_mut() else {
+            return;
+        };
+        if v.at == Some(step) {
+            return;
+        }
+        let forces = self
+            .buffers
+            .bond_forces
+            .as_deref()
+            .expect("bond forces are kept with the virial stage");
+        dem_virial::compute(
+            &v.params,
+            &self.incidence,
+            &self.bonds.pairs,
+            positions,
+            &self.radii,
+            &|b| forces[b],
+            &mut v.out,
+        );
+        v.at = Some(step);
+    }
+
+    /// Evaluates the beams into scratch arrays so that the bond forces are the
+    /// state's again (after a restore), without touching anything else.
+    pub fn refresh_bond_forces(&mut self, el: &Elements) -> Result<(), String> {
+        if self.bond_forces_current || self.buffers.bond_forces.is_none() {
+            return Ok(());
+        }
+        let (mut f, mut t) = (
+            vec![Vector3::zeros(); el.len()],
+            vec![Vector3::zeros(); el.len()],
+        );
+        self.bonds
+            .element_loads(
+                &self.incidence,
+                &el.position,
+                &el.orientation,
+                &mut self.buffers,
+                &mut f,
+                &mut t,
+            )
+            .map_err(|e| e.to_string())?;
+        self.bond_forces_current = true;
+        Ok(())
+    }
+
+    fn run_stages(
+        &mut self,
+        step: u64,
+        time: f64,
+        el: &Elements,
+        force: &mut [Vector3<f64>],
+        torque: &mut [Vector3<f64>],
+    ) -> Result<(), String> {
+        let wants_virial = self.stages.iter().any(|s| s.needs().virial);
+        if wants_virial {
+            self.update_virial(step, &el.position);
+        }
+        let Field {
+            bonds,
+            buffers,
+            virial,
+            stages,
+            ..
+        } = self;
+        for stage in stages.iter_mut() {
+            let needs = stage.needs();
+            let cx = StageContext {
+                step,
+                time,
+                elements: el,
+                bonds: BondsMut { bonds },
+                bond_forces: (needs.bond_forces || needs.virial)
+                    .then_some(buffers.bond_forces.as_deref())
+                    .flatten(),
+                virial: needs
+                    .virial
+                    .then_some(virial.as_ref().map(|v| &v.out))
+                    .flatten(),
+                force,
+                torque,
+            };
+            stage
+                .apply(cx)
+                .map_err(|m| format!("stage `{}`: {m}", stage.name()))?;
+        }
+        Ok(())
+    }
+}
+
+impl ForceField for Field {
+    fn loads(
+        &mut self,
+        step: u64,
+        time: f64,
+        el: &Elements,
+        force: &mut [Vector3<f64>],
+        torque: &mut [Vector3<f64>],
+    ) -> Result<(), String> {
+        self.bonds
+            .element_loads(
+                &self.incidence,
+                &el.position,
+                &el.orientation,
+                &mut self.buffers,
+                force,
+                torque,
+            )
+            .map_err(|e| e.to_string())?;
+        self.bond_forces_current = true;
+        if let Some(v) = self.virial.as_mut() {
+            v.at = None;
+        }
+        // A step (not the initial evaluation): the velocities are `v(t - dt/2)`,
+        // and `dt v` is the step's displacement.
+        let stepped = self.evaluated.is_some_and(|s| step == s + 1);
+        if stepped && !self.stages.is_empty() {
+            self.run_stages(step, time, el, force, torque)?;
+        }
+        if let Some(p) = self.pressure.as_mut() {
+            let pressure = p.schedule.at(time);
+            p.surface.add_pressure_forces(&el.position, pressure, force);
+            let volume = p.surface.volume(&el.position);
+            if stepped {
+                p.work -= 0.5 * (p.last.0 + pressure) * (volume - p.last.1);
+            }
+            p.last = (pressure, volume);
+        }
+        let dt = self.dt;
+        for (ids, kind) in &self.applied {
+            let mut power = 0.0;
+            for &i in ids {
+                let i = i as usize;
+                match *kind {
+                    ConditionKind::Force(f) => {
+                        force[i] += f;
+                        power += f.dot(&el.velocity[i]);
+                    }
+                    ConditionKind::Torque(t) => {
+                        torque[i] += t;
+                        power += t.dot(&el.angular_velocity[i]);
+                    }
+                    _ => {}
+                }
+            }
+            if stepped {
+                self.load_work += dt * power;
+            }
+        }
+        // The reaction that holds an imposed motion balances every other load.
+        let mut power = 0.0;
+        for m in self.imposed.iter_mut() {
+            let i = m.element as usize;
+            if m.velocity {
+                power -= 0.5 * (m.last.0 + force[i]).dot(&el.velocity[i]);
+            }
+            if m.angular_velocity {
+                power -= 0.5 * (m.last.1 + torque[i]).dot(&el.angular_velocity[i]);
+            }
+            m.last = (force[i], torque[i]);
+        }
+        if stepped {
+            self.load_work += dt * power;
+        }
+        self.evaluated = Some(step);
+        Ok(())
+    }
+}

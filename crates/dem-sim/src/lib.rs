@@ -1,0 +1,135 @@
+//! A bonded discrete element run as a library: the composition the `dem` command
+//! line runs, for a researcher's own Rust driver (the model: docs/model.md).
+//!
+//! - [`Sample`]: elements and bonds, checked where they enter (packed with
+//!   `dem-geometry`, read from a file by `dem-io`, or listed).
+//! - [`Setup`]: a validated [`Material`], the [`Loading`] (a pressure schedule on
+//!   the outer surface, conditions and initial motions on selected sets), the
+//!   [`Solver`] (time step, rotation scheme, damping) and optional stages (the
+//!   virial stress; per-step [`Stage`]s such as densification).
+//! - [`Simulation`]: owns the state, the beams and their caches, the integrator;
+//!   steps inside the thread pool, observes energies ([`Energies`]) and pressures,
+//!   checkpoints and restores bit for bit.
+//! - [`run`]: the loop with outputs at [`Cadences`], handed to an [`Observer`]
+//!   (`dem-io`'s run file is one), stopping on an energy imbalance.
+//!
+//! ```
+//! use dem_sim::{Material, PressureSchedule, Sample, Setup, Simulation};
+//! use dem_sim::geometry::{BondParams, Domain, PackingParams};
+//!
+//! // A 10 mm silica sphere of 500 elements under a pressure ramp to 100 MPa.
+//! let mut packing = PackingParams::new(Domain::Sphere { diameter: 0.01 }, 500);
+//! packing.force_tolerance = 1e-3;
+//! let sample = Sample::pack(&packing, &BondParams::default())?;
+//! let mut setup = Setup::new(Material::SILICA);
+//! setup.loading.pressure = Some(PressureSchedule::new(vec![[0.0, 0.0], [2e-6, 1e8]])?);
+//! let mut sim = Simulation::new(sample, setup)?;
+//! sim.advance(200, |_| true)?;
+//! let row = sim.observe()?;
+//! let p = row.pressure.unwrap();
+//! assert!(p.volume_change < 0.0, "compressed");
+//! // Undamped, at half the stable step: the energy balance holds to 1 %.
+//! assert!(row.energies.relative_imbalance().abs() < 0.01);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+#![warn(missing_docs)]
+
+mod energy;
+mod field;
+mod loading;
+mod material;
+mod runner;
+mod sample;
+mod simulation;
+mod stage;
+
+pub use energy::Energies;
+pub use loading::{Condition, InitialMotion, Loading, PressureSchedule, Selector};
+pub use material::{Material, ParameterError};
+pub use runner::{Cadences, Observer, RunEnd, RunError, run};
+pub use sample::{Sample, SampleError};
+pub use simulation::{
+    Checkpoint, Observation, PressureState, Setup, Simulation, Solver, TimeStep, VirialSettings,
+    bond_stiffnesses,
+};
+pub use stage::{BondsMut, Needs, Stage, StageContext, StageState};
+
+/// The crates a run is made of, for their types.
+pub use dem_bonds as bonds;
+pub use dem_bonds::RotationMeasure;
+pub use dem_geometry as geometry;
+pub use dem_integrate as integrate;
+pub use dem_integrate::{ConditionKind, Damping, RotationScheme};
+pub use dem_virial as virial;
+pub use dem_virial::EffectiveVolume;
+
+/// What building or stepping a run can refuse, or how it can fail.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// A parameter outside its range.
+    #[error(transparent)]
+    Parameter(#[from] ParameterError),
+    /// A sample that cannot be run.
+    #[error(transparent)]
+    Sample(#[from] SampleError),
+    /// Bonds that cannot be formed (coincident elements).
+    #[error("the sample's bonds: {0}")]
+    Bonds(#[from] dem_bonds::BondError),
+    /// A given time step above the stable estimate.
+    #[error(transparent)]
+    TimeStep(#[from] dem_integrate::TimeStepRefused),
+    /// A fraction of the stable step asked for a sample without bonds.
+    #[error(
+        "the sample has no bonds, so there is no stable time step to take a fraction of: give the time step itself"
+    )]
+    NoStableTimeStep,
+    /// A selector that cannot be used, or selects nothing.
+    #[error("{what} {index}: {message}")]
+    Selection {
+        /// `condition` or `initial motion`.
+        what: &'static str,
+        /// Its place in the list.
+        index: usize,
+        /// Why.
+        message: String,
+    },
+    /// A pressure on a sample without a closed outer surface.
+    #[error("the pressure needs a closed outer surface through the element centres: {0}")]
+    Surface(String),
+    /// A stage that cannot run.
+    #[error("stage `{name}`: {message}")]
+    Stage {
+        /// The stage's name.
+        name: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// The run went unstable (non-finite state, an element too fast, a failed
+    /// force evaluation).
+    #[error("the run went unstable: {0}")]
+    Instability(#[from] dem_integrate::Instability),
+    /// The energy balance is broken beyond the tolerance: the run is unstable.
+    #[error(
+        "the run went unstable: step {step}: the energy balance is off by {:.2} % of the energy put in (tolerance {:.2} %): kinetic {:.3e} J + elastic {:.3e} J - work {:.3e} J + dissipated {:.3e} J - initial {:.3e} J; lower the time step",
+        relative * 100.0, tolerance * 100.0, energies.kinetic, energies.elastic, energies.work(), energies.dissipated, energies.initial
+    )]
+    EnergyBalance {
+        /// The step of the state.
+        step: u64,
+        /// Its relative imbalance.
+        relative: f64,
+        /// The setup's tolerance.
+        tolerance: f64,
+        /// The energies of the state.
+        energies: Energies,
+    },
+    /// Loads that could not be evaluated outside a step.
+    #[error("loads: {message}")]
+    Loads {
+        /// What the force field said.
+        message: String,
+    },
+    /// A checkpoint that does not belong to this run.
+    #[error("the checkpoint does not fit this run: {0}")]
+    Checkpoint(String),
+}

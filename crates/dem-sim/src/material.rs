@@ -1,0 +1,83 @@
+//! The material of the beams and elements, and the check every parameter passes.
+
+/// A parameter outside what it may be: which, its value, and what is allowed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("`{name}` = {value} is not allowed: expected {allowed}")]
+pub struct ParameterError {
+    /// The parameter's name as the library spells it (`young`, `r_tilde`, ...).
+    pub name: &'static str,
+    /// The value given, as written by `Display`.
+    pub value: String,
+    /// What is allowed, in words.
+    pub allowed: &'static str,
+}
+
+impl ParameterError {
+    pub(crate) fn new(
+        name: &'static str,
+        value: impl std::fmt::Display,
+        allowed: &'static str,
+    ) -> Self {
+        ParameterError {
+            name,
+            value: value.to_string(),
+            allowed,
+        }
+    }
+}
+
+/// The cohesive beams' material (docs/model.md, "Cohesive beams") and the
+/// elements' density.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Material {
+    /// Microscopic Young's modulus `E_mu` (Pa).
+    pub young: f64,
+    /// Beam radius over the mean radius of its two elements, `r_tilde`.
+    pub r_tilde: f64,
+    /// Microscopic Poisson's ratio `nu_mu` (sets `G_mu = E_mu / (2 (1 + nu_mu))`).
+    pub poisson: f64,
+    /// Element density (kg/m^3): the continuum's density over the volume fraction,
+    /// so that the sample carries the continuum's mass.
+    pub density: f64,
+}
+
+impl Material {
+    /// Silica glass, Table I of Jebahi et al. (2017): `E_mu` 129 GPa and
+    /// `r_tilde` 0.6 (calibrated for volume fraction 0.68, coordination 13.2,
+    /// chi 0.25), `nu_mu` 0.3, element density 2200 / 0.68 kg/m^3.
+    pub const SILICA: Material = Material {
+        young: 129e9,
+        r_tilde: 0.6,
+        poisson: 0.3,
+        density: 2200.0 / 0.68,
+    };
+
+    /// Checks every parameter: `E_mu > 0`, `0 < r_tilde <= 1`, `-1 < nu_mu < 0.5`,
+    /// density `> 0`, all finite.
+    pub fn validate(&self) -> Result<(), ParameterError> {
+        let positive = |name, v: f64, allowed| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(ParameterError::new(name, v, allowed))
+            }
+        };
+        positive("young", self.young, "a Young's modulus E_mu > 0 (Pa)")?;
+        positive("density", self.density, "a density > 0 (kg/m^3)")?;
+        if !(self.r_tilde > 0.0 && self.r_tilde <= 1.0) {
+            return Err(ParameterError::new(
+                "r_tilde",
+                self.r_tilde,
+                "0 < r_tilde <= 1 (beam radius over mean element radius)",
+            ));
+        }
+        if !(self.poisson > -1.0 && self.poisson < 0.5) {
+            return Err(ParameterError::new(
+                "poisson",
+                self.poisson,
+                "-1 < nu_mu < 0.5",
+            ));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,139 @@
+//! The run loop: steps between outputs inside the thread pool, and at each output
+//! step checks the energy balance, then hands the state to an [`Observer`] (a run
+//! file, a plot, a test).
+
+use crate::SimError;
+use crate::simulation::{Observation, Simulation};
+
+/// Every how many steps each output comes (each at least 1).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Cadences {
+    /// Steps between frames.
+    pub frame: u64,
+    /// Steps between series rows.
+    pub series: u64,
+    /// Steps between checkpoints.
+    pub checkpoint: u64,
+}
+
+impl Cadences {
+    /// The first step after `step` at which something is output.
+    pub fn next_output(&self, step: u64) -> u64 {
+        [self.frame, self.series, self.checkpoint]
+            .iter()
+            .map(|&c| (step / c.max(1) + 1) * c.max(1))
+            .min()
+            .expect("three cadences")
+    }
+}
+
+/// What a run's outputs go to. Each method sees the simulation at an output step;
+/// [`commit`](Self::commit) ends the outputs of that step.
+pub trait Observer {
+    /// What an output can fail with.
+    type Error;
+    /// A series row.
+    fn series(&mut self, sim: &mut Simulation, row: &Observation) -> Result<(), Self::Error>;
+    /// A frame of per-element fields.
+    fn frame(&mut self, sim: &mut Simulation) -> Result<(), Self::Error>;
+    /// A restart state ([`Simulation::checkpoint`]).
+    fn checkpoint(&mut self, sim: &mut Simulation) -> Result<(), Self::Error>;
+    /// The end of a step's outputs; `durable` when a frame or checkpoint was
+    /// among them (the observer should then make everything so far durable).
+    fn commit(&mut self, _step: u64, _durable: bool) -> Result<(), Self::Error> {
+        Ok(())
+    }
+}
+
+/// Why a run loop returned early.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError<E> {
+    #[error(transparent)]
+    /// The simulation refused or went unstable.
+    Simulation(#[from] SimError),
+    #[error("output: {0}")]
+    /// The observer failed to output.
+    Observer(E),
+}
+
+/// Where a run loop ended.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RunEnd {
+    /// The step reached.
+    pub step: u64,
+    /// Stopped by `go_on` before `end`: a checkpoint of this step was output.
+    pub interrupted: bool,
+    /// The last series row output (of `step` when `step` was an output step).
+    pub last: Option<Observation>,
+}
+
+/// Runs `sim` to step `end`, outputting at `cadences` and at `end`. A run at step
+/// 0 first outputs its initial state. `go_on(step)` is asked before each step
+/// (from a worker thread): when it says no, the run outputs a checkpoint of where
+/// it stopped and returns as interrupted. Before any output, an energy imbalance
+/// beyond the setup's tolerance stops the run with
+/// [`SimError::EnergyBalance`]: nothing of that state is output.
+pub fn run<O: Observer>(
+    sim: &mut Simulation,
+    end: u64,
+    cadences: Cadences,
+    observer: &mut O,
+    go_on: impl Fn(u64) -> bool + Sync,
+) -> Result<RunEnd, RunError<O::Error>> {
+    let mut last = None;
+    if sim.step() == 0 {
+        last = Some(output(sim, observer, [true; 3])?);
+    }
+    while sim.step() < end {
+        let target = cadences.next_output(sim.step()).min(end);
+        let reached = sim.advance(target, &go_on)?;
+        let step = sim.step();
+        if !reached {
+            output(sim, observer, [false, false, true])?;
+            return Ok(RunEnd {
+                step,
+                interrupted: true,
+                last,
+            });
+        }
+        let due = |c: u64| step.is_multiple_of(c.max(1)) || step == end;
+        let what = [
+            due(cadences.series),
+            due(cadences.frame),
+            due(cadences.checkpoint),
+        ];
+        let row = output(sim, observer, what)?;
+        if what[0] {
+            last = Some(row);
+        }
+    }
+    Ok(RunEnd {
+        step: sim.step(),
+        interrupted: false,
+        last,
+    })
+}
+
+/// The outputs `[series, frame, checkpoint]` of the current step, after the
+/// energy balance check.
+fn output<O: Observer>(
+    sim: &mut Simulation,
+    observer: &mut O,
+    [series, frame, checkpoint]: [bool; 3],
+) -> Result<Observation, RunError<O::Error>> {
+    let row = sim.observe()?;
+    sim.check_balance(&row.energies)?;
+    if series {
+        observer.series(sim, &row).map_err(RunError::Observer)?;
+    }
+    if frame {
+        observer.frame(sim).map_err(RunError::Observer)?;
+    }
+    if checkpoint {
+        observer.checkpoint(sim).map_err(RunError::Observer)?;
+    }
+    observer
+        .commit(sim.step(), frame || checkpoint)
+        .map_err(RunError::Observer)?;
+    Ok(row)
+}

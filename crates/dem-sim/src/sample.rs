@@ -1,0 +1,259 @@
+//! The initial sample: elements and their bonds, checked where they enter.
+
+use dem_geometry::{BondParams, PackingParams, Surface, create_bonds, pack};
+use nalgebra::Vector3;
+
+/// What is wrong with a sample given to the library.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SampleError {
+    #[error("the sample has {0} element(s): at least 2 are needed")]
+    /// Fewer than two elements.
+    TooFew(usize),
+    #[error("`{what}` has {got} entries for {expected} {of}")]
+    /// An array of the wrong length.
+    Length {
+        /// Which array.
+        what: &'static str,
+        /// Its length.
+        got: usize,
+        /// The length it must have.
+        expected: usize,
+        /// One entry per what.
+        of: &'static str,
+    },
+    #[error("element {element}: position {position:?} is not finite")]
+    /// A centre that is not finite.
+    Position {
+        /// Which element.
+        element: usize,
+        /// Its centre.
+        position: [f64; 3],
+    },
+    #[error("element {element}: radius {radius} is not allowed: expected a finite radius > 0 (m)")]
+    /// A radius that is not finite and positive.
+    Radius {
+        /// Which element.
+        element: usize,
+        /// Its radius.
+        radius: f64,
+    },
+    #[error("bond {bond}: [{i}, {j}] is not allowed: expected two different element ids in 0..{n}")]
+    /// A pair that is not two different elements of the sample.
+    Pair {
+        /// Which bond.
+        bond: usize,
+        /// Its end 1.
+        i: u32,
+        /// Its end 2.
+        j: u32,
+        /// The element count.
+        n: usize,
+    },
+    #[error("bond {bond}: the pair [{i}, {j}] is bonded twice")]
+    /// A pair bonded twice.
+    Duplicate {
+        /// The later of the two bonds.
+        bond: usize,
+        /// The smaller element id.
+        i: u32,
+        /// The larger element id.
+        j: u32,
+    },
+    #[error("bond {bond}: rest length {length} is not allowed: expected a finite length > 0 (m)")]
+    /// A rest length that is not finite and positive.
+    RestLength {
+        /// Which bond.
+        bond: usize,
+        /// Its rest length.
+        length: f64,
+    },
+    #[error("the packing: {0}")]
+    /// The packer or the bond creation refused.
+    Packing(#[from] dem_geometry::GeometryError),
+}
+
+/// Elements (centres, radii, boundary flags) and bonds (pairs, rest lengths): what
+/// a run starts from, and what its run file stores.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sample {
+    positions: Vec<Vector3<f64>>,
+    radii: Vec<f64>,
+    boundary: Vec<bool>,
+    pairs: Vec<[u32; 2]>,
+    rest_length: Vec<f64>,
+    seed: Option<u64>,
+}
+
+impl Sample {
+    /// A sample from its parts, checked: matching lengths, finite centres, radii
+    /// and rest lengths `> 0`, each pair two different elements, bonded once.
+    pub fn new(
+        positions: Vec<Vector3<f64>>,
+        radii: Vec<f64>,
+        boundary: Vec<bool>,
+        pairs: Vec<[u32; 2]>,
+        rest_length: Vec<f64>,
+    ) -> Result<Sample, SampleError> {
+        let n = positions.len();
+        if n < 2 {
+            return Err(SampleError::TooFew(n));
+        }
+        let length = |what, got, expected, of| {
+            (got != expected).then_some(SampleError::Length {
+                what,
+                got,
+                expected,
+                of,
+            })
+        };
+        if let Some(e) = length("radii", radii.len(), n, "elements")
+            .or(length("boundary", boundary.len(), n, "elements"))
+            .or(length(
+                "rest_length",
+                rest_length.len(),
+                pairs.len(),
+                "bonds",
+            ))
+        {
+            return Err(e);
+        }
+        if let Some(k) = positions
+            .iter()
+            .position(|p| !p.iter().all(|v| v.is_finite()))
+        {
+            let p = positions[k];
+            return Err(SampleError::Position {
+                element: k,
+                position: [p.x, p.y, p.z],
+            });
+        }
+        if let Some(k) = radii.iter().position(|r| !(r.is_finite() && *r > 0.0)) {
+            return Err(SampleError::Radius {
+                element: k,
+                radius: radii[k],
+            });
+        }
+        if let Some(b) = pairs
+            .iter()
+            .position(|&[i, j]| i == j || i as usize >= n || j as usize >= n)
+        {
+            let [i, j] = pairs[b];
+            return Err(SampleError::Pair { bond: b, i, j, n });
+        }
+        let mut sorted: Vec<([u32; 2], usize)> = pairs
+            .iter()
+            .enumerate()
+            .map(|(b, &[i, j])| ([i.min(j), i.max(j)], b))
+            .collect();
+        sorted.sort_unstable();
+        if let Some(w) = sorted.windows(2).find(|w| w[0].0 == w[1].0) {
+            let [i, j] = w[0].0;
+            return Err(SampleError::Duplicate {
+                bond: w[0].1.max(w[1].1),
+                i,
+                j,
+            });
+        }
+        if let Some(b) = rest_length
+            .iter()
+            .position(|l| !(l.is_finite() && *l > 0.0))
+        {
+            return Err(SampleError::RestLength {
+                bond: b,
+                length: rest_length[b],
+            });
+        }
+        Ok(Sample {
+            positions,
+            radii,
+            boundary,
+            pairs,
+            rest_length,
+            seed: None,
+        })
+    }
+
+    /// Packs a domain and bonds it (`dem-geometry`): what `dem pack` makes.
+    pub fn pack(packing: &PackingParams, bonds: &BondParams) -> Result<Sample, SampleError> {
+        let p = pack(packing)?;
+        let b = create_bonds(&p.positions, &p.radii, bonds)?;
+        Sample::new(p.positions, p.radii, p.boundary, b.pairs, b.rest_length)
+            .map(|s| s.with_seed(packing.seed))
+    }
+
+    /// Listed elements and bonds: rest lengths are the distances of the centres,
+    /// and the boundary is the convex hull's vertices when the centres span a
+    /// volume, else every element.
+    pub fn listed(
+        positions: Vec<Vector3<f64>>,
+        radii: Vec<f64>,
+        pairs: Vec<[u32; 2]>,
+    ) -> Result<Sample, SampleError> {
+        let n = positions.len();
+        // Checked first with placeholder lengths, so that the distances below are
+        // taken between existing elements.
+        Sample::new(
+            positions.clone(),
+            radii.clone(),
+            vec![false; n],
+            pairs.clone(),
+            vec![1.0; pairs.len()],
+        )?;
+        let boundary = match Surface::convex_hull(&positions) {
+            Ok(s) => {
+                let mut b = vec![false; n];
+                s.vertices.iter().for_each(|&i| b[i as usize] = true);
+                b
+            }
+            Err(_) => vec![true; n],
+        };
+        let rest_length = pairs
+            .iter()
+            .map(|&[i, j]| (positions[j as usize] - positions[i as usize]).norm())
+            .collect();
+        Sample::new(positions, radii, boundary, pairs, rest_length)
+    }
+
+    /// Records the packing seed the sample was made with.
+    pub fn with_seed(mut self, seed: u64) -> Sample {
+        self.seed = Some(seed);
+        self
+    }
+
+    /// Element centres (m).
+    pub fn positions(&self) -> &[Vector3<f64>] {
+        &self.positions
+    }
+    /// Element radii (m).
+    pub fn radii(&self) -> &[f64] {
+        &self.radii
+    }
+    /// Whether each element is within one mean diameter of the domain surface.
+    pub fn boundary(&self) -> &[bool] {
+        &self.boundary
+    }
+    /// Bonded pairs `[i, j]`.
+    pub fn pairs(&self) -> &[[u32; 2]] {
+        &self.pairs
+    }
+    /// Each bond's rest length at creation (m).
+    pub fn rest_length(&self) -> &[f64] {
+        &self.rest_length
+    }
+    /// The packing seed, when the sample was generated.
+    pub fn seed(&self) -> Option<u64> {
+        self.seed
+    }
+    /// Element count.
+    pub fn len(&self) -> usize {
+        self.positions.len()
+    }
+    /// Never true for a checked sample (at least 2 elements).
+    pub fn is_empty(&self) -> bool {
+        self.positions.is_empty()
+    }
+    /// Bond count.
+    pub fn bonds(&self) -> usize {
+        self.pairs.len()
+    }
+}

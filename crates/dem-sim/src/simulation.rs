@@ -1,0 +1,803 @@
+//! A run built from a sample and a setup: state, force field, integrator.
+
+use dem_bonds::{BeamBonds, BeamSection, LoadBuffers, RotationMeasure};
+use dem_geometry::Surface;
+use dem_integrate::{
+    BondStiffness, Condition as IntegratorCondition, ConditionKind, Damping, Elements, Integrator,
+    RotationScheme, StableTimeStep, stable_time_step,
+};
+use dem_virial::EffectiveVolume;
+use nalgebra::{UnitQuaternion, Vector3};
+
+use crate::SimError;
+use crate::energy::Energies;
+use crate::field::{Field, Imposed, PressureLoad, VirialStage};
+use crate::loading::{Loading, PressureSchedule};
+use crate::material::{Material, ParameterError};
+use crate::sample::Sample;
+use crate::stage::{Stage, StageState};
+
+/// How the time step is chosen.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum TimeStep {
+    /// This fraction (`0 < f <= 1`) of the stable estimate.
+    Safety(f64),
+    /// This `dt` (s), refused above the stable estimate.
+    Given(f64),
+    /// This `dt` (s), run even above the estimate (the run says so).
+    Forced(f64),
+}
+
+impl Default for TimeStep {
+    /// Half the stable estimate.
+    fn default() -> Self {
+        TimeStep::Safety(0.5)
+    }
+}
+
+/// The integration settings.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Solver {
+    /// How the time step is chosen.
+    pub time_step: TimeStep,
+    /// How orientations advance.
+    pub rotation: RotationScheme,
+    /// How end rotations are read off the quaternions.
+    pub measure: RotationMeasure,
+    /// Damping (none for dynamics).
+    pub damping: Damping,
+}
+
+/// The virial stress stage (Eq. 12-17), evaluated at outputs and for stages.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VirialSettings {
+    /// The effective volume (Eq. 13-17).
+    pub volume: EffectiveVolume,
+    /// `c` of Eq. 17 (used by the shape-corrected volume only).
+    pub shape_correction: f64,
+}
+
+/// Everything but the sample.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Setup {
+    /// The beams' material and the elements' density.
+    pub material: Material,
+    /// What loads the sample, and its initial motion.
+    pub loading: Loading,
+    /// The integration settings.
+    pub solver: Solver,
+    /// The virial stress; `None` computes and keeps nothing for it.
+    pub virial: Option<VirialSettings>,
+    /// The largest relative energy imbalance ([`Energies::relative_imbalance`])
+    /// an output may show: beyond it the run stops as unstable. Default 0.05.
+    pub energy_tolerance: f64,
+}
+
+impl Setup {
+    /// A material, unloaded, at half the stable time step, no damping, no virial.
+    pub fn new(material: Material) -> Setup {
+        Setup {
+            material,
+            loading: Loading::default(),
+            solver: Solver::default(),
+            virial: None,
+            energy_tolerance: 0.05,
+        }
+    }
+}
+
+/// The pressure, the volume it encloses and its change, at a state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PressureState {
+    /// Imposed pressure (Pa).
+    pub pressure: f64,
+    /// Enclosed volume (m^3).
+    pub volume: f64,
+    /// `(V - V0) / V0`.
+    pub volume_change: f64,
+}
+
+/// The scalar observation of a state: one row of a run's series.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Observation {
+    /// The step.
+    pub step: u64,
+    /// `step x dt` (s).
+    pub time: f64,
+    /// The energies and the balance.
+    pub energies: Energies,
+    /// With a pressure schedule.
+    pub pressure: Option<PressureState>,
+    /// Specimen and boundary numerical pressures (Pa), with the virial stage.
+    pub virial: Option<(f64, f64)>,
+}
+
+/// Everything a run restarts from, bit for bit.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Checkpoint {
+    /// The step.
+    pub step: u64,
+    /// Element centres (m).
+    pub position: Vec<Vector3<f64>>,
+    /// Velocities (m/s).
+    pub velocity: Vec<Vector3<f64>>,
+    /// Orientations.
+    pub orientation: Vec<UnitQuaternion<f64>>,
+    /// Angular velocities (rad/s).
+    pub angular_velocity: Vec<Vector3<f64>>,
+    /// The loads of the state, so that a resumed run needs no evaluation of it.
+    pub force: Vec<Vector3<f64>>,
+    /// See `force`.
+    pub torque: Vec<Vector3<f64>>,
+    /// `pressure_work`, `load_work`, `dissipated`, `initial` of [`Energies`], and
+    /// the integrator's [`Integrator::kick_gap`].
+    pub energy: [f64; 5],
+    /// Every bond's section, when the run has stages (they may change them).
+    pub sections: Option<Vec<BeamSection>>,
+    /// Each stage's state, by name.
+    pub stages: Vec<(String, StageState)>,
+}
+
+/// A run: the sample, its state, the force field and the integrator. The state
+/// is read through [`elements`](Self::elements) and changed only by stepping.
+pub struct Simulation {
+    sample: Sample,
+    setup: Setup,
+    elements: Elements,
+    field: Field,
+    integrator: Integrator,
+    stable: Option<StableTimeStep>,
+    condition_sizes: Vec<usize>,
+    initial_energy: f64,
+    /// [`Energies::floor`].
+    energy_floor: f64,
+}
+
+/// Every beam's stiffnesses in the integrator's terms, for the stable step.
+pub fn bond_stiffnesses(bonds: &BeamBonds) -> Vec<BondStiffness> {
+    bonds
+        .pairs
+        .iter()
+        .zip(bonds.stiffness())
+        .map(|(&[i, j], k)| BondStiffness {
+            i,
+            j,
+            axial: k.axial,
+            bending: k.bending,
+            torsion: k.torsion,
+            length: k.rest_length,
+        })
+        .collect()
+}
+
+impl Simulation {
+    /// Builds the run of `setup` on `sample`, in its initial state, with no stage.
+    pub fn new(sample: Sample, setup: Setup) -> Result<Simulation, SimError> {
+        Simulation::with_stages(sample, setup, Vec::new())
+    }
+
+    /// Builds the run with per-step stages, run in the order given.
+    pub fn with_stages(
+        sample: Sample,
+        setup: Setup,
+        stages: Vec<Box<dyn Stage>>,
+    ) -> Result<Simulation, SimError> {
+        setup.material.validate()?;
+        if setup.energy_tolerance.is_nan() || setup.energy_tolerance <= 0.0 {
+            return Err(ParameterError::new(
+                "energy_tolerance",
+                setup.energy_tolerance,
+                "a relative imbalance > 0 (0.05 by default)",
+            )
+            .into());
+        }
+        let n = sample.len();
+        let m = &setup.material;
+        let mut elements = Elements::spheres(sample.positions(), sample.radii(), m.density);
+        apply_initial(&sample, &setup.loading, &mut elements)?;
+        let sections = sample
+            .pairs()
+            .iter()
+            .zip(sample.rest_length())
+            .map(|(&[i, j], &l)| {
+                let r = sample.radii();
+                BeamSection::new(
+                    l,
+                    r[i as usize],
+                    r[j as usize],
+                    m.r_tilde,
+                    m.young,
+                    m.poisson,
+                )
+            })
+            .collect();
+        let mut bonds = BeamBonds::create(
+            sample.pairs(),
+            sections,
+            &elements.position,
+            &elements.orientation,
+        )?;
+        bonds.measure = setup.solver.measure;
+        let stable = stable_time_step(&elements.mass, &elements.inertia, &bond_stiffnesses(&bonds));
+        let dt = time_step(setup.solver.time_step, stable)?;
+        let mut integrator = Integrator::new(dt, setup.solver.rotation);
+        integrator.damping = setup.solver.damping;
+        check_damping(setup.solver.damping)?;
+
+        let mut applied = Vec::new();
+        let mut condition_sizes = Vec::new();
+        for (k, c) in setup.loading.conditions.iter().enumerate() {
+            let ids = c
+                .elements
+                .select(&sample)
+                .map_err(|message| SimError::Selection {
+                    what: "condition",
+                    index: k,
+                    message,
+                })?;
+            if ids.is_empty() {
+                return Err(SimError::Selection {
+                    what: "condition",
+                    index: k,
+                    message: format!("selects no element of the {n}"),
+                });
+            }
+            check_vector(&c.kind)?;
+            condition_sizes.push(ids.len());
+            match c.kind {
+                ConditionKind::Force(_) | ConditionKind::Torque(_) => applied.push((ids, c.kind)),
+                _ => integrator
+                    .conditions
+                    .push(IntegratorCondition::new(ids, c.kind)),
+            }
+        }
+        let imposed = imposed_elements(&integrator.conditions);
+        let pressure = setup
+            .loading
+            .pressure
+            .as_ref()
+            .map(|s| pressure_load(s, &sample))
+            .transpose()?;
+        let wants_virial = stages.iter().any(|s| s.needs().virial);
+        if wants_virial && setup.virial.is_none() {
+            return Err(SimError::Stage {
+                name: stages
+                    .iter()
+                    .find(|s| s.needs().virial)
+                    .map_or(String::new(), |s| s.name().to_string()),
+                message: "reads the virial stress: the setup needs `virial` settings".into(),
+            });
+        }
+        let incidence = bonds.incidence(n);
+        let virial = setup.virial.map(|v| VirialStage {
+            params: dem_virial::VirialParams {
+                volume: v.volume,
+                // Eq. 15's n_mean: interior elements' mean bond count.
+                n_mean: dem_virial::n_mean(&incidence, sample.boundary()).unwrap_or(1.0),
+                shape_correction: v.shape_correction,
+            },
+            out: dem_virial::Virial::default(),
+            at: None,
+        });
+        if let Some(v) = &setup.virial
+            && !(v.shape_correction.is_finite() && v.shape_correction > 0.0)
+        {
+            return Err(ParameterError::new(
+                "shape_correction",
+                v.shape_correction,
+                "a shape correction c > 0 (Eq. 17)",
+            )
+            .into());
+        }
+        // A run pays only for what it uses: the per-bond forces only for the virial
+        // or a stage that reads them.
+        let keep_bond_forces = virial.is_some() || stages.iter().any(|s| s.needs().bond_forces);
+        let buffers = if keep_bond_forces {
+            LoadBuffers::with_bond_forces()
+        } else {
+            LoadBuffers::default()
+        };
+        let field = Field {
+            bonds,
+            incidence,
+            buffers,
+            pressure,
+            applied,
+            imposed,
+            load_work: 0.0,
+            virial,
+            radii: sample.radii().to_vec(),
+            boundary: sample.boundary().to_vec(),
+            stages,
+            dt,
+            evaluated: None,
+            bond_forces_current: false,
+        };
+        let mut sim = Simulation {
+            sample,
+            setup,
+            elements,
+            field,
+            integrator,
+            stable,
+            condition_sizes,
+            initial_energy: 0.0,
+            energy_floor: 0.0,
+        };
+        sim.energy_floor = sim
+            .field
+            .bonds
+            .stiffness()
+            .iter()
+            .map(|k| 0.5 * k.axial * (1e-9 * k.rest_length).powi(2))
+            .sum();
+        {
+            let (el, field, it) = (&mut sim.elements, &mut sim.field, &sim.integrator);
+            rayon::scope(move |_| it.initialize(el, field))?;
+        }
+        sim.integrator.kick_gap = sim.half_kick_of_loads();
+        let e = sim.energies()?;
+        sim.initial_energy = e.kinetic - e.half_kick + e.elastic;
+        Ok(sim)
+    }
+
+    /// The initial sample.
+    pub fn sample(&self) -> &Sample {
+        &self.sample
+    }
+    /// What the run was built with.
+    pub fn setup(&self) -> &Setup {
+        &self.setup
+    }
+    /// The current state.
+    pub fn elements(&self) -> &Elements {
+        &self.elements
+    }
+    /// The beams, with their current sections.
+    pub fn bonds(&self) -> &BeamBonds {
+        &self.field.bonds
+    }
+    /// Steps taken.
+    pub fn step(&self) -> u64 {
+        self.integrator.step
+    }
+    /// `step x dt` (s).
+    pub fn time(&self) -> f64 {
+        self.integrator.time()
+    }
+    /// The time step (s).
+    pub fn dt(&self) -> f64 {
+        self.integrator.dt
+    }
+    /// The integrator (its scheme, damping, kinematic conditions).
+    pub fn integrator(&self) -> &Integrator {
+        &self.integrator
+    }
+    /// The stable time step estimate (none without bonds).
+    pub fn stable_time_step(&self) -> Option<StableTimeStep> {
+        self.stable
+    }
+    /// Whether `dt` is above the stable estimate (only with [`TimeStep::Forced`]).
+    pub fn forced(&self) -> bool {
+        self.stable.is_some_and(|s| self.dt() > s.critical)
+    }
+    /// Element count of each condition, in order.
+    pub fn condition_sizes(&self) -> &[usize] {
+        &self.condition_sizes
+    }
+    /// The pressure surface (triangles of element ids) and its initial volume,
+    /// with a pressure schedule.
+    pub fn pressure_surface(&self) -> Option<(&Surface, f64)> {
+        self.field
+            .pressure
+            .as_ref()
+            .map(|p| (&p.surface, p.volume0))
+    }
+    /// The virial parameters, with the virial stage.
+    pub fn virial_params(&self) -> Option<&dem_virial::VirialParams> {
+        self.field.virial.as_ref().map(|v| &v.params)
+    }
+    /// Bytes held by the run's arrays: the state, the integrator's per-element
+    /// factors, the beams and their incidence, the buffers kept between steps.
+    pub fn memory_estimate(&self) -> usize {
+        use std::mem::size_of;
+        let n = self.elements.len();
+        let nb = self.field.bonds.len();
+        let per_element = 5 * size_of::<Vector3<f64>>()
+            + size_of::<UnitQuaternion<f64>>()
+            + 2 * size_of::<f64>()
+            + 7 * size_of::<f64>()
+            + size_of::<u32>();
+        let per_bond = size_of::<[u32; 2]>()
+            + size_of::<BeamSection>()
+            + size_of::<dem_bonds::BeamStiffness>()
+            + size_of::<dem_bonds::EndFrames>()
+            + 2 * size_of::<u32>()
+            + if self.field.buffers.bond_forces.is_some() {
+                size_of::<Vector3<f64>>()
+            } else {
+                0
+            };
+        let deferred = self.field.incidence.deferred().len()
+            * (size_of::<dem_bonds::EndLoads>() + 3 * size_of::<u32>());
+        n * per_element + nb * per_bond + deferred
+    }
+
+    /// Names of the stages, in order.
+    pub fn stage_names(&self) -> Vec<String> {
+        self.field
+            .stages
+            .iter()
+            .map(|s| s.name().to_string())
+            .collect()
+    }
+
+    /// Steps until `target`, inside the thread pool (its parallel loops then run
+    /// from a worker, not handed over from this thread each time, which costs more
+    /// than a small sample's whole step). `go_on(step)` is asked before each step;
+    /// `Ok(true)` when `target` is reached, `Ok(false)` when `go_on` stopped it.
+    pub fn advance(
+        &mut self,
+        target: u64,
+        go_on: impl FnMut(u64) -> bool + Send,
+    ) -> Result<bool, SimError> {
+        let (el, field, it) = (&mut self.elements, &mut self.field, &mut self.integrator);
+        Ok(rayon::scope(move |_| it.advance(el, field, target, go_on))?)
+    }
+
+    /// The energies of the current state (the elastic one is a pass over the
+    /// bonds).
+    pub fn energies(&self) -> Result<Energies, SimError> {
+        let el = &self.elements;
+        let (et, er) = el.kinetic_energy();
+        let elastic = self
+            .field
+            .bonds
+            .elastic_energy(&el.position, &el.orientation)?;
+        Ok(Energies {
+            kinetic: et + er,
+            half_kick: self.half_kick(),
+            elastic,
+            pressure_work: self.field.pressure.as_ref().map_or(0.0, |p| p.work),
+            load_work: self.field.load_work,
+            dissipated: self.integrator.dissipated,
+            initial: self.initial_energy,
+            floor: self.energy_floor,
+        })
+    }
+
+    /// [`Energies::half_kick`] of the current state: formed from the loads, or
+    /// with damping (which changes each kick) the integrator's sum over the kicks
+    /// ([`Integrator::kick_gap`], started at the initial state's).
+    fn half_kick(&self) -> f64 {
+        if self.integrator.damping != Damping::None {
+            return self.integrator.kick_gap;
+        }
+        self.half_kick_of_loads()
+    }
+
+    fn half_kick_of_loads(&self) -> f64 {
+        use rayon::prelude::*;
+        const CHUNK: usize = 4096;
+        let el = &self.elements;
+        let h2 = self.dt() * self.dt() / 8.0;
+        let term = |i: usize, v: bool, w: bool| {
+            let f = if v {
+                el.force[i].norm_squared() / el.mass[i]
+            } else {
+                0.0
+            };
+            let t = if w {
+                el.torque[i].norm_squared() / el.inertia[i]
+            } else {
+                0.0
+            };
+            h2 * (f + t)
+        };
+        let parts: Vec<f64> = (0..el.len().div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                (c * CHUNK..((c + 1) * CHUNK).min(el.len()))
+                    .map(|i| term(i, true, true))
+                    .sum()
+            })
+            .collect();
+        let imposed: f64 = self
+            .field
+            .imposed
+            .iter()
+            .map(|m| term(m.element as usize, m.velocity, m.angular_velocity))
+            .sum();
+        parts.iter().sum::<f64>() - imposed
+    }
+
+    /// The virial stress of the current state, with the virial stage.
+    pub fn virial(&mut self) -> Result<Option<&dem_virial::Virial>, SimError> {
+        if self.field.virial.is_none() {
+            return Ok(None);
+        }
+        self.field
+            .refresh_bond_forces(&self.elements)
+            .map_err(|message| SimError::Loads { message })?;
+        self.field
+            .update_virial(self.integrator.step, &self.elements.position);
+        Ok(self.field.virial.as_ref().map(|v| &v.out))
+    }
+
+    /// The scalar observation of the current state.
+    pub fn observe(&mut self) -> Result<Observation, SimError> {
+        let energies = self.energies()?;
+        let time = self.time();
+        let pressure = self.field.pressure.as_ref().map(|p| {
+            let volume = p.surface.volume(&self.elements.position);
+            PressureState {
+                pressure: p.schedule.at(time),
+                volume,
+                volume_change: (volume - p.volume0) / p.volume0,
+            }
+        });
+        let boundary = self.field.boundary.clone();
+        let virial = self
+            .virial()?
+            .map(|v| (v.specimen_pressure(), v.boundary_pressure(&boundary)));
+        Ok(Observation {
+            step: self.step(),
+            time,
+            energies,
+            pressure,
+            virial,
+        })
+    }
+
+    /// Stops as unstable when `energies` are off balance by more than the setup's
+    /// tolerance.
+    pub fn check_balance(&self, energies: &Energies) -> Result<(), SimError> {
+        let r = energies.relative_imbalance();
+        if r.abs() > self.setup.energy_tolerance || !r.is_finite() {
+            return Err(SimError::EnergyBalance {
+                step: self.step(),
+                relative: r,
+                tolerance: self.setup.energy_tolerance,
+                energies: *energies,
+            });
+        }
+        Ok(())
+    }
+
+    /// The restart state.
+    pub fn checkpoint(&self) -> Checkpoint {
+        let el = &self.elements;
+        let has_stages = !self.field.stages.is_empty();
+        Checkpoint {
+            step: self.step(),
+            position: el.position.clone(),
+            velocity: el.velocity.clone(),
+            orientation: el.orientation.clone(),
+            angular_velocity: el.angular_velocity.clone(),
+            force: el.force.clone(),
+            torque: el.torque.clone(),
+            energy: [
+                self.field.pressure.as_ref().map_or(0.0, |p| p.work),
+                self.field.load_work,
+                self.integrator.dissipated,
+                self.initial_energy,
+                self.integrator.kick_gap,
+            ],
+            sections: has_stages.then(|| self.field.bonds.sections().to_vec()),
+            stages: self
+                .field
+                .stages
+                .iter()
+                .map(|s| (s.name().to_string(), s.save()))
+                .collect(),
+        }
+    }
+
+    /// Continues from `ck` (of a run of the same sample and setup): the next steps
+    /// are those the checkpointed run would have taken, bit for bit.
+    pub fn restore(&mut self, ck: Checkpoint) -> Result<(), SimError> {
+        let n = self.elements.len();
+        let bad = |m: String| Err(SimError::Checkpoint(m));
+        if [
+            ck.position.len(),
+            ck.velocity.len(),
+            ck.orientation.len(),
+            ck.angular_velocity.len(),
+            ck.force.len(),
+            ck.torque.len(),
+        ] != [n; 6]
+        {
+            return bad(format!(
+                "its arrays do not have one entry per element ({n})"
+            ));
+        }
+        let names = self.stage_names();
+        let saved: Vec<&str> = ck.stages.iter().map(|(n, _)| n.as_str()).collect();
+        if names.iter().map(String::as_str).ne(saved.iter().copied()) {
+            return bad(format!(
+                "it holds the stages {saved:?}, the run has {names:?}"
+            ));
+        }
+        match (&ck.sections, names.is_empty()) {
+            (Some(s), false) if s.len() == self.field.bonds.len() => {
+                for (b, s) in s.iter().enumerate() {
+                    self.field.bonds.set_section(b, *s);
+                }
+            }
+            (None, true) => {}
+            _ => return bad("its bond sections do not match the run's bonds and stages".into()),
+        }
+        for (stage, (_, state)) in self.field.stages.iter_mut().zip(&ck.stages) {
+            stage
+                .restore(state)
+                .map_err(|m| SimError::Checkpoint(format!("stage `{}`: {m}", stage.name())))?;
+        }
+        let [pressure_work, load_work, dissipated, initial, kick_gap] = ck.energy;
+        let el = &mut self.elements;
+        el.position = ck.position;
+        el.velocity = ck.velocity;
+        el.orientation = ck.orientation;
+        el.angular_velocity = ck.angular_velocity;
+        el.force = ck.force;
+        el.torque = ck.torque;
+        self.integrator.step = ck.step;
+        self.integrator.dissipated = dissipated;
+        self.integrator.kick_gap = kick_gap;
+        self.initial_energy = initial;
+        let time = self.integrator.time();
+        let f = &mut self.field;
+        f.load_work = load_work;
+        if let Some(p) = f.pressure.as_mut() {
+            p.work = pressure_work;
+            p.last = (p.schedule.at(time), p.surface.volume(&el.position));
+        }
+        for m in f.imposed.iter_mut() {
+            let i = m.element as usize;
+            m.last = (el.force[i], el.torque[i]);
+        }
+        f.evaluated = Some(ck.step);
+        f.bond_forces_current = false;
+        if let Some(v) = f.virial.as_mut() {
+            v.at = None;
+        }
+        Ok(())
+    }
+}
+
+fn time_step(t: TimeStep, stable: Option<StableTimeStep>) -> Result<f64, SimError> {
+    let (dt, checked) = match t {
+        TimeStep::Safety(f) => {
+            if !(f > 0.0 && f <= 1.0) {
+                return Err(ParameterError::new(
+                    "safety",
+                    f,
+                    "0 < safety <= 1 (the fraction of the stable time step estimate)",
+                )
+                .into());
+            }
+            let st = stable.ok_or(SimError::NoStableTimeStep)?;
+            return Ok(f * st.critical);
+        }
+        TimeStep::Given(dt) => (dt, true),
+        TimeStep::Forced(dt) => (dt, false),
+    };
+    if !(dt.is_finite() && dt > 0.0) {
+        return Err(ParameterError::new("dt", dt, "a time step > 0 (s)").into());
+    }
+    if let (true, Some(st)) = (checked, stable)
+        && dt > st.critical
+    {
+        // The bound is rigorous for linear beams: a margin is the user's choice.
+        return Err(SimError::TimeStep(dem_integrate::TimeStepRefused {
+            dt,
+            limit: st.critical,
+            safety: 1.0,
+            critical: st.critical,
+            element: st.element,
+        }));
+    }
+    Ok(dt)
+}
+
+fn check_damping(d: Damping) -> Result<(), SimError> {
+    match d {
+        Damping::LocalNonViscous { coefficient } if !(0.0..1.0).contains(&coefficient) => Err(
+            ParameterError::new("damping_coefficient", coefficient, "0 <= coefficient < 1").into(),
+        ),
+        Damping::Viscous { rate } if !(rate.is_finite() && rate > 0.0) => {
+            Err(ParameterError::new("damping_rate", rate, "a rate > 0 (1/s)").into())
+        }
+        _ => Ok(()),
+    }
+}
+
+fn check_vector(kind: &ConditionKind) -> Result<(), SimError> {
+    let v = match kind {
+        ConditionKind::Fixed => return Ok(()),
+        ConditionKind::Velocity(v)
+        | ConditionKind::AngularVelocity(v)
+        | ConditionKind::Force(v)
+        | ConditionKind::Torque(v) => v,
+    };
+    if v.iter().all(|c| c.is_finite()) {
+        Ok(())
+    } else {
+        Err(ParameterError::new("condition", format!("{kind:?}"), "finite components").into())
+    }
+}
+
+/// The elements whose motion a kinematic condition imposes, ascending.
+fn imposed_elements(conditions: &[IntegratorCondition]) -> Vec<Imposed> {
+    let mut by: std::collections::BTreeMap<u32, Imposed> = Default::default();
+    for c in conditions {
+        let (v, w) = match c.kind {
+            ConditionKind::Fixed => (true, true),
+            ConditionKind::Velocity(_) => (true, false),
+            ConditionKind::AngularVelocity(_) => (false, true),
+            _ => continue,
+        };
+        for &e in &c.elements {
+            let m = by.entry(e).or_insert(Imposed {
+                element: e,
+                velocity: false,
+                angular_velocity: false,
+                last: (Vector3::zeros(), Vector3::zeros()),
+            });
+            m.velocity |= v;
+            m.angular_velocity |= w;
+        }
+    }
+    by.into_values().collect()
+}
+
+fn pressure_load(schedule: &PressureSchedule, sample: &Sample) -> Result<PressureLoad, SimError> {
+    let surface =
+        Surface::convex_hull(sample.positions()).map_err(|e| SimError::Surface(e.to_string()))?;
+    let volume0 = surface.volume(sample.positions());
+    Ok(PressureLoad {
+        schedule: schedule.clone(),
+        surface,
+        volume0,
+        last: (0.0, volume0),
+        work: 0.0,
+    })
+}
+
+fn apply_initial(sample: &Sample, loading: &Loading, el: &mut Elements) -> Result<(), SimError> {
+    for (k, m) in loading.initial.iter().enumerate() {
+        let ids = m
+            .elements
+            .select(sample)
+            .map_err(|message| SimError::Selection {
+                what: "initial motion",
+                index: k,
+                message,
+            })?;
+        let finite = |v: &Vector3<f64>| v.iter().all(|c| c.is_finite());
+        if m.velocity.is_some_and(|v| !finite(&v))
+            || m.angular_velocity.is_some_and(|v| !finite(&v))
+            || m.orientation
+                .is_some_and(|q| !q.coords.iter().all(|c| c.is_finite()))
+        {
+            return Err(ParameterError::new(
+                "initial",
+                format!("{m:?}"),
+                "finite velocities and orientations",
+            )
+            .into());
+        }
+        for i in ids {
+            let i = i as usize;
+            if let Some(v) = m.velocity {
+                el.velocity[i] = v;
+            }
+            if let Some(w) = m.angular_velocity {
+                el.angular_velocity[i] = w;
+            }
+            if let Some(q) = m.orientation {
+                el.orientation[i] = q;
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,127 @@
+//! The per-step stage seam: code that runs once per step, after the step's beam
+//! loads, reads them (and the virial stress), and may change the bonds.
+//!
+//! A stage runs from step 1 on, exactly once per step: the initial state is not a
+//! step, and a resumed run restarts from its checkpoint without evaluating the
+//! checkpoint's step again. Everything a stage changes must be restorable: the
+//! bonds' sections are in every checkpoint of a run with stages, and the stage's
+//! own state is what [`Stage::save`] returns.
+
+use dem_bonds::{BeamBonds, BeamSection};
+use dem_integrate::Elements;
+use nalgebra::Vector3;
+
+/// What a stage reads, asked once when the run is built, so that a run pays only
+/// for what its stages use.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Needs {
+    /// Every bond's force on its end 1 (24 bytes a bond).
+    pub bond_forces: bool,
+    /// The per-element virial stress of the step (needs the virial stage in the
+    /// setup, and implies the bond forces).
+    pub virial: bool,
+}
+
+/// A stage's state, as named arrays of numbers (per element, per bond, or any
+/// length): what a checkpoint stores for it.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct StageState {
+    /// `(name, values)`.
+    pub arrays: Vec<(String, Vec<f64>)>,
+}
+
+impl StageState {
+    /// The array named `name`.
+    pub fn get(&self, name: &str) -> Option<&[f64]> {
+        self.arrays
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, v)| v.as_slice())
+    }
+}
+
+/// The bonds as a stage may change them: sections (modulus, radius, rest length),
+/// never the pairs, so that the run's incidence cache stays valid.
+pub struct BondsMut<'a> {
+    pub(crate) bonds: &'a mut BeamBonds,
+}
+
+impl BondsMut<'_> {
+    /// Bonded pairs `[i, j]`.
+    pub fn pairs(&self) -> &[[u32; 2]] {
+        &self.bonds.pairs
+    }
+    /// Each bond's section.
+    pub fn sections(&self) -> &[BeamSection] {
+        self.bonds.sections()
+    }
+    /// Changes bond `b`'s section.
+    pub fn set_section(&mut self, b: usize, section: BeamSection) {
+        self.bonds.set_section(b, section);
+    }
+    /// Changes, in parallel, the sections `f` returns `Some` for
+    /// ([`BeamBonds::update_sections`]); returns how many changed.
+    pub fn update_sections(
+        &mut self,
+        f: impl Fn(usize, &BeamSection) -> Option<BeamSection> + Sync,
+    ) -> usize {
+        self.bonds.update_sections(f)
+    }
+    /// Bond count.
+    pub fn len(&self) -> usize {
+        self.bonds.len()
+    }
+    /// Whether there are no bonds.
+    pub fn is_empty(&self) -> bool {
+        self.bonds.is_empty()
+    }
+}
+
+/// What a stage sees at a step.
+pub struct StageContext<'a> {
+    /// The step being taken.
+    pub step: u64,
+    /// `step x dt` (s).
+    pub time: f64,
+    /// The step's state (positions, half-kicked velocities, orientations).
+    pub elements: &'a Elements,
+    /// The bonds, to change their sections.
+    pub bonds: BondsMut<'a>,
+    /// Every bond's force on end 1 at this state, when [`Needs::bond_forces`].
+    pub bond_forces: Option<&'a [Vector3<f64>]>,
+    /// The virial stress of this state, when [`Needs::virial`].
+    pub virial: Option<&'a dem_virial::Virial>,
+    /// The loads of the step so far (beams); a stage may add to them (a correction
+    /// force keeps Newton's third law if it adds opposite forces at both ends).
+    pub force: &'a mut [Vector3<f64>],
+    /// See `force`.
+    pub torque: &'a mut [Vector3<f64>],
+}
+
+/// A per-step stage: densification, or any model that changes the bonds during
+/// a run. Bond changes made at step `k` act from step `k + 1`'s loads on.
+pub trait Stage: Send {
+    /// A name for errors and files (letters, digits and `_`).
+    fn name(&self) -> &str;
+    /// What the stage reads; by default nothing.
+    fn needs(&self) -> Needs {
+        Needs::default()
+    }
+    /// Runs once at each step.
+    fn apply(&mut self, cx: StageContext<'_>) -> Result<(), String>;
+    /// The stage's own state for a checkpoint; by default none.
+    fn save(&self) -> StageState {
+        StageState::default()
+    }
+    /// Takes back a state [`save`](Self::save) gave.
+    fn restore(&mut self, state: &StageState) -> Result<(), String> {
+        if state.arrays.is_empty() {
+            Ok(())
+        } else {
+            Err(format!(
+                "the stage `{}` keeps no state, but the checkpoint has some",
+                self.name()
+            ))
+        }
+    }
+}

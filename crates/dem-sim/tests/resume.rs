@@ -1,0 +1,119 @@
+//! A run stopped and resumed from its run file is bitwise the run that went on,
+//! also when a stage changes the bonds every step (the stage seam: sections and
+//! the stage's own state are in the checkpoint, and no step is applied twice).
+
+use dem_io::{FrameField, RunFile, RunHeader};
+use dem_sim::geometry::{BondParams, Domain, PackingParams};
+use dem_sim::{
+    Cadences, Damping, Material, Needs, PressureSchedule, Sample, Setup, Simulation, Stage,
+    StageContext, StageState, run,
+};
+
+/// Softens a third of the bonds by 1e-3 of their modulus each step, the loaded
+/// ones first, and counts its steps.
+struct Soften {
+    steps: f64,
+}
+
+impl Stage for Soften {
+    fn name(&self) -> &str {
+        "soften"
+    }
+    fn needs(&self) -> Needs {
+        Needs {
+            bond_forces: true,
+            virial: false,
+        }
+    }
+    fn apply(&mut self, mut cx: StageContext<'_>) -> Result<(), String> {
+        let forces = cx.bond_forces.ok_or("no bond forces")?;
+        let k = cx.step as usize % 3;
+        let changed = cx.bonds.update_sections(|b, s| {
+            (b % 3 == k && forces[b].norm() > 0.0).then(|| {
+                let mut s = *s;
+                s.young *= 1.0 - 1e-3;
+                s
+            })
+        });
+        if changed == 0 {
+            return Err("nothing to soften".into());
+        }
+        self.steps += 1.0;
+        Ok(())
+    }
+    fn save(&self) -> StageState {
+        StageState {
+            arrays: vec![("steps".into(), vec![self.steps])],
+        }
+    }
+    fn restore(&mut self, s: &StageState) -> Result<(), String> {
+        self.steps = s.get("steps").ok_or("no `steps`")?[0];
+        Ok(())
+    }
+}
+
+fn build(sample: &Sample) -> Simulation {
+    let mut setup = Setup::new(Material::SILICA);
+    setup.loading.pressure = Some(PressureSchedule::new(vec![[0.0, 0.0], [2e-6, 5e8]]).unwrap());
+    setup.solver.damping = Damping::LocalNonViscous { coefficient: 0.7 };
+    Simulation::with_stages(sample.clone(), setup, vec![Box::new(Soften { steps: 0.0 })]).unwrap()
+}
+
+#[test]
+fn a_resumed_run_with_a_bond_changing_stage_is_bitwise_the_uninterrupted_one() {
+    let mut p = PackingParams::new(Domain::Sphere { diameter: 0.01 }, 400);
+    p.force_tolerance = 1e-3;
+    let sample = Sample::pack(&p, &BondParams::default()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let every = Cadences {
+        frame: 40,
+        series: 10,
+        checkpoint: 40,
+    };
+    let header = RunHeader {
+        fields: vec![FrameField::Position, FrameField::Velocity],
+        ..Default::default()
+    };
+    let end = 200;
+
+    let mut whole = build(&sample);
+    let path = dir.path().join("whole.h5");
+    let mut file = RunFile::create(&path, &header, &whole).unwrap();
+    run(&mut whole, end, every, &mut file, |_| true).unwrap();
+    file.close().unwrap();
+
+    // Stopped at step 93 (a checkpoint there, between outputs), then resumed from
+    // the file in a new simulation.
+    let mut first = build(&sample);
+    let path = dir.path().join("cut.h5");
+    let mut file = RunFile::create(&path, &header, &first).unwrap();
+    let e = run(&mut first, end, every, &mut file, |s| s < 93).unwrap();
+    assert!(e.interrupted && e.step == 93);
+    file.close().unwrap();
+    drop(first);
+    let (mut file, sample_back, ck) = RunFile::resume(&path, None).unwrap();
+    assert_eq!(sample_back, sample);
+    assert!(ck.sections.is_some() && ck.stages[0].1.get("steps") == Some(&[93.0][..]));
+    let mut resumed = build(&sample_back);
+    resumed.restore(ck).unwrap();
+    run(&mut resumed, end, every, &mut file, |_| true).unwrap();
+    file.close().unwrap();
+
+    let (a, b) = (whole.elements(), resumed.elements());
+    assert_eq!(a.position, b.position);
+    assert_eq!(a.velocity, b.velocity);
+    assert_eq!(a.orientation, b.orientation);
+    assert_eq!(a.angular_velocity, b.angular_velocity);
+    assert_eq!(whole.bonds().sections(), resumed.bonds().sections());
+    assert_eq!(whole.energies().unwrap(), resumed.energies().unwrap());
+    // The stage ran: the moduli changed, once per step (200 steps of 1e-3 on a
+    // third of the bonds).
+    let softened = whole
+        .bonds()
+        .sections()
+        .iter()
+        .filter(|s| s.young < 129e9)
+        .count();
+    assert!(softened * 3 >= whole.bonds().len() - 3, "{softened}");
+    assert_eq!(whole.checkpoint().stages, resumed.checkpoint().stages);
+}
