@@ -38,7 +38,8 @@ def main():
         v0 = f["surface"].attrs["volume0"]
         n = f["elements/position"].shape[0]
         frames = sorted(f["frames"])
-        scene = f.attrs["scene"]
+        # A Rust driver of dem-sim writes no scene.
+        scene = f.attrs.get("scene", "")
 
     # Consistency: one row per series step, increasing steps, the volume change is
     # what the volume says.
@@ -54,8 +55,8 @@ def main():
 
     loading = np.r_[True, np.diff(p) > 0] & (p > 0)
     k_end = -p[-1] / dv[-1] if dv[-1] != 0 else float("nan")
-    print(f"{a.file}: {n} elements, {len(step)} series rows, {len(frames)} frames, "
-          f"{len(scene.splitlines())}-line scene inside")
+    inside = f"{len(scene.splitlines())}-line scene inside" if scene else "no scene (a Rust driver)"
+    print(f"{a.file}: {n} elements, {len(step)} series rows, {len(frames)} frames, {inside}")
     print(f"final: t = {t[-1]:.4e} s, p = {p[-1]:.4e} Pa, dV/V0 = {dv[-1]:.4e}, "
           f"secant bulk modulus {k_end:.4e} Pa")
     if loading.sum() >= 3:

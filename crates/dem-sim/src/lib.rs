@@ -32,6 +32,11 @@
 //! assert!(row.energies.relative_imbalance().abs() < 0.01);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
+//!
+//! A whole driver, `examples/sphere_under_pressure.rs`, writes the run file that
+//! `dem plot`, the examples and h5py read (docs/output.md):
+//!
+#![doc = concat!("```no_run\n", include_str!("../examples/sphere_under_pressure.rs"), "```")]
 #![warn(missing_docs)]
 
 mod energy;
