@@ -106,13 +106,13 @@ fn axis_x(w: f64, v: V) -> V {
 /// is the product of the two bending roots `sqrt(2 k_i)` over 2. No division and
 /// no root of its own.
 #[inline(always)]
-fn compute(
+fn compute<S: Sink>(
     positions: &[Vector3<f64>],
     orientations: &[UnitQuaternion<f64>],
     pairs: &[[u32; 2]],
     frames: &[EndFrames],
     stiffness: &[BeamStiffness],
-    out: &mut BlockLoads,
+    out: &mut S,
     regular: &mut [bool; BLOCK],
 ) {
     let n = pairs.len();
@@ -167,15 +167,18 @@ fn compute(
         let vw = fma(uw, 1.0 + c1, -dot(&uv, &w1));
         let phi = along * (0.5 * s1 * s2).copysign(vw);
 
-        // Loads (Eq. 1-4, BeamStiffness::loads).
-        let axial = s.axial * (length - rest);
-        let bb = s.bending;
-        let shear = 3.0 * bb * inv_length;
-        let f1 = axpy(&x, axial, &(cross(&x, &(bend1 + bend2)) * shear));
-        let torsion = s.torsion * phi;
-        let t1 = axpy(&x, torsion, &(axpy(&bend1, 2.0, &bend2) * -bb));
-        let t2 = axpy(&x, -torsion, &(axpy(&bend2, 2.0, &bend1) * -bb));
-        out.set(k, &BeamLoads { f1, t1, t2 });
+        out.put(
+            k,
+            s,
+            &Strain {
+                x,
+                dl: length - rest,
+                inv_length,
+                bend1,
+                bend2,
+                phi,
+            },
+        );
         // NaN fails every comparison, so non-finite input goes to the scalar kernel,
         // and so does a product outside the normal range (reciprocals inexact).
         // `&`, not `&&`: no branch in the vector loop.
@@ -187,6 +190,102 @@ fn compute(
             // The twist below a quarter turn: cos(t/2) above sin(t/2).
             & (vw.abs() > along.abs());
     }
+}
+
+/// A bond's deformation as the block loop has it: the chord's direction, the
+/// stretch, `1/L`, the end rotations as vectors across the chord (`theta_i` in the
+/// world frame), the twist.
+struct Strain {
+    x: V,
+    dl: f64,
+    inv_length: f64,
+    bend1: V,
+    bend2: V,
+    phi: f64,
+}
+
+/// What the block loop makes of each bond's deformation.
+trait Sink {
+    fn put(&mut self, k: usize, s: &BeamStiffness, e: &Strain);
+}
+
+impl Sink for BlockLoads {
+    /// Loads (Eq. 1-4, [`BeamStiffness::loads`]).
+    #[inline(always)]
+    fn put(&mut self, k: usize, s: &BeamStiffness, e: &Strain) {
+        let (x, bend1, bend2) = (&e.x, &e.bend1, &e.bend2);
+        let axial = s.axial * e.dl;
+        let bb = s.bending;
+        let shear = 3.0 * bb * e.inv_length;
+        let f1 = axpy(x, axial, &(cross(x, &(bend1 + bend2)) * shear));
+        let torsion = s.torsion * e.phi;
+        let t1 = axpy(x, torsion, &(axpy(bend1, 2.0, bend2) * -bb));
+        let t2 = axpy(x, -torsion, &(axpy(bend2, 2.0, bend1) * -bb));
+        self.set(k, &BeamLoads { f1, t1, t2 });
+    }
+}
+
+/// A block's elastic energies ([`BeamStiffness::energy`]).
+struct BlockEnergy([f64; BLOCK]);
+
+impl Sink for BlockEnergy {
+    #[inline(always)]
+    fn put(&mut self, k: usize, s: &BeamStiffness, e: &Strain) {
+        let (b1, b2) = (&e.bend1, &e.bend2);
+        let bend = dot(b1, b1) + dot(b1, b2) + dot(b2, b2);
+        self.0[k] = 0.5 * (s.axial * e.dl * e.dl + s.torsion * e.phi * e.phi) + s.bending * bend;
+    }
+}
+
+/// The elastic energy of bonds `first .. first + count`, a block at a time, summed
+/// in bond order; the error of the first bad bond.
+#[inline(always)]
+fn run_energy(
+    bonds: &BeamBonds,
+    positions: &[Vector3<f64>],
+    orientations: &[UnitQuaternion<f64>],
+    first: usize,
+    count: usize,
+) -> Result<f64, BondError> {
+    let mut regular = [false; BLOCK];
+    let mut out = BlockEnergy([0.0; BLOCK]);
+    let mut total = 0.0;
+    for b0 in (first..first + count).step_by(BLOCK) {
+        let b1 = (b0 + BLOCK).min(first + count);
+        if bonds.measure == RotationMeasure::HalfAngleSine {
+            compute(
+                positions,
+                orientations,
+                &bonds.pairs[b0..b1],
+                &bonds.frames[b0..b1],
+                &bonds.stiffness()[b0..b1],
+                &mut out,
+                &mut regular,
+            );
+        } else {
+            regular.fill(false);
+        }
+        for (k, &regular) in regular[..b1 - b0].iter().enumerate() {
+            if !regular {
+                let b = b0 + k;
+                let [i, j] = bonds.pairs[b];
+                let (i_, j_) = (i as usize, j as usize);
+                let s = strain_with(
+                    bonds.measure,
+                    &bonds.sections()[b],
+                    &bonds.frames[b],
+                    &positions[i_],
+                    &orientations[i_],
+                    &positions[j_],
+                    &orientations[j_],
+                )
+                .map_err(|e| locate(e, b, i, j))?;
+                out.0[k] = bonds.stiffness()[b].energy(&s);
+            }
+            total += out.0[k];
+        }
+    }
+    Ok(total)
 }
 
 /// A block's loads, one array per component: the vector loop stores whole
@@ -606,5 +705,28 @@ pub(crate) fn fused(
             out: Segment
         ),
         segment(bonds, positions, orientations, out)
+    )
+}
+
+/// [`run_energy`] with `isa`, which the caller has checked this processor has.
+pub(crate) fn energy(
+    isa: Isa,
+    bonds: &BeamBonds,
+    positions: &[Vector3<f64>],
+    orientations: &[UnitQuaternion<f64>],
+    first: usize,
+    count: usize,
+) -> Result<f64, BondError> {
+    dispatch!(
+        isa,
+        Result<f64, BondError>,
+        (
+            bonds: &BeamBonds,
+            positions: &[Vector3<f64>],
+            orientations: &[UnitQuaternion<f64>],
+            first: usize,
+            count: usize
+        ),
+        run_energy(bonds, positions, orientations, first, count)
     )
 }

@@ -219,33 +219,31 @@ impl BeamBonds {
             .sum()
     }
 
-    /// The elastic energy of all the beams (J, [`BeamStiffness::energy`]), summed
-    /// in fixed chunks so that it does not depend on the thread count.
+    /// The elastic energy of all the beams (J, [`BeamStiffness::energy`]), by the
+    /// block kernel (the scalar one for irregular bonds), summed in fixed chunks so
+    /// that it does not depend on the thread count.
     pub fn elastic_energy(
         &self,
         positions: &[Vector3<f64>],
         orientations: &[UnitQuaternion<f64>],
     ) -> Result<f64, BondError> {
+        self.elastic_energy_on(Isa::best(), positions, orientations)
+    }
+
+    /// [`elastic_energy`](Self::elastic_energy) with the block kernel for `isa`.
+    pub fn elastic_energy_on(
+        &self,
+        isa: Isa,
+        positions: &[Vector3<f64>],
+        orientations: &[UnitQuaternion<f64>],
+    ) -> Result<f64, BondError> {
+        let isa = if isa.available() { isa } else { Isa::Portable };
         let parts: Vec<Result<f64, BondError>> = (0..self.len().div_ceil(CHUNK))
             .into_par_iter()
             .map(|c| {
-                let mut e = 0.0;
-                for b in c * CHUNK..((c + 1) * CHUNK).min(self.len()) {
-                    let [i, j] = self.pairs[b];
-                    let (i_, j_) = (i as usize, j as usize);
-                    let s = crate::beam::strain_with(
-                        self.measure,
-                        &self.sections[b],
-                        &self.frames[b],
-                        &positions[i_],
-                        &orientations[i_],
-                        &positions[j_],
-                        &orientations[j_],
-                    )
-                    .map_err(|e| locate(e, b, i, j))?;
-                    e += self.stiffness[b].energy(&s);
-                }
-                Ok(e)
+                let first = c * CHUNK;
+                let count = CHUNK.min(self.len() - first);
+                lanes::energy(isa, self, positions, orientations, first, count)
             })
             .collect();
         parts.into_iter().sum()

@@ -447,3 +447,67 @@ fn block_kernel_matches_the_scalar_kernel_bitwise_across_instruction_sets() {
         "only {past_quarter_turn} bonds past a quarter turn: the fall-back is not exercised"
     );
 }
+
+/// The block kernel's elastic energy is the scalar kernel's (`strain_with` then
+/// `BeamStiffness::energy`) to rounding, the same bits on every instruction set
+/// and thread count, and the loads are its gradient: a small displacement of one
+/// element changes it by minus the work of that element's force.
+#[test]
+fn elastic_energy_is_the_scalar_kernels_and_the_loads_are_its_gradient() {
+    let (mut x, mut q, bonds) = sample(3000);
+    deform(&mut x, &mut q, 1e-6);
+    let scalar: f64 = (0..bonds.len())
+        .map(|b| {
+            let [i, j] = bonds.pairs[b];
+            let (i, j) = (i as usize, j as usize);
+            let s = dem_bonds::strain_with(
+                bonds.measure,
+                &bonds.sections()[b],
+                &bonds.frames[b],
+                &x[i],
+                &q[i],
+                &x[j],
+                &q[j],
+            )
+            .unwrap();
+            bonds.stiffness()[b].energy(&s)
+        })
+        .sum();
+    let e = bonds.elastic_energy(&x, &q).unwrap();
+    assert!(((e - scalar) / scalar).abs() < 1e-12, "{e} vs {scalar}");
+    for isa in [Isa::Portable, Isa::Avx2, Isa::Avx512] {
+        assert_eq!(
+            bonds.elastic_energy_on(isa, &x, &q).unwrap().to_bits(),
+            e.to_bits()
+        );
+    }
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    assert_eq!(
+        one.install(|| bonds.elastic_energy(&x, &q).unwrap())
+            .to_bits(),
+        e.to_bits()
+    );
+    // Gradient: dE = -F . dx for a displacement dx of element 7 (central difference).
+    let incidence = bonds.incidence(x.len());
+    let (mut f, mut t) = (
+        vec![Vector3::zeros(); x.len()],
+        vec![Vector3::zeros(); x.len()],
+    );
+    let mut buffers = LoadBuffers::default();
+    bonds
+        .element_loads(&incidence, &x, &q, &mut buffers, &mut f, &mut t)
+        .unwrap();
+    let h = Vector3::new(1.0, -0.5, 0.25) * 1e-9;
+    let (mut xp, mut xm) = (x.clone(), x.clone());
+    xp[7] += h;
+    xm[7] -= h;
+    let de = bonds.elastic_energy(&xp, &q).unwrap() - bonds.elastic_energy(&xm, &q).unwrap();
+    let work = -2.0 * f[7].dot(&h);
+    assert!(
+        ((de - work) / work).abs() < 1e-3,
+        "dE {de:e}, -F.dx {work:e}"
+    );
+}

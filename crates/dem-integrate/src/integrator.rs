@@ -473,9 +473,11 @@ impl Integrator {
             Damping::LocalNonViscous { coefficient } => {
                 let local = |f: f64, v: f64| f - coefficient * f.abs() * sign(v);
                 let (a, b) = (
-                    kick_flat_dissipating(v, f, kv, local),
-                    kick_flat_dissipating(w, t, kw, local),
+                    damping_share(v, f, kv, local),
+                    damping_share(w, t, kw, local),
                 );
+                kick_flat(v, f, kv, local);
+                kick_flat(w, t, kw, local);
                 [a[0] + b[0], a[1] + b[1]]
             }
             _ => {
@@ -750,26 +752,46 @@ fn kick_flat(
     }
 }
 
-/// [`kick_flat`] that also returns `sum (f - damped) (v_before + v_after)` and
-/// `sum f (v_after - v_before)` over the components.
+/// What [`kick_flat`] with `damped` would do to `v`, as two sums over the
+/// components: `(f - damped) (v_before + v_after)` and `f (v_after - v_before)`.
+/// Read only, before the kick (the same operations give the same `v_after`), and
+/// in eight lanes so that the loop vectorises as the kick itself does.
 #[inline(always)]
-fn kick_flat_dissipating(
-    v: &mut [Vector3<f64>],
+fn damping_share(
+    v: &[Vector3<f64>],
     f: &[Vector3<f64>],
     k: &[[f64; 3]],
     damped: impl Fn(f64, f64) -> f64,
 ) -> [f64; 2] {
-    let v: &mut [f64] = bytemuck::cast_slice_mut(v);
+    const L: usize = 8;
+    let v: &[f64] = bytemuck::cast_slice(v);
     let (f, k): (&[f64], &[f64]) = (bytemuck::cast_slice(f), bytemuck::cast_slice(k));
-    let (mut taken, mut kicked) = (0.0, 0.0);
-    for ((v, f), k) in v.iter_mut().zip(f).zip(k) {
-        let fd = damped(*f, *v);
-        let vb = *v + fd * k;
-        taken += (f - fd) * (*v + vb);
-        kicked += f * (vb - *v);
-        *v = vb;
+    let (mut taken, mut kicked) = ([0.0; L], [0.0; L]);
+    let term = |c: usize| {
+        let (v, f) = (v[c], f[c]);
+        let fd = damped(f, v);
+        let vb = v + fd * k[c];
+        ((f - fd) * (v + vb), f * (vb - v))
+    };
+    let full = v.len() - v.len() % L;
+    for ((v, f), k) in v[..full]
+        .chunks_exact(L)
+        .zip(f[..full].chunks_exact(L))
+        .zip(k[..full].chunks_exact(L))
+    {
+        for l in 0..L {
+            let fd = damped(f[l], v[l]);
+            let vb = v[l] + fd * k[l];
+            taken[l] += (f[l] - fd) * (v[l] + vb);
+            kicked[l] += f[l] * (vb - v[l]);
+        }
     }
-    [taken, kicked]
+    for c in full..v.len() {
+        let (t, q) = term(c);
+        taken[0] += t;
+        kicked[0] += q;
+    }
+    [taken.iter().sum(), kicked.iter().sum()]
 }
 
 /// One parallel part of the state: elements `first..first + len`, disjoint slices.

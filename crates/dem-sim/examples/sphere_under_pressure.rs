@@ -6,7 +6,9 @@ use dem_sim::geometry::{BondParams, Domain, PackingParams};
 use dem_sim::{Cadences, Damping, Material, PressureSchedule, Sample, Setup, Simulation};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let out = std::env::args().nth(1).unwrap_or("sphere_under_pressure.h5".into());
+    let out = std::env::args()
+        .nth(1)
+        .unwrap_or("sphere_under_pressure.h5".into());
     let packing = PackingParams::new(Domain::Sphere { diameter: 0.1 }, 5000);
     let sample = Sample::pack(&packing, &BondParams::default())?;
     let mut setup = Setup::new(Material::SILICA);
@@ -21,10 +23,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ..Default::default()
     };
     let mut file = RunFile::create(out.as_ref(), &header, &sim)?;
-    let every = Cadences { frame: steps / 10, series: 10, checkpoint: steps / 10 };
+    let every = Cadences {
+        frame: steps / 10,
+        series: 10,
+        checkpoint: steps / 10,
+    };
     let end = dem_sim::run(&mut sim, steps, every, &mut file, |_| true)?;
     file.close()?;
     let p = end.last.and_then(|r| r.pressure).ok_or("no pressure")?;
-    println!("{out}: {steps} steps, p {:.3e} Pa, dV/V0 {:.4e}", p.pressure, p.volume_change);
+    println!(
+        "{out}: {steps} steps, p {:.3e} Pa, dV/V0 {:.4e}",
+        p.pressure, p.volume_change
+    );
     Ok(())
 }
