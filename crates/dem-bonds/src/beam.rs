@@ -57,7 +57,9 @@ impl BeamSection {
 /// creation. Both ends start from the same world frame, so the initial twist is 0.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EndFrames {
+    /// Rotation from element 1's body frame to its end frame (x along the bond at creation).
     pub end1: UnitQuaternion<f64>,
+    /// The same for element 2.
     pub end2: UnitQuaternion<f64>,
 }
 
@@ -98,12 +100,15 @@ pub struct BeamStrain {
     pub length: f64,
     /// Local frame: `x` from element 1 to 2, `y`, `z` across.
     pub x: Vector3<f64>,
+    /// A unit vector across the chord (the local y).
     pub y: Vector3<f64>,
+    /// `x x y` (the local z).
     pub z: Vector3<f64>,
     /// Rotation of each end section relative to the chord, local components.
     /// `theta_1x = -phi/2`, `theta_2x = +phi/2`: only the relative twist `phi` is
     /// physical.
     pub theta1: Vector3<f64>,
+    /// End 2's rotations about the local x, y, z (rad).
     pub theta2: Vector3<f64>,
 }
 
@@ -117,12 +122,16 @@ impl BeamStrain {
 /// Loads of one beam on its two elements. `F2 = -F1` (not stored).
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct BeamLoads {
+    /// Force on element 1 (N).
     pub f1: Vector3<f64>,
+    /// Torque on element 1 (N m).
     pub t1: Vector3<f64>,
+    /// Torque on element 2 (N m).
     pub t2: Vector3<f64>,
 }
 
 impl BeamLoads {
+    /// Force on element 2: `-f1`.
     pub fn f2(&self) -> Vector3<f64> {
         -self.f1
     }
@@ -312,6 +321,7 @@ pub struct BeamStiffness {
 }
 
 impl BeamStiffness {
+    /// The stiffnesses of `section`.
     pub fn of(section: &BeamSection) -> Self {
         let inv_l = section.rest_length.recip();
         let ei = section.young * section.inertia();

@@ -6,6 +6,8 @@
 //! - [`set`]: all bonds of a sample as contiguous arrays, evaluated in parallel with
 //!   results that do not depend on the thread count.
 
+#![warn(missing_docs)]
+
 pub mod beam;
 mod lanes;
 pub mod set;
@@ -23,15 +25,22 @@ pub enum BondError {
     /// The two elements are at the same place (or a coordinate is not finite): the
     /// bond has no direction.
     #[error("bonded elements are coincident or not finite (distance {distance:e} m)")]
-    Coincident { distance: f64 },
+    Coincident {
+        /// Their distance (m).
+        distance: f64,
+    },
     /// The same, located in a set of bonds.
     #[error(
         "bond {bond} (elements {i}, {j}): elements coincident or not finite (distance {distance:e} m)"
     )]
     CoincidentBond {
+        /// Which bond.
         bond: usize,
+        /// Its end 1.
         i: u32,
+        /// Its end 2.
         j: u32,
+        /// Their distance (m).
         distance: f64,
     },
 }

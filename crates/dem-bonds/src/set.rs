@@ -28,6 +28,7 @@ pub struct BeamBonds {
     pub pairs: Vec<[u32; 2]>,
     sections: Vec<BeamSection>,
     stiffness: Vec<BeamStiffness>,
+    /// Each bond's end frames, from the state at creation.
     pub frames: Vec<EndFrames>,
     /// How end rotations are read off the quaternions.
     pub measure: RotationMeasure,
@@ -37,7 +38,9 @@ pub struct BeamBonds {
 /// far-end pass: the force on end 1 (end 2 gets its opposite) and the torque on end 2.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct EndLoads {
+    /// Force on end 1 (end 2 gets its opposite) (N).
     pub f1: Vector3<f64>,
+    /// Torque on end 2 (N m).
     pub t2: Vector3<f64>,
 }
 
@@ -82,6 +85,7 @@ impl Incidence {
         self.start.len().saturating_sub(1)
     }
 
+    /// Whether there are no elements.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
@@ -249,10 +253,12 @@ impl BeamBonds {
         parts.into_iter().sum()
     }
 
+    /// Bond count.
     pub fn len(&self) -> usize {
         self.pairs.len()
     }
 
+    /// Whether there are no bonds.
     pub fn is_empty(&self) -> bool {
         self.pairs.is_empty()
     }

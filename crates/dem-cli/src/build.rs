@@ -1,14 +1,11 @@
 //! A scene's plan mapped onto `dem-sim`: the sample, the setup, the simulation;
 //! the library's errors given the scene's file, line and key.
 
-use dem_sim::{
-    Condition, Loading, PressureSchedule, Sample, SimError, Simulation, Solver, TimeStep,
-    VirialSettings,
-};
+use dem_sim::{Condition, Loading, Sample, SimError, Simulation, Solver, VirialSettings};
 use nalgebra::Vector3;
 
 use crate::error::CliError;
-use crate::scene::{DomainSource, End, Plan, Selector};
+use crate::scene::{DomainSource, End, Plan};
 
 /// Builds the initial sample the plan describes.
 pub fn build_sample(plan: &Plan) -> Result<Sample, CliError> {
@@ -50,28 +47,6 @@ pub fn build_sample(plan: &Plan) -> Result<Sample, CliError> {
     }
 }
 
-/// The library's selector of a scene's.
-fn selector(s: &Selector) -> dem_sim::Selector {
-    match s {
-        Selector::Ids(ids) => dem_sim::Selector::Ids(ids.clone()),
-        Selector::Boundary => dem_sim::Selector::Boundary,
-        Selector::All => dem_sim::Selector::All,
-        Selector::HalfSpace(h) => dem_sim::Selector::HalfSpace {
-            point: h.point.into(),
-            normal: h.normal.into(),
-        },
-        Selector::Box(b) => dem_sim::Selector::Box {
-            min: b.min.into(),
-            max: b.max.into(),
-        },
-        Selector::Shell(sh) => dem_sim::Selector::Shell {
-            center: sh.center.into(),
-            inner: sh.inner,
-            outer: sh.outer,
-        },
-    }
-}
-
 /// The shape correction of the virial stage and where it came from, for a sample
 /// of `n` elements.
 pub fn shape_correction(plan: &Plan, n: usize) -> Option<(f64, String)> {
@@ -83,35 +58,23 @@ pub fn shape_correction(plan: &Plan, n: usize) -> Option<(f64, String)> {
 }
 
 /// The setup of a plan, for a sample of `n` elements.
-pub fn setup(plan: &Plan, n: usize) -> Result<dem_sim::Setup, CliError> {
+pub fn setup(plan: &Plan, n: usize) -> dem_sim::Setup {
     let s = &plan.solver;
-    let time_step = match s.time_step {
-        crate::scene::TimeStep::Safety(f) => TimeStep::Safety(f),
-        crate::scene::TimeStep::Given(dt) if s.force_dt => TimeStep::Forced(dt),
-        crate::scene::TimeStep::Given(dt) => TimeStep::Given(dt),
-    };
-    let pressure = match &plan.pressure {
-        None => None,
-        Some(p) => Some(
-            PressureSchedule::new(p.points.clone())
-                .map_err(|e| CliError::Input(format!("{}: `loading.pressure`: {e}", p.origin)))?,
-        ),
-    };
     let mut setup = dem_sim::Setup::new(plan.material);
     setup.loading = Loading {
-        pressure,
+        pressure: plan.pressure.as_ref().map(|p| p.schedule.clone()),
         conditions: plan
             .conditions
             .iter()
             .map(|c| Condition {
-                elements: selector(&c.selector),
+                elements: c.selector.clone(),
                 kind: c.kind,
             })
             .collect(),
-        initial: Vec::new(),
+        initial: plan.initial.iter().map(|i| i.motion.clone()).collect(),
     };
     setup.solver = Solver {
-        time_step,
+        time_step: s.time_step,
         rotation: s.rotation,
         measure: s.measure,
         damping: s.damping,
@@ -120,18 +83,27 @@ pub fn setup(plan: &Plan, n: usize) -> Result<dem_sim::Setup, CliError> {
         volume: v.volume,
         shape_correction: shape_correction(plan, n).map_or(1.0, |c| c.0),
     });
-    Ok(setup)
+    setup.energy_tolerance = s.energy_tolerance;
+    setup
 }
 
 /// Builds the simulation of `plan` on `sample` (at rest, in its initial state).
 pub fn build_run(plan: &Plan, sample: Sample) -> Result<Simulation, CliError> {
-    let setup = setup(plan, sample.len())?;
+    let setup = setup(plan, sample.len());
     let origin = &plan.solver.time_step_origin;
     Simulation::new(sample, setup).map_err(|e| match e {
         SimError::TimeStep(t) => CliError::Input(format!(
             "{origin}: `solver.dt`: {t} (`solver.force_dt = true`)"
         )),
         SimError::NoStableTimeStep => CliError::Input(format!("{origin}: {e}: give `solver.dt`")),
+        SimError::Selection {
+            what: "initial motion",
+            index,
+            message,
+        } => {
+            let i = &plan.initial[index];
+            CliError::Input(format!("{}: `{}.elements`: {message}", i.origin, i.key))
+        }
         SimError::Selection { index, message, .. } => {
             let c = &plan.conditions[index];
             let sep = if message.starts_with("selects") {

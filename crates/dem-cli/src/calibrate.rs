@@ -20,7 +20,9 @@ pub struct ShapeFit {
     pub rows: usize,
     /// Smallest and largest row ratio `specimen / imposed` among them.
     pub ratio_range: (f64, f64),
+    /// Element count of the run.
     pub elements: usize,
+    /// Its packing seed, when generated.
     pub seed: Option<u64>,
 }
 

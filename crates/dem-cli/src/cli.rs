@@ -24,10 +24,12 @@ pub struct Cli {
     #[arg(short, long, global = true, action = clap::ArgAction::Count)]
     pub verbose: u8,
     #[command(subcommand)]
+    /// The subcommand.
     pub command: Command,
 }
 
 #[derive(Debug, Subcommand)]
+/// The subcommands.
 pub enum Command {
     /// Pack spheres into a domain, bond them, check the result, write HDF5.
     Pack(Box<PackCmd>),
@@ -50,6 +52,7 @@ pub enum Command {
 }
 
 #[derive(Debug, Args)]
+/// `dem export`.
 pub struct ExportCmd {
     /// Domain file written by `dem pack`.
     pub file: PathBuf,
@@ -62,12 +65,14 @@ pub struct ExportCmd {
 }
 
 #[derive(Debug, Args)]
+/// `dem calibrate-shape`.
 pub struct CalibrateShapeCmd {
     /// Run file written by `dem run`.
     pub file: PathBuf,
 }
 
 #[derive(Debug, Args)]
+/// `dem plot`.
 pub struct PlotCmd {
     /// Run file written by `dem run`.
     pub file: PathBuf,
@@ -79,13 +84,17 @@ pub struct PlotCmd {
     pub format: Option<Vec<ImageFormat>>,
 }
 
+/// Figure formats (`png`, `svg`).
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
+// Doc comments on the variants would become help text in `dem plot --help`.
+#[allow(missing_docs)]
 pub enum ImageFormat {
     Png,
     Svg,
 }
 
 #[derive(Debug, Args)]
+/// `dem run`.
 pub struct RunCmd {
     /// Scene TOML file.
     pub scene: PathBuf,
@@ -104,6 +113,7 @@ pub struct RunCmd {
 }
 
 #[derive(Debug, Args)]
+/// `dem check`.
 pub struct CheckCmd {
     /// Scene TOML file.
     pub scene: PathBuf,
@@ -113,6 +123,7 @@ pub struct CheckCmd {
 }
 
 #[derive(Debug, Args)]
+/// `dem pack`.
 pub struct PackCmd {
     /// TOML file with a [packing] table; flags override its values.
     #[arg(short, long, value_name = "FILE")]
@@ -156,6 +167,7 @@ pub struct PackCmd {
 }
 
 #[derive(Debug, Args)]
+/// `dem inspect`.
 pub struct InspectCmd {
     /// Domain file written by `dem pack`.
     pub file: PathBuf,

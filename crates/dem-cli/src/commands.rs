@@ -16,8 +16,11 @@ use dem_io::domain_file::{DomainData, read_domain, write_domain};
 /// Everything `dem pack` needs.
 #[derive(Debug, Clone)]
 pub struct PackArgs {
+    /// A `[packing]` TOML file.
     pub config: Option<PathBuf>,
+    /// Flags over it.
     pub flags: PackingFlags,
+    /// The domain file to write.
     pub output: PathBuf,
     /// Show the compaction's progress on standard error.
     pub progress: bool,
@@ -25,11 +28,17 @@ pub struct PackArgs {
 
 /// What `dem pack` did, for the caller to print.
 pub struct PackOutcome {
+    /// What was written.
     pub data: DomainData,
+    /// Its checks.
     pub report: QualityReport,
+    /// Seconds spent packing.
     pub seconds_packing: f64,
+    /// Seconds in all.
     pub seconds_total: f64,
+    /// Compaction iterations.
     pub iterations: usize,
+    /// Whether the compaction converged.
     pub converged: bool,
 }
 

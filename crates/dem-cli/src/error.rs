@@ -15,12 +15,18 @@ pub enum CliError {
     /// Bad input: the message says what, where and what is allowed.
     Input(String),
     /// Checks ran and at least one failed.
-    ChecksFailed { failed: usize, total: usize },
+    ChecksFailed {
+        /// How many failed.
+        failed: usize,
+        /// Of how many.
+        total: usize,
+    },
     /// Writing output or computing failed.
     Failure(String),
 }
 
 impl CliError {
+    /// The process exit code of this error (README, "Exit codes").
     pub fn exit_code(&self) -> i32 {
         match self {
             CliError::ChecksFailed { .. } => 1,

@@ -3,6 +3,8 @@
 //! Only this crate knows about files, TOML and HDF5; the physics crates it
 //! composes (`dem-geometry`, ...) work on plain data.
 
+#![warn(missing_docs)]
+
 pub mod build;
 pub mod calibrate;
 pub mod calibration;

@@ -12,8 +12,11 @@ pub enum Origin {
     Flag(&'static str),
     /// A key in a TOML file, at a 1-based line and column.
     File {
+        /// The file.
         path: PathBuf,
+        /// 1-based line.
         line: usize,
+        /// 1-based column.
         column: usize,
     },
 }
@@ -52,15 +55,19 @@ pub fn line_column(text: &str, offset: usize) -> (usize, usize) {
 /// A value and where it came from.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Sourced<T> {
+    /// The value.
     pub value: T,
+    /// Where it came from.
     pub origin: Origin,
 }
 
 impl<T> Sourced<T> {
+    /// A value from `origin`.
     pub fn new(value: T, origin: Origin) -> Self {
         Sourced { value, origin }
     }
 
+    /// A default value.
     pub fn default_value(value: T) -> Self {
         Sourced {
             value,

@@ -26,22 +26,34 @@ use crate::origin::{Origin, Sourced};
 
 /// The default domain: the paper's silica sphere, 100 mm, 20 000 elements.
 pub const DEFAULT_DIAMETER: f64 = 0.1;
+/// The default element count.
 pub const DEFAULT_N: usize = 20_000;
 
 /// The `[packing]` table as written in TOML; every key is optional.
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PackingTable {
+    /// `sphere`, `box` or `cylinder`.
     pub shape: Option<Spanned<String>>,
+    /// Sphere and cylinder diameter (m).
     pub diameter: Option<Spanned<f64>>,
+    /// Box edge lengths (m).
     pub lengths: Option<Spanned<Vec<f64>>>,
+    /// Cylinder height (m).
     pub height: Option<Spanned<f64>>,
+    /// Element count.
     pub n: Option<Spanned<i64>>,
+    /// Radius polydispersity.
     pub chi: Option<Spanned<f64>>,
+    /// Sphere volume over domain volume.
     pub volume_fraction: Option<Spanned<f64>>,
+    /// Mean bonds per element.
     pub coordination: Option<Spanned<f64>>,
+    /// Packing seed.
     pub seed: Option<Spanned<i64>>,
+    /// RMS net force ending the compaction.
     pub force_tolerance: Option<Spanned<f64>>,
+    /// Compaction cap.
     pub max_iterations: Option<Spanned<i64>>,
 }
 
@@ -49,38 +61,61 @@ pub struct PackingTable {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PackingFile {
+    /// The `[packing]` table.
     pub packing: PackingTable,
 }
 
 /// Values given on the command line; they override the file.
 #[derive(Debug, Default, Clone)]
 pub struct PackingFlags {
+    /// `sphere`, `box` or `cylinder`.
     pub shape: Option<String>,
+    /// Sphere and cylinder diameter (m).
     pub diameter: Option<f64>,
+    /// Box edge lengths (m).
     pub lengths: Option<Vec<f64>>,
+    /// Cylinder height (m).
     pub height: Option<f64>,
+    /// Element count.
     pub n: Option<i64>,
+    /// Radius polydispersity.
     pub chi: Option<f64>,
+    /// Sphere volume over domain volume.
     pub volume_fraction: Option<f64>,
+    /// Mean bonds per element.
     pub coordination: Option<f64>,
+    /// Packing seed.
     pub seed: Option<i64>,
+    /// RMS net force ending the compaction.
     pub force_tolerance: Option<f64>,
+    /// Compaction cap.
     pub max_iterations: Option<i64>,
 }
 
 /// Every packing value with its origin.
 #[derive(Debug, Clone)]
 pub struct ResolvedPacking {
+    /// `sphere`, `box` or `cylinder`.
     pub shape: Sourced<String>,
+    /// Sphere and cylinder diameter (m).
     pub diameter: Option<Sourced<f64>>,
+    /// Box edge lengths (m).
     pub lengths: Option<Sourced<Vec<f64>>>,
+    /// Cylinder height (m).
     pub height: Option<Sourced<f64>>,
+    /// Element count.
     pub n: Sourced<i64>,
+    /// Radius polydispersity.
     pub chi: Sourced<f64>,
+    /// Sphere volume over domain volume.
     pub volume_fraction: Sourced<f64>,
+    /// Mean bonds per element.
     pub coordination: Sourced<f64>,
+    /// Packing seed.
     pub seed: Sourced<i64>,
+    /// RMS net force ending the compaction.
     pub force_tolerance: Sourced<f64>,
+    /// Compaction cap.
     pub max_iterations: Sourced<i64>,
 }
 

@@ -21,7 +21,9 @@ static FONT: &[u8] = include_bytes!("../assets/DejaVuSansMono.ttf");
 /// Image formats `dem plot` writes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Format {
+    /// PNG.
     Png,
+    /// SVG.
     Svg,
 }
 

@@ -15,6 +15,7 @@ use crate::xdmf;
 /// What `dem run` is asked to do.
 #[derive(Debug, Clone)]
 pub struct RunArgs {
+    /// The scene file.
     pub scene: PathBuf,
     /// Overrides `output.file`.
     pub output: Option<PathBuf>,
@@ -33,19 +34,31 @@ pub struct RunArgs {
 /// What a run did.
 #[derive(Debug, Clone)]
 pub struct RunOutcome {
+    /// The run file.
     pub file: PathBuf,
+    /// Element count.
     pub elements: usize,
+    /// Bond count.
     pub bonds: usize,
+    /// Time step (s).
     pub dt: f64,
+    /// Stable estimate (s).
     pub stable_dt: Option<f64>,
+    /// Whether `dt` is above it.
     pub forced: bool,
+    /// The step this invocation started at.
     pub first_step: u64,
+    /// The step it reached.
     pub last_step: u64,
+    /// The run's total.
     pub total_steps: u64,
+    /// Wall time (s).
     pub seconds: f64,
+    /// The last series row.
     pub last: Observation,
     /// Stopped before the end (Ctrl-C or `--stop-after`): resumable.
     pub interrupted: bool,
+    /// Frames in the file.
     pub frames: usize,
 }
 
@@ -330,9 +343,13 @@ pub fn summary(o: &RunOutcome) -> String {
 
 /// What `dem check` reports: the resolved pipeline, before any step.
 pub struct CheckReport {
+    /// The scene, resolved.
     pub plan: Plan,
+    /// The simulation built, after the probe steps.
     pub sim: Simulation,
+    /// The run's step count.
     pub total_steps: u64,
+    /// Its output cadences.
     pub cadences: Cadences,
     /// Measured cost of one step (s), over a few steps on a copy of the state.
     pub seconds_per_step: f64,
@@ -392,7 +409,8 @@ impl CheckReport {
         match (r.pressure_surface(), &p.pressure) {
             (Some((surface, volume0)), Some(schedule)) => {
                 let pts: Vec<String> = schedule
-                    .points
+                    .schedule
+                    .points()
                     .iter()
                     .map(|[t, v]| format!("({t:e} s, {v:e} Pa)"))
                     .collect();

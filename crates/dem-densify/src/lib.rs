@@ -2,3 +2,4 @@
 //! Jebahi et al. 2017, Eq. 18-24).
 //!
 //! Not implemented yet: it holds no behaviour until its issue is taken.
+#![warn(missing_docs)]

@@ -32,6 +32,7 @@ pub const MAX_COORDINATION: f64 = 30.0;
 /// sorted lexicographically.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Bonds {
+    /// Bonded pairs `[i, j]`, `i < j`, sorted.
     pub pairs: Vec<[u32; 2]>,
     /// Centre distance at creation (m).
     pub rest_length: Vec<f64>,
@@ -40,10 +41,12 @@ pub struct Bonds {
 }
 
 impl Bonds {
+    /// Bond count.
     pub fn len(&self) -> usize {
         self.pairs.len()
     }
 
+    /// Whether there are no bonds.
     pub fn is_empty(&self) -> bool {
         self.pairs.is_empty()
     }

@@ -52,12 +52,16 @@ pub const MIN_RADIUS_P_VALUE: f64 = 1e-3;
 /// A limit a measured value must respect.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Limit {
+    /// At least this.
     AtLeast(f64),
+    /// At most this.
     AtMost(f64),
+    /// Within these bounds.
     Between(f64, f64),
 }
 
 impl Limit {
+    /// Whether `v` satisfies the limit.
     pub fn holds(&self, v: f64) -> bool {
         match *self {
             Limit::AtLeast(a) => v >= a,
@@ -80,10 +84,15 @@ impl std::fmt::Display for Limit {
 /// One pass/fail check.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Check {
+    /// The check's name, as `dem inspect` prints it.
     pub name: &'static str,
+    /// What was measured.
     pub value: f64,
+    /// What it must satisfy.
     pub limit: Limit,
+    /// Whether it does.
     pub passed: bool,
+    /// What it measures, in words.
     pub description: &'static str,
 }
 
@@ -100,31 +109,44 @@ fn check(name: &'static str, value: f64, limit: Limit, description: &'static str
 /// What the domain was asked to be; the checks compare against it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Targets {
+    /// Mean radius asked for (m).
     pub r_mean: f64,
+    /// Polydispersity asked for.
     pub chi: f64,
+    /// Volume fraction asked for.
     pub volume_fraction: f64,
+    /// Mean coordination asked for.
     pub coordination: f64,
 }
 
 /// Local volume fraction in one radial shell `[inner, outer]` of a spherical domain.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Shell {
+    /// Inner radius of the probe shell (m).
     pub inner: f64,
+    /// Outer radius (m).
     pub outer: f64,
+    /// Volume fraction inside it.
     pub volume_fraction: f64,
 }
 
 /// Summary of a set of values.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct Spread {
+    /// How many values.
     pub count: usize,
+    /// Their mean.
     pub mean: f64,
+    /// Their standard deviation.
     pub std: f64,
+    /// The smallest.
     pub min: f64,
+    /// The largest.
     pub max: f64,
 }
 
 impl Spread {
+    /// The spread of `v`.
     pub fn of(v: &[f64]) -> Spread {
         if v.is_empty() {
             return Spread::default();
@@ -149,6 +171,7 @@ pub struct Overlaps {
     pub pairs: usize,
     /// Mean and largest overlap `(r_i + r_j - d) / r_mean` over overlapping pairs.
     pub mean: f64,
+    /// The largest overlap over the mean radius.
     pub max: f64,
     /// For each element, its largest overlap (0 when it touches nobody).
     pub per_element: Vec<f64>,
@@ -159,12 +182,17 @@ pub struct Overlaps {
 /// `sectors` equal sectors in azimuth.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DirectionHistogram {
+    /// Latitude bands of the equal-area histogram.
     pub bands: usize,
+    /// Sectors per band.
     pub sectors: usize,
     /// Row-major `[band][sector]`, band 0 at the equator.
     pub counts: Vec<u64>,
+    /// Pearson's chi-square of the counts against a uniform distribution.
     pub chi_square: f64,
+    /// Its degrees of freedom.
     pub dof: usize,
+    /// Its p-value.
     pub p_value: f64,
     /// RMS relative deviation of the bin densities from uniform, counting noise
     /// removed: `sqrt(max(chi_square - dof, 0) / N)`.
@@ -174,9 +202,13 @@ pub struct DirectionHistogram {
 /// Everything `dem inspect` reports.
 #[derive(Clone, Debug)]
 pub struct QualityReport {
+    /// Element count.
     pub n: usize,
+    /// Bond count.
     pub n_bonds: usize,
+    /// Boundary element count.
     pub n_boundary: usize,
+    /// Volume fraction of the spheres in the domain.
     pub volume_fraction: f64,
     /// Sphere domains only, from the surface inwards, shells one mean diameter wide
     /// (the central ones merged, see [`MIN_SHELL_ELEMENTS`]).
@@ -185,29 +217,42 @@ pub struct QualityReport {
     pub bulk_volume_fraction: Option<f64>,
     /// Local volume fraction in balls of `SUBVOLUME_RADIUS` mean radii inside the domain.
     pub subvolumes: Spread,
+    /// Mean bonds per element.
     pub coordination_mean: f64,
     /// `coordination_histogram[k]` = number of elements with `k` bonds.
     pub coordination_histogram: Vec<u64>,
+    /// Elements with fewer than three bonds.
     pub below_three: usize,
+    /// Elements with no bond.
     pub isolated: usize,
+    /// The fabric tensor `(1/N_b) sum n (x) n` (isotropic: `I/3`).
     pub fabric: Matrix3<f64>,
+    /// Its eigenvalues, ascending.
     pub fabric_eigenvalues: [f64; 3],
     /// `sqrt(3/2) |F - I/3|`: 0 isotropic, 1 all bonds parallel; all bonds.
     pub anisotropy: f64,
     /// The same over interior bonds (both ends interior), which the check judges.
     pub interior_anisotropy: f64,
+    /// Bonds with both ends interior.
     pub interior_bonds: usize,
+    /// The equal-area histogram of bond directions.
     pub directions: DirectionHistogram,
+    /// The spread of the radii.
     pub radius: Spread,
+    /// Kolmogorov-Smirnov distance of the radii from the uniform law asked for.
     pub radius_ks: f64,
+    /// Its p-value.
     pub radius_p_value: f64,
+    /// Overlaps of bonded spheres.
     pub overlaps: Overlaps,
     /// Largest protrusion of a sphere out of the domain, in mean radii (<= 0 inside).
     pub max_protrusion: f64,
+    /// Every check, with its verdict.
     pub checks: Vec<Check>,
 }
 
 impl QualityReport {
+    /// Whether every check passed.
     pub fn passed(&self) -> bool {
         self.checks.iter().all(|c| c.passed)
     }

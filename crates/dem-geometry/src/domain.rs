@@ -10,11 +10,22 @@ use crate::GeometryError;
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Domain {
     /// A ball of the given diameter.
-    Sphere { diameter: f64 },
+    Sphere {
+        /// m.
+        diameter: f64,
+    },
     /// A rectangular box of the given edge lengths along x, y, z.
-    Box { lengths: [f64; 3] },
+    Box {
+        /// Edge lengths along x, y, z (m).
+        lengths: [f64; 3],
+    },
     /// A circular cylinder of the given diameter with its axis along z.
-    Cylinder { diameter: f64, height: f64 },
+    Cylinder {
+        /// m.
+        diameter: f64,
+        /// Along z (m).
+        height: f64,
+    },
 }
 
 impl Domain {

@@ -15,6 +15,8 @@
 //!
 //! The crate knows nothing about files; `dem-cli` writes what it builds.
 
+#![warn(missing_docs)]
+
 pub mod bonds;
 pub mod checks;
 pub mod domain;
@@ -38,8 +40,11 @@ pub enum GeometryError {
     /// A parameter outside its allowed range.
     #[error("`{key}` = {value} is not allowed: expected {allowed}")]
     Invalid {
+        /// The parameter.
         key: &'static str,
+        /// Its value, as written.
         value: String,
+        /// What is allowed.
         allowed: String,
     },
     /// Bond or check input that is inconsistent with the elements.

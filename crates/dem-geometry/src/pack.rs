@@ -34,6 +34,7 @@ pub const MAX_DIAMETER_OVER_EXTENT: f64 = 0.25;
 /// equal packings.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PackingParams {
+    /// The shape to fill.
     pub domain: Domain,
     /// Number of elements.
     pub n: usize,
@@ -41,6 +42,7 @@ pub struct PackingParams {
     pub chi: f64,
     /// Target volume fraction: total sphere volume over domain volume.
     pub volume_fraction: f64,
+    /// The seed: same seed, same packing, bit for bit.
     pub seed: u64,
     /// FIRE stops when the root-mean-square net force on the elements, in units of
     /// (contact stiffness x mean radius), is below this. An RMS, not a maximum: the
@@ -128,25 +130,32 @@ impl PackingParams {
 /// How the minimisation went.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PackingStats {
+    /// Compaction iterations taken.
     pub iterations: usize,
     /// RMS net force at the end, units of (contact stiffness x mean radius).
     pub residual_force: f64,
     /// Largest net force on one element at the end, same units.
     pub max_residual_force: f64,
+    /// Whether the residual force went below the tolerance.
     pub converged: bool,
+    /// How often the neighbour lists were rebuilt.
     pub neighbor_rebuilds: usize,
 }
 
 /// A packed domain: elements sorted along a Z-order curve for locality.
 #[derive(Clone, Debug)]
 pub struct Packing {
+    /// What was asked.
     pub params: PackingParams,
     /// Mean radius parameter `r_mean` of the radius distribution (m).
     pub r_mean: f64,
+    /// Element centres (m).
     pub positions: Vec<Vector3<f64>>,
+    /// Element radii (m).
     pub radii: Vec<f64>,
     /// `true` for boundary elements (see [`boundary_flags`]).
     pub boundary: Vec<bool>,
+    /// How the compaction went.
     pub stats: PackingStats,
 }
 

@@ -20,11 +20,14 @@ pub enum ConditionKind {
 /// A condition on the elements listed in `elements`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Condition {
+    /// The elements it applies to.
     pub elements: Vec<u32>,
+    /// What it imposes.
     pub kind: ConditionKind,
 }
 
 impl Condition {
+    /// A condition on `elements`.
     pub fn new(elements: Vec<u32>, kind: ConditionKind) -> Self {
         Condition { elements, kind }
     }

@@ -19,6 +19,7 @@ use crate::state::{CHUNK, Elements};
 /// needs for the work of its loads over the step); [`Integrator::initialize`]
 /// evaluates the initial step.
 pub trait ForceField {
+    /// The loads of the state `elements` of step `step` at `time`, written into `force` and `torque`; an error stops the run.
     fn loads(
         &mut self,
         step: u64,
@@ -47,54 +48,86 @@ pub enum RotationScheme {
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub enum Damping {
     #[default]
+    /// No damping.
     None,
     /// Cundall's local non-viscous damping: each force (torque) component is reduced
     /// by `coefficient` times its magnitude, against the velocity component's sign.
     /// `0 <= coefficient < 1`; 0.7 is the usual choice.
-    LocalNonViscous { coefficient: f64 },
+    LocalNonViscous {
+        /// In `[0, 1)`.
+        coefficient: f64,
+    },
     /// Viscous damping of absolute velocities, `F -= rate m v`, `T -= rate I w`
     /// (`rate` in 1/s): velocities decay as `exp(-rate t)` without other forces.
-    Viscous { rate: f64 },
+    Viscous {
+        /// 1/s.
+        rate: f64,
+    },
 }
 
 /// A run that went unstable: what, where and when.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum Instability {
+    /// A value of the state or a load is not finite.
     #[error("step {step}: element {element}: {quantity} is not finite")]
     NotFinite {
+        /// The step.
         step: u64,
+        /// The first element with a non-finite value.
         element: usize,
+        /// Which value.
         quantity: &'static str,
     },
     #[error(
         "step {step}: kinetic energy {energy:.3e} J exceeds the ceiling {ceiling:.3e} J (fastest element {element}, {speed:.3e} m/s): the run is unstable; lower the time step"
     )]
+    /// The kinetic energy rose above [`Integrator::energy_ceiling`].
     Runaway {
+        /// The step.
         step: u64,
+        /// The fastest element.
         element: usize,
+        /// The kinetic energy (J).
         energy: f64,
+        /// The ceiling (J).
         ceiling: f64,
+        /// The fastest element's speed (m/s).
         speed: f64,
     },
     #[error(
         "step {step}: element {element} moved {distance:.3e} m in one step, more than its radius {radius:.3e} m: the run is unstable; lower the time step"
     )]
+    /// An element moved more than its radius in one step.
     TooFast {
+        /// The step.
         step: u64,
+        /// The element.
         element: usize,
+        /// How far it moved in the step (m).
         distance: f64,
+        /// Its radius (m).
         radius: f64,
     },
+    /// The force field refused the state.
     #[error("step {step}: force field: {message}")]
-    Loads { step: u64, message: String },
+    Loads {
+        /// The step.
+        step: u64,
+        /// What the force field said.
+        message: String,
+    },
 }
 
 /// Advances [`Elements`] in time.
 #[derive(Clone, Debug)]
 pub struct Integrator {
+    /// The time step (s).
     pub dt: f64,
+    /// How orientations advance.
     pub rotation: RotationScheme,
+    /// Velocity-dependent damping.
     pub damping: Damping,
+    /// Fixed elements, imposed velocities, applied loads.
     pub conditions: Vec<Condition>,
     /// A kinetic energy above this (J) stops the run as unstable.
     pub energy_ceiling: Option<f64>,
@@ -123,10 +156,15 @@ pub struct Integrator {
     "time step {dt:.3e} s exceeds the stable limit {limit:.3e} s (safety {safety} x critical {critical:.3e} s, set by element {element}); lower it, or force it knowingly"
 )]
 pub struct TimeStepRefused {
+    /// The time step asked for (s).
     pub dt: f64,
+    /// The limit it exceeds (s).
     pub limit: f64,
+    /// The safety factor of the limit.
     pub safety: f64,
+    /// The stable estimate (s).
     pub critical: f64,
+    /// The element that sets it.
     pub element: usize,
 }
 
@@ -159,6 +197,7 @@ impl Integrator {
         self.step as f64 * self.dt
     }
 
+    /// An integrator of step `dt` (s), unchecked.
     pub fn new(dt: f64, rotation: RotationScheme) -> Self {
         Integrator {
             dt,

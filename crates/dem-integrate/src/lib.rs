@@ -10,6 +10,8 @@
 //!
 //! Forces come from a [`ForceField`], so this crate knows no bond model.
 
+#![warn(missing_docs)]
+
 mod conditions;
 mod integrator;
 mod state;

@@ -9,16 +9,21 @@ pub(crate) const CHUNK: usize = 4096;
 /// The rigid spheres: kinematics, inertia and current loads.
 #[derive(Clone, Debug, Default)]
 pub struct Elements {
+    /// Centres (m).
     pub position: Vec<Vector3<f64>>,
+    /// Velocities (m/s).
     pub velocity: Vec<Vector3<f64>>,
+    /// Orientations (body to world).
     pub orientation: Vec<UnitQuaternion<f64>>,
     /// Angular velocity in the world frame (rad/s).
     pub angular_velocity: Vec<Vector3<f64>>,
+    /// Masses (kg).
     pub mass: Vec<f64>,
     /// Moment of inertia about any axis (spheres: `2/5 m r^2`).
     pub inertia: Vec<f64>,
     /// Net force and torque at the current time, as last computed.
     pub force: Vec<Vector3<f64>>,
+    /// See `force` (N m).
     pub torque: Vec<Vector3<f64>>,
 }
 
@@ -47,10 +52,12 @@ impl Elements {
         }
     }
 
+    /// Element count.
     pub fn len(&self) -> usize {
         self.position.len()
     }
 
+    /// Whether there are no elements.
     pub fn is_empty(&self) -> bool {
         self.position.is_empty()
     }

@@ -13,7 +13,9 @@
 /// One bond's stiffnesses (Euler-Bernoulli beam, model.md section 2).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BondStiffness {
+    /// End 1.
     pub i: u32,
+    /// End 2.
     pub j: u32,
     /// `E S / l` (N/m).
     pub axial: f64,

@@ -25,8 +25,8 @@ impl PressureSchedule {
             let backwards = k > 0 && t < points[k - 1][0];
             if !t.is_finite() || !p.is_finite() || t < 0.0 || backwards {
                 return Err(ParameterError::new(
-                    "pressure",
-                    format!("[{t}, {p}] at point {k}"),
+                    format!("pressure[{k}]"),
+                    format!("[{t}, {p}]"),
                     ALLOWED,
                 ));
             }

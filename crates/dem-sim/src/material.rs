@@ -4,8 +4,9 @@
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("`{name}` = {value} is not allowed: expected {allowed}")]
 pub struct ParameterError {
-    /// The parameter's name as the library spells it (`young`, `r_tilde`, ...).
-    pub name: &'static str,
+    /// The parameter's name as the library spells it (`young`, `r_tilde`,
+    /// `pressure[2]`, ...).
+    pub name: String,
     /// The value given, as written by `Display`.
     pub value: String,
     /// What is allowed, in words.
@@ -14,12 +15,12 @@ pub struct ParameterError {
 
 impl ParameterError {
     pub(crate) fn new(
-        name: &'static str,
+        name: impl Into<String>,
         value: impl std::fmt::Display,
         allowed: &'static str,
     ) -> Self {
         ParameterError {
-            name,
+            name: name.into(),
             value: value.to_string(),
             allowed,
         }
@@ -55,7 +56,7 @@ impl Material {
     /// Checks every parameter: `E_mu > 0`, `0 < r_tilde <= 1`, `-1 < nu_mu < 0.5`,
     /// density `> 0`, all finite.
     pub fn validate(&self) -> Result<(), ParameterError> {
-        let positive = |name, v: f64, allowed| {
+        let positive = |name: &'static str, v: f64, allowed| {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {

@@ -12,6 +12,8 @@
 //! (whatever the bond carries: beam force, and later the densification correction).
 //! `Omega_i` is one of four effective volumes ([`EffectiveVolume`]).
 
+#![warn(missing_docs)]
+
 use dem_bonds::set::Incidence;
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
@@ -34,6 +36,7 @@ pub enum EffectiveVolume {
 }
 
 impl EffectiveVolume {
+    /// Every volume, in the paper's order.
     pub const ALL: [EffectiveVolume; 4] = [
         EffectiveVolume::Constant,
         EffectiveVolume::Variable,
@@ -65,6 +68,7 @@ impl EffectiveVolume {
 /// How the stress is computed.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct VirialParams {
+    /// Which effective volume.
     pub volume: EffectiveVolume,
     /// `n_mean` of Eq. 15 (see [`n_mean`]).
     pub n_mean: f64,

@@ -1,327 +1,17 @@
-//! Scenes: the TOML that describes a run, checked and resolved into a [`Plan`].
-//!
-//! Every table denies unknown keys; every value keeps its place in the file so that
-//! an error says file:line:column, the key's path, and what is allowed. The layout
-//! and every key are in docs/scenes.md.
+//! From the tables as written to a [`Plan`]: every value checked where the scene
+//! wrote it (file:line:column, key, what is allowed).
 
 use std::path::{Path, PathBuf};
 
-use dem_bonds::RotationMeasure;
-use dem_geometry::{BondParams, PackingParams};
-use dem_integrate::{Damping, RotationScheme};
-use serde::Deserialize;
+use dem_sim::{Damping, PressureSchedule, RotationMeasure, RotationScheme, Selector, TimeStep};
+use nalgebra::Vector3;
 use toml::Spanned;
 
+use super::plan::*;
+use super::schema::*;
 use crate::error::CliError;
 use crate::origin::Origin;
-use crate::packing_config::{PackingFlags, PackingTable, ResolvedPacking, parse_toml, read_text};
-
-/// A scene file as written.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SceneFile {
-    pub domain: Spanned<DomainTable>,
-    pub material: Spanned<MaterialTable>,
-    #[serde(default)]
-    pub loading: LoadingTable,
-    pub solver: Spanned<SolverTable>,
-    #[serde(default)]
-    pub output: OutputTable,
-    /// The virial stress stage (Eq. 12-17).
-    pub virial: Option<Spanned<VirialTable>>,
-    /// Tables of stages not built yet: named so that the error says so.
-    pub densification: Option<Spanned<toml::Value>>,
-    pub calibration: Option<Spanned<toml::Value>>,
-}
-
-/// Where the elements come from: exactly one of the three.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct DomainTable {
-    /// Generate, as `dem pack` does (same keys as its `[packing]` table).
-    pub packing: Option<Spanned<PackingTable>>,
-    /// Load a `dem pack` output (relative to the scene file).
-    pub file: Option<Spanned<String>>,
-    /// List the elements; bonds are then listed too.
-    pub elements: Option<Spanned<Vec<ElementEntry>>>,
-    pub bonds: Option<Spanned<Vec<[i64; 2]>>>,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ElementEntry {
-    pub position: [f64; 3],
-    pub radius: f64,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct MaterialTable {
-    /// Microscopic Young's modulus `E_mu` (Pa).
-    pub young: Spanned<f64>,
-    /// Beam radius ratio `r_tilde`.
-    pub r_tilde: Spanned<f64>,
-    /// Microscopic Poisson's ratio `nu_mu`.
-    pub poisson: Spanned<f64>,
-    /// Element density (kg/m^3).
-    pub density: Spanned<f64>,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct LoadingTable {
-    /// Hydrostatic pressure schedule: `[time (s), pressure (Pa)]` points,
-    /// piecewise linear, held after the last one.
-    pub pressure: Option<Spanned<Vec<[f64; 2]>>>,
-    #[serde(default)]
-    pub conditions: Vec<Spanned<ConditionTable>>,
-}
-
-/// One boundary condition: a set and exactly one of what to impose.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ConditionTable {
-    pub elements: Spanned<SetTable>,
-    pub fixed: Option<Spanned<bool>>,
-    pub velocity: Option<Spanned<[f64; 3]>>,
-    pub angular_velocity: Option<Spanned<[f64; 3]>>,
-    pub force: Option<Spanned<[f64; 3]>>,
-    pub torque: Option<Spanned<[f64; 3]>>,
-}
-
-/// An element set: exactly one selector.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SetTable {
-    pub ids: Option<Vec<i64>>,
-    pub boundary: Option<bool>,
-    pub all: Option<bool>,
-    pub half_space: Option<HalfSpace>,
-    #[serde(rename = "box")]
-    pub in_box: Option<BoxRegion>,
-    pub shell: Option<Shell>,
-}
-
-/// Centres with `(x - point) . normal >= 0`.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct HalfSpace {
-    pub point: [f64; 3],
-    pub normal: [f64; 3],
-}
-
-/// Centres inside the axis-aligned box.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct BoxRegion {
-    pub min: [f64; 3],
-    pub max: [f64; 3],
-}
-
-/// Centres at a distance in `[inner, outer]` from `center`.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Shell {
-    pub center: [f64; 3],
-    pub inner: f64,
-    pub outer: f64,
-}
-
-/// `[virial]`: per-element virial stress, and the specimen and boundary numerical
-/// pressures in the series.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct VirialTable {
-    /// Effective volume: "constant" (Eq. 13), "variable" (Eq. 14),
-    /// "boundary_corrected" (Eq. 15), "shape_corrected" (Eq. 17, default).
-    pub volume: Option<Spanned<String>>,
-    /// `c` of Eq. 17; default: the shipped calibration (data/calibration/).
-    pub shape_correction: Option<Spanned<f64>>,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SolverTable {
-    /// Simulated time (s); or `steps`.
-    pub duration: Option<Spanned<f64>>,
-    pub steps: Option<Spanned<i64>>,
-    /// Time step (s); or `safety`, the fraction of the stable estimate.
-    pub dt: Option<Spanned<f64>>,
-    pub safety: Option<Spanned<f64>>,
-    /// Run a `dt` above the stable estimate anyway (the run says so).
-    pub force_dt: Option<Spanned<bool>>,
-    pub rotation: Option<Spanned<String>>,
-    pub measure: Option<Spanned<String>>,
-    pub damping: Option<Spanned<String>>,
-    /// Local non-viscous damping coefficient in [0, 1).
-    pub damping_coefficient: Option<Spanned<f64>>,
-    /// Viscous damping rate (1/s).
-    pub damping_rate: Option<Spanned<f64>>,
-    pub threads: Option<Spanned<i64>>,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct OutputTable {
-    /// Output HDF5 file (relative to the current directory).
-    pub file: Option<Spanned<String>>,
-    /// Per-element frames: how many over the run, or every how many steps.
-    pub frames: Option<Spanned<i64>>,
-    pub frame_every: Option<Spanned<i64>>,
-    /// Scalar series: every how many steps.
-    pub series_every: Option<Spanned<i64>>,
-    /// Per-element fields of each frame.
-    pub fields: Option<Spanned<Vec<String>>>,
-    /// Checkpoint (restart state) every how many steps.
-    pub checkpoint_every: Option<Spanned<i64>>,
-}
-
-/// Per-element fields a frame can hold (the run file's).
-pub use dem_io::FrameField as Field;
-
-/// Where the elements come from, resolved.
-#[derive(Debug, Clone)]
-pub enum DomainSource {
-    Packing {
-        params: PackingParams,
-        bonds: BondParams,
-        resolved: Box<ResolvedPacking>,
-    },
-    File(PathBuf),
-    Explicit {
-        positions: Vec<[f64; 3]>,
-        radii: Vec<f64>,
-        pairs: Vec<[u32; 2]>,
-    },
-}
-
-pub use dem_sim::Material;
-
-/// A piecewise-linear pressure schedule (time s, pressure Pa), held after the end.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Schedule {
-    pub points: Vec<[f64; 2]>,
-    /// Where `loading.pressure` was written.
-    pub origin: Origin,
-}
-
-impl Schedule {
-    pub fn at(&self, t: f64) -> f64 {
-        let p = &self.points;
-        if t <= p[0][0] {
-            return p[0][1];
-        }
-        for w in p.windows(2) {
-            let ([t0, p0], [t1, p1]) = (w[0], w[1]);
-            if t <= t1 {
-                return if t1 > t0 {
-                    p0 + (p1 - p0) * (t - t0) / (t1 - t0)
-                } else {
-                    p1
-                };
-            }
-        }
-        p[p.len() - 1][1]
-    }
-}
-
-/// An element selector, resolved against the domain at build time.
-#[derive(Debug, Clone)]
-pub enum Selector {
-    Ids(Vec<u32>),
-    Boundary,
-    All,
-    HalfSpace(HalfSpace),
-    Box(BoxRegion),
-    Shell(Shell),
-}
-
-/// What a condition imposes (the integrator's vocabulary).
-#[derive(Debug, Clone)]
-pub struct ConditionPlan {
-    pub selector: Selector,
-    pub kind: dem_integrate::ConditionKind,
-    /// `loading.conditions[k]` and where it was written.
-    pub key: String,
-    pub origin: Origin,
-}
-
-/// How the time step is chosen.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum TimeStep {
-    /// This `dt`, checked against the stable estimate.
-    Given(f64),
-    /// `safety x` the stable estimate.
-    Safety(f64),
-}
-
-/// When the run ends.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum End {
-    Duration(f64),
-    Steps(u64),
-}
-
-#[derive(Debug, Clone)]
-pub struct SolverPlan {
-    pub time_step: TimeStep,
-    pub time_step_origin: Origin,
-    pub force_dt: bool,
-    pub rotation: RotationScheme,
-    pub measure: RotationMeasure,
-    pub damping: Damping,
-    pub end: End,
-    pub threads: Option<usize>,
-}
-
-/// Output cadence: how many frames, or every how many steps.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Cadence {
-    Count(u64),
-    Every(u64),
-}
-
-impl Cadence {
-    /// Steps between outputs for a run of `steps` steps (at least 1).
-    pub fn every(self, steps: u64) -> u64 {
-        match self {
-            Cadence::Every(k) => k,
-            Cadence::Count(n) => steps.div_ceil(n.max(1)).max(1),
-        }
-    }
-}
-
-/// The virial stage, resolved.
-#[derive(Debug, Clone)]
-pub struct VirialPlan {
-    pub volume: dem_virial::EffectiveVolume,
-    /// `c` given in the scene and where; `None`: the shipped calibration at the
-    /// sample's element count.
-    pub shape_correction: Option<(f64, Origin)>,
-}
-
-#[derive(Debug, Clone)]
-pub struct OutputPlan {
-    pub file: PathBuf,
-    pub frames: Cadence,
-    pub series: Cadence,
-    pub checkpoint: Option<u64>,
-    pub fields: Vec<Field>,
-}
-
-/// A scene, checked and resolved: everything needed to build and run it.
-#[derive(Debug, Clone)]
-pub struct Plan {
-    pub path: PathBuf,
-    pub text: String,
-    pub domain: DomainSource,
-    pub material: Material,
-    pub pressure: Option<Schedule>,
-    pub conditions: Vec<ConditionPlan>,
-    pub solver: SolverPlan,
-    pub virial: Option<VirialPlan>,
-    pub output: OutputPlan,
-}
+use crate::packing_config::{PackingFlags, ResolvedPacking, parse_toml, read_text};
 
 /// Reads and resolves a scene file. `output` overrides `output.file`.
 pub fn load(path: &Path, output: Option<&Path>) -> Result<Plan, CliError> {
@@ -446,6 +136,13 @@ fn resolve(
         .enumerate()
         .map(|(k, c)| resolve_condition(&cx, k, c))
         .collect::<Result<Vec<_>, _>>()?;
+    let initial = file
+        .loading
+        .initial
+        .iter()
+        .enumerate()
+        .map(|(k, t)| resolve_initial(&cx, k, t))
+        .collect::<Result<Vec<_>, _>>()?;
     let solver = resolve_solver(&cx, &file.solver)?;
     let virial = match &file.virial {
         None => None,
@@ -469,6 +166,7 @@ fn resolve(
         material,
         pressure,
         conditions,
+        initial,
         solver,
         virial,
         output,
@@ -619,26 +317,29 @@ fn prefix_packing(e: CliError) -> CliError {
 }
 
 fn resolve_schedule(cx: &Ctx, p: &Spanned<Vec<[f64; 2]>>) -> Result<Schedule, CliError> {
-    let points = p.get_ref().clone();
-    let allowed = "[[time (s), pressure (Pa)], ...]: at least one point, finite values, times >= 0 and non-decreasing";
-    if points.is_empty() {
-        return cx.bad(p.span(), "loading.pressure", "[]", allowed);
-    }
-    for (k, &[t, v]) in points.iter().enumerate() {
-        let backwards = k > 0 && t < points[k - 1][0];
-        if !t.is_finite() || !v.is_finite() || t < 0.0 || backwards {
-            return cx.bad(
-                p.span(),
-                &format!("loading.pressure[{k}]"),
-                format!("[{t}, {v}]"),
-                allowed,
-            );
-        }
-    }
+    let schedule = PressureSchedule::new(p.get_ref().clone()).map_err(|e| {
+        CliError::Input(format!(
+            "{}: `loading.{}` = {} is not allowed: expected {}",
+            cx.at(p.span()),
+            e.name,
+            e.value,
+            e.allowed
+        ))
+    })?;
     Ok(Schedule {
-        points,
+        schedule,
         origin: cx.at(p.span()),
     })
+}
+
+/// The finite vector `v` of key `key`.
+fn vec3(cx: &Ctx, v: &Spanned<[f64; 3]>, key: &str) -> Result<Vector3<f64>, CliError> {
+    let a = *v.get_ref();
+    if a.iter().all(|x| x.is_finite()) {
+        Ok(Vector3::from(a))
+    } else {
+        cx.bad(v.span(), key, format!("{a:?}"), "three finite components")
+    }
 }
 
 fn resolve_condition(
@@ -649,19 +350,7 @@ fn resolve_condition(
     use dem_integrate::ConditionKind as K;
     let key = format!("loading.conditions[{k}]");
     let t = c.get_ref();
-    let vec3 = |v: &Spanned<[f64; 3]>, name: &str| -> Result<nalgebra::Vector3<f64>, CliError> {
-        let a = *v.get_ref();
-        if a.iter().all(|x| x.is_finite()) {
-            Ok(nalgebra::Vector3::from(a))
-        } else {
-            cx.bad(
-                v.span(),
-                &format!("{key}.{name}"),
-                format!("{a:?}"),
-                "three finite components",
-            )
-        }
-    };
+    let vec3 = |v: &Spanned<[f64; 3]>, name: &str| vec3(cx, v, &format!("{key}.{name}"));
     let mut kinds = Vec::new();
     if let Some(f) = &t.fixed {
         if !*f.get_ref() {
@@ -693,8 +382,20 @@ fn resolve_condition(
             kinds.len()
         )));
     }
-    let s = t.elements.get_ref();
-    let span = t.elements.span();
+    let selector = resolve_set(cx, &key, &t.elements)?;
+    Ok(ConditionPlan {
+        selector,
+        kind: kinds[0],
+        key,
+        origin: cx.at(c.span()),
+    })
+}
+
+/// The selector of a set table (`key.elements`): exactly one selector, finite.
+fn resolve_set(cx: &Ctx, key: &str, set: &Spanned<SetTable>) -> Result<Selector, CliError> {
+    let t = set;
+    let s = t.get_ref();
+    let span = t.span();
     let n_selectors = [
         s.ids.is_some(),
         s.boundary.is_some(),
@@ -743,7 +444,10 @@ fn resolve_condition(
                 "a finite point and a non-zero normal",
             );
         }
-        Selector::HalfSpace(h.clone())
+        Selector::HalfSpace {
+            point: h.point.into(),
+            normal: h.normal.into(),
+        }
     } else if let Some(b) = &s.in_box {
         if !(finite(&b.min) && finite(&b.max) && (0..3).all(|i| b.min[i] <= b.max[i])) {
             return cx.bad(
@@ -753,7 +457,10 @@ fn resolve_condition(
                 "finite corners with min <= max on each axis",
             );
         }
-        Selector::Box(b.clone())
+        Selector::Box {
+            min: b.min.into(),
+            max: b.max.into(),
+        }
     } else {
         let sh = s.shell.as_ref().expect("one selector");
         if !(finite(&sh.center) && sh.inner >= 0.0 && sh.outer >= sh.inner && sh.outer.is_finite())
@@ -768,13 +475,60 @@ fn resolve_condition(
                 "a finite center and 0 <= inner <= outer (m)",
             );
         }
-        Selector::Shell(sh.clone())
+        Selector::Shell {
+            center: sh.center.into(),
+            inner: sh.inner,
+            outer: sh.outer,
+        }
     };
-    Ok(ConditionPlan {
-        selector,
-        kind: kinds[0],
+    Ok(selector)
+}
+
+fn resolve_initial(cx: &Ctx, k: usize, t: &Spanned<InitialTable>) -> Result<InitialPlan, CliError> {
+    let key = format!("loading.initial[{k}]");
+    let i = t.get_ref();
+    let elements = resolve_set(cx, &key, &i.elements)?;
+    let velocity = match &i.velocity {
+        Some(v) => Some(vec3(cx, v, &format!("{key}.velocity"))?),
+        None => None,
+    };
+    let angular_velocity = match &i.angular_velocity {
+        Some(v) => Some(vec3(cx, v, &format!("{key}.angular_velocity"))?),
+        None => None,
+    };
+    let orientation = match &i.orientation {
+        None => None,
+        Some(q) => {
+            let [w, x, y, z] = *q.get_ref();
+            let norm = (w * w + x * x + y * y + z * z).sqrt();
+            if !(norm.is_finite() && (norm - 1.0).abs() < 1e-6) {
+                return cx.bad(
+                    q.span(),
+                    &format!("{key}.orientation"),
+                    format!("{:?} (norm {norm})", q.get_ref()),
+                    "a unit quaternion [w, x, y, z] (norm 1 within 1e-6)",
+                );
+            }
+            Some(nalgebra::UnitQuaternion::new_normalize(
+                nalgebra::Quaternion::new(w, x, y, z),
+            ))
+        }
+    };
+    if velocity.is_none() && angular_velocity.is_none() && orientation.is_none() {
+        return Err(CliError::Input(format!(
+            "{}: `{key}` needs at least one of `velocity`, `angular_velocity`, `orientation`",
+            cx.at(t.span())
+        )));
+    }
+    Ok(InitialPlan {
+        motion: dem_sim::InitialMotion {
+            elements,
+            velocity,
+            angular_velocity,
+            orientation,
+        },
         key,
-        origin: cx.at(c.span()),
+        origin: cx.at(t.span()),
     })
 }
 
@@ -909,6 +663,16 @@ fn resolve_solver(cx: &Ctx, s: &Spanned<SolverTable>) -> Result<SolverPlan, CliE
             );
         }
     };
+    let time_step = match time_step {
+        TimeStep::Given(dt) if t.force_dt.as_ref().is_some_and(|f| *f.get_ref()) => {
+            TimeStep::Forced(dt)
+        }
+        other => other,
+    };
+    let energy_tolerance = match &t.energy_tolerance {
+        None => 0.05,
+        Some(v) => cx.positive(v, "solver.energy_tolerance", "a relative energy imbalance")?,
+    };
     let threads = match &t.threads {
         None => None,
         Some(n) => Some(cx.count(n, "solver.threads", "a thread count")? as usize),
@@ -916,7 +680,7 @@ fn resolve_solver(cx: &Ctx, s: &Spanned<SolverTable>) -> Result<SolverPlan, CliE
     Ok(SolverPlan {
         time_step,
         time_step_origin,
-        force_dt: t.force_dt.as_ref().is_some_and(|f| *f.get_ref()),
+        energy_tolerance,
         rotation,
         measure,
         damping,

@@ -1,0 +1,171 @@
+//! A scene, checked and resolved: the library's types, each with where the scene
+//! wrote it, so that an error found later (when the sample exists) can say so.
+
+use std::path::PathBuf;
+
+use dem_geometry::{BondParams, PackingParams};
+use dem_sim::{Damping, PressureSchedule, RotationMeasure, RotationScheme, Selector, TimeStep};
+
+use crate::origin::Origin;
+use crate::packing_config::ResolvedPacking;
+
+/// Per-element fields a frame can hold (the run file's).
+pub use dem_io::FrameField as Field;
+pub use dem_sim::Material;
+
+/// Where the elements come from, resolved.
+#[derive(Debug, Clone)]
+pub enum DomainSource {
+    /// Generated, as `dem pack` does.
+    Packing {
+        /// The packer's parameters.
+        params: PackingParams,
+        /// The bond creation's.
+        bonds: BondParams,
+        /// Where each came from, to explain the packer's errors.
+        resolved: Box<ResolvedPacking>,
+    },
+    /// A `dem pack` output.
+    File(PathBuf),
+    /// Listed in the scene.
+    Explicit {
+        /// Centres (m).
+        positions: Vec<[f64; 3]>,
+        /// Radii (m).
+        radii: Vec<f64>,
+        /// Bonded pairs.
+        pairs: Vec<[u32; 2]>,
+    },
+}
+
+/// A pressure schedule and where `loading.pressure` was written.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Schedule {
+    /// The checked schedule.
+    pub schedule: PressureSchedule,
+    /// Where it was written.
+    pub origin: Origin,
+}
+
+/// A condition on a set, and where it was written.
+#[derive(Debug, Clone)]
+pub struct ConditionPlan {
+    /// The set.
+    pub selector: Selector,
+    /// What it imposes (the integrator's vocabulary).
+    pub kind: dem_integrate::ConditionKind,
+    /// `loading.conditions[k]`.
+    pub key: String,
+    /// Where it was written.
+    pub origin: Origin,
+}
+
+/// An initial motion of a set, and where it was written.
+#[derive(Debug, Clone)]
+pub struct InitialPlan {
+    /// The motion.
+    pub motion: dem_sim::InitialMotion,
+    /// `loading.initial[k]`.
+    pub key: String,
+    /// Where it was written.
+    pub origin: Origin,
+}
+
+/// When the run ends.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum End {
+    /// After this simulated time (s).
+    Duration(f64),
+    /// After this many steps.
+    Steps(u64),
+}
+
+/// The solver settings.
+#[derive(Debug, Clone)]
+pub struct SolverPlan {
+    /// How the time step is chosen (a forced one with `force_dt`).
+    pub time_step: TimeStep,
+    /// Where `dt` or `safety` was written.
+    pub time_step_origin: Origin,
+    /// How orientations advance.
+    pub rotation: RotationScheme,
+    /// How end rotations are read off the quaternions.
+    pub measure: RotationMeasure,
+    /// Damping.
+    pub damping: Damping,
+    /// When the run ends.
+    pub end: End,
+    /// `solver.threads`.
+    pub threads: Option<usize>,
+    /// `solver.energy_tolerance`.
+    pub energy_tolerance: f64,
+}
+
+/// Output cadence: how many frames, or every how many steps.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Cadence {
+    /// This many over the run.
+    Count(u64),
+    /// Every this many steps.
+    Every(u64),
+}
+
+impl Cadence {
+    /// Steps between outputs for a run of `steps` steps (at least 1).
+    pub fn every(self, steps: u64) -> u64 {
+        match self {
+            Cadence::Every(k) => k,
+            Cadence::Count(n) => steps.div_ceil(n.max(1)).max(1),
+        }
+    }
+}
+
+/// The virial stage, resolved.
+#[derive(Debug, Clone)]
+pub struct VirialPlan {
+    /// The effective volume.
+    pub volume: dem_virial::EffectiveVolume,
+    /// `c` given in the scene and where; `None`: the shipped calibration at the
+    /// sample's element count.
+    pub shape_correction: Option<(f64, Origin)>,
+}
+
+/// What is written, and when.
+#[derive(Debug, Clone)]
+pub struct OutputPlan {
+    /// The run file.
+    pub file: PathBuf,
+    /// Frame cadence.
+    pub frames: Cadence,
+    /// Series cadence.
+    pub series: Cadence,
+    /// Checkpoint cadence (steps); `None`: with the frames.
+    pub checkpoint: Option<u64>,
+    /// The fields of each frame.
+    pub fields: Vec<Field>,
+}
+
+/// A scene, checked and resolved: everything needed to build and run it.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// The scene file.
+    pub path: PathBuf,
+    /// Its text (stored in the run file).
+    pub text: String,
+    /// Where the elements come from.
+    pub domain: DomainSource,
+    /// The material.
+    pub material: Material,
+    /// The pressure schedule.
+    pub pressure: Option<Schedule>,
+    /// The conditions, in order.
+    pub conditions: Vec<ConditionPlan>,
+    /// The initial motions, in order.
+    pub initial: Vec<InitialPlan>,
+    /// The solver.
+    pub solver: SolverPlan,
+    /// The virial stage.
+    pub virial: Option<VirialPlan>,
+    /// The outputs.
+    pub output: OutputPlan,
+}

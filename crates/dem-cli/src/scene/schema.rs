@@ -1,0 +1,227 @@
+//! The scene file as written: serde tables that deny unknown keys and keep each
+//! value's place in the file ([`toml::Spanned`]). Every key is in docs/scenes.md.
+
+use serde::Deserialize;
+use toml::Spanned;
+
+use crate::packing_config::PackingTable;
+
+/// A scene file as written.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    /// `[domain]`: where the elements come from.
+    pub domain: Spanned<DomainTable>,
+    /// `[material]`: the beams' material and the elements' density.
+    pub material: Spanned<MaterialTable>,
+    /// `[loading]`: pressure, conditions, initial motion.
+    #[serde(default)]
+    pub loading: LoadingTable,
+    /// `[solver]`: time step, duration, schemes, damping.
+    pub solver: Spanned<SolverTable>,
+    /// `[output]`: the run file and its cadences.
+    #[serde(default)]
+    pub output: OutputTable,
+    /// The virial stress stage (Eq. 12-17).
+    pub virial: Option<Spanned<VirialTable>>,
+    /// Tables of stages not built yet: named so that the error says so.
+    pub densification: Option<Spanned<toml::Value>>,
+    /// See `densification`.
+    pub calibration: Option<Spanned<toml::Value>>,
+}
+
+/// Where the elements come from: exactly one of the three.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DomainTable {
+    /// Generate, as `dem pack` does (same keys as its `[packing]` table).
+    pub packing: Option<Spanned<PackingTable>>,
+    /// Load a `dem pack` output (relative to the scene file).
+    pub file: Option<Spanned<String>>,
+    /// List the elements; bonds are then listed too.
+    pub elements: Option<Spanned<Vec<ElementEntry>>>,
+    /// Bonded pairs of listed elements.
+    pub bonds: Option<Spanned<Vec<[i64; 2]>>>,
+}
+
+/// A listed element.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ElementEntry {
+    /// Its centre (m).
+    pub position: [f64; 3],
+    /// Its radius (m).
+    pub radius: f64,
+}
+
+/// `[material]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialTable {
+    /// Microscopic Young's modulus `E_mu` (Pa).
+    pub young: Spanned<f64>,
+    /// Beam radius ratio `r_tilde`.
+    pub r_tilde: Spanned<f64>,
+    /// Microscopic Poisson's ratio `nu_mu`.
+    pub poisson: Spanned<f64>,
+    /// Element density (kg/m^3).
+    pub density: Spanned<f64>,
+}
+
+/// `[loading]`.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LoadingTable {
+    /// Hydrostatic pressure schedule: `[time (s), pressure (Pa)]` points,
+    /// piecewise linear, held after the last one.
+    pub pressure: Option<Spanned<Vec<[f64; 2]>>>,
+    /// `[[loading.conditions]]`, in order.
+    #[serde(default)]
+    pub conditions: Vec<Spanned<ConditionTable>>,
+    /// `[[loading.initial]]`: initial motion and orientation of sets, in order.
+    #[serde(default)]
+    pub initial: Vec<Spanned<InitialTable>>,
+}
+
+/// The initial state of a set: what is not given stays at rest and unrotated.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialTable {
+    /// The set.
+    pub elements: Spanned<SetTable>,
+    /// m/s.
+    pub velocity: Option<Spanned<[f64; 3]>>,
+    /// rad/s, world frame.
+    pub angular_velocity: Option<Spanned<[f64; 3]>>,
+    /// A unit quaternion `[w, x, y, z]` (body to world).
+    pub orientation: Option<Spanned<[f64; 4]>>,
+}
+
+/// One boundary condition: a set and exactly one of what to impose.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConditionTable {
+    /// The set.
+    pub elements: Spanned<SetTable>,
+    /// No translation and no rotation.
+    pub fixed: Option<Spanned<bool>>,
+    /// Imposed velocity (m/s).
+    pub velocity: Option<Spanned<[f64; 3]>>,
+    /// Imposed angular velocity (rad/s).
+    pub angular_velocity: Option<Spanned<[f64; 3]>>,
+    /// Force on each element of the set (N).
+    pub force: Option<Spanned<[f64; 3]>>,
+    /// Torque on each element of the set (N m).
+    pub torque: Option<Spanned<[f64; 3]>>,
+}
+
+/// An element set: exactly one selector.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SetTable {
+    /// These element ids.
+    pub ids: Option<Vec<i64>>,
+    /// The boundary elements.
+    pub boundary: Option<bool>,
+    /// Every element.
+    pub all: Option<bool>,
+    /// Centres in a half space.
+    pub half_space: Option<HalfSpace>,
+    /// Centres in an axis-aligned box.
+    #[serde(rename = "box")]
+    pub in_box: Option<BoxRegion>,
+    /// Centres in a spherical shell.
+    pub shell: Option<Shell>,
+}
+
+/// Centres with `(x - point) . normal >= 0`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HalfSpace {
+    /// A point of the plane (m).
+    pub point: [f64; 3],
+    /// Into the half space.
+    pub normal: [f64; 3],
+}
+
+/// Centres inside the axis-aligned box.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoxRegion {
+    /// Lower corner (m).
+    pub min: [f64; 3],
+    /// Upper corner (m).
+    pub max: [f64; 3],
+}
+
+/// Centres at a distance in `[inner, outer]` from `center`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Shell {
+    /// m.
+    pub center: [f64; 3],
+    /// Inner radius (m).
+    pub inner: f64,
+    /// Outer radius (m).
+    pub outer: f64,
+}
+
+/// `[virial]`: per-element virial stress, and the specimen and boundary numerical
+/// pressures in the series.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VirialTable {
+    /// Effective volume: "constant" (Eq. 13), "variable" (Eq. 14),
+    /// "boundary_corrected" (Eq. 15), "shape_corrected" (Eq. 17, default).
+    pub volume: Option<Spanned<String>>,
+    /// `c` of Eq. 17; default: the shipped calibration (data/calibration/).
+    pub shape_correction: Option<Spanned<f64>>,
+}
+
+/// `[solver]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolverTable {
+    /// Simulated time (s); or `steps`.
+    pub duration: Option<Spanned<f64>>,
+    /// Step count; or `duration`.
+    pub steps: Option<Spanned<i64>>,
+    /// Time step (s); or `safety`, the fraction of the stable estimate.
+    pub dt: Option<Spanned<f64>>,
+    /// The fraction of the stable estimate; or `dt`.
+    pub safety: Option<Spanned<f64>>,
+    /// Run a `dt` above the stable estimate anyway (the run says so).
+    pub force_dt: Option<Spanned<bool>>,
+    /// `"exponential_map"` or `"quaternion_verlet"`.
+    pub rotation: Option<Spanned<String>>,
+    /// `"half_angle_sine"` or `"exact"`.
+    pub measure: Option<Spanned<String>>,
+    /// `"none"`, `"local_non_viscous"` or `"viscous"`.
+    pub damping: Option<Spanned<String>>,
+    /// Local non-viscous damping coefficient in [0, 1).
+    pub damping_coefficient: Option<Spanned<f64>>,
+    /// Viscous damping rate (1/s).
+    pub damping_rate: Option<Spanned<f64>>,
+    /// Worker threads.
+    pub threads: Option<Spanned<i64>>,
+    /// Largest relative energy imbalance an output may show (default 0.05).
+    pub energy_tolerance: Option<Spanned<f64>>,
+}
+
+/// `[output]`.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputTable {
+    /// Output HDF5 file (relative to the current directory).
+    pub file: Option<Spanned<String>>,
+    /// Per-element frames: how many over the run, or every how many steps.
+    pub frames: Option<Spanned<i64>>,
+    /// See `frames`.
+    pub frame_every: Option<Spanned<i64>>,
+    /// Scalar series: every how many steps.
+    pub series_every: Option<Spanned<i64>>,
+    /// Per-element fields of each frame.
+    pub fields: Option<Spanned<Vec<String>>>,
+    /// Checkpoint (restart state) every how many steps.
+    pub checkpoint_every: Option<Spanned<i64>>,
+}
