@@ -26,6 +26,13 @@ pub const FORMAT_VERSION: u64 = 2;
 /// Longest wall time between two commits of series rows.
 pub const FLUSH: Duration = Duration::from_secs(1);
 
+/// A stress in Voigt order (xx, yy, zz, yz, xz, xy, `dem-virial`'s) as the upper
+/// triangle by rows (xx, xy, xz, yy, yz, zz), the frames' order.
+pub fn upper_triangle(voigt: &[f64; 6]) -> [f64; 6] {
+    let [xx, yy, zz, yz, xz, xy] = *voigt;
+    [xx, xy, xz, yy, yz, zz]
+}
+
 /// Per-element fields a frame can hold.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FrameField {
@@ -41,8 +48,9 @@ pub enum FrameField {
     Force,
     /// Net torques (N m).
     Torque,
-    /// Virial stress (needs the virial stage), in VTK's order of a symmetric
-    /// tensor: xx, yy, zz, xy, yz, xz (what ParaView reads as such).
+    /// Virial stress (needs the virial stage), as the upper triangle row by row:
+    /// xx, xy, xz, yy, yz, zz, the order of XDMF's `Tensor6`, which ParaView reads
+    /// into the full symmetric tensor (checked with ParaView in CI).
     Stress,
     /// Virial pressure `-tr(sigma)/3` (needs the virial stage).
     Pressure,
@@ -94,7 +102,9 @@ impl FrameField {
             FrameField::AngularVelocity => "rad/s",
             FrameField::Force => "N",
             FrameField::Torque => "N m",
-            FrameField::Stress => "Pa (xx, yy, zz, xy, yz, xz: VTK's symmetric tensor order)",
+            FrameField::Stress => {
+                "Pa (xx, xy, xz, yy, yz, zz: the upper triangle by rows, XDMF's Tensor6)"
+            }
             FrameField::Pressure => "Pa (positive in compression)",
         }
     }
@@ -424,13 +434,7 @@ impl RunFile {
                             ))
                         })?;
                     if field == FrameField::Stress {
-                        // Voigt (xx, yy, zz, yz, xz, xy) to VTK (xx, yy, zz, xy, yz, xz).
-                        Data::F64(
-                            v.stress
-                                .iter()
-                                .flat_map(|s| [s[0], s[1], s[2], s[5], s[3], s[4]])
-                                .collect(),
-                        )
+                        Data::F64(v.stress.iter().flat_map(upper_triangle).collect())
                     } else {
                         Data::F64(v.pressure.clone())
                     }
@@ -794,5 +798,34 @@ impl Observer for RunFile {
             self.commit()?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::upper_triangle;
+    use nalgebra::Matrix3;
+
+    /// The frames' order is the symmetric matrix's upper triangle by rows.
+    #[test]
+    fn stress_goes_out_as_the_upper_triangle_by_rows() {
+        let m = Matrix3::new(1.0, 6.0, 5.0, 6.0, 2.0, 4.0, 5.0, 4.0, 3.0);
+        let voigt = [
+            m[(0, 0)],
+            m[(1, 1)],
+            m[(2, 2)],
+            m[(1, 2)],
+            m[(0, 2)],
+            m[(0, 1)],
+        ];
+        let upper = [
+            m[(0, 0)],
+            m[(0, 1)],
+            m[(0, 2)],
+            m[(1, 1)],
+            m[(1, 2)],
+            m[(2, 2)],
+        ];
+        assert_eq!(upper_triangle(&voigt), upper);
     }
 }
