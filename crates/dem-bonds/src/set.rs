@@ -223,6 +223,62 @@ impl BeamBonds {
             .sum()
     }
 
+    /// [`update_sections`](Self::update_sections), and the change of the changed
+    /// beams' elastic energy at the state `positions`, `orientations` that the
+    /// change made (J): the work a stage did on the beams.
+    pub fn update_sections_at(
+        &mut self,
+        positions: &[Vector3<f64>],
+        orientations: &[UnitQuaternion<f64>],
+        f: impl Fn(usize, &BeamSection) -> Option<BeamSection> + Sync,
+    ) -> (usize, f64) {
+        let (pairs, frames, measure) = (&self.pairs, &self.frames, self.measure);
+        let energy = |b: usize, s: &BeamSection, k: &BeamStiffness| {
+            one_energy(measure, pairs[b], s, k, &frames[b], positions, orientations).unwrap_or(0.0)
+        };
+        let parts: Vec<(usize, f64)> = self
+            .sections
+            .par_chunks_mut(CHUNK)
+            .zip(self.stiffness.par_chunks_mut(CHUNK))
+            .enumerate()
+            .map(|(c, (sections, stiffness))| {
+                let (mut changed, mut work) = (0, 0.0);
+                for (k, (s, k_s)) in sections.iter_mut().zip(stiffness).enumerate() {
+                    let b = c * CHUNK + k;
+                    if let Some(new) = f(b, s) {
+                        let before = energy(b, s, k_s);
+                        *s = new;
+                        *k_s = BeamStiffness::of(&new);
+                        work += energy(b, s, k_s) - before;
+                        changed += 1;
+                    }
+                }
+                (changed, work)
+            })
+            .collect();
+        parts.iter().fold((0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1))
+    }
+
+    /// Bond `b`'s elastic energy at the given state (J): the scalar kernel's strain,
+    /// then [`BeamStiffness::energy`].
+    pub fn bond_energy(
+        &self,
+        b: usize,
+        positions: &[Vector3<f64>],
+        orientations: &[UnitQuaternion<f64>],
+    ) -> Result<f64, BondError> {
+        one_energy(
+            self.measure,
+            self.pairs[b],
+            &self.sections[b],
+            &self.stiffness[b],
+            &self.frames[b],
+            positions,
+            orientations,
+        )
+        .map_err(|e| locate(e, b, self.pairs[b][0], self.pairs[b][1]))
+    }
+
     /// The elastic energy of all the beams (J, [`BeamStiffness::energy`]), by the
     /// block kernel (the scalar one for irregular bonds), summed in fixed chunks so
     /// that it does not depend on the thread count.
@@ -537,6 +593,29 @@ impl BeamBonds {
                 *t = ts;
             });
     }
+}
+
+/// One beam's elastic energy at the given state.
+fn one_energy(
+    measure: RotationMeasure,
+    [i, j]: [u32; 2],
+    section: &BeamSection,
+    stiffness: &BeamStiffness,
+    frames: &EndFrames,
+    positions: &[Vector3<f64>],
+    orientations: &[UnitQuaternion<f64>],
+) -> Result<f64, BondError> {
+    let (i, j) = (i as usize, j as usize);
+    crate::beam::strain_with(
+        measure,
+        section,
+        frames,
+        &positions[i],
+        &orientations[i],
+        &positions[j],
+        &orientations[j],
+    )
+    .map(|st| stiffness.energy(&st))
 }
 
 /// The error of the first chunk that failed, if any.

@@ -133,8 +133,8 @@ pub struct RunHeader {
 }
 
 /// The series columns of a run (name, units), in file order.
-fn columns(sim_has: [bool; 4]) -> Vec<(&'static str, &'static str)> {
-    let [pressure, loads, damping, virial] = sim_has;
+fn columns(sim_has: [bool; 5]) -> Vec<(&'static str, &'static str)> {
+    let [pressure, loads, damping, virial, stages] = sim_has;
     let mut c = vec![
         ("time", "s"),
         ("kinetic_energy", "J"),
@@ -147,6 +147,12 @@ fn columns(sim_has: [bool; 4]) -> Vec<(&'static str, &'static str)> {
         c.push((
             "load_work",
             "J (applied forces and torques, imposed motions)",
+        ));
+    }
+    if stages {
+        c.push((
+            "stage_work",
+            "J (the stages: section changes and added loads)",
         ));
     }
     if damping {
@@ -189,6 +195,7 @@ fn value(name: &str, r: &Observation) -> f64 {
         "elastic_energy" => e.elastic,
         "pressure_work" => e.pressure_work,
         "load_work" => e.load_work,
+        "stage_work" => e.stage_work,
         "dissipated_energy" => e.dissipated,
         "energy_balance" => e.relative_imbalance(),
         "pressure" => p.map_or(f64::NAN, |p| p.pressure),
@@ -200,12 +207,13 @@ fn value(name: &str, r: &Observation) -> f64 {
     }
 }
 
-fn has(sim: &Simulation) -> [bool; 4] {
+fn has(sim: &Simulation) -> [bool; 5] {
     [
         sim.pressure_surface().is_some(),
         !sim.setup().loading.conditions.is_empty(),
         sim.setup().solver.damping != Damping::None,
         sim.virial_params().is_some(),
+        !sim.stage_names().is_empty(),
     ]
 }
 
@@ -504,6 +512,17 @@ impl RunFile {
             units("1"),
         )
         .map_err(f)?;
+        if let Some((f_s, t_s)) = &ck.stage_loads {
+            for (name, data, u) in [("stage_force", f_s, "N"), ("stage_torque", t_s, "N m")] {
+                e.dataset(
+                    &format!("checkpoint/{name}"),
+                    flat3(data),
+                    &[n, 3],
+                    units(u),
+                )
+                .map_err(f)?;
+            }
+        }
         if let Some(s) = &ck.sections {
             let nb = s.len();
             e.group("checkpoint/bonds").map_err(f)?;
@@ -600,7 +619,7 @@ impl RunFile {
         let keep = steps.iter().take_while(|&&s| s <= step).count();
         let mut names: Vec<String> = r.datasets("series").map_err(h5)?;
         names.retain(|n| n != "step");
-        let known = columns([true; 4]);
+        let known = columns([true; 5]);
         let columns: Vec<(&'static str, &'static str)> = known
             .into_iter()
             .filter(|(n, _)| names.iter().any(|m| m == n))
@@ -716,9 +735,17 @@ fn read_checkpoint(r: &H5Reader) -> Result<Checkpoint, IoError> {
         .get("energy")
         .and_then(|v| v.to_f64s())
         .unwrap_or_default();
-    let energy: [f64; 5] = energy
+    let energy: [f64; 6] = energy
         .try_into()
-        .map_err(|_| IoError::Input("checkpoint without its 5 energy accumulators".into()))?;
+        .map_err(|_| IoError::Input("checkpoint without its 6 energy accumulators".into()))?;
+    let stage_loads = if r.exists("checkpoint/stage_force") {
+        Some((
+            read3(r, "checkpoint/stage_force").map_err(h5)?,
+            read3(r, "checkpoint/stage_torque").map_err(h5)?,
+        ))
+    } else {
+        None
+    };
     let sections = if r.exists("checkpoint/bonds") {
         let col = |name: &str| r.f64s(&format!("checkpoint/bonds/{name}")).map_err(h5);
         let (l, rad, e, nu) = (
@@ -770,6 +797,7 @@ fn read_checkpoint(r: &H5Reader) -> Result<Checkpoint, IoError> {
         force: read3(r, "checkpoint/force").map_err(h5)?,
         torque: read3(r, "checkpoint/torque").map_err(h5)?,
         energy,
+        stage_loads,
         sections,
         stages,
     })

@@ -19,6 +19,9 @@ pub struct Energies {
     /// Work of applied forces and torques and of imposed motions (the reactions
     /// that hold an imposed velocity), `integral F . v dt` (trapezoid per step).
     pub load_work: f64,
+    /// Work of the per-step stages: the change of the beams' energy their section
+    /// changes made at each step's state, and the work of the loads they added.
+    pub stage_work: f64,
     /// Energy taken out by damping.
     pub dissipated: f64,
     /// `dt^2/8 sum |F|^2/m + |T|^2/I` over the motions no condition imposes: the
@@ -36,7 +39,7 @@ pub struct Energies {
 impl Energies {
     /// All the work done on the sample.
     pub fn work(&self) -> f64 {
-        self.pressure_work + self.load_work
+        self.pressure_work + self.load_work + self.stage_work
     }
 
     /// `kinetic - half_kick + elastic - work + dissipated - initial` (J): what the

@@ -30,6 +30,24 @@ pub(crate) struct VirialStage {
     pub at: Option<u64>,
 }
 
+/// The loads the stages added at the last step, and scratch for this step's.
+pub(crate) struct StageLoads {
+    pub force: Vec<Vector3<f64>>,
+    pub torque: Vec<Vector3<f64>>,
+    scratch: (Vec<Vector3<f64>>, Vec<Vector3<f64>>),
+}
+
+impl StageLoads {
+    pub fn new(n: usize) -> Self {
+        let z = vec![Vector3::zeros(); n];
+        StageLoads {
+            force: z.clone(),
+            torque: z.clone(),
+            scratch: (z.clone(), z),
+        }
+    }
+}
+
 /// An element whose velocity or angular velocity a condition imposes.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Imposed {
@@ -54,6 +72,12 @@ pub(crate) struct Field {
     pub radii: Vec<f64>,
     pub boundary: Vec<bool>,
     pub stages: Vec<Box<dyn Stage>>,
+    /// Work of the stages (J): the beams' energy their section changes made, and
+    /// the work of the loads they added.
+    pub stage_work: f64,
+    /// With a stage that adds loads: what the stages added at the last step, and
+    /// scratch for the loads before them.
+    pub stage_loads: Option<StageLoads>,
     pub dt: f64,
     /// The step of the last evaluation.
     pub evaluated: Option<u64>,
@@ -123,11 +147,16 @@ impl Field {
         if wants_virial {
             self.update_virial(step, &el.position);
         }
+        if let Some(s) = self.stage_loads.as_mut() {
+            s.scratch.0.copy_from_slice(force);
+            s.scratch.1.copy_from_slice(torque);
+        }
         let Field {
             bonds,
             buffers,
             virial,
             stages,
+            stage_work,
             ..
         } = self;
         for stage in stages.iter_mut() {
@@ -136,7 +165,11 @@ impl Field {
                 step,
                 time,
                 elements: el,
-                bonds: BondsMut { bonds },
+                bonds: BondsMut {
+                    bonds,
+                    elements: el,
+                    work: stage_work,
+                },
                 bond_forces: (needs.bond_forces || needs.virial)
                     .then_some(buffers.bond_forces.as_deref())
                     .flatten(),
@@ -150,6 +183,18 @@ impl Field {
             stage
                 .apply(cx)
                 .map_err(|m| format!("stage `{}`: {m}", stage.name()))?;
+        }
+        // The added loads' work over the step, by the trapezoid rule.
+        if let Some(s) = self.stage_loads.as_mut() {
+            let mut power = 0.0;
+            for i in 0..el.len() {
+                let (f, t) = (force[i] - s.scratch.0[i], torque[i] - s.scratch.1[i]);
+                power += 0.5
+                    * ((s.force[i] + f).dot(&el.velocity[i])
+                        + (s.torque[i] + t).dot(&el.angular_velocity[i]));
+                (s.force[i], s.torque[i]) = (f, t);
+            }
+            self.stage_work += self.dt * power;
         }
         Ok(())
     }

@@ -112,6 +112,9 @@ pub struct Observation {
     pub virial: Option<(f64, f64)>,
 }
 
+/// One vector per element.
+pub type Loads = Vec<Vector3<f64>>;
+
 /// Everything a run restarts from, bit for bit.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Checkpoint {
@@ -129,9 +132,12 @@ pub struct Checkpoint {
     pub force: Vec<Vector3<f64>>,
     /// See `force`.
     pub torque: Vec<Vector3<f64>>,
-    /// `pressure_work`, `load_work`, `dissipated`, `initial` of [`Energies`], and
-    /// the integrator's [`Integrator::kick_gap`].
-    pub energy: [f64; 5],
+    /// `pressure_work`, `load_work`, `dissipated`, `initial`, `stage_work` of
+    /// [`Energies`], and the integrator's [`Integrator::kick_gap`].
+    pub energy: [f64; 6],
+    /// The loads the stages added at the last step (force, torque), with a stage
+    /// that adds loads.
+    pub stage_loads: Option<(Loads, Loads)>,
     /// Every bond's section, when the run has stages (they may change them).
     pub sections: Option<Vec<BeamSection>>,
     /// Each stage's state, by name.
@@ -308,7 +314,12 @@ impl Simulation {
             virial,
             radii: sample.radii().to_vec(),
             boundary: sample.boundary().to_vec(),
+            stage_loads: stages
+                .iter()
+                .any(|s| s.needs().adds_loads)
+                .then(|| crate::field::StageLoads::new(n)),
             stages,
+            stage_work: 0.0,
             dt,
             evaluated: None,
             bond_forces_current: false,
@@ -460,6 +471,7 @@ impl Simulation {
             elastic,
             pressure_work: self.field.pressure.as_ref().map_or(0.0, |p| p.work),
             load_work: self.field.load_work,
+            stage_work: self.field.stage_work,
             dissipated: self.integrator.dissipated,
             initial: self.initial_energy,
             floor: self.energy_floor,
@@ -581,8 +593,14 @@ impl Simulation {
                 self.field.load_work,
                 self.integrator.dissipated,
                 self.initial_energy,
+                self.field.stage_work,
                 self.integrator.kick_gap,
             ],
+            stage_loads: self
+                .field
+                .stage_loads
+                .as_ref()
+                .map(|s| (s.force.clone(), s.torque.clone())),
             sections: has_stages.then(|| self.field.bonds.sections().to_vec()),
             stages: self
                 .field
@@ -632,7 +650,22 @@ impl Simulation {
                 .restore(state)
                 .map_err(|m| SimError::Checkpoint(format!("stage `{}`: {m}", stage.name())))?;
         }
-        let [pressure_work, load_work, dissipated, initial, kick_gap] = ck.energy;
+        match (&ck.stage_loads, self.field.stage_loads.as_mut()) {
+            (Some((f, t)), Some(s)) if f.len() == n && t.len() == n => {
+                s.force.clone_from(f);
+                s.torque.clone_from(t);
+            }
+            (None, None) => {}
+            _ => return bad("its stage loads do not match the run's stages".into()),
+        }
+        let [
+            pressure_work,
+            load_work,
+            dissipated,
+            initial,
+            stage_work,
+            kick_gap,
+        ] = ck.energy;
         let el = &mut self.elements;
         el.position = ck.position;
         el.velocity = ck.velocity;
@@ -647,6 +680,7 @@ impl Simulation {
         let time = self.integrator.time();
         let f = &mut self.field;
         f.load_work = load_work;
+        f.stage_work = stage_work;
         if let Some(p) = f.pressure.as_mut() {
             p.work = pressure_work;
             p.last = (p.schedule.at(time), p.surface.volume(&el.position));

@@ -20,6 +20,9 @@ pub struct Needs {
     /// The per-element virial stress of the step (needs the virial stage in the
     /// setup, and implies the bond forces).
     pub virial: bool,
+    /// Whether the stage adds loads ([`StageContext::force`]): their work is then
+    /// summed in the energy balance (48 bytes an element more).
+    pub adds_loads: bool,
 }
 
 /// A stage's state, as named arrays of numbers (per element, per bond, or any
@@ -41,9 +44,13 @@ impl StageState {
 }
 
 /// The bonds as a stage may change them: sections (modulus, radius, rest length),
-/// never the pairs, so that the run's incidence cache stays valid.
+/// never the pairs, so that the run's incidence cache stays valid. Each change is
+/// weighed: the change of the beam's elastic energy at the step's state is the
+/// stage's work, which the energy balance counts.
 pub struct BondsMut<'a> {
     pub(crate) bonds: &'a mut BeamBonds,
+    pub(crate) elements: &'a Elements,
+    pub(crate) work: &'a mut f64,
 }
 
 impl BondsMut<'_> {
@@ -57,7 +64,10 @@ impl BondsMut<'_> {
     }
     /// Changes bond `b`'s section.
     pub fn set_section(&mut self, b: usize, section: BeamSection) {
+        let (x, q) = (&self.elements.position, &self.elements.orientation);
+        let before = self.bonds.bond_energy(b, x, q).unwrap_or(0.0);
         self.bonds.set_section(b, section);
+        *self.work += self.bonds.bond_energy(b, x, q).unwrap_or(0.0) - before;
     }
     /// Changes, in parallel, the sections `f` returns `Some` for
     /// ([`BeamBonds::update_sections`]); returns how many changed.
@@ -65,7 +75,12 @@ impl BondsMut<'_> {
         &mut self,
         f: impl Fn(usize, &BeamSection) -> Option<BeamSection> + Sync,
     ) -> usize {
-        self.bonds.update_sections(f)
+        let el = self.elements;
+        let (changed, work) = self
+            .bonds
+            .update_sections_at(&el.position, &el.orientation, f);
+        *self.work += work;
+        changed
     }
     /// Bond count.
     pub fn len(&self) -> usize {

@@ -9,8 +9,9 @@ use dem_sim::{
     StageContext, StageState, run,
 };
 
-/// Softens a third of the bonds by 1e-3 of their modulus each step, the loaded
-/// ones first, and counts its steps.
+/// Softens a third of the bonds by 1e-3 of their modulus each step, adds a
+/// correction of 1 % of the bond force on both ends of every tenth bond (Newton's
+/// third law kept), and counts its steps.
 struct Soften {
     steps: f64,
 }
@@ -22,7 +23,8 @@ impl Stage for Soften {
     fn needs(&self) -> Needs {
         Needs {
             bond_forces: true,
-            virial: false,
+            adds_loads: true,
+            ..Needs::default()
         }
     }
     fn apply(&mut self, mut cx: StageContext<'_>) -> Result<(), String> {
@@ -37,6 +39,11 @@ impl Stage for Soften {
         });
         if changed == 0 {
             return Err("nothing to soften".into());
+        }
+        for b in (0..forces.len()).step_by(10) {
+            let [i, j] = cx.bonds.pairs()[b];
+            cx.force[i as usize] += forces[b] * 0.01;
+            cx.force[j as usize] -= forces[b] * 0.01;
         }
         self.steps += 1.0;
         Ok(())
@@ -116,4 +123,14 @@ fn a_resumed_run_with_a_bond_changing_stage_is_bitwise_the_uninterrupted_one() {
         .count();
     assert!(softened * 3 >= whole.bonds().len() - 3, "{softened}");
     assert_eq!(whole.checkpoint().stages, resumed.checkpoint().stages);
+    // The stage's work is in the balance: softening and corrections accounted.
+    // A change is weighed at the step's state but acts from the next step's loads:
+    // first order in the change times a step's displacement (1.3e-4 measured,
+    // against 4 % of the work for the softening itself, unaccounted).
+    let e = whole.energies().unwrap();
+    assert!(
+        e.stage_work < -0.03 * e.work(),
+        "softening releases energy: {e:?}"
+    );
+    assert!(e.relative_imbalance().abs() < 1e-3, "{e:?}");
 }
