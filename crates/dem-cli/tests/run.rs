@@ -622,7 +622,8 @@ fn with_the_shipped_shape_correction_the_specimen_pressure_is_the_imposed_one() 
         let pr = h.f64s(&format!("frames/{g}/pressure")).unwrap();
         assert_eq!(st.len(), 6 * pr.len());
         for (k, s6) in st.chunks_exact(6).enumerate() {
-            let expected = -(s6[0] + s6[1] + s6[2]) / 3.0;
+            // xx, xy, xz, yy, yz, zz: the diagonal is 0, 3, 5.
+            let expected = -(s6[0] + s6[3] + s6[5]) / 3.0;
             assert!((pr[k] - expected).abs() <= 1e-12 * expected.abs().max(1.0));
         }
         let step: u64 = g.parse().unwrap();
