@@ -347,7 +347,7 @@ pub fn run(cli: Cli) -> Result<i32, CliError> {
             Ok(0)
         }
         Command::Check(c) => {
-            let r = crate::run::check_scene(&c.scene, c.output.as_deref())?;
+            let r = crate::check::check_scene(&c.scene, c.output.as_deref())?;
             if !cli.quiet {
                 let _ = out.write_all(r.text().as_bytes());
             }

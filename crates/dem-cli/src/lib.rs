@@ -8,6 +8,7 @@
 pub mod build;
 pub mod calibrate;
 pub mod calibration;
+pub mod check;
 pub mod cli;
 pub mod commands;
 pub mod error;

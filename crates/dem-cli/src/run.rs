@@ -1,6 +1,7 @@
-//! `dem run` and `dem check`: a scene's pipeline built, stepped and written.
+//! `dem run`: a scene mapped onto `dem-sim`, stepped by its run loop, written by
+//! `dem-io` (with the XDMF sidecar) as it goes.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
@@ -117,6 +118,49 @@ impl Observer for Outputs {
     }
 }
 
+/// The run file and the simulation of `plan`: new, or resumed from the file's
+/// checkpoint.
+fn open(args: &RunArgs, plan: &Plan) -> Result<(RunFile, Simulation), CliError> {
+    let path = &plan.output.file;
+    if args.resume {
+        let (file, sample, ck) = RunFile::resume(path, Some(&plan.text)).map_err(io)?;
+        let mut sim = build_run(plan, sample)?;
+        sim.restore(ck)
+            .map_err(|e| CliError::Input(format!("--resume: {}: {e}", path.display())))?;
+        tracing::info!(step = sim.step(), "resuming from the checkpoint");
+        return Ok((file, sim));
+    }
+    let sample = build_sample(plan)?;
+    tracing::info!(
+        elements = sample.len(),
+        bonds = sample.bonds(),
+        "sample built"
+    );
+    let sim = build_run(plan, sample)?;
+    let header = RunHeader {
+        scene: Some((plan.text.clone(), plan.path.display().to_string())),
+        total_steps: Some(total_steps(plan, sim.dt())),
+        fields: plan.output.fields.clone(),
+    };
+    Ok((RunFile::create(path, &header, &sim).map_err(io)?, sim))
+}
+
+/// A progress bar on standard error (hidden unless `shown`).
+fn progress_bar(shown: bool, total: u64, first: u64) -> indicatif::ProgressBar {
+    if !shown {
+        return indicatif::ProgressBar::hidden();
+    }
+    let b = indicatif::ProgressBar::new(total);
+    b.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{bar:30} {pos}/{len} steps, {per_sec}, ETA {eta} {msg}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    b.set_position(first);
+    b
+}
+
 /// Runs a scene. `stop` is raised by Ctrl-C: the run then checkpoints, closes
 /// its file and returns as interrupted.
 pub fn run_scene(args: &RunArgs, stop: &AtomicBool) -> Result<RunOutcome, CliError> {
@@ -129,28 +173,7 @@ pub fn run_scene(args: &RunArgs, stop: &AtomicBool) -> Result<RunOutcome, CliErr
             "--xdmf needs the \"position\" field in `output.fields`: ParaView places the elements by it".into(),
         ));
     }
-    let (file, mut sim) = if args.resume {
-        let (file, sample, ck) = RunFile::resume(&path, Some(&plan.text)).map_err(io)?;
-        let mut sim = build_run(&plan, sample)?;
-        sim.restore(ck)
-            .map_err(|e| CliError::Input(format!("--resume: {}: {e}", path.display())))?;
-        tracing::info!(step = sim.step(), "resuming from the checkpoint");
-        (file, sim)
-    } else {
-        let sample = build_sample(&plan)?;
-        tracing::info!(
-            elements = sample.len(),
-            bonds = sample.bonds(),
-            "sample built"
-        );
-        let sim = build_run(&plan, sample)?;
-        let header = RunHeader {
-            scene: Some((plan.text.clone(), plan.path.display().to_string())),
-            total_steps: Some(total_steps(&plan, sim.dt())),
-            fields: plan.output.fields.clone(),
-        };
-        (RunFile::create(&path, &header, &sim).map_err(io)?, sim)
-    };
+    let (file, mut sim) = open(args, &plan)?;
     if sim.forced() && args.announce {
         eprintln!(
             "warning: dt {:.4e} s is above the stable estimate {:.4e} s and runs only because solver.force_dt = true: the run may go unstable (the file records forced_time_step = 1)",
@@ -170,19 +193,7 @@ pub fn run_scene(args: &RunArgs, stop: &AtomicBool) -> Result<RunOutcome, CliErr
         checkpoint_every = cad.checkpoint,
         "pipeline ready"
     );
-    let bar = if args.progress {
-        let b = indicatif::ProgressBar::new(total);
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{bar:30} {pos}/{len} steps, {per_sec}, ETA {eta} {msg}",
-            )
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        b.set_position(first);
-        b
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
+    let bar = progress_bar(args.progress, total, first);
     let stop_at = args.stop_after.map_or(total, |k| total.min(first + k));
     let mut out = Outputs {
         file,
@@ -240,7 +251,7 @@ pub fn run_scene(args: &RunArgs, stop: &AtomicBool) -> Result<RunOutcome, CliErr
 }
 
 /// `solver.threads`, unless `--threads` already set the pool (the flag wins).
-fn use_threads(plan: &Plan) {
+pub(crate) fn use_threads(plan: &Plan) {
     if let Some(t) = plan.solver.threads {
         let _ = rayon::ThreadPoolBuilder::new()
             .num_threads(t)
@@ -339,180 +350,4 @@ pub fn summary(o: &RunOutcome) -> String {
         let _ = writeln!(s, "{k:<15} {v}");
     }
     s
-}
-
-/// What `dem check` reports: the resolved pipeline, before any step.
-pub struct CheckReport {
-    /// The scene, resolved.
-    pub plan: Plan,
-    /// The simulation built, after the probe steps.
-    pub sim: Simulation,
-    /// The run's step count.
-    pub total_steps: u64,
-    /// Its output cadences.
-    pub cadences: Cadences,
-    /// Measured cost of one step (s), over a few steps on a copy of the state.
-    pub seconds_per_step: f64,
-}
-
-/// Builds the scene's pipeline and times a few steps, writing nothing.
-pub fn check_scene(scene: &Path, output: Option<&Path>) -> Result<CheckReport, CliError> {
-    let plan = scene::load(scene, output)?;
-    check_output(&plan.output.file)?;
-    use_threads(&plan);
-    let sample = build_sample(&plan)?;
-    let mut sim = build_run(&plan, sample)?;
-    let total = total_steps(&plan, sim.dt());
-    let cadences = cadences(&plan, total);
-    // Time a few steps as a run takes them (inside the pool). Nothing the report
-    // shows depends on the state they leave.
-    let probe = 20.min(total).max(1);
-    let t0 = Instant::now();
-    sim.advance(probe, |_| true)
-        .map_err(|e| CliError::Failure(format!("the first steps went unstable: {e}")))?;
-    let seconds_per_step = t0.elapsed().as_secs_f64() / probe as f64;
-    Ok(CheckReport {
-        plan,
-        sim,
-        total_steps: total,
-        cadences,
-        seconds_per_step,
-    })
-}
-
-impl CheckReport {
-    /// The text `dem check` prints.
-    pub fn text(&self) -> String {
-        use std::fmt::Write;
-        let (p, r, c) = (&self.plan, &self.sim, &self.cadences);
-        let n = r.elements().len();
-        let nb = r.bonds().len();
-        let mut s = String::new();
-        let _ = writeln!(s, "scene {}: valid", p.path.display());
-        let _ = writeln!(s, "stages:");
-        let source = match &p.domain {
-            scene::DomainSource::Packing { params, .. } => {
-                format!("generated ({}, seed {})", params.domain.kind(), params.seed)
-            }
-            scene::DomainSource::File(f) => format!("read from {}", f.display()),
-            scene::DomainSource::Explicit { .. } => "listed in the scene".into(),
-        };
-        let _ = writeln!(s, "  sample       {n} elements, {nb} bonds, {source}");
-        let _ = writeln!(
-            s,
-            "  beams        E_mu {:.4e} Pa, r_tilde {}, nu_mu {}, rotation measure {:?}",
-            p.material.young,
-            p.material.r_tilde,
-            p.material.poisson,
-            r.bonds().measure
-        );
-        match (r.pressure_surface(), &p.pressure) {
-            (Some((surface, volume0)), Some(schedule)) => {
-                let pts: Vec<String> = schedule
-                    .schedule
-                    .points()
-                    .iter()
-                    .map(|[t, v]| format!("({t:e} s, {v:e} Pa)"))
-                    .collect();
-                let _ = writeln!(
-                    s,
-                    "  pressure     {} on a surface of {} triangles over {} elements, V0 {:.6e} m^3",
-                    pts.join(" "),
-                    surface.triangles.len(),
-                    surface.vertices.len(),
-                    volume0
-                );
-            }
-            _ => {
-                let _ = writeln!(s, "  pressure     none (no loading.pressure)");
-            }
-        }
-        match r.virial_params() {
-            Some(v) => {
-                let _ = writeln!(
-                    s,
-                    "  virial       Eq. 12, volume {} ({}), n_mean {:.3}{}; evaluated at outputs only",
-                    v.volume.name(),
-                    v.volume.equation(),
-                    v.n_mean,
-                    if v.volume == dem_virial::EffectiveVolume::ShapeCorrected {
-                        format!(
-                            ", c = {:.4} from {}",
-                            v.shape_correction,
-                            crate::build::shape_correction(p, n).map_or(String::new(), |c| c.1)
-                        )
-                    } else {
-                        String::new()
-                    }
-                );
-            }
-            None => {
-                let _ = writeln!(s, "  virial       none (no [virial] table)");
-            }
-        }
-        for (k, (cp, size)) in p.conditions.iter().zip(r.condition_sizes()).enumerate() {
-            let _ = writeln!(s, "  condition {k}  {:?} on {size} elements", cp.kind);
-        }
-        let _ = writeln!(
-            s,
-            "  integrator   velocity Verlet, rotation {:?}, damping {:?}",
-            r.integrator().rotation,
-            r.integrator().damping
-        );
-        let _ = writeln!(s, "time step:");
-        match r.stable_time_step() {
-            Some(st) => {
-                let _ = writeln!(
-                    s,
-                    "  dt {:.4e} s = {:.3} of the stable estimate {:.4e} s (set by element {}){}",
-                    r.dt(),
-                    r.dt() / st.critical,
-                    st.critical,
-                    st.element,
-                    if r.forced() {
-                        "; ABOVE IT, forced by solver.force_dt"
-                    } else {
-                        ""
-                    }
-                );
-            }
-            None => {
-                let _ = writeln!(s, "  dt {:.4e} s (no bonds: no stable estimate)", r.dt());
-            }
-        }
-        let total = self.total_steps;
-        let _ = writeln!(
-            s,
-            "  {total} steps, {:.4e} s simulated",
-            total as f64 * r.dt()
-        );
-        let frames = total / c.frame + 1 + u64::from(!total.is_multiple_of(c.frame));
-        let rows = total / c.series + 1 + u64::from(!total.is_multiple_of(c.series));
-        let fields: Vec<&str> = p.output.fields.iter().map(|f| f.name()).collect();
-        let width: usize = p.output.fields.iter().map(|f| f.width()).sum();
-        let file_bytes = frames as usize * n * width * 8
-            + (2 * n * 3 + 2 * n * 3 + n * 2) * 8
-            + nb * 16
-            + rows as usize * 8 * 6;
-        let _ = writeln!(s, "output {}:", p.output.file.display());
-        let _ = writeln!(
-            s,
-            "  {frames} frames (every {} steps) of {}; {rows} series rows (every {} steps); checkpoint every {} steps",
-            c.frame,
-            fields.join(", "),
-            c.series,
-            c.checkpoint
-        );
-        let mem = r.memory_estimate();
-        let _ = writeln!(
-            s,
-            "estimates: memory {:.1} MiB (state and bonds), file {:.1} MiB, run time {:.1} s ({:.3} ms per step, measured over {} steps)",
-            mem as f64 / 1048576.0,
-            file_bytes as f64 / 1048576.0,
-            self.seconds_per_step * total as f64,
-            self.seconds_per_step * 1e3,
-            20.min(total).max(1)
-        );
-        s
-    }
 }

@@ -188,92 +188,24 @@ impl Simulation {
         setup: Setup,
         stages: Vec<Box<dyn Stage>>,
     ) -> Result<Simulation, SimError> {
-        setup.material.validate()?;
-        if setup.energy_tolerance.is_nan() || setup.energy_tolerance <= 0.0 {
-            return Err(ParameterError::new(
-                "energy_tolerance",
-                setup.energy_tolerance,
-                "a relative imbalance > 0 (0.05 by default)",
-            )
-            .into());
-        }
+        check_setup(&setup, &stages)?;
         let n = sample.len();
-        let m = &setup.material;
-        let mut elements = Elements::spheres(sample.positions(), sample.radii(), m.density);
+        let mut elements =
+            Elements::spheres(sample.positions(), sample.radii(), setup.material.density);
         apply_initial(&sample, &setup.loading, &mut elements)?;
-        let sections = sample
-            .pairs()
-            .iter()
-            .zip(sample.rest_length())
-            .map(|(&[i, j], &l)| {
-                let r = sample.radii();
-                BeamSection::new(
-                    l,
-                    r[i as usize],
-                    r[j as usize],
-                    m.r_tilde,
-                    m.young,
-                    m.poisson,
-                )
-            })
-            .collect();
-        let mut bonds = BeamBonds::create(
-            sample.pairs(),
-            sections,
-            &elements.position,
-            &elements.orientation,
-        )?;
+        let mut bonds = beams(&sample, &setup.material, &elements)?;
         bonds.measure = setup.solver.measure;
         let stable = stable_time_step(&elements.mass, &elements.inertia, &bond_stiffnesses(&bonds));
         let dt = time_step(setup.solver.time_step, stable)?;
         let mut integrator = Integrator::new(dt, setup.solver.rotation);
         integrator.damping = setup.solver.damping;
-        check_damping(setup.solver.damping)?;
-
-        let mut applied = Vec::new();
-        let mut condition_sizes = Vec::new();
-        for (k, c) in setup.loading.conditions.iter().enumerate() {
-            let ids = c
-                .elements
-                .select(&sample)
-                .map_err(|message| SimError::Selection {
-                    what: "condition",
-                    index: k,
-                    message,
-                })?;
-            if ids.is_empty() {
-                return Err(SimError::Selection {
-                    what: "condition",
-                    index: k,
-                    message: format!("selects no element of the {n}"),
-                });
-            }
-            check_vector(&c.kind)?;
-            condition_sizes.push(ids.len());
-            match c.kind {
-                ConditionKind::Force(_) | ConditionKind::Torque(_) => applied.push((ids, c.kind)),
-                _ => integrator
-                    .conditions
-                    .push(IntegratorCondition::new(ids, c.kind)),
-            }
-        }
-        let imposed = imposed_elements(&integrator.conditions);
+        let (applied, condition_sizes) = conditions(&sample, &setup.loading, &mut integrator)?;
         let pressure = setup
             .loading
             .pressure
             .as_ref()
             .map(|s| pressure_load(s, &sample))
             .transpose()?;
-        let wants_virial = stages.iter().any(|s| s.needs().virial);
-        if wants_virial && setup.virial.is_none() {
-            return Err(SimError::Stage {
-                name: stages
-                    .iter()
-                    .find(|s| s.needs().virial)
-                    .map_or(String::new(), |s| s.name().to_string()),
-                message: "reads the virial stress: the setup needs `virial` settings".into(),
-            });
-        }
         let incidence = bonds.incidence(n);
         let virial = setup.virial.map(|v| VirialStage {
             params: dem_virial::VirialParams {
@@ -285,31 +217,20 @@ impl Simulation {
             out: dem_virial::Virial::default(),
             at: None,
         });
-        if let Some(v) = &setup.virial
-            && !(v.shape_correction.is_finite() && v.shape_correction > 0.0)
-        {
-            return Err(ParameterError::new(
-                "shape_correction",
-                v.shape_correction,
-                "a shape correction c > 0 (Eq. 17)",
-            )
-            .into());
-        }
         // A run pays only for what it uses: the per-bond forces only for the virial
-        // or a stage that reads them.
+        // or a stage that reads them, the stages' loads only for one that adds some.
         let keep_bond_forces = virial.is_some() || stages.iter().any(|s| s.needs().bond_forces);
-        let buffers = if keep_bond_forces {
-            LoadBuffers::with_bond_forces()
-        } else {
-            LoadBuffers::default()
-        };
         let field = Field {
             bonds,
             incidence,
-            buffers,
+            buffers: if keep_bond_forces {
+                LoadBuffers::with_bond_forces()
+            } else {
+                LoadBuffers::default()
+            },
             pressure,
             applied,
-            imposed,
+            imposed: imposed_elements(&integrator.conditions),
             load_work: 0.0,
             virial,
             radii: sample.radii().to_vec(),
@@ -335,7 +256,13 @@ impl Simulation {
             initial_energy: 0.0,
             energy_floor: 0.0,
         };
-        sim.energy_floor = sim
+        sim.start()?;
+        Ok(sim)
+    }
+
+    /// The initial loads and energies.
+    fn start(&mut self) -> Result<(), SimError> {
+        self.energy_floor = self
             .field
             .bonds
             .stiffness()
@@ -343,13 +270,13 @@ impl Simulation {
             .map(|k| 0.5 * k.axial * (1e-9 * k.rest_length).powi(2))
             .sum();
         {
-            let (el, field, it) = (&mut sim.elements, &mut sim.field, &sim.integrator);
+            let (el, field, it) = (&mut self.elements, &mut self.field, &self.integrator);
             rayon::scope(move |_| it.initialize(el, field))?;
         }
-        sim.integrator.kick_gap = sim.half_kick_of_loads();
-        let e = sim.energies()?;
-        sim.initial_energy = e.kinetic - e.half_kick + e.elastic;
-        Ok(sim)
+        self.integrator.kick_gap = self.half_kick_of_loads();
+        let e = self.energies()?;
+        self.initial_energy = e.kinetic - e.half_kick + e.elastic;
+        Ok(())
     }
 
     /// The initial sample.
@@ -696,6 +623,102 @@ impl Simulation {
         }
         Ok(())
     }
+}
+
+/// What the setup must satisfy before anything is built.
+fn check_setup(setup: &Setup, stages: &[Box<dyn Stage>]) -> Result<(), SimError> {
+    setup.material.validate()?;
+    if setup.energy_tolerance.is_nan() || setup.energy_tolerance <= 0.0 {
+        return Err(ParameterError::new(
+            "energy_tolerance",
+            setup.energy_tolerance,
+            "a relative imbalance > 0 (0.05 by default)",
+        )
+        .into());
+    }
+    check_damping(setup.solver.damping)?;
+    if let Some(v) = &setup.virial
+        && !(v.shape_correction.is_finite() && v.shape_correction > 0.0)
+    {
+        return Err(ParameterError::new(
+            "shape_correction",
+            v.shape_correction,
+            "a shape correction c > 0 (Eq. 17)",
+        )
+        .into());
+    }
+    if setup.virial.is_none()
+        && let Some(s) = stages.iter().find(|s| s.needs().virial)
+    {
+        return Err(SimError::Stage {
+            name: s.name().to_string(),
+            message: "reads the virial stress: the setup needs `virial` settings".into(),
+        });
+    }
+    Ok(())
+}
+
+/// The sample's beams, of one material, created in the elements' state.
+fn beams(sample: &Sample, m: &Material, el: &Elements) -> Result<BeamBonds, SimError> {
+    let r = sample.radii();
+    let sections = sample
+        .pairs()
+        .iter()
+        .zip(sample.rest_length())
+        .map(|(&[i, j], &l)| {
+            BeamSection::new(
+                l,
+                r[i as usize],
+                r[j as usize],
+                m.r_tilde,
+                m.young,
+                m.poisson,
+            )
+        })
+        .collect();
+    Ok(BeamBonds::create(
+        sample.pairs(),
+        sections,
+        &el.position,
+        &el.orientation,
+    )?)
+}
+
+/// Applied loads, by set: what the force field adds (and weighs as work).
+type Applied = Vec<(Vec<u32>, ConditionKind)>;
+
+/// The conditions resolved on the sample: kinematic ones go to the integrator,
+/// force and torque ones to the force field; with each condition's size.
+fn conditions(
+    sample: &Sample,
+    loading: &Loading,
+    integrator: &mut Integrator,
+) -> Result<(Applied, Vec<usize>), SimError> {
+    let mut applied = Vec::new();
+    let mut sizes = Vec::new();
+    for (k, c) in loading.conditions.iter().enumerate() {
+        let selection = |message| SimError::Selection {
+            what: "condition",
+            index: k,
+            message,
+        };
+        let ids = c.elements.select(sample).map_err(selection)?;
+        if ids.is_empty() {
+            return Err(selection(format!(
+                "selects no element of the {}",
+                sample.len()
+            )));
+        }
+        check_vector(&c.kind)?;
+        sizes.push(ids.len());
+        match c.kind {
+            ConditionKind::Force(_) | ConditionKind::Torque(_) => applied.push((ids, c.kind)),
+            _ => integrator
+                .conditions
+                .push(IntegratorCondition::new(ids, c.kind)),
+        }
+    }
+    Ok((applied, sizes))
 }
 
 fn time_step(t: TimeStep, stable: Option<StableTimeStep>) -> Result<f64, SimError> {

@@ -1,0 +1,399 @@
+//! Velocity Verlet with two rotation schemes, damping, conditions and blow-up
+//! detection: the public types and the stepping loop here; the sweep between two
+//! evaluations in `sweep`, the checks of a state in `health`, the exponential
+//! map in `rotation`.
+
+use std::collections::BTreeMap;
+
+use nalgebra::Vector3;
+use rayon::prelude::*;
+
+use crate::conditions::{Condition, ConditionKind};
+use crate::state::{CHUNK, Elements};
+
+mod health;
+mod rotation;
+mod sweep;
+
+use health::loads_finite;
+use sweep::{FactorCache, Factors, Imposed, Sweep};
+
+/// Computes the net force and torque on every element from the current state
+/// (bonds, pressure, ...) of step `step`, at time `time` (s; `step x dt`, so a
+/// resumed run sees the same times). Both slices are to be overwritten.
+///
+/// The integrator evaluates each step once, after its drift, when the elements hold
+/// the step's positions and the half-kicked velocities `v(t - dt/2)` (what a field
+/// needs for the work of its loads over the step); [`Integrator::initialize`]
+/// evaluates the initial step.
+pub trait ForceField {
+    /// The loads of the state `elements` of step `step` at `time`, written into `force` and `torque`; an error stops the run.
+    fn loads(
+        &mut self,
+        step: u64,
+        time: f64,
+        elements: &Elements,
+        force: &mut [Vector3<f64>],
+        torque: &mut [Vector3<f64>],
+    ) -> Result<(), String>;
+}
+
+/// How orientations advance.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum RotationScheme {
+    /// The paper's Eq. 6: Verlet applied to the quaternion itself,
+    /// `q(t+dt) = q + dt q' + dt^2/2 q''` with `q' = 1/2 w q` and
+    /// `q'' = 1/2 (dw/dt) q - 1/4 |w|^2 q` from the angular momentum law, then
+    /// normalised. The velocity half of Eq. 6 is carried on `w` (`w = 2 q' q*`).
+    QuaternionVerlet,
+    /// Angular-velocity Verlet: half kick of `w`, then `q(t+dt) = exp(dt w_half) q`
+    /// (exact for a constant `w`, unit norm by construction), half kick.
+    #[default]
+    ExponentialMap,
+}
+
+/// Velocity-dependent damping for quasi-static runs; `None` for dynamics.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub enum Damping {
+    #[default]
+    /// No damping.
+    None,
+    /// Cundall's local non-viscous damping: each force (torque) component is reduced
+    /// by `coefficient` times its magnitude, against the velocity component's sign.
+    /// `0 <= coefficient < 1`; 0.7 is the usual choice.
+    LocalNonViscous {
+        /// In `[0, 1)`.
+        coefficient: f64,
+    },
+    /// Viscous damping of absolute velocities, `F -= rate m v`, `T -= rate I w`
+    /// (`rate` in 1/s): velocities decay as `exp(-rate t)` without other forces.
+    Viscous {
+        /// 1/s.
+        rate: f64,
+    },
+}
+
+/// A run that went unstable: what, where and when.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Instability {
+    /// A value of the state or a load is not finite.
+    #[error("step {step}: element {element}: {quantity} is not finite")]
+    NotFinite {
+        /// The step.
+        step: u64,
+        /// The first element with a non-finite value.
+        element: usize,
+        /// Which value.
+        quantity: &'static str,
+    },
+    #[error(
+        "step {step}: kinetic energy {energy:.3e} J exceeds the ceiling {ceiling:.3e} J (fastest element {element}, {speed:.3e} m/s): the run is unstable; lower the time step"
+    )]
+    /// The kinetic energy rose above [`Integrator::energy_ceiling`].
+    Runaway {
+        /// The step.
+        step: u64,
+        /// The fastest element.
+        element: usize,
+        /// The kinetic energy (J).
+        energy: f64,
+        /// The ceiling (J).
+        ceiling: f64,
+        /// The fastest element's speed (m/s).
+        speed: f64,
+    },
+    #[error(
+        "step {step}: element {element} moved {distance:.3e} m in one step, more than its radius {radius:.3e} m: the run is unstable; lower the time step"
+    )]
+    /// An element moved more than its radius in one step.
+    TooFast {
+        /// The step.
+        step: u64,
+        /// The element.
+        element: usize,
+        /// How far it moved in the step (m).
+        distance: f64,
+        /// Its radius (m).
+        radius: f64,
+    },
+    /// The force field refused the state.
+    #[error("step {step}: force field: {message}")]
+    Loads {
+        /// The step.
+        step: u64,
+        /// What the force field said.
+        message: String,
+    },
+}
+
+/// Advances [`Elements`] in time.
+#[derive(Clone, Debug)]
+pub struct Integrator {
+    /// The time step (s).
+    pub dt: f64,
+    /// How orientations advance.
+    pub rotation: RotationScheme,
+    /// Velocity-dependent damping.
+    pub damping: Damping,
+    /// Fixed elements, imposed velocities, applied loads.
+    pub conditions: Vec<Condition>,
+    /// A kinetic energy above this (J) stops the run as unstable.
+    pub energy_ceiling: Option<f64>,
+    /// Steps taken.
+    pub step: u64,
+    /// Energy taken out by damping since the start (J): in each half kick, the
+    /// damping force's impulse times the mean of the velocities before and after,
+    /// which is its exact share of the kick's change of kinetic energy. Elements
+    /// whose velocity a condition imposes are left out (their reaction does the
+    /// work; see `dem-sim`'s energy balance). Stays 0 without damping.
+    pub dissipated: f64,
+    /// With damping, `dt/4 sum f . (v_after - v_before)` over the free elements,
+    /// added for each closing half kick and taken away for each opening one (J):
+    /// with it, the kinetic energy minus this balances the trapezoidal work of the
+    /// loads exactly for linear loads (`dem-sim`'s energy balance). Without
+    /// damping the sum telescopes to `dt^2/8 sum |f|^2/m` of the state, and it is
+    /// not kept.
+    pub kick_gap: f64,
+    /// [`Factors`] and what they were formed from, kept between calls.
+    factors: FactorCache,
+}
+
+/// A time step refused against the stable limit.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error(
+    "time step {dt:.3e} s exceeds the stable limit {limit:.3e} s (safety {safety} x critical {critical:.3e} s, set by element {element}); lower it, or force it knowingly"
+)]
+pub struct TimeStepRefused {
+    /// The time step asked for (s).
+    pub dt: f64,
+    /// The limit it exceeds (s).
+    pub limit: f64,
+    /// The safety factor of the limit.
+    pub safety: f64,
+    /// The stable estimate (s).
+    pub critical: f64,
+    /// The element that sets it.
+    pub element: usize,
+}
+
+impl Integrator {
+    /// An integrator whose `dt` is checked against `safety x stable.critical`: above
+    /// it, refused unless `force` (then the caller must say so to its user).
+    pub fn checked(
+        dt: f64,
+        rotation: RotationScheme,
+        stable: &crate::StableTimeStep,
+        safety: f64,
+        force: bool,
+    ) -> Result<Self, TimeStepRefused> {
+        let limit = safety * stable.critical;
+        if !(dt > 0.0 && dt.is_finite()) || (dt > limit && !force) {
+            return Err(TimeStepRefused {
+                dt,
+                limit,
+                safety,
+                critical: stable.critical,
+                element: stable.element,
+            });
+        }
+        Ok(Self::new(dt, rotation))
+    }
+
+    /// The current time, `step x dt` (s): computed, never accumulated, so that it
+    /// is exact and the same after a restart.
+    pub fn time(&self) -> f64 {
+        self.step as f64 * self.dt
+    }
+
+    /// An integrator of step `dt` (s), unchecked.
+    pub fn new(dt: f64, rotation: RotationScheme) -> Self {
+        Integrator {
+            dt,
+            rotation,
+            damping: Damping::None,
+            conditions: Vec::new(),
+            energy_ceiling: None,
+            step: 0,
+            dissipated: 0.0,
+            kick_gap: 0.0,
+            factors: FactorCache::default(),
+        }
+    }
+
+    /// Imposes the kinematic conditions on the initial velocities, then computes the
+    /// initial loads; call once before stepping.
+    pub fn initialize(
+        &self,
+        el: &mut Elements,
+        field: &mut impl ForceField,
+    ) -> Result<(), Instability> {
+        self.constrain(el);
+        self.evaluate(el, field)
+    }
+
+    fn evaluate(&self, el: &mut Elements, field: &mut impl ForceField) -> Result<(), Instability> {
+        let mut force = std::mem::take(&mut el.force);
+        let mut torque = std::mem::take(&mut el.torque);
+        force.resize(el.len(), Vector3::zeros());
+        torque.resize(el.len(), Vector3::zeros());
+        let r = field.loads(self.step, self.time(), el, &mut force, &mut torque);
+        el.force = force;
+        el.torque = torque;
+        r.map_err(|message| Instability::Loads {
+            step: self.step,
+            message,
+        })?;
+        // A non-finite load is caught where it appears, before it spreads. The fast
+        // pass only says whether there is one; the slow one finds it.
+        let all_finite = el
+            .force
+            .par_chunks(CHUNK)
+            .zip(el.torque.par_chunks(CHUNK))
+            .all(|(f, t)| loads_finite(f, t));
+        let bad = (!all_finite)
+            .then(|| {
+                (0..el.len()).into_par_iter().find_first(|&i| {
+                    !(el.force[i].iter().all(|v| v.is_finite())
+                        && el.torque[i].iter().all(|v| v.is_finite()))
+                })
+            })
+            .flatten();
+        if let Some(i) = bad {
+            let quantity = if el.force[i].iter().all(|v| v.is_finite()) {
+                "torque"
+            } else {
+                "force"
+            };
+            return Err(Instability::NotFinite {
+                step: self.step,
+                element: i,
+                quantity,
+            });
+        }
+        for c in &self.conditions {
+            match c.kind {
+                ConditionKind::Force(f) => {
+                    c.elements.iter().for_each(|&i| el.force[i as usize] += f)
+                }
+                ConditionKind::Torque(t) => {
+                    c.elements.iter().for_each(|&i| el.torque[i as usize] += t)
+                }
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+
+    /// One step of `dt`: kick, drift, loads, kick (velocity Verlet, Eq. 5).
+    pub fn step(
+        &mut self,
+        el: &mut Elements,
+        field: &mut impl ForceField,
+    ) -> Result<(), Instability> {
+        self.advance(el, field, self.step + 1, |_| true).map(|_| ())
+    }
+
+    /// Steps until `step == target`, or until `go_on(step)`, asked before each step,
+    /// says to stop; `Ok(true)` when `target` is reached. The states are those of
+    /// [`step`](Self::step) called as many times, bit for bit.
+    ///
+    /// Why: a step sweeps the element arrays (168 bytes an element, more than the L2
+    /// of this machine at 20 000 elements) for each of its stages. Here the second
+    /// half of one step (kick, conditions, checks) and the first half of the next
+    /// (kick, conditions, drift, rotation) run tile by tile ([`TILE`] elements that
+    /// stay in L1) in one sweep. Each element goes through the same operations in
+    /// the same order, so nothing changes but the memory traffic.
+    pub fn advance(
+        &mut self,
+        el: &mut Elements,
+        field: &mut impl ForceField,
+        target: u64,
+        mut go_on: impl FnMut(u64) -> bool,
+    ) -> Result<bool, Instability> {
+        if self.step >= target {
+            return Ok(true);
+        }
+        if !go_on(self.step) {
+            return Ok(false);
+        }
+        let imposed = self.imposed();
+        let mut cache = std::mem::take(&mut self.factors);
+        cache.refresh(self.dt, el);
+        let result = self.advance_with(el, field, target, go_on, &cache.factors, &imposed);
+        self.factors = cache;
+        result
+    }
+
+    /// [`advance`](Self::advance) once its first step is granted.
+    fn advance_with(
+        &mut self,
+        el: &mut Elements,
+        field: &mut impl ForceField,
+        target: u64,
+        mut go_on: impl FnMut(u64) -> bool,
+        factors: &Factors,
+        imposed: &[Imposed],
+    ) -> Result<bool, Instability> {
+        // The damping's share of each half kick is added in the order of the kicks
+        // (a step's closing kick, then the next one's opening kick), so the total
+        // is the same bits however the run is cut into calls.
+        let sweep = |it: &mut Self, el: &mut Elements, what| {
+            let [close, open, closing_kick, opening_kick] = it.sweep(el, factors, imposed, what)?;
+            it.dissipated += close;
+            it.dissipated += open;
+            it.kick_gap += closing_kick;
+            it.kick_gap -= opening_kick;
+            Ok::<(), Instability>(())
+        };
+        sweep(self, el, Sweep::Open)?;
+        loop {
+            self.step += 1;
+            if let Err(e) = self.evaluate(el, field) {
+                // A force field that fails on a state gone non-finite: report the state.
+                return Err(self.check(el, factors).err().unwrap_or(e));
+            }
+            if self.step < target && go_on(self.step) {
+                sweep(self, el, Sweep::CloseOpen)?;
+            } else {
+                sweep(self, el, Sweep::Close)?;
+                return Ok(self.step >= target);
+            }
+        }
+    }
+
+    /// The kinematic conditions resolved per element, by element: what imposing
+    /// every condition in scene order leaves.
+    fn imposed(&self) -> Vec<Imposed> {
+        let mut by_element: BTreeMap<u32, Imposed> = BTreeMap::new();
+        for c in &self.conditions {
+            let (v, w) = match c.kind {
+                ConditionKind::Fixed => (Some(Vector3::zeros()), Some(Vector3::zeros())),
+                ConditionKind::Velocity(v) => (Some(v), None),
+                ConditionKind::AngularVelocity(w) => (None, Some(w)),
+                ConditionKind::Force(_) | ConditionKind::Torque(_) => continue,
+            };
+            for &e in &c.elements {
+                let slot = by_element.entry(e).or_insert(Imposed {
+                    element: e as usize,
+                    velocity: None,
+                    angular_velocity: None,
+                });
+                slot.velocity = v.or(slot.velocity);
+                slot.angular_velocity = w.or(slot.angular_velocity);
+            }
+        }
+        by_element.into_values().collect()
+    }
+
+    /// Imposes the kinematic conditions on velocities.
+    fn constrain(&self, el: &mut Elements) {
+        for m in self.imposed() {
+            if let Some(v) = m.velocity {
+                el.velocity[m.element] = v;
+            }
+            if let Some(w) = m.angular_velocity {
+                el.angular_velocity[m.element] = w;
+            }
+        }
+    }
+}
