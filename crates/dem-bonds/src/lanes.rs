@@ -334,20 +334,54 @@ fn block(
     bonds: &BeamBonds,
     positions: &[Vector3<f64>],
     orientations: &[UnitQuaternion<f64>],
-    (b0, b1): (usize, usize),
+    range: (usize, usize),
     out: &mut BlockLoads,
     regular: &mut [bool; BLOCK],
 ) -> Option<BondError> {
+    block_with::<false>(bonds, positions, orientations, range, out, None, regular)
+}
+
+/// [`block`], and with `ENERGY` each bond's elastic energy into `energy` too (the
+/// same loads: the energy is formed from the strain the loads are).
+#[inline(always)]
+fn block_with<const ENERGY: bool>(
+    bonds: &BeamBonds,
+    positions: &[Vector3<f64>],
+    orientations: &[UnitQuaternion<f64>],
+    (b0, b1): (usize, usize),
+    out: &mut BlockLoads,
+    mut energy: Option<&mut BlockEnergy>,
+    regular: &mut [bool; BLOCK],
+) -> Option<BondError> {
     if bonds.measure == RotationMeasure::HalfAngleSine {
-        compute(
-            positions,
-            orientations,
+        let (pairs, frames, stiffness) = (
             &bonds.pairs[b0..b1],
             &bonds.frames[b0..b1],
             &bonds.stiffness()[b0..b1],
-            out,
-            regular,
         );
+        match energy.as_deref_mut() {
+            Some(e) if ENERGY => {
+                let mut both = Both(out, e);
+                compute(
+                    positions,
+                    orientations,
+                    pairs,
+                    frames,
+                    stiffness,
+                    &mut both,
+                    regular,
+                );
+            }
+            _ => compute(
+                positions,
+                orientations,
+                pairs,
+                frames,
+                stiffness,
+                out,
+                regular,
+            ),
+        }
     } else {
         regular.fill(false);
     }
@@ -358,9 +392,26 @@ fn block(
                 return Some(e);
             }
             out.set(k, &slot);
+            if let (true, Some(e)) = (ENERGY, energy.as_deref_mut()) {
+                match bonds.bond_energy(b0 + k, positions, orientations) {
+                    Ok(u) => e.0[k] = u,
+                    Err(err) => return Some(err),
+                }
+            }
         }
     }
     None
+}
+
+/// Loads and energies at once.
+struct Both<'a>(&'a mut BlockLoads, &'a mut BlockEnergy);
+
+impl Sink for Both<'_> {
+    #[inline(always)]
+    fn put(&mut self, k: usize, s: &BeamStiffness, e: &Strain) {
+        self.0.put(k, s, e);
+        self.1.put(k, s, e);
+    }
 }
 
 /// Loads of bonds `first .. first + out.len()`, a block at a time; `None` or the
@@ -412,6 +463,8 @@ pub(crate) struct Segment<'a> {
     pub deferred: &'a mut [EndLoads],
     /// Every bond's force on end 1, or empty when not asked for.
     pub bond_forces: &'a mut [Vector3<f64>],
+    /// Whether to sum the segment's elastic energy too.
+    pub energy: bool,
 }
 
 /// The loads of a segment's bonds a block at a time, each summed at once, in bond
@@ -425,7 +478,23 @@ fn segment(
     positions: &[Vector3<f64>],
     orientations: &[UnitQuaternion<f64>],
     out: Segment,
-) -> Option<BondError> {
+) -> (Option<BondError>, f64) {
+    if out.energy {
+        segment_with::<true>(bonds, positions, orientations, out)
+    } else {
+        segment_with::<false>(bonds, positions, orientations, out)
+    }
+}
+
+/// [`segment`]; with `ENERGY`, also the elastic energy of its bonds, summed in bond
+/// order.
+#[inline(always)]
+fn segment_with<const ENERGY: bool>(
+    bonds: &BeamBonds,
+    positions: &[Vector3<f64>],
+    orientations: &[UnitQuaternion<f64>],
+    out: Segment,
+) -> (Option<BondError>, f64) {
     let Segment {
         first_bond,
         bonds: n,
@@ -434,8 +503,11 @@ fn segment(
         torques,
         deferred,
         bond_forces,
+        ..
     } = out;
     let mut loads = BlockLoads::new();
+    let mut energies = BlockEnergy([0.0; BLOCK]);
+    let mut total = 0.0;
     let mut regular = [false; BLOCK];
     let mut sums = Sums::new(first_element, forces, torques, deferred, bond_forces);
     for (c, pairs) in bonds.pairs[first_bond..first_bond + n]
@@ -444,20 +516,24 @@ fn segment(
     {
         let b0 = first_bond + c * BLOCK;
         let b1 = b0 + pairs.len();
-        if let Some(e) = block(
+        if let Some(e) = block_with::<ENERGY>(
             bonds,
             positions,
             orientations,
             (b0, b1),
             &mut loads,
+            ENERGY.then_some(&mut energies),
             &mut regular,
         ) {
-            return Some(e);
+            return (Some(e), total);
         }
         sums.add(&loads, pairs, c * BLOCK);
+        if ENERGY {
+            total += energies.0[..pairs.len()].iter().sum::<f64>();
+        }
     }
     sums.finish();
-    None
+    (None, total)
 }
 
 /// The sums of a segment on its elements, a block at a time (see [`segment`]).
@@ -694,10 +770,10 @@ pub(crate) fn fused(
     positions: &[Vector3<f64>],
     orientations: &[UnitQuaternion<f64>],
     out: Segment,
-) -> Option<BondError> {
+) -> (Option<BondError>, f64) {
     dispatch!(
         isa,
-        Option<BondError>,
+        (Option<BondError>, f64),
         (
             bonds: &BeamBonds,
             positions: &[Vector3<f64>],

@@ -107,6 +107,12 @@ pub struct LoadBuffers {
     /// When `Some`, the pass also writes every bond's force on end 1 here, in bond
     /// order (24 bytes a bond; what the virial stress needs). `None` costs nothing.
     pub bond_forces: Option<Vec<Vector3<f64>>>,
+    /// When `Some` on entry, the pass also sums the beams' elastic energy of the
+    /// state (J, [`BeamStiffness::energy`]) here, from the strain the loads come
+    /// from: what an output step needs, for about the cost of ten products a bond
+    /// instead of a pass of its own ([`BeamBonds::elastic_energy`]). The loads are
+    /// the same bits either way.
+    pub energy: Option<f64>,
 }
 
 impl LoadBuffers {
@@ -115,6 +121,7 @@ impl LoadBuffers {
         LoadBuffers {
             deferred: Vec::new(),
             bond_forces: Some(Vec::new()),
+            energy: None,
         }
     }
 }
@@ -434,7 +441,8 @@ impl BeamBonds {
             (f, t, l, bf) = (fr, tr, lr, br);
             tasks.push((b0 as usize, (b1 - b0) as usize, e0 as usize, fs, ts, ls, bs));
         }
-        let errors: Vec<Option<BondError>> = tasks
+        let want_energy = buffers.energy.is_some();
+        let results: Vec<(Option<BondError>, f64)> = tasks
             .into_par_iter()
             .map(|(b0, nb, e0, f, t, l, bf)| {
                 let out = lanes::Segment {
@@ -445,11 +453,16 @@ impl BeamBonds {
                     torques: t,
                     deferred: l,
                     bond_forces: bf,
+                    energy: want_energy,
                 };
                 lanes::fused(isa, self, positions, orientations, out)
             })
             .collect();
-        first_error(errors)?;
+        if want_energy {
+            // Segment by segment, in order: the same sum on any thread count.
+            buffers.energy = Some(results.iter().map(|r| r.1).sum());
+        }
+        first_error(results.into_iter().map(|r| r.0).collect())?;
         let far = &far[..];
         let receivers = &incidence.far_elements;
         forces

@@ -147,6 +147,7 @@ fn fused(
     let mut buffers = LoadBuffers {
         deferred: vec![EndLoads::default(); 5],
         bond_forces: Some(vec![Vector3::repeat(1.0); 3]),
+        energy: None,
     };
     pool.install(|| bonds.element_loads(&inc, x, q, &mut buffers, &mut f, &mut t))
         .unwrap();
@@ -510,4 +511,19 @@ fn elastic_energy_is_the_scalar_kernels_and_the_loads_are_its_gradient() {
         ((de - work) / work).abs() < 1e-3,
         "dE {de:e}, -F.dx {work:e}"
     );
+    // The fused pass sums the same energy when asked, and gives the same loads.
+    let (mut f2, mut t2) = (
+        vec![Vector3::zeros(); x.len()],
+        vec![Vector3::zeros(); x.len()],
+    );
+    let mut with_energy = LoadBuffers {
+        energy: Some(0.0),
+        ..LoadBuffers::default()
+    };
+    bonds
+        .element_loads(&incidence, &x, &q, &mut with_energy, &mut f2, &mut t2)
+        .unwrap();
+    assert_eq!((f2, t2), (f, t));
+    let fused = with_energy.energy.unwrap();
+    assert!(((fused - e) / e).abs() < 1e-12, "{fused} vs {e}");
 }

@@ -83,6 +83,10 @@ pub(crate) struct Field {
     pub evaluated: Option<u64>,
     /// Whether `buffers.bond_forces` holds the current state's (not after a restore).
     pub bond_forces_current: bool,
+    /// The step whose evaluation also sums the beams' elastic energy (an output
+    /// step), and what it found: `(step, energy, stage work before the stages)`.
+    pub energy_at: Option<u64>,
+    pub elastic: Option<(u64, f64, f64)>,
 }
 
 impl Field {
@@ -209,6 +213,9 @@ impl ForceField for Field {
         force: &mut [Vector3<f64>],
         torque: &mut [Vector3<f64>],
     ) -> Result<(), String> {
+        if self.energy_at == Some(step) {
+            self.buffers.energy = Some(0.0);
+        }
         self.bonds
             .element_loads(
                 &self.incidence,
@@ -219,6 +226,11 @@ impl ForceField for Field {
                 torque,
             )
             .map_err(|e| e.to_string())?;
+        self.elastic = self
+            .buffers
+            .energy
+            .take()
+            .map(|e| (step, e, self.stage_work));
         self.bond_forces_current = true;
         if let Some(v) = self.virial.as_mut() {
             v.at = None;

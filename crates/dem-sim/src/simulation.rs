@@ -244,6 +244,8 @@ impl Simulation {
             dt,
             evaluated: None,
             bond_forces_current: false,
+            energy_at: Some(0),
+            elastic: None,
         };
         let mut sim = Simulation {
             sample,
@@ -379,6 +381,8 @@ impl Simulation {
         target: u64,
         go_on: impl FnMut(u64) -> bool + Send,
     ) -> Result<bool, SimError> {
+        // The last evaluation is where outputs come: it sums the elastic energy too.
+        self.field.energy_at = Some(target);
         let (el, field, it) = (&mut self.elements, &mut self.field, &mut self.integrator);
         Ok(rayon::scope(move |_| it.advance(el, field, target, go_on))?)
     }
@@ -388,10 +392,14 @@ impl Simulation {
     pub fn energies(&self) -> Result<Energies, SimError> {
         let el = &self.elements;
         let (et, er) = el.kinetic_energy();
-        let elastic = self
-            .field
-            .bonds
-            .elastic_energy(&el.position, &el.orientation)?;
+        // The evaluation of this step summed it, unless a stage changed bonds since.
+        let elastic = match self.field.elastic {
+            Some((step, e, w)) if step == self.step() && w == self.field.stage_work => e,
+            _ => self
+                .field
+                .bonds
+                .elastic_energy(&el.position, &el.orientation)?,
+        };
         Ok(Energies {
             kinetic: et + er,
             half_kick: self.half_kick(),
@@ -618,6 +626,7 @@ impl Simulation {
         }
         f.evaluated = Some(ck.step);
         f.bond_forces_current = false;
+        f.elastic = None;
         if let Some(v) = f.virial.as_mut() {
             v.at = None;
         }
