@@ -5,32 +5,15 @@
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use dem_bonds::{BeamBonds, BeamLoads, Isa, RotationMeasure};
-use dem_geometry::{BondParams, Domain, PackingParams, create_bonds, pack};
+use dem_sim::{Material, fixtures};
 use nalgebra::{UnitQuaternion, Vector3};
 
+/// The 100 mm silica sphere of `n` elements, slightly deformed, with its beams.
 fn sample(n: usize) -> (Vec<Vector3<f64>>, Vec<UnitQuaternion<f64>>, BeamBonds) {
-    let mut params = PackingParams::new(Domain::Sphere { diameter: 0.1 }, n);
-    params.force_tolerance = 1e-3;
-    let p = pack(&params).unwrap();
-    let b = create_bonds(&p.positions, &p.radii, &BondParams::default()).unwrap();
-    let mut q = vec![UnitQuaternion::identity(); n];
-    let bonds = BeamBonds::with_material(
-        &b.pairs,
-        &b.rest_length,
-        &p.radii,
-        0.6,
-        129e9,
-        0.3,
-        &p.positions,
-        &q,
-    )
-    .unwrap();
-    let mut x = p.positions;
-    for (k, (p, o)) in x.iter_mut().zip(q.iter_mut()).enumerate() {
-        let s = (k as f64 * 0.618_033_988_75).fract() - 0.5;
-        *p += Vector3::new(s, -s, 0.5 * s) * 1e-7;
-        *o = UnitQuaternion::from_scaled_axis(Vector3::new(s, 0.2, -s) * 1e-3);
-    }
+    let s = fixtures::sphere(n, 0.1, 1);
+    let bonds = s.beams(&Material::SILICA).unwrap();
+    let (mut x, mut q) = (s.positions().to_vec(), vec![UnitQuaternion::identity(); n]);
+    fixtures::deform(&mut x, &mut q, 2e-7, 2e-3);
     (x, q, bonds)
 }
 

@@ -7,36 +7,18 @@
 
 use std::time::Instant;
 
-use dem_bonds::{BeamBonds, BeamLoads, Isa, RotationMeasure};
-use dem_geometry::{BondParams, Domain, PackingParams, create_bonds, pack};
+use dem_bonds::{BeamLoads, Isa, RotationMeasure};
+use dem_sim::{Material, fixtures};
 use nalgebra::{UnitQuaternion, Vector3};
 
 fn main() {
     let mut args = std::env::args().skip(1);
     let n: usize = args.next().map_or(20_000, |a| a.parse().expect("ELEMENTS"));
     let rounds: usize = args.next().map_or(40, |a| a.parse().expect("ROUNDS"));
-    let mut params = PackingParams::new(Domain::Sphere { diameter: 0.1 }, n);
-    params.force_tolerance = 1e-3;
-    let p = pack(&params).expect("packing");
-    let b = create_bonds(&p.positions, &p.radii, &BondParams::default()).expect("bonds");
-    let mut q = vec![UnitQuaternion::identity(); n];
-    let mut bonds = BeamBonds::with_material(
-        &b.pairs,
-        &b.rest_length,
-        &p.radii,
-        0.6,
-        129e9,
-        0.3,
-        &p.positions,
-        &q,
-    )
-    .expect("beams");
-    let mut x = p.positions;
-    for (k, (p, o)) in x.iter_mut().zip(q.iter_mut()).enumerate() {
-        let s = (k as f64 * 0.618_033_988_75).fract() - 0.5;
-        *p += Vector3::new(s, -s, 0.5 * s) * 1e-7;
-        *o = UnitQuaternion::from_scaled_axis(Vector3::new(s, 0.2, -s) * 1e-3);
-    }
+    let s = fixtures::sphere(n, 0.1, 1);
+    let mut bonds = s.beams(&Material::SILICA).expect("beams");
+    let (mut x, mut q) = (s.positions().to_vec(), vec![UnitQuaternion::identity(); n]);
+    fixtures::deform(&mut x, &mut q, 2e-7, 2e-3);
     // (name, measure, isa, summed on the elements: None = loads only, Some(fused)).
     let mut variants: Vec<(String, RotationMeasure, Isa, Option<bool>)> =
         [Isa::Portable, Isa::Avx2, Isa::Avx512]

@@ -6,37 +6,23 @@
 use dem_bonds::{
     BeamBonds, BeamLoads, BeamSection, EndLoads, Isa, LoadBuffers, RotationMeasure, beam_loads_with,
 };
-use dem_geometry::{BondParams, Domain, PackingParams, create_bonds, pack};
+use dem_sim::{Material, fixtures};
 use nalgebra::{UnitQuaternion, Vector3};
 
+/// A 10 mm silica sphere of `n` elements, unrotated, with its beams.
 fn sample(n: usize) -> (Vec<Vector3<f64>>, Vec<UnitQuaternion<f64>>, BeamBonds) {
-    let mut params = PackingParams::new(Domain::Sphere { diameter: 0.01 }, n);
-    params.force_tolerance = 1e-3;
-    let p = pack(&params).unwrap();
-    let b = create_bonds(&p.positions, &p.radii, &BondParams::default()).unwrap();
-    let q = vec![UnitQuaternion::identity(); n];
-    let bonds = BeamBonds::with_material(
-        &b.pairs,
-        &b.rest_length,
-        &p.radii,
-        0.6,
-        129e9,
-        0.3,
-        &p.positions,
-        &q,
+    let s = fixtures::sphere(n, 0.01, 1);
+    let bonds = s.beams(&Material::SILICA).unwrap();
+    (
+        s.positions().to_vec(),
+        vec![UnitQuaternion::identity(); n],
+        bonds,
     )
-    .unwrap();
-    (p.positions, q, bonds)
 }
 
-/// A deterministic pseudo-random deformation of the sample.
+/// A deterministic deformation: shifts up to `scale / 2`, turns up to 5 mrad.
 fn deform(x: &mut [Vector3<f64>], q: &mut [UnitQuaternion<f64>], scale: f64) {
-    for (k, (p, o)) in x.iter_mut().zip(q.iter_mut()).enumerate() {
-        let s = (k as f64 * 0.618_033_988_75).fract() - 0.5;
-        let t = (k as f64 * 0.414_213_562_37).fract() - 0.5;
-        *p += Vector3::new(s, t, s * t) * scale;
-        *o = UnitQuaternion::from_scaled_axis(Vector3::new(t, s, 0.3) * 0.01) * *o;
-    }
+    fixtures::deform(x, q, scale, 0.01);
 }
 
 #[test]

@@ -27,7 +27,7 @@ impl ForceField for Held {
 fn bench(c: &mut Criterion) {
     let (el0, field0) = common::silica_sample(20_000, 0.1);
     let mut g = c.benchmark_group("step_20000_elements");
-    g.throughput(Throughput::Elements(field0.bonds.len() as u64));
+    g.throughput(Throughput::Elements(field0.bonds().len() as u64));
     g.sample_size(30);
     for scheme in [
         RotationScheme::QuaternionVerlet,
@@ -39,9 +39,9 @@ fn bench(c: &mut Criterion) {
                 .build()
                 .unwrap();
             let mut el = el0.clone();
-            let mut field = common::BeamField::from_bonds(field0.bonds.clone(), el.len());
+            let mut field = common::BeamField::new(field0.bonds().clone(), el.len(), false);
             common::shake(&mut el, 1e-3, 1.0);
-            let stable = stable_time_step(&el.mass, &el.inertia, &field.stiffness()).unwrap();
+            let stable = stable_time_step(&el.mass, &el.inertia, &field.stiffnesses()).unwrap();
             let mut it = Integrator::new(0.5 * stable.critical, scheme);
             it.initialize(&mut el, &mut field).unwrap();
             g.bench_function(format!("{scheme:?}_{threads}_threads"), |b| {

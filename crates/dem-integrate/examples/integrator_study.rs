@@ -14,7 +14,7 @@ use dem_integrate::{Elements, Integrator, RotationScheme, stable_time_step};
 
 fn energy(el: &Elements, field: &common::BeamField) -> f64 {
     let (a, b) = el.kinetic_energy();
-    a + b + field.energy(el)
+    a + b + field.elastic_energy(el).unwrap()
 }
 
 fn main() {
@@ -22,10 +22,10 @@ fn main() {
     let n: usize = args.next().map_or(500, |s| s.parse().expect("N"));
     let steps: usize = args.next().map_or(100_000, |s| s.parse().expect("STEPS"));
     let (el0, field0) = silica_sample(n, 0.01);
-    let stable = stable_time_step(&el0.mass, &el0.inertia, &field0.stiffness()).unwrap();
+    let stable = stable_time_step(&el0.mass, &el0.inertia, &field0.stiffnesses()).unwrap();
     println!(
         "{n} elements, {} bonds; stable bound {:.3e} s; runs at 0.5 of it; {steps} steps\n",
-        field0.bonds.len(),
+        field0.bonds().len(),
         stable.critical
     );
     println!(
@@ -59,10 +59,11 @@ fn main() {
         // Cost per step on the 20 000-element sphere.
         let (mut big, mut big_field) = (
             big0.clone(),
-            common::BeamField::from_bonds(big_field0.bonds.clone(), big0.len()),
+            common::BeamField::new(big_field0.bonds().clone(), big0.len(), false),
         );
         shake(&mut big, 1e-3, 1.0);
-        let big_stable = stable_time_step(&big.mass, &big.inertia, &big_field.stiffness()).unwrap();
+        let big_stable =
+            stable_time_step(&big.mass, &big.inertia, &big_field.stiffnesses()).unwrap();
         let mut bit = Integrator::new(0.5 * big_stable.critical, scheme);
         bit.initialize(&mut big, &mut big_field).unwrap();
         let t = Instant::now();

@@ -32,7 +32,7 @@ fn main() {
     let setup = t.elapsed().as_secs_f64();
     let after_setup = peak_rss_mib();
     common::shake(&mut el, 1e-3, 1.0);
-    let stable = stable_time_step(&el.mass, &el.inertia, &field.stiffness()).unwrap();
+    let stable = stable_time_step(&el.mass, &el.inertia, &field.stiffnesses()).unwrap();
     let mut it = Integrator::new(0.5 * stable.critical, RotationScheme::default());
     it.initialize(&mut el, &mut field).unwrap();
     let t = Instant::now();
@@ -40,7 +40,7 @@ fn main() {
         it.step(&mut el, &mut field).unwrap();
     }
     let per_step = t.elapsed().as_secs_f64() / steps as f64;
-    let nb = field.bonds.len();
+    let nb = field.bonds().len();
     println!(
         "| elements | bonds | setup (pack + bonds) s | ms per step | steps per s | bond updates per s | peak memory MiB |"
     );

@@ -20,7 +20,7 @@ fn exact_critical_two_elements() -> (f64, f64) {
     let l = (x[1] - x[0]).norm();
     let sections = vec![BeamSection::new(l, radii[0], radii[1], 0.6, 129e9, 0.3)];
     let bonds = BeamBonds::create(&[[0, 1]], sections, &el.position, &el.orientation).unwrap();
-    let mut field = common::BeamField::from_bonds(bonds, 2);
+    let mut field = common::BeamField::new(bonds, 2, false);
     let mut k = DMatrix::<f64>::zeros(12, 12);
     let inertia = |d: usize| {
         if d % 6 < 3 {
@@ -62,7 +62,7 @@ fn exact_critical_two_elements() -> (f64, f64) {
     }
     let k = (&k + k.transpose()) * 0.5;
     let lambda = SymmetricEigen::new(k).eigenvalues.max();
-    let stiff = field.stiffness();
+    let stiff = field.stiffnesses();
     el.force.clear();
     let bound = stable_time_step(&el.mass, &el.inertia, &stiff).unwrap();
     (2.0 / lambda.sqrt(), bound.critical)
@@ -96,10 +96,10 @@ fn energy_excursion(
     pool.install(|| {
         let (mut el, mut field) = silica_sample(90, 0.004);
         shake(&mut el, 1e-3, 1.0);
-        let stable = stable_time_step(&el.mass, &el.inertia, &field.stiffness()).unwrap();
+        let stable = stable_time_step(&el.mass, &el.inertia, &field.stiffnesses()).unwrap();
         let mut it = Integrator::new(dt_fraction * stable.critical, scheme);
         let (et, er) = el.kinetic_energy();
-        let e0 = et + er + field.energy(&el);
+        let e0 = et + er + field.elastic_energy(&el).unwrap();
         it.energy_ceiling = Some(1e3 * e0);
         it.initialize(&mut el, &mut field)?;
         let mut worst = (0.0f64, 0.0f64);
@@ -107,7 +107,7 @@ fn energy_excursion(
             it.step(&mut el, &mut field)?;
             if s % 100 == 0 {
                 let (et, er) = el.kinetic_energy();
-                let dev = ((et + er + field.energy(&el)) - e0).abs() / e0;
+                let dev = ((et + er + field.elastic_energy(&el).unwrap()) - e0).abs() / e0;
                 if s < steps / 2 {
                     worst.0 = worst.0.max(dev);
                 } else {
@@ -144,7 +144,7 @@ fn runs_at_half_and_nine_tenths_of_the_bound_stay_bounded_for_1e5_steps() {
 #[test]
 fn above_the_bound_is_refused_and_far_above_is_stopped() {
     let (mut el, mut field) = silica_sample(90, 0.004);
-    let stable = stable_time_step(&el.mass, &el.inertia, &field.stiffness()).unwrap();
+    let stable = stable_time_step(&el.mass, &el.inertia, &field.stiffnesses()).unwrap();
     let refused = Integrator::checked(
         1.01 * 0.9 * stable.critical,
         RotationScheme::default(),
@@ -187,7 +187,7 @@ fn above_the_bound_is_refused_and_far_above_is_stopped() {
 fn local_damping_brings_a_vibrating_sample_to_rest() {
     let (mut el, mut field) = silica_sample(200, 0.006);
     shake(&mut el, 1e-2, 10.0);
-    let stable = stable_time_step(&el.mass, &el.inertia, &field.stiffness()).unwrap();
+    let stable = stable_time_step(&el.mass, &el.inertia, &field.stiffnesses()).unwrap();
     let mut it = Integrator::new(0.5 * stable.critical, RotationScheme::default());
     it.damping = Damping::LocalNonViscous { coefficient: 0.7 };
     it.initialize(&mut el, &mut field).unwrap();
@@ -209,7 +209,7 @@ fn extreme_cases_keep_invariants() {
     // chi 0.5, r_tilde 1.0, E 1 TPa, bonds compressed by 20 %, spins beyond 90 degrees.
     let (mut el, field) = common::silica_sample_chi(400, 0.006, 0.5);
     let sections: Vec<BeamSection> = field
-        .bonds
+        .bonds()
         .sections()
         .iter()
         .map(|s| BeamSection {
@@ -218,9 +218,14 @@ fn extreme_cases_keep_invariants() {
             ..*s
         })
         .collect();
-    let bonds =
-        BeamBonds::create(&field.bonds.pairs, sections, &el.position, &el.orientation).unwrap();
-    let mut field = common::BeamField::from_bonds(bonds, el.len());
+    let bonds = BeamBonds::create(
+        &field.bonds().pairs,
+        sections,
+        &el.position,
+        &el.orientation,
+    )
+    .unwrap();
+    let mut field = common::BeamField::new(bonds, el.len(), false);
     for (k, (p, q)) in el
         .position
         .iter_mut()
@@ -232,7 +237,7 @@ fn extreme_cases_keep_invariants() {
             Vector3::new(1.0, (k % 7) as f64, 0.5).normalize() * 2.0,
         );
     }
-    let stable = stable_time_step(&el.mass, &el.inertia, &field.stiffness()).unwrap();
+    let stable = stable_time_step(&el.mass, &el.inertia, &field.stiffnesses()).unwrap();
     let mut it = Integrator::new(0.5 * stable.critical, RotationScheme::default());
     it.damping = Damping::LocalNonViscous { coefficient: 0.7 };
     it.initialize(&mut el, &mut field).unwrap();
@@ -282,7 +287,7 @@ fn steps_are_bitwise_identical_on_one_and_two_threads() {
             pool.install(|| {
                 let (mut el, mut field) = silica_sample(n, 0.02);
                 shake(&mut el, 1e-3, spin);
-                let stable = stable_time_step(&el.mass, &el.inertia, &field.stiffness()).unwrap();
+                let stable = stable_time_step(&el.mass, &el.inertia, &field.stiffnesses()).unwrap();
                 let mut it = Integrator::new(0.5 * stable.critical, scheme);
                 it.initialize(&mut el, &mut field).unwrap();
                 for _ in 0..steps {
@@ -323,7 +328,7 @@ fn advance_is_step_after_step_bit_for_bit() {
         let setup = || {
             let (mut el, mut field) = silica_sample(9000, 0.02);
             shake(&mut el, 1e-3, 10.0);
-            let stable = stable_time_step(&el.mass, &el.inertia, &field.stiffness()).unwrap();
+            let stable = stable_time_step(&el.mass, &el.inertia, &field.stiffnesses()).unwrap();
             let mut it = Integrator::new(0.5 * stable.critical, scheme);
             it.damping = Damping::LocalNonViscous { coefficient: 0.3 };
             it.conditions = vec![
@@ -390,7 +395,7 @@ fn advance_stops_an_unstable_run_as_step_does() {
         let setup = || {
             let (mut el, mut field) = silica_sample(5000, 0.02);
             shake(&mut el, 1e-3, 1.0);
-            let stable = stable_time_step(&el.mass, &el.inertia, &field.stiffness()).unwrap();
+            let stable = stable_time_step(&el.mass, &el.inertia, &field.stiffnesses()).unwrap();
             let mut it = Integrator::new(4.0 * stable.critical, RotationScheme::default());
             let (et, er) = el.kinetic_energy();
             it.energy_ceiling = ceiling.then_some(1e3 * (et + er));

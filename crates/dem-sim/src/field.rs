@@ -2,7 +2,7 @@
 //! outer surface and the applied loads, with the work of each load accumulated
 //! per step.
 
-use dem_bonds::{BeamBonds, Incidence, LoadBuffers};
+use crate::beams::BeamField;
 use dem_geometry::Surface;
 use dem_integrate::{ConditionKind, Elements, ForceField};
 use nalgebra::Vector3;
@@ -59,9 +59,7 @@ pub(crate) struct Imposed {
 }
 
 pub(crate) struct Field {
-    pub bonds: BeamBonds,
-    pub incidence: Incidence,
-    pub buffers: LoadBuffers,
+    pub beams: BeamField,
     pub pressure: Option<PressureLoad>,
     /// Force and torque conditions: elements and what each receives.
     pub applied: Vec<(Vec<u32>, ConditionKind)>,
@@ -99,14 +97,15 @@ impl Field {
             return;
         }
         let forces = self
+            .beams
             .buffers
             .bond_forces
             .as_deref()
             .expect("bond forces are kept with the virial stage");
         dem_virial::compute(
             &v.params,
-            &self.incidence,
-            &self.bonds.pairs,
+            &self.beams.incidence,
+            &self.beams.bonds.pairs,
             positions,
             &self.radii,
             &|b| forces[b],
@@ -118,22 +117,15 @@ impl Field {
     /// Evaluates the beams into scratch arrays so that the bond forces are the
     /// state's again (after a restore), without touching anything else.
     pub fn refresh_bond_forces(&mut self, el: &Elements) -> Result<(), String> {
-        if self.bond_forces_current || self.buffers.bond_forces.is_none() {
+        if self.bond_forces_current || self.beams.buffers.bond_forces.is_none() {
             return Ok(());
         }
         let (mut f, mut t) = (
             vec![Vector3::zeros(); el.len()],
             vec![Vector3::zeros(); el.len()],
         );
-        self.bonds
-            .element_loads(
-                &self.incidence,
-                &el.position,
-                &el.orientation,
-                &mut self.buffers,
-                &mut f,
-                &mut t,
-            )
+        self.beams
+            .element_loads(el, &mut f, &mut t)
             .map_err(|e| e.to_string())?;
         self.bond_forces_current = true;
         Ok(())
@@ -156,8 +148,7 @@ impl Field {
             s.scratch.1.copy_from_slice(torque);
         }
         let Field {
-            bonds,
-            buffers,
+            beams: BeamField { bonds, buffers, .. },
             virial,
             stages,
             stage_work,
@@ -214,19 +205,13 @@ impl ForceField for Field {
         torque: &mut [Vector3<f64>],
     ) -> Result<(), String> {
         if self.energy_at == Some(step) {
-            self.buffers.energy = Some(0.0);
+            self.beams.buffers.energy = Some(0.0);
         }
-        self.bonds
-            .element_loads(
-                &self.incidence,
-                &el.position,
-                &el.orientation,
-                &mut self.buffers,
-                force,
-                torque,
-            )
+        self.beams
+            .element_loads(el, force, torque)
             .map_err(|e| e.to_string())?;
         self.elastic = self
+            .beams
             .buffers
             .energy
             .take()

@@ -39,8 +39,10 @@
 #![doc = concat!("```no_run\n", include_str!("../examples/sphere_under_pressure.rs"), "```")]
 #![warn(missing_docs)]
 
+mod beams;
 mod energy;
 mod field;
+pub mod fixtures;
 mod loading;
 mod material;
 mod runner;
@@ -48,14 +50,15 @@ mod sample;
 mod simulation;
 mod stage;
 
+pub use beams::{BeamField, bond_stiffnesses};
 pub use energy::Energies;
 pub use loading::{Condition, InitialMotion, Loading, PressureSchedule, Selector};
 pub use material::{Material, ParameterError};
 pub use runner::{Cadences, Observer, RunEnd, RunError, run};
 pub use sample::{Sample, SampleError};
 pub use simulation::{
-    Checkpoint, Observation, PressureState, Setup, Simulation, Solver, TimeStep, VirialSettings,
-    bond_stiffnesses,
+    Checkpoint, Loads, Observation, PressureState, Setup, Simulation, Solver, TimeStep,
+    VirialSettings,
 };
 pub use stage::{BondsMut, Needs, Stage, StageContext, StageState};
 

@@ -1,7 +1,10 @@
 //! The initial sample: elements and their bonds, checked where they enter.
 
+use dem_bonds::{BeamBonds, BeamSection, BondError};
 use dem_geometry::{BondParams, PackingParams, Surface, create_bonds, pack};
-use nalgebra::Vector3;
+use nalgebra::{UnitQuaternion, Vector3};
+
+use crate::material::Material;
 
 /// What is wrong with a sample given to the library.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -212,6 +215,38 @@ impl Sample {
             .map(|&[i, j]| (positions[j as usize] - positions[i as usize]).norm())
             .collect();
         Sample::new(positions, radii, boundary, pairs, rest_length)
+    }
+
+    /// The sample's beams of one material, created with the elements unrotated:
+    /// what tests, benches and drivers that step beams alone start from.
+    pub fn beams(&self, material: &Material) -> Result<BeamBonds, BondError> {
+        self.beams_in(material, &vec![UnitQuaternion::identity(); self.len()])
+    }
+
+    /// [`beams`](Self::beams) created in the given orientations (so that they
+    /// stress nothing).
+    pub fn beams_in(
+        &self,
+        m: &Material,
+        orientations: &[UnitQuaternion<f64>],
+    ) -> Result<BeamBonds, BondError> {
+        let r = &self.radii;
+        let sections = self
+            .pairs
+            .iter()
+            .zip(&self.rest_length)
+            .map(|(&[i, j], &l)| {
+                BeamSection::new(
+                    l,
+                    r[i as usize],
+                    r[j as usize],
+                    m.r_tilde,
+                    m.young,
+                    m.poisson,
+                )
+            })
+            .collect();
+        BeamBonds::create(&self.pairs, sections, &self.positions, orientations)
     }
 
     /// Records the packing seed the sample was made with.

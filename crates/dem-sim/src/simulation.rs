@@ -1,15 +1,16 @@
 //! A run built from a sample and a setup: state, force field, integrator.
 
-use dem_bonds::{BeamBonds, BeamSection, LoadBuffers, RotationMeasure};
+use dem_bonds::{BeamBonds, BeamSection, RotationMeasure};
 use dem_geometry::Surface;
 use dem_integrate::{
-    BondStiffness, Condition as IntegratorCondition, ConditionKind, Damping, Elements, Integrator,
-    RotationScheme, StableTimeStep, stable_time_step,
+    Condition as IntegratorCondition, ConditionKind, Damping, Elements, Integrator, RotationScheme,
+    StableTimeStep, stable_time_step,
 };
 use dem_virial::EffectiveVolume;
 use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::SimError;
+use crate::beams::{BeamField, bond_stiffnesses};
 use crate::energy::Energies;
 use crate::field::{Field, Imposed, PressureLoad, VirialStage};
 use crate::loading::{Loading, PressureSchedule};
@@ -159,23 +160,6 @@ pub struct Simulation {
     energy_floor: f64,
 }
 
-/// Every beam's stiffnesses in the integrator's terms, for the stable step.
-pub fn bond_stiffnesses(bonds: &BeamBonds) -> Vec<BondStiffness> {
-    bonds
-        .pairs
-        .iter()
-        .zip(bonds.stiffness())
-        .map(|(&[i, j], k)| BondStiffness {
-            i,
-            j,
-            axial: k.axial,
-            bending: k.bending,
-            torsion: k.torsion,
-            length: k.rest_length,
-        })
-        .collect()
-}
-
 impl Simulation {
     /// Builds the run of `setup` on `sample`, in its initial state, with no stage.
     pub fn new(sample: Sample, setup: Setup) -> Result<Simulation, SimError> {
@@ -193,7 +177,7 @@ impl Simulation {
         let mut elements =
             Elements::spheres(sample.positions(), sample.radii(), setup.material.density);
         apply_initial(&sample, &setup.loading, &mut elements)?;
-        let mut bonds = beams(&sample, &setup.material, &elements)?;
+        let mut bonds = sample.beams_in(&setup.material, &elements.orientation)?;
         bonds.measure = setup.solver.measure;
         let stable = stable_time_step(&elements.mass, &elements.inertia, &bond_stiffnesses(&bonds));
         let dt = time_step(setup.solver.time_step, stable)?;
@@ -206,28 +190,23 @@ impl Simulation {
             .as_ref()
             .map(|s| pressure_load(s, &sample))
             .transpose()?;
-        let incidence = bonds.incidence(n);
+        // A run pays only for what it uses: the per-bond forces only for the virial
+        // or a stage that reads them, the stages' loads only for one that adds some.
+        let keep_bond_forces =
+            setup.virial.is_some() || stages.iter().any(|s| s.needs().bond_forces);
+        let beams = BeamField::new(bonds, n, keep_bond_forces);
         let virial = setup.virial.map(|v| VirialStage {
             params: dem_virial::VirialParams {
                 volume: v.volume,
                 // Eq. 15's n_mean: interior elements' mean bond count.
-                n_mean: dem_virial::n_mean(&incidence, sample.boundary()).unwrap_or(1.0),
+                n_mean: dem_virial::n_mean(&beams.incidence, sample.boundary()).unwrap_or(1.0),
                 shape_correction: v.shape_correction,
             },
             out: dem_virial::Virial::default(),
             at: None,
         });
-        // A run pays only for what it uses: the per-bond forces only for the virial
-        // or a stage that reads them, the stages' loads only for one that adds some.
-        let keep_bond_forces = virial.is_some() || stages.iter().any(|s| s.needs().bond_forces);
         let field = Field {
-            bonds,
-            incidence,
-            buffers: if keep_bond_forces {
-                LoadBuffers::with_bond_forces()
-            } else {
-                LoadBuffers::default()
-            },
+            beams,
             pressure,
             applied,
             imposed: imposed_elements(&integrator.conditions),
@@ -266,6 +245,7 @@ impl Simulation {
     fn start(&mut self) -> Result<(), SimError> {
         self.energy_floor = self
             .field
+            .beams
             .bonds
             .stiffness()
             .iter()
@@ -295,7 +275,7 @@ impl Simulation {
     }
     /// The beams, with their current sections.
     pub fn bonds(&self) -> &BeamBonds {
-        &self.field.bonds
+        &self.field.beams.bonds
     }
     /// Steps taken.
     pub fn step(&self) -> u64 {
@@ -342,7 +322,7 @@ impl Simulation {
     pub fn memory_estimate(&self) -> usize {
         use std::mem::size_of;
         let n = self.elements.len();
-        let nb = self.field.bonds.len();
+        let nb = self.field.beams.bonds.len();
         let per_element = 5 * size_of::<Vector3<f64>>()
             + size_of::<UnitQuaternion<f64>>()
             + 2 * size_of::<f64>()
@@ -353,12 +333,12 @@ impl Simulation {
             + size_of::<dem_bonds::BeamStiffness>()
             + size_of::<dem_bonds::EndFrames>()
             + 2 * size_of::<u32>()
-            + if self.field.buffers.bond_forces.is_some() {
+            + if self.field.beams.buffers.bond_forces.is_some() {
                 size_of::<Vector3<f64>>()
             } else {
                 0
             };
-        let deferred = self.field.incidence.deferred().len()
+        let deferred = self.field.beams.incidence.deferred().len()
             * (size_of::<dem_bonds::EndLoads>() + 3 * size_of::<u32>());
         n * per_element + nb * per_bond + deferred
     }
@@ -397,6 +377,7 @@ impl Simulation {
             Some((step, e, w)) if step == self.step() && w == self.field.stage_work => e,
             _ => self
                 .field
+                .beams
                 .bonds
                 .elastic_energy(&el.position, &el.orientation)?,
         };
@@ -536,7 +517,7 @@ impl Simulation {
                 .stage_loads
                 .as_ref()
                 .map(|s| (s.force.clone(), s.torque.clone())),
-            sections: has_stages.then(|| self.field.bonds.sections().to_vec()),
+            sections: has_stages.then(|| self.field.beams.bonds.sections().to_vec()),
             stages: self
                 .field
                 .stages
@@ -572,9 +553,9 @@ impl Simulation {
             ));
         }
         match (&ck.sections, names.is_empty()) {
-            (Some(s), false) if s.len() == self.field.bonds.len() => {
+            (Some(s), false) if s.len() == self.field.beams.bonds.len() => {
                 for (b, s) in s.iter().enumerate() {
-                    self.field.bonds.set_section(b, *s);
+                    self.field.beams.bonds.set_section(b, *s);
                 }
             }
             (None, true) => {}
@@ -665,32 +646,6 @@ fn check_setup(setup: &Setup, stages: &[Box<dyn Stage>]) -> Result<(), SimError>
         });
     }
     Ok(())
-}
-
-/// The sample's beams, of one material, created in the elements' state.
-fn beams(sample: &Sample, m: &Material, el: &Elements) -> Result<BeamBonds, SimError> {
-    let r = sample.radii();
-    let sections = sample
-        .pairs()
-        .iter()
-        .zip(sample.rest_length())
-        .map(|(&[i, j], &l)| {
-            BeamSection::new(
-                l,
-                r[i as usize],
-                r[j as usize],
-                m.r_tilde,
-                m.young,
-                m.poisson,
-            )
-        })
-        .collect();
-    Ok(BeamBonds::create(
-        sample.pairs(),
-        sections,
-        &el.position,
-        &el.orientation,
-    )?)
 }
 
 /// Applied loads, by set: what the force field adds (and weighs as work).

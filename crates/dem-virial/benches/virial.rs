@@ -5,42 +5,27 @@
 //! evaluation of the beam loads it reads.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use dem_bonds::{BeamBonds, BeamLoads};
-use dem_geometry::{BondParams, Domain, PackingParams, create_bonds, pack};
+use dem_bonds::BeamLoads;
+use dem_sim::{Material, fixtures};
 use dem_virial::{EffectiveVolume, Virial, VirialParams, compute, n_mean};
 use nalgebra::{UnitQuaternion, Vector3};
 
 fn bench(c: &mut Criterion) {
     let n = 20_000;
-    let mut params = PackingParams::new(Domain::Sphere { diameter: 0.1 }, n);
-    params.force_tolerance = 1e-3;
-    let p = pack(&params).unwrap();
-    let b = create_bonds(&p.positions, &p.radii, &BondParams::default()).unwrap();
+    let sample = fixtures::sphere(n, 0.1, 1);
+    let bonds = sample.beams(&Material::SILICA).unwrap();
     let q = vec![UnitQuaternion::identity(); n];
-    let bonds = BeamBonds::with_material(
-        &b.pairs,
-        &b.rest_length,
-        &p.radii,
-        0.6,
-        129e9,
-        0.3,
-        &p.positions,
-        &q,
-    )
-    .unwrap();
-    let x: Vec<Vector3<f64>> = p
-        .positions
+    // Compressed by 1e-4 and shaken by 1e-8 m.
+    let x: Vec<Vector3<f64>> = sample
+        .positions()
         .iter()
         .enumerate()
-        .map(|(k, v)| {
-            let s = (k as f64 * 0.618_033_988_75).fract() - 0.5;
-            v * (1.0 - 1e-4) + Vector3::new(s, -s, 0.5 * s) * 1e-8
-        })
+        .map(|(k, v)| v * (1.0 - 1e-4) + fixtures::wobble(k) * 1e-8)
         .collect();
     let mut loads: Vec<BeamLoads> = Vec::new();
     bonds.compute(&x, &q, &mut loads).unwrap();
     let inc = bonds.incidence(n);
-    let nm = n_mean(&inc, &p.boundary).unwrap();
+    let nm = n_mean(&inc, sample.boundary()).unwrap();
     let mut g = c.benchmark_group("virial_20000_elements");
     for threads in [1usize, 2] {
         let pool = rayon::ThreadPoolBuilder::new()
@@ -62,7 +47,7 @@ fn bench(c: &mut Criterion) {
                             &inc,
                             &bonds.pairs,
                             &x,
-                            &p.radii,
+                            sample.radii(),
                             &|k| loads[k].f1,
                             &mut out,
                         )
