@@ -7,6 +7,23 @@
 //!   results that do not depend on the thread count.
 
 #![warn(missing_docs)]
+//!
+//! ```
+//! use dem_bonds::{BeamSection, EndFrames, beam_loads};
+//! use nalgebra::{UnitQuaternion, Vector3};
+//!
+//! // A tension bar: two elements 1 mm apart, end 2 pulled by 1 um along the bond.
+//! let (q, l) = (UnitQuaternion::identity(), 1e-3);
+//! let (p1, p2) = (Vector3::zeros(), Vector3::new(l, 0.0, 0.0));
+//! let section = BeamSection::new(l, 0.5e-3, 0.5e-3, 0.6, 129e9, 0.3);
+//! let frames = EndFrames::at_creation(&p1, &q, &p2, &q)?;
+//! let stretched = Vector3::new(l + 1e-6, 0.0, 0.0);
+//! let loads = beam_loads(&section, &frames, &p1, &q, &stretched, &q)?;
+//! // F = E S dl / l pulls end 1 towards end 2; no torque.
+//! let f = section.young * section.area() * 1e-6 / l;
+//! assert!((loads.f1.x - f).abs() < 1e-9 * f && loads.t1.norm() < 1e-12 * f);
+//! # Ok::<(), dem_bonds::BondError>(())
+//! ```
 
 pub mod beam;
 mod lanes;

@@ -1,7 +1,33 @@
 //! The `dem` command line as a library: commands, configuration, HDF5 files.
 //!
-//! Only this crate knows about files, TOML and HDF5; the physics crates it
-//! composes (`dem-geometry`, ...) work on plain data.
+//! A scene is resolved ([`scene`]) into `dem-sim`'s types ([`build`]) and run
+//! with `dem-io`'s run file ([`run`]); the physics crates know no files. A scene
+//! checked from Rust, as `dem check` does:
+//!
+//! ```
+//! let dir = tempfile::tempdir()?;
+//! let scene = dir.path().join("bar.toml");
+//! std::fs::write(&scene, r#"
+//! [domain]
+//! elements = [{ position = [0.0, 0.0, 0.0], radius = 5e-4 },
+//!             { position = [1e-3, 0.0, 0.0], radius = 5e-4 }]
+//! bonds = [[0, 1]]
+//! [material]
+//! young = 129e9
+//! r_tilde = 0.6
+//! poisson = 0.3
+//! density = 3235.0
+//! [[loading.conditions]]
+//! elements = { ids = [0] }
+//! fixed = true
+//! [solver]
+//! steps = 100
+//! "#)?;
+//! let report = dem_cli::check::check_scene(&scene, Some(&dir.path().join("bar.h5")))?;
+//! assert!(report.text().contains("2 elements, 1 bonds"));
+//! assert!(!dir.path().join("bar.h5").exists(), "a check writes nothing");
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 #![warn(missing_docs)]
 

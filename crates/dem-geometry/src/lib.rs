@@ -15,6 +15,24 @@
 //!
 //! The crate knows nothing about files; `dem-cli` writes what it builds.
 
+//!
+//! ```
+//! use dem_geometry::{BondParams, Domain, PackingParams, create_bonds, pack};
+//!
+//! // 500 spheres in a 10 mm sphere at volume fraction 0.68, bonded at coordination 13.2.
+//! let mut params = PackingParams::new(Domain::Sphere { diameter: 0.01 }, 500);
+//! params.force_tolerance = 1e-3;
+//! let p = pack(&params)?;
+//! let bonds = create_bonds(&p.positions, &p.radii, &BondParams::default())?;
+//! let coordination = 2.0 * bonds.len() as f64 / p.positions.len() as f64;
+//! assert!((coordination - 13.2).abs() < 0.05, "{coordination}");
+//! // Every centre inside the domain; a bond's rest length is its centre distance.
+//! assert!(p.positions.iter().all(|x| x.norm() < 0.005));
+//! let [i, j] = bonds.pairs[0];
+//! let d = (p.positions[j as usize] - p.positions[i as usize]).norm();
+//! assert_eq!(bonds.rest_length[0], d);
+//! # Ok::<(), dem_geometry::GeometryError>(())
+//! ```
 #![warn(missing_docs)]
 
 pub mod bonds;

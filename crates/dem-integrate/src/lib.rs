@@ -11,6 +11,33 @@
 //! Forces come from a [`ForceField`], so this crate knows no bond model.
 
 #![warn(missing_docs)]
+//!
+//! ```
+//! use dem_integrate::{Elements, ForceField, Integrator, RotationScheme};
+//! use nalgebra::Vector3;
+//!
+//! /// A linear spring of stiffness k to the origin on every element.
+//! struct Spring(f64);
+//! impl ForceField for Spring {
+//!     fn loads(&mut self, _: u64, _: f64, el: &Elements, f: &mut [Vector3<f64>],
+//!              t: &mut [Vector3<f64>]) -> Result<(), String> {
+//!         for i in 0..el.len() {
+//!             f[i] = -self.0 * el.position[i];
+//!             t[i] = Vector3::zeros();
+//!         }
+//!         Ok(())
+//!     }
+//! }
+//! let mut el = Elements::spheres(&[Vector3::new(1e-3, 0.0, 0.0)], &[1e-3], 1000.0);
+//! let (k, m) = (1e3, el.mass[0]);
+//! let period = 2.0 * std::f64::consts::PI * (m / k).sqrt();
+//! let mut it = Integrator::new(period / 1000.0, RotationScheme::default());
+//! let mut spring = Spring(k);
+//! it.initialize(&mut el, &mut spring).unwrap();
+//! it.advance(&mut el, &mut spring, 1000, |_| true).unwrap();
+//! // One period later the element is back where it started, to O(dt^2).
+//! assert!((el.position[0].x - 1e-3).abs() < 1e-7);
+//! ```
 
 mod conditions;
 mod integrator;

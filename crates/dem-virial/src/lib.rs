@@ -11,6 +11,30 @@
 //! with `l_ij = p_j - p_i` and `f_ij` the force on `i` through its bond to `j`
 //! (whatever the bond carries: beam force, and later the densification correction).
 //! `Omega_i` is one of four effective volumes ([`EffectiveVolume`]).
+//!
+//! ```
+//! use dem_bonds::BeamBonds;
+//! use dem_virial::{EffectiveVolume, Virial, VirialParams, compute};
+//! use nalgebra::{UnitQuaternion, Vector3};
+//!
+//! // Two elements 1 mm apart along x, their bond in tension: 10 N on element 0
+//! // towards element 1.
+//! let x = [Vector3::zeros(), Vector3::new(1e-3, 0.0, 0.0)];
+//! let (r, q) = ([0.5e-3; 2], [UnitQuaternion::identity(); 2]);
+//! let bonds = BeamBonds::with_material(&[[0, 1]], &[1e-3], &r, 0.6, 129e9, 0.3, &x, &q).unwrap();
+//! let params = VirialParams { volume: EffectiveVolume::Constant, n_mean: 1.0, shape_correction: 1.0 };
+//! let mut out = Virial::default();
+//! let f = Vector3::new(10.0, 0.0, 0.0);
+//! compute(&params, &bonds.incidence(2), &bonds.pairs, &x, &r, &|_| f, &mut out);
+//! // sigma_xx = l f / (2 Omega), Omega = 4/3 pi r^3 (Eq. 12, 13); P = -tr/3 < 0 in tension.
+//! let omega = 4.0 / 3.0 * std::f64::consts::PI * r[0].powi(3);
+//! assert!((out.stress[0][0] - 1e-3 * 10.0 / (2.0 * omega)).abs() < 1e-9 * out.stress[0][0]);
+//! assert!(out.pressure[0] < 0.0);
+//! ```
+//!
+//! The run-level composition (bond forces of the current state, the virial at
+//! outputs and for stages) is `dem-sim`'s; `crates/dem-virial/tests/lattice.rs`
+//! checks Eq. 12 against the stress of a homogeneously strained lattice.
 
 #![warn(missing_docs)]
 
