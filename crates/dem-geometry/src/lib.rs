@@ -4,7 +4,7 @@
 //! (docs/model.md section 1, after André et al. 2012). This crate builds that
 //! domain and judges it:
 //!
-//! - [`pack`]: a polydisperse random packing at a target volume fraction, made by
+//! - [`pack()`]: a polydisperse random packing at a target volume fraction, made by
 //!   minimising the soft-sphere overlap energy with FIRE, deterministic for a seed
 //!   whatever the thread count;
 //! - [`bonds`]: the cohesive bonds, pairs whose gap is below a cut-off chosen so the

@@ -300,7 +300,7 @@ impl Integrator {
     /// Why: a step sweeps the element arrays (168 bytes an element, more than the L2
     /// of this machine at 20 000 elements) for each of its stages. Here the second
     /// half of one step (kick, conditions, checks) and the first half of the next
-    /// (kick, conditions, drift, rotation) run tile by tile ([`TILE`] elements that
+    /// (kick, conditions, drift, rotation) run tile by tile (`TILE` elements that
     /// stay in L1) in one sweep. Each element goes through the same operations in
     /// the same order, so nothing changes but the memory traffic.
     pub fn advance(
