@@ -244,6 +244,25 @@ fn a_run_stopped_and_resumed_gives_the_bits_of_an_uninterrupted_one() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert_same_run(&whole, &parts);
 
+    // Stopped before its first step, then resumed: the initial outputs are not
+    // written twice.
+    let zero = dir.path().join("zero.h5");
+    let o = run(dem()
+        .arg("run")
+        .arg(&s)
+        .arg("-o")
+        .arg(&zero)
+        .args(["--stop-after", "0"]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run(dem()
+        .arg("run")
+        .arg(&s)
+        .arg("-o")
+        .arg(&zero)
+        .arg("--resume"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_same_run(&whole, &zero);
+
     // A run on 1 thread gives the same bits too.
     let one = dir.path().join("one.h5");
     let o = run(dem()

@@ -67,8 +67,8 @@ pub struct RunEnd {
     pub last: Option<Observation>,
 }
 
-/// Runs `sim` to step `end`, outputting at `cadences` and at `end`. A run at step
-/// 0 first outputs its initial state. `go_on(step)` is asked before each step
+/// Runs `sim` to step `end`, outputting at `cadences` and at `end`. A new run at
+/// step 0 first outputs its initial state (a restored one has it already). `go_on(step)` is asked before each step
 /// (from a worker thread): when it says no, the run outputs a checkpoint of where
 /// it stopped and returns as interrupted. Before any output, an energy imbalance
 /// beyond the setup's tolerance stops the run with
@@ -81,7 +81,7 @@ pub fn run<O: Observer>(
     go_on: impl Fn(u64) -> bool + Sync,
 ) -> Result<RunEnd, RunError<O::Error>> {
     let mut last = None;
-    if sim.step() == 0 {
+    if sim.step() == 0 && sim.restored_at().is_none() {
         last = Some(output(sim, observer, [true; 3])?);
     }
     while sim.step() < end {

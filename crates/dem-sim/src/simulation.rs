@@ -158,6 +158,8 @@ pub struct Simulation {
     initial_energy: f64,
     /// [`Energies::floor`].
     energy_floor: f64,
+    /// The step of the checkpoint the run was restored from.
+    restored_at: Option<u64>,
 }
 
 impl Simulation {
@@ -236,6 +238,7 @@ impl Simulation {
             condition_sizes,
             initial_energy: 0.0,
             energy_floor: 0.0,
+            restored_at: None,
         };
         sim.start()?;
         Ok(sim)
@@ -281,6 +284,11 @@ impl Simulation {
     pub fn step(&self) -> u64 {
         self.integrator.step
     }
+    /// The step of the checkpoint this run was restored from, if it was.
+    pub fn restored_at(&self) -> Option<u64> {
+        self.restored_at
+    }
+
     /// `step x dt` (s).
     pub fn time(&self) -> f64 {
         self.integrator.time()
@@ -606,6 +614,7 @@ impl Simulation {
             m.last = (el.force[i], el.torque[i]);
         }
         f.evaluated = Some(ck.step);
+        self.restored_at = Some(ck.step);
         f.bond_forces_current = false;
         f.elastic = None;
         if let Some(v) = f.virial.as_mut() {
