@@ -267,20 +267,7 @@ fn run_energy(
         }
         for (k, &regular) in regular[..b1 - b0].iter().enumerate() {
             if !regular {
-                let b = b0 + k;
-                let [i, j] = bonds.pairs[b];
-                let (i_, j_) = (i as usize, j as usize);
-                let s = strain_with(
-                    bonds.measure,
-                    &bonds.sections()[b],
-                    &bonds.frames[b],
-                    &positions[i_],
-                    &orientations[i_],
-                    &positions[j_],
-                    &orientations[j_],
-                )
-                .map_err(|e| locate(e, b, i, j))?;
-                out.0[k] = bonds.stiffness()[b].energy(&s);
+                out.0[k] = bonds.bond_energy(b0 + k, positions, orientations)?;
             }
             total += out.0[k];
         }
