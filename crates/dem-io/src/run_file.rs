@@ -490,6 +490,15 @@ impl RunFile {
         e.attr("checkpoint", "energy", Attr::F64s(ck.energy.to_vec()))
             .map_err(f)?;
         let n = ck.position.len();
+        let put3 = |name: &str, data: &[Vector3<f64>], u: &str| {
+            e.dataset(
+                &format!("checkpoint/{name}"),
+                flat3(data),
+                &[n, 3],
+                units(u),
+            )
+            .map_err(f)
+        };
         for (name, data, u) in [
             ("position", &ck.position, "m"),
             ("velocity", &ck.velocity, "m/s"),
@@ -497,13 +506,7 @@ impl RunFile {
             ("force", &ck.force, "N"),
             ("torque", &ck.torque, "N m"),
         ] {
-            e.dataset(
-                &format!("checkpoint/{name}"),
-                flat3(data),
-                &[n, 3],
-                units(u),
-            )
-            .map_err(f)?;
+            put3(name, data, u)?;
         }
         e.dataset(
             "checkpoint/orientation",
@@ -513,15 +516,8 @@ impl RunFile {
         )
         .map_err(f)?;
         if let Some((f_s, t_s)) = &ck.stage_loads {
-            for (name, data, u) in [("stage_force", f_s, "N"), ("stage_torque", t_s, "N m")] {
-                e.dataset(
-                    &format!("checkpoint/{name}"),
-                    flat3(data),
-                    &[n, 3],
-                    units(u),
-                )
-                .map_err(f)?;
-            }
+            put3("stage_force", f_s, "N")?;
+            put3("stage_torque", t_s, "N m")?;
         }
         if let Some(s) = &ck.sections {
             let nb = s.len();
