@@ -14,7 +14,10 @@ pub fn build_sample(plan: &Plan) -> Result<Sample, CliError> {
             params,
             bonds,
             resolved,
-        } => Sample::pack(params, bonds).map_err(|e| match e {
+        } => Sample::pack_until(params, bonds, || {
+            !crate::cli::STOP.load(std::sync::atomic::Ordering::Relaxed)
+        })
+        .map_err(|e| match e {
             dem_sim::SampleError::Packing(g) => resolved.explain(g),
             other => CliError::Failure(format!("the packing: {other}")),
         }),
@@ -43,7 +46,13 @@ pub fn build_sample(plan: &Plan) -> Result<Sample, CliError> {
             radii.clone(),
             pairs.clone(),
         )
-        .map_err(|e| CliError::Input(format!("{}: `domain`: {e}", plan.path.display()))),
+        .map_err(|e| {
+            let key = match e {
+                dem_sim::SampleError::Coincident { .. } => "domain.bonds",
+                _ => "domain",
+            };
+            CliError::Input(format!("{}: `{key}`: {e}", plan.domain_origin))
+        }),
     }
 }
 
@@ -120,15 +129,45 @@ pub fn build_run(plan: &Plan, sample: Sample) -> Result<Simulation, CliError> {
                 .map_or(String::new(), |p| p.origin.to_string())
         )),
         SimError::Bonds(b) => CliError::Input(format!("the sample's bonds: {b}")),
-        SimError::Parameter(p) => CliError::Input(format!("{}: {p}", plan.path.display())),
+        SimError::Parameter(p) => match p.name.as_str() {
+            "young" | "density" | "r_tilde" | "poisson" => CliError::Input(format!(
+                "{}: `material.{}` = {} is not allowed: expected {}",
+                plan.material_origin, p.name, p.value, p.allowed
+            )),
+            "loading" => CliError::Input(format!(
+                "{}: the loads and initial motion give {}; expected {}",
+                plan.pressure
+                    .as_ref()
+                    .map_or(plan.path.display().to_string(), |p| p.origin.to_string()),
+                p.value,
+                p.allowed
+            )),
+            _ => CliError::Input(format!("{}: {p}", plan.path.display())),
+        },
+        SimError::Sample(e @ dem_sim::SampleError::Coincident { .. }) => {
+            CliError::Input(format!("{}: `domain.bonds`: {e}", plan.domain_origin))
+        }
         other => CliError::Failure(format!("initial loads: {other}")),
     })
 }
 
-/// The run's step count at time step `dt`.
-pub fn total_steps(plan: &Plan, dt: f64) -> u64 {
-    match plan.solver.end {
+/// The run's step count at time step `dt`, at most [`dem_sim::MAX_STEPS`].
+pub fn total_steps(plan: &Plan, dt: f64) -> Result<u64, CliError> {
+    let steps = match plan.solver.end {
         End::Steps(k) => k,
-        End::Duration(d) => (d / dt).ceil().max(1.0) as u64,
+        End::Duration(d) => dem_sim::steps_for(d, dt).map_err(|e| {
+            CliError::Input(format!(
+                "{}: `solver.{}` = {} is not allowed: expected {}",
+                plan.solver.end_origin, e.name, e.value, e.allowed
+            ))
+        })?,
+    };
+    if steps > dem_sim::MAX_STEPS {
+        return Err(CliError::Input(format!(
+            "{}: `solver.steps` = {steps} is not allowed: expected at most {} steps",
+            plan.solver.end_origin,
+            dem_sim::MAX_STEPS
+        )));
     }
+    Ok(steps)
 }

@@ -30,10 +30,19 @@ pub struct CheckReport {
 pub fn check_scene(scene: &Path, output: Option<&Path>) -> Result<CheckReport, CliError> {
     let plan = scene::load(scene, output)?;
     check_output(&plan.output.file)?;
+    // What `dem run` would refuse, `dem check` refuses too.
+    dem_io::files::not_an_input(&plan.output.file, &plan.inputs())?;
+    if let crate::scene::DomainSource::Packing { params, .. } = &plan.domain {
+        crate::commands::check_memory(
+            params.memory_estimate(),
+            "the scene's packing",
+            "fewer elements (`domain.packing.n`)",
+        )?;
+    }
     use_threads(&plan);
     let sample = build_sample(&plan)?;
     let mut sim = build_run(&plan, sample)?;
-    let total = total_steps(&plan, sim.dt());
+    let total = total_steps(&plan, sim.dt())?;
     let cadences = cadences(&plan, total);
     // Time a few steps as a run takes them (inside the pool). Nothing the report
     // shows depends on the state they leave.

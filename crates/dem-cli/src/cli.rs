@@ -179,6 +179,10 @@ pub struct InspectCmd {
 /// Raised by Ctrl-C; a run polls it between steps.
 pub static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
+/// The most worker threads `--threads` and `solver.threads` accept: each is an
+/// OS thread with its own stack, so a million of them never finish starting.
+pub const MAX_THREADS: usize = 1024;
+
 /// Exit code of a run stopped by Ctrl-C (resumable), as a shell reports SIGINT.
 pub const EXIT_INTERRUPTED: i32 = 130;
 
@@ -197,15 +201,20 @@ pub fn run(cli: Cli) -> Result<i32, CliError> {
         .with_target(false)
         .try_init();
     if let Some(t) = cli.threads {
-        if t == 0 {
-            return Err(CliError::Input(
-                "`--threads` = 0 is not allowed: expected at least 1".into(),
-            ));
+        if !(1..=MAX_THREADS).contains(&t) {
+            return Err(CliError::Input(format!(
+                "`--threads` = {t} is not allowed: expected 1 to {MAX_THREADS} (results do not depend on it; the cores are {})",
+                std::thread::available_parallelism().map_or(1, |n| n.get())
+            )));
         }
         rayon::ThreadPoolBuilder::new()
             .num_threads(t)
             .build_global()
             .map_err(|e| CliError::Failure(format!("cannot start {t} threads: {e}")))?;
+    }
+    // Ctrl-C raises STOP: a packing stops within an iteration, a run checkpoints.
+    if matches!(cli.command, Command::Pack(_) | Command::Run(_)) {
+        let _ = ctrlc::set_handler(|| STOP.store(true, std::sync::atomic::Ordering::Relaxed));
     }
     let mut out = std::io::stdout().lock();
     match cli.command {
@@ -274,7 +283,6 @@ pub fn run(cli: Cli) -> Result<i32, CliError> {
             Ok(0)
         }
         Command::Run(c) => {
-            let _ = ctrlc::set_handler(|| STOP.store(true, std::sync::atomic::Ordering::Relaxed));
             let args = crate::run::RunArgs {
                 scene: c.scene,
                 output: c.output,

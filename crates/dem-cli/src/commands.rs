@@ -63,10 +63,23 @@ pub fn resolve_pack(args: &PackArgs) -> Result<(ResolvedPacking, Option<String>)
 pub fn run_pack(args: &PackArgs) -> Result<PackOutcome, CliError> {
     let (resolved, config_text) = resolve_pack(args)?;
     let (params, bond_params) = resolved.to_params()?;
-    check_output_path(&args.output)?;
+    let inputs: Vec<(&str, &Path)> = args
+        .config
+        .iter()
+        .map(|c| ("packing configuration", c.as_path()))
+        .collect();
+    let _lock = claim_output(&args.output, &inputs)?;
+    check_memory(
+        params.memory_estimate(),
+        "the packing",
+        "fewer elements (`n`)",
+    )?;
     let t0 = Instant::now();
     let tolerance = params.force_tolerance;
-    let packing = pack_observed(&params, |s| {
+    let stop = || !crate::cli::STOP.load(std::sync::atomic::Ordering::Relaxed);
+    let packing = pack_observed(
+        &params,
+        |s| {
         if args.progress {
             // Overwrite one line: iteration, residual against its target, elapsed.
             eprint!(
@@ -76,7 +89,9 @@ pub fn run_pack(args: &PackArgs) -> Result<PackOutcome, CliError> {
                 t0.elapsed().as_secs_f64()
             );
         }
-    })
+        },
+        stop,
+    )
     .map_err(|e| resolved.explain(e))?;
     if args.progress {
         eprint!("\r{:78}\r", "");
@@ -102,6 +117,43 @@ pub fn run_pack(args: &PackArgs) -> Result<PackOutcome, CliError> {
         iterations: packing.stats.iterations,
         converged: packing.stats.converged,
     })
+}
+
+/// Refuses an output that cannot be written safely, then holds it: its directory
+/// exists, it is not a directory, not one of the `inputs` (`(what, path)`), and no
+/// other dem command writes it (the lock lasts until the returned value drops).
+pub fn claim_output(
+    path: &Path,
+    inputs: &[(&str, &Path)],
+) -> Result<dem_io::files::OutputLock, CliError> {
+    check_output_path(path)?;
+    dem_io::files::not_an_input(path, inputs)?;
+    Ok(dem_io::files::OutputLock::acquire(path)?)
+}
+
+/// Refuses work whose arrays need more memory than the machine has available
+/// (Linux `MemAvailable`), before allocating any: an allocation beyond it aborts
+/// the process (exit 134) or swaps for hours.
+pub fn check_memory(bytes: usize, what: &str, instead: &str) -> Result<(), CliError> {
+    let Some(available) = available_memory() else {
+        return Ok(());
+    };
+    if bytes > available {
+        let gib = |b: usize| b as f64 / (1u64 << 30) as f64;
+        return Err(CliError::Input(format!(
+            "{what} needs about {:.1} GiB of memory and this machine has {:.1} GiB available: ask for {instead}",
+            gib(bytes),
+            gib(available)
+        )));
+    }
+    Ok(())
+}
+
+fn available_memory() -> Option<usize> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: usize = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
 }
 
 /// Refuses an output path whose directory does not exist, before any work.
@@ -143,6 +195,7 @@ fn inspect_data(d: &DomainData) -> Result<QualityReport, CliError> {
 
 /// `dem inspect`: read a domain file, recompute its checks.
 pub fn run_inspect(path: &Path) -> Result<(DomainData, QualityReport), CliError> {
+    dem_io::files::regular_input(path)?;
     let data = read_domain(path)?;
     let report = inspect_data(&data)?;
     Ok((data, report))

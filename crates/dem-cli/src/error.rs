@@ -6,6 +6,7 @@
 //! | 1 | `dem inspect`: at least one check failed |
 //! | 2 | bad input: flags, configuration, input files (nothing was written) |
 //! | 3 | the work itself failed: an output file could not be written, a run went unstable |
+//! | 130 | stopped by Ctrl-C (a run: resumable; a packing: nothing written) |
 
 use std::fmt;
 
@@ -23,6 +24,8 @@ pub enum CliError {
     },
     /// Writing output or computing failed.
     Failure(String),
+    /// Stopped by Ctrl-C before anything was written.
+    Interrupted(String),
 }
 
 impl CliError {
@@ -32,6 +35,7 @@ impl CliError {
             CliError::ChecksFailed { .. } => 1,
             CliError::Input(_) => 2,
             CliError::Failure(_) => 3,
+            CliError::Interrupted(_) => crate::cli::EXIT_INTERRUPTED,
         }
     }
 }
@@ -39,7 +43,7 @@ impl CliError {
 impl fmt::Display for CliError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            CliError::Input(m) | CliError::Failure(m) => f.write_str(m),
+            CliError::Input(m) | CliError::Failure(m) | CliError::Interrupted(m) => f.write_str(m),
             CliError::ChecksFailed { failed, total } => {
                 write!(f, "{failed} of {total} checks failed")
             }
@@ -52,5 +56,14 @@ impl std::error::Error for CliError {}
 impl From<dem_io::h5::H5Error> for CliError {
     fn from(e: dem_io::h5::H5Error) -> Self {
         CliError::Input(e.0)
+    }
+}
+
+impl From<dem_io::IoError> for CliError {
+    fn from(e: dem_io::IoError) -> Self {
+        match e {
+            dem_io::IoError::Input(m) => CliError::Input(m),
+            dem_io::IoError::Write(m) => CliError::Failure(m),
+        }
     }
 }

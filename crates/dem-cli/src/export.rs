@@ -17,7 +17,8 @@ pub fn export_lammps(domain: &Path, out: &Path, density: f64) -> Result<(usize, 
             "`--density` = {density} is not allowed: expected a density > 0 (kg/m^3)"
         )));
     }
-    crate::commands::check_output_path(out)?;
+    let _lock = crate::commands::claim_output(out, &[("domain file", domain)])?;
+    dem_io::files::regular_input(domain)?;
     let d = read_domain(domain)?;
     let n = d.positions.len();
     let nb = d.bonds.len();
@@ -65,9 +66,7 @@ pub fn export_lammps(domain: &Path, out: &Path, density: f64) -> Result<(usize, 
     for (b, [i, j]) in d.bonds.pairs.iter().enumerate() {
         let _ = writeln!(s, "{} 1 {} {}", b + 1, i + 1, j + 1);
     }
-    let tmp = out.with_extension("data.tmp");
-    std::fs::write(&tmp, s)
-        .and_then(|()| std::fs::rename(&tmp, out))
+    dem_io::files::write_atomically(out, |tmp| std::fs::write(tmp, s))
         .map_err(|e| CliError::Failure(format!("cannot write {}: {e}", out.display())))?;
     Ok((n, nb))
 }

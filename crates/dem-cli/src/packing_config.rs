@@ -123,16 +123,57 @@ pub struct ResolvedPacking {
 /// the file, line and column.
 pub fn parse_toml<T: serde::de::DeserializeOwned>(path: &Path, text: &str) -> Result<T, CliError> {
     toml::from_str(text).map_err(|e| {
-        let place = match e.span() {
-            Some(span) => Origin::in_file(path, text, span).to_string(),
-            None => path.display().to_string(),
+        let (place, key) = match e.span() {
+            Some(span) => (
+                Origin::in_file(path, text, span.clone()).to_string(),
+                key_at(text, span.start),
+            ),
+            None => (path.display().to_string(), None),
         };
-        CliError::Input(format!("{place}: {}", e.message()))
+        let message = e.message().trim_end();
+        match key {
+            // The parser's own words for a number out of range name no key.
+            Some(key) if message.contains("overflowed") || message.contains("out of range") => {
+                CliError::Input(format!(
+                    "{place}: `{key}`: the number is out of range: expected a float within +-1.8e308 or an integer within +-9.2e18"
+                ))
+            }
+            Some(key) if !message.contains('`') => {
+                CliError::Input(format!("{place}: `{key}`: {message}"))
+            }
+            _ => CliError::Input(format!("{place}: {message}")),
+        }
     })
 }
 
-/// Reads a configuration file, with a clear message when it cannot be read.
+/// The dotted key whose value is at byte `offset` of a TOML text (`table.key`),
+/// read off the line (`key = ...`) and the last table header above it: what a
+/// parser error leaves out. `None` when the line holds no `key =`.
+fn key_at(text: &str, offset: usize) -> Option<String> {
+    let offset = offset.min(text.len());
+    let line_start = text[..offset].rfind('\n').map_or(0, |i| i + 1);
+    let line = text[line_start..].lines().next().unwrap_or("");
+    let (key, _) = line.split_once('=')?;
+    let key = key.trim();
+    if key.is_empty() || key.starts_with('[') || key.starts_with('#') {
+        return None;
+    }
+    let table = text[..line_start]
+        .lines()
+        .rev()
+        .map(str::trim)
+        .find(|l| l.starts_with('['))
+        .map(|h| h.trim_matches(|c| c == '[' || c == ']').trim().to_string());
+    Some(match table {
+        Some(t) if !t.is_empty() => format!("{t}.{key}"),
+        _ => key.to_string(),
+    })
+}
+
+/// Reads a configuration file, with a clear message when it cannot be read (a
+/// directory, a FIFO that would block, not UTF-8).
 pub fn read_text(path: &Path) -> Result<String, CliError> {
+    dem_io::files::regular_input(path)?;
     std::fs::read_to_string(path)
         .map_err(|e| CliError::Input(format!("cannot read {}: {e}", path.display())))
 }
@@ -335,19 +376,7 @@ impl ResolvedPacking {
             coordination: self.coordination.value,
         };
         params.validate().map_err(|e| self.explain(e))?;
-        if !(bonds.coordination.is_finite()
-            && bonds.coordination > 0.0
-            && bonds.coordination <= dem_geometry::bonds::MAX_COORDINATION)
-        {
-            return Err(self.explain(GeometryError::Invalid {
-                key: "coordination",
-                value: bonds.coordination.to_string(),
-                allowed: format!(
-                    "0 < coordination <= {} (bonds per element; the paper uses 13.2)",
-                    dem_geometry::bonds::MAX_COORDINATION
-                ),
-            }));
-        }
+        bonds.validate().map_err(|e| self.explain(e))?;
         Ok((params, bonds))
     }
 
@@ -378,6 +407,9 @@ impl ResolvedPacking {
                     "{origin}: `packing.{key}` = {value} is not allowed: expected {allowed}"
                 ))
             }
+            GeometryError::Interrupted => CliError::Interrupted(
+                "the packing was stopped by Ctrl-C; nothing was written".into(),
+            ),
             other => CliError::Input(other.to_string()),
         }
     }

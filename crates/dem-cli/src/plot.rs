@@ -104,12 +104,18 @@ pub fn plot(file: &Path, dir: &Path, formats: &[Format]) -> Result<Vec<PathBuf>,
         for &format in formats {
             let path = dir.join(format!("{stem}_{}.{}", f.name, format.ext()));
             let size = (900, 650);
-            let result = match format {
-                Format::Png => draw(BitMapBackend::new(&path, size).into_drawing_area(), f),
-                Format::Svg => draw(SVGBackend::new(&path, size).into_drawing_area(), f),
-            };
-            result
-                .map_err(|e| CliError::Failure(format!("cannot draw {}: {e}", path.display())))?;
+            dem_io::files::not_an_input(&path, &[("run file", file)])?;
+            let _lock = dem_io::files::OutputLock::acquire(&path)?;
+            // Drawn to a temporary file renamed over the figure once complete: a
+            // full disk leaves the old figure, not half of a new one.
+            dem_io::files::write_atomically(&path, |tmp| {
+                match format {
+                    Format::Png => draw(BitMapBackend::new(tmp, size).into_drawing_area(), f),
+                    Format::Svg => draw(SVGBackend::new(tmp, size).into_drawing_area(), f),
+                }
+                .map_err(std::io::Error::other)
+            })
+            .map_err(|e| CliError::Failure(format!("cannot draw {}: {e}", path.display())))?;
             written.push(path);
         }
     }

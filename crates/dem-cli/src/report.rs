@@ -107,7 +107,9 @@ pub fn table(d: &DomainData, r: &QualityReport) -> String {
     s
 }
 
-/// The report as one JSON object (NaN and infinities become null).
+/// The report as one JSON object. Every number in it is finite (a domain file is
+/// validated on read); a measure that does not apply to the domain (the bulk
+/// volume fraction of a non-spherical one) is left out rather than null.
 pub fn json(d: &DomainData, r: &QualityReport) -> serde_json::Value {
     let checks: Vec<_> = r
         .checks
@@ -122,7 +124,7 @@ pub fn json(d: &DomainData, r: &QualityReport) -> serde_json::Value {
             })
         })
         .collect();
-    json!({
+    let mut j = json!({
         "domain": domain_line(d),
         "elements": r.n,
         "boundary_elements": r.n_boundary,
@@ -139,7 +141,6 @@ pub fn json(d: &DomainData, r: &QualityReport) -> serde_json::Value {
         "direction_dof": r.directions.dof,
         "direction_p_value": r.directions.p_value,
         "direction_deviation": r.directions.deviation,
-        "bulk_volume_fraction": r.bulk_volume_fraction,
         "radius_ks": r.radius_ks,
         "radius_p_value": r.radius_p_value,
         "overlap": { "pairs": r.overlaps.pairs, "mean": r.overlaps.mean, "max": r.overlaps.max },
@@ -148,5 +149,9 @@ pub fn json(d: &DomainData, r: &QualityReport) -> serde_json::Value {
         "radial_profile": r.radial_profile.iter().map(|x| [x.inner, x.outer, x.volume_fraction]).collect::<Vec<_>>(),
         "passed": r.passed(),
         "checks": checks,
-    })
+    });
+    if let Some(b) = r.bulk_volume_fraction {
+        j["bulk_volume_fraction"] = json!(b);
+    }
+    j
 }

@@ -73,13 +73,10 @@ pub fn cadences(plan: &Plan, total: u64) -> Cadences {
     }
 }
 
-use crate::commands::check_output_path as check_output;
+use crate::commands::{check_memory, claim_output};
 
 fn io(e: IoError) -> CliError {
-    match e {
-        IoError::Input(m) => CliError::Input(m),
-        IoError::Write(m) => CliError::Failure(m),
-    }
+    e.into()
 }
 
 /// The run file, and the XDMF sidecar rewritten after each committed frame.
@@ -123,10 +120,13 @@ impl Observer for Outputs {
 fn open(args: &RunArgs, plan: &Plan) -> Result<(RunFile, Simulation), CliError> {
     let path = &plan.output.file;
     if args.resume {
-        let (file, sample, ck) = RunFile::resume(path, Some(&plan.text)).map_err(io)?;
-        let mut sim = build_run(plan, sample)?;
-        sim.restore(ck)
+        // Nothing of the file is dropped before the checkpoint is restored: a
+        // resume that fails leaves it as it was.
+        let r = RunFile::prepare_resume(path, Some(&plan.text)).map_err(io)?;
+        let mut sim = build_run(plan, r.sample)?;
+        sim.restore(r.checkpoint)
             .map_err(|e| CliError::Input(format!("--resume: {}: {e}", path.display())))?;
+        let file = r.pending.open().map_err(io)?;
         tracing::info!(step = sim.step(), "resuming from the checkpoint");
         return Ok((file, sim));
     }
@@ -139,7 +139,7 @@ fn open(args: &RunArgs, plan: &Plan) -> Result<(RunFile, Simulation), CliError> 
     let sim = build_run(plan, sample)?;
     let header = RunHeader {
         scene: Some((plan.text.clone(), plan.path.display().to_string())),
-        total_steps: Some(total_steps(plan, sim.dt())),
+        total_steps: Some(total_steps(plan, sim.dt())?),
         fields: plan.output.fields.clone(),
     };
     Ok((RunFile::create(path, &header, &sim).map_err(io)?, sim))
@@ -166,7 +166,15 @@ fn progress_bar(shown: bool, total: u64, first: u64) -> indicatif::ProgressBar {
 pub fn run_scene(args: &RunArgs, stop: &AtomicBool) -> Result<RunOutcome, CliError> {
     let plan = scene::load(&args.scene, args.output.as_deref())?;
     let path = plan.output.file.clone();
-    check_output(&path)?;
+    // Held until the run returns: a second run on the same output is refused.
+    let _lock = claim_output(&path, &plan.inputs())?;
+    if let scene::DomainSource::Packing { params, .. } = &plan.domain {
+        check_memory(
+            params.memory_estimate(),
+            "the scene's packing",
+            "fewer elements (`domain.packing.n`)",
+        )?;
+    }
     use_threads(&plan);
     if args.xdmf && !plan.output.fields.contains(&scene::Field::Position) {
         return Err(CliError::Input(
@@ -181,7 +189,7 @@ pub fn run_scene(args: &RunArgs, stop: &AtomicBool) -> Result<RunOutcome, CliErr
             sim.stable_time_step().map_or(f64::NAN, |s| s.critical)
         );
     }
-    let total = total_steps(&plan, sim.dt());
+    let total = total_steps(&plan, sim.dt())?;
     let cad = cadences(&plan, total);
     let first = sim.step();
     tracing::info!(

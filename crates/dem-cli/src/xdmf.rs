@@ -98,8 +98,6 @@ pub fn write(h5: &Path, fields: &[Field], n: usize, frames: &[(u64, f64)]) -> Re
     let _ = writeln!(s, " </Domain>");
     let _ = writeln!(s, "</Xdmf>");
     let target = sidecar(h5);
-    let tmp = target.with_extension("xdmf.tmp");
-    std::fs::write(&tmp, s)
-        .and_then(|()| std::fs::rename(&tmp, &target))
+    dem_io::files::write_atomically(&target, |tmp| std::fs::write(tmp, s))
         .map_err(|e| CliError::Failure(format!("cannot write {}: {e}", target.display())))
 }

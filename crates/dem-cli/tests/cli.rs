@@ -186,11 +186,11 @@ fn bad_flags_and_files_are_refused_with_exit_code_two() {
         ),
         (
             &["pack", "-c", "/nonexistent/scene.toml"],
-            "cannot read /nonexistent/scene.toml",
+            "/nonexistent/scene.toml: no such file",
         ),
         (
             &["inspect", "/nonexistent/domain.h5"],
-            "cannot open /nonexistent/domain.h5",
+            "/nonexistent/domain.h5: no such file",
         ),
     ];
     for (args, expected) in cases {

@@ -61,7 +61,8 @@ impl Bonds {
         c
     }
 
-    /// Checks that pairs are in range, ordered, unique and that lengths match.
+    /// Checks that pairs are in range, ordered, unique, that lengths match and that
+    /// every rest length is finite and positive.
     pub fn validate(&self, n: usize) -> Result<(), GeometryError> {
         if self.pairs.len() != self.rest_length.len() {
             return Err(GeometryError::Inconsistent(format!(
@@ -81,8 +82,31 @@ impl Bonds {
                     "bond {k} = ({i}, {j}) is duplicated or out of order"
                 )));
             }
+            let l = self.rest_length[k];
+            if !(l.is_finite() && l > 0.0) {
+                return Err(GeometryError::Inconsistent(format!(
+                    "bond {k} = ({i}, {j}): rest length {l} is not allowed: expected a finite length > 0 (m)"
+                )));
+            }
         }
         Ok(())
+    }
+}
+
+impl BondParams {
+    /// Checks the coordination target: `0 < z <= MAX_COORDINATION`.
+    pub fn validate(&self) -> Result<(), GeometryError> {
+        let z = self.coordination;
+        if z.is_finite() && z > 0.0 && z <= MAX_COORDINATION {
+            return Ok(());
+        }
+        Err(GeometryError::invalid(
+            "coordination",
+            z,
+            format!(
+                "0 < coordination <= {MAX_COORDINATION} (bonds per element; the paper uses 13.2)"
+            ),
+        ))
     }
 }
 
@@ -103,16 +127,9 @@ pub fn create_bonds(
             radii.len()
         )));
     }
+    params.validate()?;
     let z = params.coordination;
-    if !(z.is_finite() && z > 0.0 && z <= MAX_COORDINATION) {
-        return Err(GeometryError::invalid(
-            "coordination",
-            z,
-            format!(
-                "0 < coordination <= {MAX_COORDINATION} (bonds per element; the paper uses 13.2)"
-            ),
-        ));
-    }
+    crate::validate_elements(positions, radii)?;
     let wanted = (n as f64 * z / 2.0).round() as usize;
     if n < 2 || wanted == 0 {
         return Ok(Bonds::default());

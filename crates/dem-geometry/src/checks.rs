@@ -278,7 +278,16 @@ pub fn inspect(
     if n == 0 {
         return Err(GeometryError::Inconsistent("no elements".into()));
     }
+    crate::validate_elements(positions, radii)?;
+    domain.validate()?;
     bonds.validate(n)?;
+    if !(targets.r_mean.is_finite() && targets.r_mean > 0.0) {
+        return Err(GeometryError::invalid(
+            "r_mean",
+            targets.r_mean,
+            "a finite mean radius > 0 (m)",
+        ));
+    }
     let r_mean = targets.r_mean;
     let grid_lo = -domain.half_extents() - Vector3::repeat(r_mean);
     let grid_hi = domain.half_extents() + Vector3::repeat(r_mean);

@@ -28,6 +28,12 @@ pub enum Domain {
     },
 }
 
+/// Domain sizes accepted (m). Outside, the cubes and fifth powers of element
+/// radii that masses, inertias and volumes take leave the normal range of `f64`
+/// (a 1e-110 m sphere has a volume of 0), so no arithmetic downstream can be
+/// trusted; inside, every such power of any element radius is a normal number.
+pub const LENGTH_RANGE: (f64, f64) = (1e-12, 1e12);
+
 impl Domain {
     /// Name as used in configuration files.
     pub fn kind(&self) -> &'static str {
@@ -38,13 +44,18 @@ impl Domain {
         }
     }
 
-    /// Rejects non-finite or non-positive sizes, naming the offending key.
+    /// Rejects sizes outside [`LENGTH_RANGE`], naming the offending key.
     pub fn validate(&self) -> Result<(), GeometryError> {
+        let (lo, hi) = LENGTH_RANGE;
         let positive = |key: &'static str, v: f64| {
-            if v.is_finite() && v > 0.0 {
+            if v.is_finite() && (lo..=hi).contains(&v) {
                 Ok(())
             } else {
-                Err(GeometryError::invalid(key, v, "a finite length > 0 (m)"))
+                Err(GeometryError::invalid(
+                    key,
+                    v,
+                    format!("a length in [{lo:e}, {hi:e}] (m)"),
+                ))
             }
         };
         match *self {

@@ -35,6 +35,8 @@
 //! ```
 #![warn(missing_docs)]
 
+use nalgebra::Vector3;
+
 pub mod bonds;
 pub mod checks;
 pub mod domain;
@@ -68,6 +70,44 @@ pub enum GeometryError {
     /// Bond or check input that is inconsistent with the elements.
     #[error("inconsistent domain data: {0}")]
     Inconsistent(String),
+    /// The caller asked the packing to stop (its `go_on` answered `false`).
+    #[error("the packing was interrupted")]
+    Interrupted,
+}
+
+/// Checks elements given from outside (a file, a caller): centres and radii within
+/// the lengths a domain may have ([`domain::LENGTH_RANGE`]: coordinates within
+/// +-1e12 m, radii in (0, 1e12] m), one radius per centre. The first bad element is
+/// named. Beyond that range squared distances overflow and no check means anything.
+pub fn validate_elements(positions: &[Vector3<f64>], radii: &[f64]) -> Result<(), GeometryError> {
+    if positions.len() != radii.len() {
+        return Err(GeometryError::Inconsistent(format!(
+            "{} positions but {} radii",
+            positions.len(),
+            radii.len()
+        )));
+    }
+    let max = domain::LENGTH_RANGE.1;
+    if let Some(k) = positions
+        .iter()
+        .position(|p| !p.iter().all(|v| v.is_finite() && v.abs() <= max))
+    {
+        let p = positions[k];
+        return Err(GeometryError::Inconsistent(format!(
+            "element {k}: position [{:e}, {:e}, {:e}] is not allowed: expected finite coordinates within +-{max:e} m",
+            p.x, p.y, p.z
+        )));
+    }
+    if let Some(k) = radii
+        .iter()
+        .position(|r| !(r.is_finite() && *r > 0.0 && *r <= max))
+    {
+        return Err(GeometryError::Inconsistent(format!(
+            "element {k}: radius {} is not allowed: expected a finite radius > 0 (m), at most {max:e} m",
+            radii[k]
+        )));
+    }
+    Ok(())
 }
 
 impl GeometryError {
@@ -76,9 +116,16 @@ impl GeometryError {
         value: impl std::fmt::Display,
         allowed: impl Into<String>,
     ) -> Self {
+        let mut value = value.to_string();
+        // `Display` writes 1e-110 with 110 zeros: numbers that long go out as 1e-110.
+        if value.len() > 16
+            && let Ok(x) = value.parse::<f64>()
+        {
+            value = format!("{x:e}");
+        }
         GeometryError::Invalid {
             key,
-            value: value.to_string(),
+            value,
             allowed: allowed.into(),
         }
     }

@@ -74,6 +74,15 @@ impl PackingParams {
             .cbrt()
     }
 
+    /// Peak bytes a packing of `n` elements and its bonds takes: 800 per element.
+    /// Measured as the peak resident size of `dem pack` (packing, bonds, checks,
+    /// file): 38.6 MB at 50 000 elements, 144 MB at 200 000, so 704 bytes per
+    /// element above 3.4 MB (docs/performance.md); rounded up for the coordination
+    /// and the neighbour lists of denser packings.
+    pub fn memory_estimate(&self) -> usize {
+        self.n.saturating_mul(800)
+    }
+
     /// Checks every parameter, naming the first one that is out of range.
     pub fn validate(&self) -> Result<(), GeometryError> {
         self.domain.validate()?;
@@ -184,17 +193,20 @@ const F_ALPHA: f64 = 0.99;
 
 /// Packs `params.n` spheres into `params.domain`. See the module documentation.
 pub fn pack(params: &PackingParams) -> Result<Packing, GeometryError> {
-    pack_observed(params, |_| {})
+    pack_observed(params, |_| {}, || true)
 }
 
 /// Iterations between two calls of the observer of [`pack_observed`].
 pub const OBSERVE_EVERY: usize = 100;
 
 /// [`pack`], calling `observe` with the running statistics every
-/// [`OBSERVE_EVERY`] iterations (for progress display; it cannot change the result).
+/// [`OBSERVE_EVERY`] iterations (for progress display; it cannot change the result)
+/// and `go_on` before every iteration: when it answers `false` (a Ctrl-C) the
+/// packing stops with [`GeometryError::Interrupted`] within one iteration.
 pub fn pack_observed(
     params: &PackingParams,
     mut observe: impl FnMut(&PackingStats),
+    go_on: impl Fn() -> bool,
 ) -> Result<Packing, GeometryError> {
     params.validate()?;
     let n = params.n;
@@ -211,10 +223,13 @@ pub fn pack_observed(
     // Reduced units: lengths in mean radii.
     let domain = params.domain.scaled(1.0 / r_mean);
 
-    let mut x: Vec<Vector3<f64>> = radii
-        .iter()
-        .map(|&r| random_point(&domain.shrunk(r), &mut rng))
-        .collect();
+    let mut x = Vec::with_capacity(n);
+    for (k, &r) in radii.iter().enumerate() {
+        if k % OBSERVE_EVERY == 0 && !go_on() {
+            return Err(GeometryError::Interrupted);
+        }
+        x.push(random_point(&domain.shrunk(r), &mut rng)?);
+    }
     let half = domain.half_extents();
     let (lo, hi) = (-half, half);
     permute_z_order(&mut x, &mut radii, &lo, 2.0 * half.max());
@@ -232,6 +247,9 @@ pub fn pack_observed(
     };
     let (mut dt, mut alpha, mut n_pos) = (DT_START, ALPHA_START, 0usize);
     for it in 0..params.max_iterations {
+        if !go_on() {
+            return Err(GeometryError::Interrupted);
+        }
         let sums = forces(&domain, &x, &radii, &nl, &v, &mut f);
         stats.iterations = it;
         stats.residual_force = (sums.f2 / n as f64).sqrt();
@@ -308,19 +326,29 @@ fn top_two(a: (f64, f64), b: (f64, f64)) -> (f64, f64) {
     }
 }
 
+/// Draws of [`random_point`] before it gives up. A validated domain keeps at least
+/// half of its bounding box after shrinking by a radius (a sphere keeps pi/6 of
+/// it: the chance that all draws miss is below 1e-300); the bound only makes the
+/// loop end whatever it is given.
+const MAX_DRAWS: usize = 1000;
+
 /// Uniform point inside `domain` (rejection from the bounding box).
-fn random_point(domain: &Domain, rng: &mut impl Rng) -> Vector3<f64> {
+fn random_point(domain: &Domain, rng: &mut impl Rng) -> Result<Vector3<f64>, GeometryError> {
     let h = domain.half_extents();
-    loop {
+    for _ in 0..MAX_DRAWS {
         let p = Vector3::new(
             h.x * (2.0 * rng.random::<f64>() - 1.0),
             h.y * (2.0 * rng.random::<f64>() - 1.0),
             h.z * (2.0 * rng.random::<f64>() - 1.0),
         );
         if domain.contains(&p) {
-            return p;
+            return Ok(p);
         }
     }
+    Err(GeometryError::Inconsistent(format!(
+        "no point inside the {} domain (half extents {h:?} mean radii) in {MAX_DRAWS} draws",
+        domain.kind()
+    )))
 }
 
 fn permute_z_order(x: &mut Vec<Vector3<f64>>, r: &mut Vec<f64>, lo: &Vector3<f64>, size: f64) {

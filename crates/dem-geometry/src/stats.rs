@@ -32,8 +32,19 @@ pub fn chi_square_p_value(x: f64, dof: usize) -> f64 {
 /// and its asymptotic p-value (Stephens' finite-n correction).
 pub fn ks_uniform(sample: &[f64], a: f64, b: f64) -> (f64, f64) {
     let n = sample.len();
-    if n == 0 || b <= a {
+    if n == 0 || !(a.is_finite() && b.is_finite()) || b < a {
         return (f64::NAN, f64::NAN);
+    }
+    if b == a {
+        // A point mass (chi = 0): its CDF is a step at a, so D is 0 when every
+        // value is a (to round-off of the radius scaling) and 1 otherwise.
+        let tol = 1e-12 * a.abs();
+        let d = if sample.iter().all(|x| (x - a).abs() <= tol) {
+            0.0
+        } else {
+            1.0
+        };
+        return (d, 1.0 - d);
     }
     let mut s: Vec<f64> = sample.to_vec();
     s.sort_unstable_by(f64::total_cmp);

@@ -361,12 +361,12 @@ pub fn read_domain(path: &Path) -> Result<DomainData, H5Error> {
     expect("elements/radius", &r.shape("elements/radius")?, &[n])?;
     expect("elements/boundary", &r.shape("elements/boundary")?, &[n])?;
     let flat = r.f64s("elements/position")?;
-    let positions = flat
+    let positions: Vec<Vector3<f64>> = flat
         .chunks_exact(3)
         .map(|c| Vector3::new(c[0], c[1], c[2]))
         .collect();
     let radii = r.f64s("elements/radius")?;
-    let boundary = r
+    let boundary: Vec<bool> = r
         .u8s("elements/boundary")?
         .into_iter()
         .map(|b| b != 0)
@@ -386,9 +386,20 @@ pub fn read_domain(path: &Path) -> Result<DomainData, H5Error> {
         rest_length: r.f64s("bonds/rest_length")?,
         cutoff_gap: attr_f64(&ba, "bonds", "cutoff_gap", path)?,
     };
-    bonds
-        .validate(n)
-        .map_err(|e| H5Error(format!("{shown}: {e}")))?;
+    let invalid = |e: String| H5Error(format!("{shown}: {e}"));
+    domain
+        .validate()
+        .map_err(|e| invalid(format!("/domain: {e}")))?;
+    dem_sim::Sample::check(
+        &positions,
+        &radii,
+        &boundary,
+        &bonds.pairs,
+        &bonds.rest_length,
+    )
+    .map_err(|e| invalid(e.to_string()))?;
+    dem_geometry::validate_elements(&positions, &radii).map_err(|e| invalid(e.to_string()))?;
+    bonds.validate(n).map_err(|e| invalid(e.to_string()))?;
     let pa = r.attrs("packing")?;
     let targets = Targets {
         r_mean: attr_f64(&pa, "packing", "r_mean", path)?,
@@ -396,6 +407,23 @@ pub fn read_domain(path: &Path) -> Result<DomainData, H5Error> {
         volume_fraction: attr_f64(&pa, "packing", "target_volume_fraction", path)?,
         coordination: attr_f64(&ba, "bonds", "target_coordination", path)?,
     };
+    for (name, v) in [
+        ("/packing@r_mean", targets.r_mean),
+        ("/packing@target_volume_fraction", targets.volume_fraction),
+        ("/bonds@target_coordination", targets.coordination),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(invalid(format!(
+                "{name} = {v}: expected a finite number > 0"
+            )));
+        }
+    }
+    if !(targets.chi.is_finite() && (0.0..1.0).contains(&targets.chi)) {
+        return Err(invalid(format!(
+            "/packing@chi = {}: expected 0 <= chi < 1",
+            targets.chi
+        )));
+    }
     Ok(DomainData {
         domain,
         positions,

@@ -226,25 +226,11 @@ impl H5Writer {
             let g = build_group(fb.create_group(&top), &top, &mut self.groups)?;
             fb.add_group(g);
         }
-        let tmp = temporary_path(path);
-        let result = fb
-            .write(&tmp)
-            .map_err(|e| std::io::Error::other(format!("HDF5 write of {}: {e}", tmp.display())))
-            .and_then(|()| std::fs::rename(&tmp, path));
-        if result.is_err() {
-            let _ = std::fs::remove_file(&tmp);
-        }
-        result
+        crate::files::write_atomically(path, |tmp| {
+            fb.write(tmp)
+                .map_err(|e| std::io::Error::other(format!("HDF5 write of {}: {e}", tmp.display())))
+        })
     }
-}
-
-/// `dir/.name.tmp-PID`: same directory, so the final rename is atomic.
-fn temporary_path(path: &Path) -> PathBuf {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
 }
 
 fn build_group(
@@ -318,13 +304,8 @@ impl H5Reader {
     /// Opens `path`, telling a missing file from one that is not HDF5.
     pub fn open(path: &Path) -> Result<Self, H5Error> {
         let shown = path.display();
-        match std::fs::metadata(path) {
-            Err(e) => return Err(H5Error(format!("cannot open {shown}: {e}"))),
-            Ok(m) if m.is_dir() => {
-                return Err(H5Error(format!("{shown} is a directory, not an HDF5 file")));
-            }
-            Ok(_) => {}
-        }
+        // A FIFO would block the signature read below; a directory is no file.
+        crate::files::regular_input(path).map_err(|e| H5Error(e.to_string()))?;
         match hdf5_pure::is_hdf5(path) {
             Ok(true) => {}
             Ok(false) => {
@@ -384,15 +365,64 @@ impl H5Reader {
             .map_err(|e| self.err(&format!("reading /{path}"), e))
     }
 
-    /// A `u32` dataset, flattened.
+    /// Refuses a dataset of counts or ids that is not stored as integers in
+    /// `0..=max`: the library's readers would turn -1 into 0 and 1.5 into 1.
+    fn check_unsigned(&self, path: &str, max: u64) -> Result<(), H5Error> {
+        use hdf5_pure::DType;
+        let ds = self.dataset(path)?;
+        let dt = ds
+            .dtype()
+            .map_err(|e| self.err(&format!("reading /{path}"), e))?;
+        let (signed, bits) = match dt {
+            DType::U8 => (false, 8),
+            DType::U16 => (false, 16),
+            DType::U32 => (false, 32),
+            DType::U64 => (false, 64),
+            DType::I8 | DType::I16 | DType::I32 | DType::I64 => (true, 64),
+            other => {
+                return Err(H5Error(format!(
+                    "{}: /{path} holds {other:?} values: expected unsigned integers",
+                    self.path.display()
+                )));
+            }
+        };
+        if signed {
+            let v = ds
+                .read_i64()
+                .map_err(|e| self.err(&format!("reading /{path}"), e))?;
+            if let Some(k) = v.iter().position(|&x| x < 0 || x as u64 > max) {
+                return Err(H5Error(format!(
+                    "{}: /{path}[{k}] = {} is not allowed: expected an integer in 0..={max}",
+                    self.path.display(),
+                    v[k]
+                )));
+            }
+        } else if bits > 32 && max <= u32::MAX as u64 {
+            let v = ds
+                .read_u64()
+                .map_err(|e| self.err(&format!("reading /{path}"), e))?;
+            if let Some(k) = v.iter().position(|&x| x > max) {
+                return Err(H5Error(format!(
+                    "{}: /{path}[{k}] = {} is not allowed: expected an integer in 0..={max}",
+                    self.path.display(),
+                    v[k]
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// A `u32` dataset, flattened (stored as integers that fit).
     pub fn u32s(&self, path: &str) -> Result<Vec<u32>, H5Error> {
+        self.check_unsigned(path, u32::MAX as u64)?;
         self.dataset(path)?
             .read_u32()
             .map_err(|e| self.err(&format!("reading /{path}"), e))
     }
 
-    /// A `u64` dataset, flattened.
+    /// A `u64` dataset, flattened (stored as non-negative integers).
     pub fn u64s(&self, path: &str) -> Result<Vec<u64>, H5Error> {
+        self.check_unsigned(path, u64::MAX)?;
         self.dataset(path)?
             .read_u64()
             .map_err(|e| self.err(&format!("reading /{path}"), e))
@@ -437,6 +467,7 @@ impl H5Reader {
 
     /// A `u8` dataset, flattened.
     pub fn u8s(&self, path: &str) -> Result<Vec<u8>, H5Error> {
+        self.check_unsigned(path, u8::MAX as u64)?;
         self.dataset(path)?
             .read_u8()
             .map_err(|e| self.err(&format!("reading /{path}"), e))

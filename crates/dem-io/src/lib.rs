@@ -29,11 +29,12 @@
 #![warn(missing_docs)]
 
 pub mod domain_file;
+pub mod files;
 pub mod h5;
 pub mod run_file;
 
 pub use domain_file::{DomainData, read_domain, write_domain};
-pub use run_file::{FLUSH, FrameField, RunFile, RunHeader};
+pub use run_file::{FLUSH, FrameField, PendingResume, Resumption, RunFile, RunHeader};
 
 /// What reading or writing a file can fail with.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

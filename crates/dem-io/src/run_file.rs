@@ -425,10 +425,8 @@ impl RunFile {
         let g = format!("frames/{step:010}");
         let path = self.path.clone();
         let f = |err| fail(&path, err);
-        self.editor.group(&g).map_err(f)?;
-        self.editor.attr(&g, "step", step).map_err(f)?;
-        self.editor.attr(&g, "time", time).map_err(f)?;
         let n = sim.elements().len();
+        let mut staged = Vec::with_capacity(self.fields.len());
         for field in self.fields.clone() {
             let data = match field {
                 FrameField::Stress | FrameField::Pressure => {
@@ -459,6 +457,22 @@ impl RunFile {
                     }
                 }
             };
+            // Nothing non-finite goes into a file: the frame is refused whole.
+            if let Data::F64(v) = &data
+                && let Some(k) = v.iter().position(|x| !x.is_finite())
+            {
+                return Err(IoError::Write(format!(
+                    "step {step}: element {}: {} is not finite; the frame was not written",
+                    k / field.width(),
+                    field.name()
+                )));
+            }
+            staged.push((field, data));
+        }
+        self.editor.group(&g).map_err(f)?;
+        self.editor.attr(&g, "step", step).map_err(f)?;
+        self.editor.attr(&g, "time", time).map_err(f)?;
+        for (field, data) in staged {
             let shape = if field.width() == 1 {
                 vec![n]
             } else {
@@ -576,13 +590,33 @@ impl RunFile {
         self.editor.close().map_err(|e| fail(&path, e))
     }
 
-    /// Reopens a run file to continue it: checks that it is a run file of this
-    /// format (and of `scene`, when given: the text it was run with), drops the
-    /// series rows and frames written after its checkpoint, and returns its
-    /// initial sample and the checkpoint.
+    /// Reopens a run file to continue it: [`prepare_resume`](Self::prepare_resume)
+    /// then [`Resumption::open`] at once, for a caller that restores the
+    /// checkpoint afterwards and accepts that the late rows and frames are gone
+    /// even if that fails.
     pub fn resume(path: &Path, scene: Option<&str>) -> Result<(Self, Sample, Checkpoint), IoError> {
+        let Resumption {
+            sample,
+            checkpoint,
+            pending,
+        } = RunFile::prepare_resume(path, scene)?;
+        Ok((pending.open()?, sample, checkpoint))
+    }
+
+    /// Reads what a resume of the run file needs, changing nothing: checks that it
+    /// is a run file of this format (and of `scene`, when given: the text it was
+    /// run with), and returns its initial sample, its checkpoint and the pending
+    /// truncation. Nothing is dropped from the file until [`PendingResume::open`],
+    /// which a caller calls once the checkpoint is restored: a resume that fails
+    /// leaves the file as it was, resumable.
+    pub fn prepare_resume(path: &Path, scene: Option<&str>) -> Result<Resumption, IoError> {
         let bad = |m: String| IoError::Input(format!("--resume: {}: {m}", path.display()));
         let h5 = |e: H5Error| bad(e.0);
+        crate::files::regular_input(path).map_err(|e| {
+            IoError::Input(format!(
+                "--resume: {e}: there is no run to continue; start it without --resume"
+            ))
+        })?;
         let r = H5Reader::open(path).map_err(h5)?;
         let root = r.attrs("").map_err(h5)?;
         if root.get("format").and_then(|v| v.as_str()) != Some(FORMAT) {
@@ -653,7 +687,58 @@ impl RunFile {
             .filter_map(FrameField::named)
             .collect();
         drop(r);
-        let editor = H5Editor::open(path).map_err(h5)?;
+        Ok(Resumption {
+            sample,
+            checkpoint,
+            pending: PendingResume {
+                path: path.to_path_buf(),
+                late_frames,
+                truncated,
+                frames,
+                fields,
+                columns,
+            },
+        })
+    }
+}
+
+/// A run file's checkpoint and sample, read for a resume that has not touched
+/// the file yet ([`RunFile::prepare_resume`]).
+pub struct Resumption {
+    /// The run's initial sample.
+    pub sample: Sample,
+    /// The state to continue from.
+    pub checkpoint: Checkpoint,
+    /// What opening the file for the resumed run will drop.
+    pub pending: PendingResume,
+}
+
+/// The series rows and frames written after the checkpoint, to be dropped when
+/// the resumed run opens the file ([`open`](Self::open)).
+pub struct PendingResume {
+    path: PathBuf,
+    late_frames: Vec<String>,
+    truncated: Vec<(&'static str, Data, &'static str)>,
+    frames: Vec<(u64, f64)>,
+    fields: Vec<FrameField>,
+    columns: Vec<(&'static str, &'static str)>,
+}
+
+impl PendingResume {
+    /// Drops the rows and frames past the checkpoint (one commit: a kill keeps
+    /// either the old file or the truncated one) and opens the file for the run.
+    pub fn open(self) -> Result<RunFile, IoError> {
+        let PendingResume {
+            path,
+            late_frames,
+            truncated,
+            frames,
+            fields,
+            columns,
+        } = self;
+        let path = path.as_path();
+        let editor = H5Editor::open(path)
+            .map_err(|e| IoError::Input(format!("--resume: {}: {}", path.display(), e.0)))?;
         let f = |e: H5Error| fail(path, e);
         for g in &late_frames {
             editor.delete(&format!("frames/{g}")).map_err(f)?;
@@ -673,19 +758,15 @@ impl RunFile {
             }
         }
         editor.commit().map_err(f)?;
-        Ok((
-            RunFile {
-                editor,
-                path: path.to_path_buf(),
-                fields,
-                columns,
-                rows: Vec::new(),
-                last_commit: Instant::now(),
-                frames,
-            },
-            sample,
-            checkpoint,
-        ))
+        Ok(RunFile {
+            editor,
+            path: path.to_path_buf(),
+            fields,
+            columns,
+            rows: Vec::new(),
+            last_commit: Instant::now(),
+            frames,
+        })
     }
 }
 

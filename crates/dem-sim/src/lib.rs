@@ -53,8 +53,8 @@ mod stage;
 pub use beams::{BeamField, bond_stiffnesses};
 pub use energy::Energies;
 pub use loading::{Condition, InitialMotion, Loading, PressureSchedule, Selector};
-pub use material::{Material, ParameterError};
-pub use runner::{Cadences, Observer, RunEnd, RunError, run};
+pub use material::{Material, ParameterError, short_number};
+pub use runner::{Cadences, MAX_STEPS, Observer, RunEnd, RunError, run, steps_for};
 pub use sample::{Sample, SampleError};
 pub use simulation::{
     Checkpoint, Loads, Observation, PressureState, Setup, Simulation, Solver, TimeStep,
@@ -136,6 +136,14 @@ pub enum SimError {
     Loads {
         /// What the force field said.
         message: String,
+    },
+    /// A state whose observation is not finite (nothing of it is output).
+    #[error("the run went unstable: step {step}: {quantity} is not finite")]
+    NonFinite {
+        /// The step of the state.
+        step: u64,
+        /// The quantity, as the series names it.
+        quantity: &'static str,
     },
     /// A checkpoint that does not belong to this run.
     #[error("the checkpoint does not fit this run: {0}")]

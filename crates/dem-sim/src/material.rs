@@ -10,20 +10,29 @@ pub struct ParameterError {
     /// The value given, as written by `Display`.
     pub value: String,
     /// What is allowed, in words.
-    pub allowed: &'static str,
+    pub allowed: String,
 }
 
 impl ParameterError {
     pub(crate) fn new(
         name: impl Into<String>,
         value: impl std::fmt::Display,
-        allowed: &'static str,
+        allowed: impl Into<String>,
     ) -> Self {
         ParameterError {
             name: name.into(),
-            value: value.to_string(),
-            allowed,
+            value: short_number(value.to_string()),
+            allowed: allowed.into(),
         }
+    }
+}
+
+/// A value as a message shows it: `Display` writes 1e-300 with 300 zeros, so a
+/// number longer than 16 characters goes out in exponent form.
+pub fn short_number(value: String) -> String {
+    match value.parse::<f64>() {
+        Ok(x) if value.len() > 16 => format!("{x:e}"),
+        _ => value,
     }
 }
 

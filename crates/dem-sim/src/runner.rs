@@ -3,7 +3,46 @@
 //! file, a plot, a test).
 
 use crate::SimError;
+use crate::material::ParameterError;
 use crate::simulation::{Observation, Simulation};
+
+/// The most steps a run may take: 1e12, a year at 30 000 steps/s. A count beyond
+/// it comes from a time step far below what anything needs (`dt = 1e-300`), and
+/// would overflow the step counter's arithmetic downstream.
+pub const MAX_STEPS: u64 = 1_000_000_000_000;
+
+/// The step count that covers `duration` (s) at `dt` (s): `ceil(duration / dt)`
+/// (a ratio within 1e-9 of an integer is that integer), at least 1, refused
+/// beyond [`MAX_STEPS`].
+pub fn steps_for(duration: f64, dt: f64) -> Result<u64, ParameterError> {
+    if !(duration.is_finite() && duration > 0.0) {
+        return Err(ParameterError::new(
+            "duration",
+            duration,
+            "a simulated time > 0 (s)",
+        ));
+    }
+    if !(dt.is_finite() && dt > 0.0) {
+        return Err(ParameterError::new("dt", dt, "a time step > 0 (s)"));
+    }
+    // 1e-5 / 1e-7 is 100.00000000000001 in floating point: a ratio within
+    // round-off of an integer is that integer, not one step more.
+    let q = duration / dt;
+    let steps = if (q - q.round()).abs() <= 1e-9 * q {
+        q.round()
+    } else {
+        q.ceil()
+    }
+    .max(1.0);
+    if steps > MAX_STEPS as f64 {
+        return Err(ParameterError::new(
+            "duration",
+            format!("{duration:e} s at dt = {dt:e} s ({steps:.3e} steps)"),
+            format!("at most {MAX_STEPS:e} steps: a shorter duration or a larger time step"),
+        ));
+    }
+    Ok(steps as u64)
+}
 
 /// Every how many steps each output comes (each at least 1).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -80,6 +119,14 @@ pub fn run<O: Observer>(
     observer: &mut O,
     go_on: impl Fn(u64) -> bool + Sync,
 ) -> Result<RunEnd, RunError<O::Error>> {
+    if end > MAX_STEPS {
+        return Err(SimError::Parameter(ParameterError::new(
+            "end",
+            end,
+            format!("at most {MAX_STEPS} steps"),
+        ))
+        .into());
+    }
     let mut last = None;
     if sim.step() == 0 && sim.restored_at().is_none() {
         last = Some(output(sim, observer, [true; 3])?);
@@ -122,6 +169,13 @@ fn output<O: Observer>(
     [series, frame, checkpoint]: [bool; 3],
 ) -> Result<Observation, RunError<O::Error>> {
     let row = sim.observe()?;
+    if let Some(quantity) = row.non_finite() {
+        return Err(SimError::NonFinite {
+            step: row.step,
+            quantity,
+        }
+        .into());
+    }
     sim.check_balance(&row.energies)?;
     if series {
         observer.series(sim, &row).map_err(RunError::Observer)?;

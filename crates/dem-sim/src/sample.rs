@@ -1,7 +1,7 @@
 //! The initial sample: elements and their bonds, checked where they enter.
 
 use dem_bonds::{BeamBonds, BeamSection, BondError};
-use dem_geometry::{BondParams, PackingParams, Surface, create_bonds, pack};
+use dem_geometry::{BondParams, PackingParams, Surface, create_bonds, pack_observed};
 use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::material::Material;
@@ -70,6 +70,16 @@ pub enum SampleError {
         /// Its rest length.
         length: f64,
     },
+    #[error("bond {bond}: elements {i} and {j} have the same centre, so the bond has no length")]
+    /// A listed bond between two elements at the same centre.
+    Coincident {
+        /// Which bond.
+        bond: usize,
+        /// Its end 1.
+        i: u32,
+        /// Its end 2.
+        j: u32,
+    },
     #[error("the packing: {0}")]
     /// The packer or the bond creation refused.
     Packing(#[from] dem_geometry::GeometryError),
@@ -97,6 +107,26 @@ impl Sample {
         pairs: Vec<[u32; 2]>,
         rest_length: Vec<f64>,
     ) -> Result<Sample, SampleError> {
+        Sample::check(&positions, &radii, &boundary, &pairs, &rest_length)?;
+        Ok(Sample {
+            positions,
+            radii,
+            boundary,
+            pairs,
+            rest_length,
+            seed: None,
+        })
+    }
+
+    /// The checks of [`new`](Self::new) without building the sample (for readers
+    /// of files that keep the parts, such as `dem-io`).
+    pub fn check(
+        positions: &[Vector3<f64>],
+        radii: &[f64],
+        boundary: &[bool],
+        pairs: &[[u32; 2]],
+        rest_length: &[f64],
+    ) -> Result<(), SampleError> {
         let n = positions.len();
         if n < 2 {
             return Err(SampleError::TooFew(n));
@@ -166,19 +196,23 @@ impl Sample {
                 length: rest_length[b],
             });
         }
-        Ok(Sample {
-            positions,
-            radii,
-            boundary,
-            pairs,
-            rest_length,
-            seed: None,
-        })
+        Ok(())
     }
 
     /// Packs a domain and bonds it (`dem-geometry`): what `dem pack` makes.
     pub fn pack(packing: &PackingParams, bonds: &BondParams) -> Result<Sample, SampleError> {
-        let p = pack(packing)?;
+        Sample::pack_until(packing, bonds, || true)
+    }
+
+    /// [`pack`](Self::pack) that stops with
+    /// [`GeometryError::Interrupted`](dem_geometry::GeometryError::Interrupted) as
+    /// soon as `go_on` answers `false` (it is asked before every iteration).
+    pub fn pack_until(
+        packing: &PackingParams,
+        bonds: &BondParams,
+        go_on: impl Fn() -> bool,
+    ) -> Result<Sample, SampleError> {
+        let p = pack_observed(packing, |_| {}, go_on)?;
         let b = create_bonds(&p.positions, &p.radii, bonds)?;
         Sample::new(p.positions, p.radii, p.boundary, b.pairs, b.rest_length)
             .map(|s| s.with_seed(packing.seed))
@@ -195,12 +229,12 @@ impl Sample {
         let n = positions.len();
         // Checked first with placeholder lengths, so that the distances below are
         // taken between existing elements.
-        Sample::new(
-            positions.clone(),
-            radii.clone(),
-            vec![false; n],
-            pairs.clone(),
-            vec![1.0; pairs.len()],
+        Sample::check(
+            &positions,
+            &radii,
+            &vec![false; n],
+            &pairs,
+            &vec![1.0; pairs.len()],
         )?;
         let boundary = match Surface::convex_hull(&positions) {
             Ok(s) => {
@@ -210,10 +244,14 @@ impl Sample {
             }
             Err(_) => vec![true; n],
         };
-        let rest_length = pairs
+        let rest_length: Vec<f64> = pairs
             .iter()
             .map(|&[i, j]| (positions[j as usize] - positions[i as usize]).norm())
             .collect();
+        if let Some(b) = rest_length.iter().position(|&l| l <= 0.0) {
+            let [i, j] = pairs[b];
+            return Err(SampleError::Coincident { bond: b, i, j });
+        }
         Sample::new(positions, radii, boundary, pairs, rest_length)
     }
 

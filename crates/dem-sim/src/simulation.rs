@@ -113,6 +113,36 @@ pub struct Observation {
     pub virial: Option<(f64, f64)>,
 }
 
+impl Observation {
+    /// The first quantity of the row that is not finite, by its series name.
+    pub fn non_finite(&self) -> Option<&'static str> {
+        let e = &self.energies;
+        let mut values = vec![
+            ("time", self.time),
+            ("kinetic_energy", e.kinetic),
+            ("elastic_energy", e.elastic),
+            ("pressure_work", e.pressure_work),
+            ("load_work", e.load_work),
+            ("stage_work", e.stage_work),
+            ("dissipated_energy", e.dissipated),
+        ];
+        if let Some(p) = &self.pressure {
+            values.extend([
+                ("pressure", p.pressure),
+                ("volume", p.volume),
+                ("volume_change", p.volume_change),
+            ]);
+        }
+        if let Some((s, b)) = self.virial {
+            values.extend([("specimen_pressure", s), ("boundary_pressure", b)]);
+        }
+        values
+            .into_iter()
+            .find(|(_, v)| !v.is_finite())
+            .map(|(k, _)| k)
+    }
+}
+
 /// One vector per element.
 pub type Loads = Vec<Vector3<f64>>;
 
@@ -181,7 +211,9 @@ impl Simulation {
         apply_initial(&sample, &setup.loading, &mut elements)?;
         let mut bonds = sample.beams_in(&setup.material, &elements.orientation)?;
         bonds.measure = setup.solver.measure;
-        let stable = stable_time_step(&elements.mass, &elements.inertia, &bond_stiffnesses(&bonds));
+        let stiffnesses = bond_stiffnesses(&bonds);
+        check_scales(&setup.material, &elements, &stiffnesses)?;
+        let stable = stable_time_step(&elements.mass, &elements.inertia, &stiffnesses);
         let dt = time_step(setup.solver.time_step, stable)?;
         let mut integrator = Integrator::new(dt, setup.solver.rotation);
         integrator.damping = setup.solver.damping;
@@ -260,6 +292,17 @@ impl Simulation {
         }
         self.integrator.kick_gap = self.half_kick_of_loads();
         let e = self.energies()?;
+        if !(e.kinetic.is_finite() && e.elastic.is_finite() && e.half_kick.is_finite()) {
+            return Err(ParameterError::new(
+                "loading",
+                format!(
+                    "kinetic energy {:e} J, elastic energy {:e} J, half-step load energy {:e} J at step 0",
+                    e.kinetic, e.elastic, e.half_kick
+                ),
+                "an initial state of finite energy: a pressure, force or initial speed too large for the sample",
+            )
+            .into());
+        }
         self.initial_energy = e.kinetic - e.half_kick + e.elastic;
         Ok(())
     }
@@ -657,6 +700,59 @@ fn check_setup(setup: &Setup, stages: &[Box<dyn Stage>]) -> Result<(), SimError>
     Ok(())
 }
 
+/// Refuses a material that is valid on its own but not at the sample's scale:
+/// element masses, inertias (density x r^3, x r^5) and beam stiffnesses
+/// (E x area / length, ...) must be normal positive numbers, and so the stable time
+/// step they give. A density of 1e-300 kg/m^3 makes masses underflow to 0, a
+/// stable step of 0 s and a run that cannot advance.
+fn check_scales(
+    m: &Material,
+    el: &Elements,
+    stiffnesses: &[dem_integrate::BondStiffness],
+) -> Result<(), SimError> {
+    let normal = |x: f64| x.is_normal() && x > 0.0;
+    if let Some(i) = (0..el.len()).find(|&i| !(normal(el.mass[i]) && normal(el.inertia[i]))) {
+        return Err(ParameterError::new(
+            "density",
+            m.density,
+            format!(
+                "a density that gives normal, positive element masses and inertias (element {i}: mass {:e} kg, inertia {:e} kg m^2)",
+                el.mass[i], el.inertia[i]
+            ),
+        )
+        .into());
+    }
+    if let Some((b, k)) = stiffnesses
+        .iter()
+        .enumerate()
+        .find(|(_, k)| !(normal(k.axial) && normal(k.bending) && normal(k.torsion)))
+    {
+        return Err(ParameterError::new(
+            "young",
+            m.young,
+            format!(
+                "a Young's modulus that gives normal, positive beam stiffnesses (bond {b}: axial {:e} N/m, bending {:e} N m, torsion {:e} N m)",
+                k.axial, k.bending, k.torsion
+            ),
+        )
+        .into());
+    }
+    if let Some(st) = stable_time_step(&el.mass, &el.inertia, stiffnesses)
+        && !normal(st.critical)
+    {
+        return Err(ParameterError::new(
+            "density",
+            format!("{:e} kg/m^3 with young = {:e} Pa", m.density, m.young),
+            format!(
+                "a density and a Young's modulus whose stable time step is a normal number (it is {:e} s, set by element {})",
+                st.critical, st.element
+            ),
+        )
+        .into());
+    }
+    Ok(())
+}
+
 /// Applied loads, by set: what the force field adds (and weighs as work).
 type Applied = Vec<(Vec<u32>, ConditionKind)>;
 
@@ -669,6 +765,8 @@ fn conditions(
 ) -> Result<(Applied, Vec<usize>), SimError> {
     let mut applied = Vec::new();
     let mut sizes = Vec::new();
+    // Per element, the condition that imposes its translation and its rotation.
+    let mut holder: Vec<[Option<usize>; 2]> = vec![[None, None]; sample.len()];
     for (k, c) in loading.conditions.iter().enumerate() {
         let selection = |message| SimError::Selection {
             what: "condition",
@@ -683,6 +781,7 @@ fn conditions(
             )));
         }
         check_vector(&c.kind)?;
+        check_overlap(k, c.kind, &ids, &loading.conditions, &mut holder).map_err(selection)?;
         sizes.push(ids.len());
         match c.kind {
             ConditionKind::Force(_) | ConditionKind::Torque(_) => applied.push((ids, c.kind)),
@@ -692,6 +791,55 @@ fn conditions(
         }
     }
     Ok((applied, sizes))
+}
+
+/// The rule of overlapping conditions: one condition at most imposes an element's
+/// translation (`fixed`, `velocity`) and one its rotation (`fixed`,
+/// `angular_velocity`), since a second one would silently win; and a force
+/// (torque) on an element whose translation (rotation) is imposed would do
+/// nothing, so it is refused too. Forces and torques on free elements add up.
+fn check_overlap(
+    k: usize,
+    kind: ConditionKind,
+    ids: &[u32],
+    all: &[crate::loading::Condition],
+    holder: &mut [[Option<usize>; 2]],
+) -> Result<(), String> {
+    let name = |c: ConditionKind| match c {
+        ConditionKind::Fixed => "fixed",
+        ConditionKind::Velocity(_) => "velocity",
+        ConditionKind::AngularVelocity(_) => "angular_velocity",
+        ConditionKind::Force(_) => "force",
+        ConditionKind::Torque(_) => "torque",
+    };
+    let (imposes, loads): (&[usize], &[usize]) = match kind {
+        ConditionKind::Fixed => (&[0, 1], &[]),
+        ConditionKind::Velocity(_) => (&[0], &[]),
+        ConditionKind::AngularVelocity(_) => (&[1], &[]),
+        ConditionKind::Force(_) => (&[], &[0]),
+        ConditionKind::Torque(_) => (&[], &[1]),
+    };
+    const DOF: [&str; 2] = ["translation", "rotation"];
+    for &i in ids {
+        for &d in imposes.iter().chain(loads) {
+            if let Some(h) = holder[i as usize][d] {
+                let verdict = if imposes.contains(&d) {
+                    "two conditions may not impose the same motion"
+                } else {
+                    "a load on an element whose motion is imposed does nothing"
+                };
+                return Err(format!(
+                    "element {i}: its {} is already imposed by condition {h} ({}); {verdict}",
+                    DOF[d],
+                    name(all[h].kind)
+                ));
+            }
+        }
+        for &d in imposes {
+            holder[i as usize][d] = Some(k);
+        }
+    }
+    Ok(())
 }
 
 fn time_step(t: TimeStep, stable: Option<StableTimeStep>) -> Result<f64, SimError> {
@@ -826,6 +974,20 @@ fn apply_initial(sample: &Sample, loading: &Loading, el: &mut Elements) -> Resul
             }
             if let Some(q) = m.orientation {
                 el.orientation[i] = q;
+            }
+            // The kinetic energy must be a number: 1e300 m/s squares to infinity.
+            let kinetic = el.mass[i] * el.velocity[i].norm_squared()
+                + el.inertia[i] * el.angular_velocity[i].norm_squared();
+            if !kinetic.is_finite() {
+                return Err(SimError::Selection {
+                    what: "initial motion",
+                    index: k,
+                    message: format!(
+                        "element {i}: the kinetic energy of velocity {:?} m/s and angular velocity {:?} rad/s overflows; expected speeds whose squares are finite",
+                        el.velocity[i].as_slice(),
+                        el.angular_velocity[i].as_slice()
+                    ),
+                });
             }
         }
     }

@@ -134,3 +134,39 @@ fn a_resumed_run_with_a_bond_changing_stage_is_bitwise_the_uninterrupted_one() {
     );
     assert!(e.relative_imbalance().abs() < 1e-3, "{e:?}");
 }
+
+/// Reading a run file for a resume changes nothing; only opening it for the
+/// resumed run drops the rows past the checkpoint (so a resume that fails to
+/// restore leaves the file resumable).
+#[test]
+fn preparing_a_resume_leaves_the_file_as_it_was() {
+    use dem_sim::Observer;
+    let sample = dem_sim::fixtures::sphere(300, 0.01, 2);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.h5");
+    let mut sim = Simulation::new(sample, Setup::new(Material::SILICA)).unwrap();
+    let header = RunHeader::default();
+    let mut file = RunFile::create(&path, &header, &sim).unwrap();
+    let every = Cadences {
+        frame: 40,
+        series: 10,
+        checkpoint: 40,
+    };
+    run(&mut sim, 40, every, &mut file, |_| true).unwrap();
+    // A row past the checkpoint, as a run killed between checkpoints leaves.
+    sim.advance(50, |_| true).unwrap();
+    let row = sim.observe().unwrap();
+    file.series(&mut sim, &row).unwrap();
+    file.close().unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+
+    let r = RunFile::prepare_resume(&path, None).unwrap();
+    assert_eq!(r.checkpoint.step, 40);
+    drop(r);
+    assert_eq!(std::fs::read(&path).unwrap(), bytes, "nothing was dropped");
+
+    let r = RunFile::prepare_resume(&path, None).unwrap();
+    r.pending.open().unwrap().close().unwrap();
+    let h = dem_io::h5::H5Reader::open(&path).unwrap();
+    assert_eq!(h.u64s("series/step").unwrap(), vec![0, 10, 20, 30, 40]);
+}

@@ -95,6 +95,8 @@ pub struct SolverPlan {
     pub damping: Damping,
     /// When the run ends.
     pub end: End,
+    /// Where `duration` or `steps` was written.
+    pub end_origin: Origin,
     /// `solver.threads`.
     pub threads: Option<usize>,
     /// `solver.energy_tolerance`.
@@ -154,8 +156,12 @@ pub struct Plan {
     pub text: String,
     /// Where the elements come from.
     pub domain: DomainSource,
+    /// Where listed elements' bonds (or the `[domain]` table) were written.
+    pub domain_origin: Origin,
     /// The material.
     pub material: Material,
+    /// Where the `[material]` table was written.
+    pub material_origin: Origin,
     /// The pressure schedule.
     pub pressure: Option<Schedule>,
     /// The conditions, in order.
@@ -168,4 +174,15 @@ pub struct Plan {
     pub virial: Option<VirialPlan>,
     /// The outputs.
     pub output: OutputPlan,
+}
+
+impl Plan {
+    /// The files the run reads, `(what, path)`: an output may be none of them.
+    pub fn inputs(&self) -> Vec<(&'static str, &std::path::Path)> {
+        let mut v = vec![("scene file", self.path.as_path())];
+        if let DomainSource::File(f) = &self.domain {
+            v.push(("domain file", f.as_path()));
+        }
+        v
+    }
 }

@@ -38,8 +38,9 @@ impl Ctx<'_> {
         allowed: &str,
     ) -> Result<T, CliError> {
         Err(CliError::Input(format!(
-            "{}: `{key}` = {value} is not allowed: expected {allowed}",
-            self.at(span)
+            "{}: `{key}` = {} is not allowed: expected {allowed}",
+            self.at(span),
+            dem_sim::short_number(value.to_string())
         )))
     }
 
@@ -101,6 +102,11 @@ fn resolve(
         }
     }
     let domain = resolve_domain(&cx, &file.domain)?;
+    // Where the library's complaints about listed elements and bonds point.
+    let domain_origin = cx.at(match &file.domain.get_ref().bonds {
+        Some(b) => b.span(),
+        None => file.domain.span(),
+    });
     let m = file.material.get_ref();
     let poisson = *m.poisson.get_ref();
     if !(poisson > -1.0 && poisson < 0.5) {
@@ -163,7 +169,9 @@ fn resolve(
         path: path.to_path_buf(),
         text: text.to_string(),
         domain,
+        domain_origin,
         material,
+        material_origin: cx.at(file.material.span()),
         pressure,
         conditions,
         initial,
@@ -242,12 +250,11 @@ fn resolve_domain(cx: &Ctx, d: &Spanned<DomainTable>) -> Result<DomainSource, Cl
             Some(dir) if rel.is_relative() => dir.join(rel),
             _ => rel.to_path_buf(),
         };
-        if !full.is_file() {
+        if let Err(e) = dem_io::files::regular_input(&full) {
             return Err(CliError::Input(format!(
-                "{}: `domain.file` = \"{}\": no such file ({}; relative paths are taken from the scene's directory)",
+                "{}: `domain.file` = \"{}\": {e} (relative paths are taken from the scene's directory)",
                 cx.at(f.span()),
                 f.get_ref(),
-                full.display()
             )));
         }
         return Ok(DomainSource::File(full));
@@ -275,7 +282,7 @@ fn resolve_domain(cx: &Ctx, d: &Spanned<DomainTable>) -> Result<DomainSource, Cl
     let n = list.len() as i64;
     let mut pairs = Vec::new();
     if let Some(b) = &t.bonds {
-        for (k, &[i, j]) in b.get_ref().iter().enumerate() {
+        for (k, &Exact([i, j])) in b.get_ref().iter().enumerate() {
             if !(0..n).contains(&i) || !(0..n).contains(&j) || i == j {
                 return cx.bad(
                     b.span(),
@@ -298,7 +305,7 @@ fn resolve_domain(cx: &Ctx, d: &Spanned<DomainTable>) -> Result<DomainSource, Cl
         }
     }
     Ok(DomainSource::Explicit {
-        positions: list.iter().map(|e| e.position).collect(),
+        positions: list.iter().map(|e| e.position.0).collect(),
         radii: list.iter().map(|e| e.radius).collect(),
         pairs,
     })
@@ -316,16 +323,17 @@ fn prefix_packing(e: CliError) -> CliError {
     }
 }
 
-fn resolve_schedule(cx: &Ctx, p: &Spanned<Vec<[f64; 2]>>) -> Result<Schedule, CliError> {
-    let schedule = PressureSchedule::new(p.get_ref().clone()).map_err(|e| {
-        CliError::Input(format!(
-            "{}: `loading.{}` = {} is not allowed: expected {}",
-            cx.at(p.span()),
-            e.name,
-            e.value,
-            e.allowed
-        ))
-    })?;
+fn resolve_schedule(cx: &Ctx, p: &Spanned<Vec<Exact<f64, 2>>>) -> Result<Schedule, CliError> {
+    let schedule =
+        PressureSchedule::new(p.get_ref().iter().map(|x| x.0).collect()).map_err(|e| {
+            CliError::Input(format!(
+                "{}: `loading.{}` = {} is not allowed: expected {}",
+                cx.at(p.span()),
+                e.name,
+                e.value,
+                e.allowed
+            ))
+        })?;
     Ok(Schedule {
         schedule,
         origin: cx.at(p.span()),
@@ -333,8 +341,8 @@ fn resolve_schedule(cx: &Ctx, p: &Spanned<Vec<[f64; 2]>>) -> Result<Schedule, Cl
 }
 
 /// The finite vector `v` of key `key`.
-fn vec3(cx: &Ctx, v: &Spanned<[f64; 3]>, key: &str) -> Result<Vector3<f64>, CliError> {
-    let a = *v.get_ref();
+fn vec3(cx: &Ctx, v: &Spanned<Exact<f64, 3>>, key: &str) -> Result<Vector3<f64>, CliError> {
+    let a = v.get_ref().0;
     if a.iter().all(|x| x.is_finite()) {
         Ok(Vector3::from(a))
     } else {
@@ -350,7 +358,7 @@ fn resolve_condition(
     use dem_integrate::ConditionKind as K;
     let key = format!("loading.conditions[{k}]");
     let t = c.get_ref();
-    let vec3 = |v: &Spanned<[f64; 3]>, name: &str| vec3(cx, v, &format!("{key}.{name}"));
+    let vec3 = |v: &Spanned<Exact<f64, 3>>, name: &str| vec3(cx, v, &format!("{key}.{name}"));
     let mut kinds = Vec::new();
     if let Some(f) = &t.fixed {
         if !*f.get_ref() {
@@ -435,48 +443,51 @@ fn resolve_set(cx: &Ctx, key: &str, set: &Spanned<SetTable>) -> Result<Selector,
         }
         Selector::All
     } else if let Some(h) = &s.half_space {
-        let n = nalgebra::Vector3::from(h.normal);
-        if !(finite(&h.point) && finite(&h.normal) && n.norm() > 0.0) {
+        let n = nalgebra::Vector3::from(h.normal.0);
+        if !(finite(&h.point.0) && finite(&h.normal.0) && n.norm() > 0.0) {
             return cx.bad(
                 span,
                 &format!("{key}.elements.half_space"),
-                format!("point {:?}, normal {:?}", h.point, h.normal),
+                format!("point {:?}, normal {:?}", h.point.0, h.normal.0),
                 "a finite point and a non-zero normal",
             );
         }
         Selector::HalfSpace {
-            point: h.point.into(),
-            normal: h.normal.into(),
+            point: h.point.0.into(),
+            normal: h.normal.0.into(),
         }
     } else if let Some(b) = &s.in_box {
-        if !(finite(&b.min) && finite(&b.max) && (0..3).all(|i| b.min[i] <= b.max[i])) {
+        if !(finite(&b.min.0) && finite(&b.max.0) && (0..3).all(|i| b.min[i] <= b.max[i])) {
             return cx.bad(
                 span,
                 &format!("{key}.elements.box"),
-                format!("min {:?}, max {:?}", b.min, b.max),
+                format!("min {:?}, max {:?}", b.min.0, b.max.0),
                 "finite corners with min <= max on each axis",
             );
         }
         Selector::Box {
-            min: b.min.into(),
-            max: b.max.into(),
+            min: b.min.0.into(),
+            max: b.max.0.into(),
         }
     } else {
         let sh = s.shell.as_ref().expect("one selector");
-        if !(finite(&sh.center) && sh.inner >= 0.0 && sh.outer >= sh.inner && sh.outer.is_finite())
+        if !(finite(&sh.center.0)
+            && sh.inner >= 0.0
+            && sh.outer >= sh.inner
+            && sh.outer.is_finite())
         {
             return cx.bad(
                 span,
                 &format!("{key}.elements.shell"),
                 format!(
                     "center {:?}, inner {}, outer {}",
-                    sh.center, sh.inner, sh.outer
+                    sh.center.0, sh.inner, sh.outer
                 ),
                 "a finite center and 0 <= inner <= outer (m)",
             );
         }
         Selector::Shell {
-            center: sh.center.into(),
+            center: sh.center.0.into(),
             inner: sh.inner,
             outer: sh.outer,
         }
@@ -499,13 +510,13 @@ fn resolve_initial(cx: &Ctx, k: usize, t: &Spanned<InitialTable>) -> Result<Init
     let orientation = match &i.orientation {
         None => None,
         Some(q) => {
-            let [w, x, y, z] = *q.get_ref();
+            let [w, x, y, z] = q.get_ref().0;
             let norm = (w * w + x * x + y * y + z * z).sqrt();
             if !(norm.is_finite() && (norm - 1.0).abs() < 1e-6) {
                 return cx.bad(
                     q.span(),
                     &format!("{key}.orientation"),
-                    format!("{:?} (norm {norm})", q.get_ref()),
+                    format!("{:?} (norm {norm})", q.get_ref().0),
                     "a unit quaternion [w, x, y, z] (norm 1 within 1e-6)",
                 );
             }
@@ -534,6 +545,11 @@ fn resolve_initial(cx: &Ctx, k: usize, t: &Spanned<InitialTable>) -> Result<Init
 
 fn resolve_solver(cx: &Ctx, s: &Spanned<SolverTable>) -> Result<SolverPlan, CliError> {
     let t = s.get_ref();
+    let end_origin = match (&t.duration, &t.steps) {
+        (Some(d), _) => cx.at(d.span()),
+        (None, Some(n)) => cx.at(n.span()),
+        (None, None) => cx.at(s.span()),
+    };
     let end = match (&t.duration, &t.steps) {
         (Some(d), None) => {
             End::Duration(cx.positive(d, "solver.duration", "a simulated time (s)")?)
@@ -675,11 +691,23 @@ fn resolve_solver(cx: &Ctx, s: &Spanned<SolverTable>) -> Result<SolverPlan, CliE
     };
     let threads = match &t.threads {
         None => None,
-        Some(n) => Some(cx.count(n, "solver.threads", "a thread count")? as usize),
+        Some(n) => {
+            let t = cx.count(n, "solver.threads", "a thread count")? as usize;
+            if t > crate::cli::MAX_THREADS {
+                return cx.bad(
+                    n.span(),
+                    "solver.threads",
+                    t,
+                    &format!("1 to {} threads", crate::cli::MAX_THREADS),
+                );
+            }
+            Some(t)
+        }
     };
     Ok(SolverPlan {
         time_step,
         time_step_origin,
+        end_origin,
         energy_tolerance,
         rotation,
         measure,

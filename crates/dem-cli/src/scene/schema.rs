@@ -1,10 +1,35 @@
 //! The scene file as written: serde tables that deny unknown keys and keep each
 //! value's place in the file ([`toml::Spanned`]). Every key is in docs/scenes.md.
 
-use serde::Deserialize;
+use serde::{Deserialize, Deserializer};
 use toml::Spanned;
 
 use crate::packing_config::PackingTable;
+
+/// An array of exactly `N` values. Serde's own fixed-size arrays stop reading
+/// after `N` and drop the rest, so `velocity = [0, 1e-3, 0, 99.0]` would run as a
+/// 3-vector; this refuses it, at the array's place in the file.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Exact<T, const N: usize>(pub [T; N]);
+
+impl<T, const N: usize> std::ops::Deref for Exact<T, N> {
+    type Target = [T; N];
+    fn deref(&self) -> &[T; N] {
+        &self.0
+    }
+}
+
+impl<'de, T: Deserialize<'de>, const N: usize> Deserialize<'de> for Exact<T, N> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let v: Vec<T> = Vec::deserialize(d)?;
+        let found = v.len();
+        <[T; N]>::try_from(v).map(Exact).map_err(|_| {
+            serde::de::Error::custom(format!(
+                "expected an array of exactly {N} numbers, found {found}"
+            ))
+        })
+    }
+}
 
 /// A scene file as written.
 #[derive(Debug, Deserialize)]
@@ -41,7 +66,7 @@ pub struct DomainTable {
     /// List the elements; bonds are then listed too.
     pub elements: Option<Spanned<Vec<ElementEntry>>>,
     /// Bonded pairs of listed elements.
-    pub bonds: Option<Spanned<Vec<[i64; 2]>>>,
+    pub bonds: Option<Spanned<Vec<Exact<i64, 2>>>>,
 }
 
 /// A listed element.
@@ -49,7 +74,7 @@ pub struct DomainTable {
 #[serde(deny_unknown_fields)]
 pub struct ElementEntry {
     /// Its centre (m).
-    pub position: [f64; 3],
+    pub position: Exact<f64, 3>,
     /// Its radius (m).
     pub radius: f64,
 }
@@ -74,7 +99,7 @@ pub struct MaterialTable {
 pub struct LoadingTable {
     /// Hydrostatic pressure schedule: `[time (s), pressure (Pa)]` points,
     /// piecewise linear, held after the last one.
-    pub pressure: Option<Spanned<Vec<[f64; 2]>>>,
+    pub pressure: Option<Spanned<Vec<Exact<f64, 2>>>>,
     /// `[[loading.conditions]]`, in order.
     #[serde(default)]
     pub conditions: Vec<Spanned<ConditionTable>>,
@@ -90,11 +115,11 @@ pub struct InitialTable {
     /// The set.
     pub elements: Spanned<SetTable>,
     /// m/s.
-    pub velocity: Option<Spanned<[f64; 3]>>,
+    pub velocity: Option<Spanned<Exact<f64, 3>>>,
     /// rad/s, world frame.
-    pub angular_velocity: Option<Spanned<[f64; 3]>>,
+    pub angular_velocity: Option<Spanned<Exact<f64, 3>>>,
     /// A unit quaternion `[w, x, y, z]` (body to world).
-    pub orientation: Option<Spanned<[f64; 4]>>,
+    pub orientation: Option<Spanned<Exact<f64, 4>>>,
 }
 
 /// One boundary condition: a set and exactly one of what to impose.
@@ -106,13 +131,13 @@ pub struct ConditionTable {
     /// No translation and no rotation.
     pub fixed: Option<Spanned<bool>>,
     /// Imposed velocity (m/s).
-    pub velocity: Option<Spanned<[f64; 3]>>,
+    pub velocity: Option<Spanned<Exact<f64, 3>>>,
     /// Imposed angular velocity (rad/s).
-    pub angular_velocity: Option<Spanned<[f64; 3]>>,
+    pub angular_velocity: Option<Spanned<Exact<f64, 3>>>,
     /// Force on each element of the set (N).
-    pub force: Option<Spanned<[f64; 3]>>,
+    pub force: Option<Spanned<Exact<f64, 3>>>,
     /// Torque on each element of the set (N m).
-    pub torque: Option<Spanned<[f64; 3]>>,
+    pub torque: Option<Spanned<Exact<f64, 3>>>,
 }
 
 /// An element set: exactly one selector.
@@ -139,9 +164,9 @@ pub struct SetTable {
 #[serde(deny_unknown_fields)]
 pub struct HalfSpace {
     /// A point of the plane (m).
-    pub point: [f64; 3],
+    pub point: Exact<f64, 3>,
     /// Into the half space.
-    pub normal: [f64; 3],
+    pub normal: Exact<f64, 3>,
 }
 
 /// Centres inside the axis-aligned box.
@@ -149,9 +174,9 @@ pub struct HalfSpace {
 #[serde(deny_unknown_fields)]
 pub struct BoxRegion {
     /// Lower corner (m).
-    pub min: [f64; 3],
+    pub min: Exact<f64, 3>,
     /// Upper corner (m).
-    pub max: [f64; 3],
+    pub max: Exact<f64, 3>,
 }
 
 /// Centres at a distance in `[inner, outer]` from `center`.
@@ -159,7 +184,7 @@ pub struct BoxRegion {
 #[serde(deny_unknown_fields)]
 pub struct Shell {
     /// m.
-    pub center: [f64; 3],
+    pub center: Exact<f64, 3>,
     /// Inner radius (m).
     pub inner: f64,
     /// Outer radius (m).

@@ -4,7 +4,11 @@
 #![allow(dead_code)] // each test file uses its part
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+use dem_io::h5::{Data, H5Editor, H5Reader};
 
 pub fn dem() -> Command {
     Command::new(env!("CARGO_BIN_EXE_dem"))
@@ -54,4 +58,98 @@ pub fn assert_refused(o: &Output, expected: &str, what: &str) {
         stderr(o)
     );
     assert!(!stderr(o).contains("panicked"), "{what}");
+}
+
+/// A valid domain file every case starts from, packed once.
+pub fn domain() -> &'static Path {
+    static DOMAIN: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
+    let (_, p) = DOMAIN.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("domain.h5");
+        let o = dem()
+            .args(["pack", "-q", "-n", "300", "--seed", "4", "-o"])
+            .arg(&p)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        (dir, p)
+    });
+    p
+}
+
+/// `DATASET INDEX VALUE [as f64]`: one value (or all) of a dataset rewritten.
+pub fn mutate(file: &Path, spec: &str) {
+    let w: Vec<&str> = spec.split_whitespace().collect();
+    let (name, index, value) = (w[0], w[1], w[2].parse::<f64>().unwrap());
+    let as_f64 = w.get(3..) == Some(&["as", "f64"][..]);
+    let r = H5Reader::open(file).unwrap();
+    let shape = r.shape(name).unwrap();
+    let mut v = r.f64s(name).unwrap();
+    drop(r);
+    match index {
+        "all" => v.iter_mut().for_each(|x| *x = value),
+        k => v[k.parse::<usize>().unwrap()] = value,
+    }
+    let data = match name {
+        _ if as_f64 => Data::F64(v),
+        "bonds/pairs" => Data::U32(v.iter().map(|&x| x as u32).collect()),
+        "elements/boundary" => Data::U8(v.iter().map(|&x| x as u8).collect()),
+        _ => Data::F64(v),
+    };
+    let e = H5Editor::open(file).unwrap();
+    e.delete(name).unwrap();
+    e.dataset(name, data, &shape, vec![]).unwrap();
+    e.close().unwrap();
+}
+
+pub fn spawn(dir: &Path, args: &[String]) -> Child {
+    dem()
+        .args(args)
+        .current_dir(dir)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Waits for `child` at most `limit`: a command that does not end is a hang.
+pub fn finish(mut child: Child, limit: Duration, what: &str) -> Output {
+    let t0 = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if t0.elapsed() > limit {
+            let _ = child.kill();
+            panic!("{what}: still running after {limit:?} (a hang)");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.wait_with_output().unwrap()
+}
+
+/// Every float dataset of an HDF5 file, recursively.
+pub fn assert_finite(file: &Path, what: &str) {
+    let r = H5Reader::open(file).unwrap();
+    fn walk(r: &H5Reader, group: &str, what: &str) {
+        for d in r.datasets(group).unwrap_or_default() {
+            let path = if group.is_empty() {
+                d
+            } else {
+                format!("{group}/{d}")
+            };
+            if let Ok(v) = r.f64s(&path) {
+                assert!(
+                    v.iter().all(|x| x.is_finite()),
+                    "{what}: /{path} holds a non-finite value"
+                );
+            }
+        }
+        for g in r.groups(group).unwrap_or_default() {
+            let path = if group.is_empty() {
+                g
+            } else {
+                format!("{group}/{g}")
+            };
+            walk(r, &path, what);
+        }
+    }
+    walk(&r, "", what);
 }
