@@ -167,6 +167,16 @@ pub fn check_output_path(path: &Path) -> Result<(), CliError> {
             path.display()
         )));
     }
+    // A device or FIFO would be replaced by the final rename (`-o /dev/null` run
+    // as root would delete the device).
+    if let Ok(m) = std::fs::metadata(path)
+        && !m.is_file()
+    {
+        return Err(CliError::Input(format!(
+            "output {} exists and is not a regular file (a device, FIFO or socket); give a file name",
+            path.display()
+        )));
+    }
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())

@@ -104,6 +104,7 @@ pub fn plot(file: &Path, dir: &Path, formats: &[Format]) -> Result<Vec<PathBuf>,
         for &format in formats {
             let path = dir.join(format!("{stem}_{}.{}", f.name, format.ext()));
             let size = (900, 650);
+            crate::commands::check_output_path(&path)?;
             dem_io::files::not_an_input(&path, &[("run file", file)])?;
             let _lock = dem_io::files::OutputLock::acquire(&path)?;
             // Drawn to a temporary file renamed over the figure once complete: a

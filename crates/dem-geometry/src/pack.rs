@@ -76,8 +76,8 @@ impl PackingParams {
 
     /// Peak bytes a packing of `n` elements and its bonds takes: 800 per element.
     /// Measured as the peak resident size of `dem pack` (packing, bonds, checks,
-    /// file): 38.6 MB at 50 000 elements, 144 MB at 200 000, so 704 bytes per
-    /// element above 3.4 MB (docs/performance.md); rounded up for the coordination
+    /// file): 39.6 MB at 50 000 elements, 147.2 MB at 200 000, so 717 bytes per
+    /// element above 3.8 MB (docs/performance.md); rounded up for the coordination
     /// and the neighbour lists of denser packings.
     pub fn memory_estimate(&self) -> usize {
         self.n.saturating_mul(800)

@@ -26,10 +26,20 @@ pub(crate) fn temporary_path(path: &Path) -> PathBuf {
 /// Writes `path` through `write`, which is given a temporary path beside it: the
 /// temporary file is synced and renamed over `path` only when `write` succeeded,
 /// and removed otherwise. A full disk, a failure or a kill leaves `path` as it was.
+/// A `path` that exists and is not a regular file (a device, a FIFO) is refused:
+/// the rename would replace it (`/dev/null` written as root).
 pub fn write_atomically(
     path: &Path,
     write: impl FnOnce(&Path) -> io::Result<()>,
 ) -> io::Result<()> {
+    if let Ok(m) = std::fs::symlink_metadata(path)
+        && !(m.is_file() || m.is_symlink())
+    {
+        return Err(io::Error::new(
+            io::ErrorKind::InvalidInput,
+            format!("{} exists and is not a regular file", path.display()),
+        ));
+    }
     let tmp = temporary_path(path);
     let result = write(&tmp)
         .and_then(|()| std::fs::File::open(&tmp)?.sync_all())
@@ -199,6 +209,11 @@ mod tests {
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
         write_atomically(&out, |tmp| std::fs::write(tmp, b"new")).unwrap();
         assert_eq!(std::fs::read(&out).unwrap(), b"new");
+        // A directory (as a device or FIFO would be) is never replaced.
+        let sub = dir.path().join("sub");
+        std::fs::create_dir(&sub).unwrap();
+        assert!(write_atomically(&sub, |tmp| std::fs::write(tmp, b"x")).is_err());
+        assert!(sub.is_dir());
     }
 
     #[test]

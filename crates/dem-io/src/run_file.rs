@@ -591,7 +591,7 @@ impl RunFile {
     }
 
     /// Reopens a run file to continue it: [`prepare_resume`](Self::prepare_resume)
-    /// then [`Resumption::open`] at once, for a caller that restores the
+    /// then [`PendingResume::open`] at once, for a caller that restores the
     /// checkpoint afterwards and accepts that the late rows and frames are gone
     /// even if that fails.
     pub fn resume(path: &Path, scene: Option<&str>) -> Result<(Self, Sample, Checkpoint), IoError> {

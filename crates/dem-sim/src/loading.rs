@@ -208,8 +208,9 @@ pub struct Loading {
     /// A pressure on the convex hull of the element centres (a closed surface is
     /// needed: the sample must span a volume).
     pub pressure: Option<PressureSchedule>,
-    /// Conditions, in order: kinematic ones later in the list win on elements two
-    /// of them share.
+    /// Conditions, in order. Two that impose the same motion (translation or
+    /// rotation) of an element, or a load on an element whose motion is imposed,
+    /// are refused by [`Simulation::new`](crate::Simulation::new); loads add up.
     pub conditions: Vec<Condition>,
     /// The initial motion of sets of elements.
     pub initial: Vec<InitialMotion>,
