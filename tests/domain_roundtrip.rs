@@ -2,24 +2,37 @@
 //! CLI's HDF5 layer, read back bit for bit, judged the same way.
 
 use dem_geometry::checks::targets_of;
-use dem_geometry::{BondParams, Domain, PackingParams, create_bonds, inspect, pack};
+use dem_geometry::{
+    BondParams, CoordinationScope, Domain, PackingParams, create_bonds, inspect, pack,
+};
 use dem_io::domain_file::{DomainData, read_domain, write_domain};
 
 fn roundtrip(domain: Domain, n: usize) {
+    roundtrip_with(domain, n, &BondParams::default());
+}
+
+fn roundtrip_with(domain: Domain, n: usize, bond_params: &BondParams) {
     let mut params = PackingParams::new(domain, n);
     params.force_tolerance = 1e-3;
     let p = pack(&params).unwrap();
-    let bonds = create_bonds(&p.positions, &p.radii, &BondParams::default()).unwrap();
-    let data = DomainData::from_packing(&p, bonds, 13.2);
+    let bonds = create_bonds(&p.positions, &p.radii, &p.boundary, bond_params).unwrap();
+    let data = DomainData::from_packing(&p, bonds, bond_params);
     let report = inspect(
         &domain,
         &p.positions,
         &p.radii,
         &p.boundary,
         &data.bonds,
-        &targets_of(&p, 13.2),
+        &targets_of(&p, bond_params),
     )
     .unwrap();
+    // The coordination check judges the mean over the scope asked for.
+    let c = report
+        .checks
+        .iter()
+        .find(|c| c.name == "coordination_target")
+        .unwrap();
+    assert!(c.passed, "{c:?}");
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("d.h5");
     write_domain(&path, &data, Some(&p), &report, None).unwrap();
@@ -44,6 +57,21 @@ fn roundtrip(domain: Domain, n: usize) {
     )
     .unwrap();
     assert_eq!(again.checks, report.checks);
+}
+
+#[test]
+fn the_coordination_scope_survives_hdf5() {
+    let interior = BondParams {
+        scope: CoordinationScope::Interior,
+        ..BondParams::default()
+    };
+    roundtrip_with(
+        Domain::Box {
+            lengths: [0.01, 0.01, 0.02],
+        },
+        3000,
+        &interior,
+    );
 }
 
 #[test]

@@ -397,3 +397,53 @@ pub fn beam_loads_with(
         &strain_with(measure, section, frames, p1, q1, p2, q2)?,
     ))
 }
+
+/// The beam's linear stiffness at rest, for static analysis: the 12 x 12 matrix `K`
+/// with `K [u1, w1, u2, w2] = ` the loads that hold the ends displaced by `u1`, `u2`
+/// (m) and rotated by the small rotation vectors `w1`, `w2` (rad), all in world
+/// components; `x` is the unit bond direction from element 1 to element 2.
+///
+/// It is Eq. 1-4 linearised about the unstressed rest state (no geometric stiffness,
+/// since no load acts there): `dl = x . (u2 - u1)`, the chord turns by
+/// `psi = x cross (u2 - u1) / l`, each end section's rotation relative to the chord is
+/// `w_i - psi` (its bending part across `x`), and the twist is `x . (w2 - w1)`. The
+/// matrix is symmetric, positive semi-definite, and its null space is the six rigid
+/// motions of the pair.
+pub fn linear_stiffness(k: &BeamStiffness, x: &Vector3<f64>) -> nalgebra::SMatrix<f64, 12, 12> {
+    let y = x
+        .cross(&if x.x.abs() < 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        })
+        .normalize();
+    let z = x.cross(&y);
+    let l = k.rest_length;
+    let mut m = nalgebra::SMatrix::<f64, 12, 12>::zeros();
+    for j in 0..12 {
+        let mut d = [Vector3::zeros(); 4];
+        d[j / 3][j % 3] = 1.0;
+        let [u1, w1, u2, w2] = d;
+        let du = u2 - u1;
+        let psi = x.cross(&du) / l;
+        let (b1, b2) = (w1 - psi, w2 - psi);
+        let strain = BeamStrain {
+            dl: x.dot(&du),
+            length: l,
+            x: *x,
+            y,
+            z,
+            theta1: Vector3::new(-0.5 * x.dot(&(w2 - w1)), b1.dot(&y), b1.dot(&z)),
+            theta2: Vector3::new(0.5 * x.dot(&(w2 - w1)), b2.dot(&y), b2.dot(&z)),
+        };
+        let f = k.loads(&strain);
+        // The beam's loads on its ends resist the displacement: K = -d(loads)/d(dofs).
+        let col = [-f.f1, -f.t1, f.f1, -f.t2];
+        for (block, v) in col.iter().enumerate() {
+            for c in 0..3 {
+                m[(3 * block + c, j)] = v[c];
+            }
+        }
+    }
+    m
+}

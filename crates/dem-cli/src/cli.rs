@@ -155,6 +155,9 @@ pub struct PackCmd {
     /// Target mean coordination (bonds per element).
     #[arg(long, allow_negative_numbers = true)]
     pub coordination: Option<f64>,
+    /// Which elements the coordination is the mean over: sample or interior.
+    #[arg(long)]
+    pub coordination_scope: Option<String>,
     /// Random seed.
     #[arg(long, allow_negative_numbers = true)]
     pub seed: Option<i64>,
@@ -232,6 +235,7 @@ pub fn run(cli: Cli) -> Result<i32, CliError> {
                     chi: c.chi,
                     volume_fraction: c.volume_fraction,
                     coordination: c.coordination,
+                    coordination_scope: c.coordination_scope,
                     seed: c.seed,
                     force_tolerance: c.force_tolerance,
                     max_iterations: c.max_iterations,

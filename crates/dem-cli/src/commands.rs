@@ -97,9 +97,14 @@ pub fn run_pack(args: &PackArgs) -> Result<PackOutcome, CliError> {
         eprint!("\r{:78}\r", "");
     }
     let seconds_packing = t0.elapsed().as_secs_f64();
-    let bonds = create_bonds(&packing.positions, &packing.radii, &bond_params)
-        .map_err(|e| resolved.explain(e))?;
-    let data = DomainData::from_packing(&packing, bonds, bond_params.coordination);
+    let bonds = create_bonds(
+        &packing.positions,
+        &packing.radii,
+        &packing.boundary,
+        &bond_params,
+    )
+    .map_err(|e| resolved.explain(e))?;
+    let data = DomainData::from_packing(&packing, bonds, &bond_params);
     let report = inspect_data(&data)?;
     write_domain(
         &args.output,

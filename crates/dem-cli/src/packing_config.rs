@@ -10,6 +10,7 @@
 //! chi = 0.25                # radii uniform on [r(1-chi), r(1+chi)]
 //! volume_fraction = 0.68
 //! coordination = 13.2       # mean bonds per element
+//! coordination_scope = "sample"  # the mean over: sample | interior
 //! seed = 1
 //! force_tolerance = 2e-4    # RMS net force that ends the compaction (k r_mean units)
 //! max_iterations = 100000
@@ -17,7 +18,7 @@
 
 use std::path::Path;
 
-use dem_geometry::{BondParams, Domain, GeometryError, PackingParams};
+use dem_geometry::{BondParams, CoordinationScope, Domain, GeometryError, PackingParams};
 use serde::Deserialize;
 use toml::Spanned;
 
@@ -49,6 +50,8 @@ pub struct PackingTable {
     pub volume_fraction: Option<Spanned<f64>>,
     /// Mean bonds per element.
     pub coordination: Option<Spanned<f64>>,
+    /// Over which elements: `sample` or `interior`.
+    pub coordination_scope: Option<Spanned<String>>,
     /// Packing seed.
     pub seed: Option<Spanned<i64>>,
     /// RMS net force ending the compaction.
@@ -84,6 +87,8 @@ pub struct PackingFlags {
     pub volume_fraction: Option<f64>,
     /// Mean bonds per element.
     pub coordination: Option<f64>,
+    /// Over which elements: `sample` or `interior`.
+    pub coordination_scope: Option<String>,
     /// Packing seed.
     pub seed: Option<i64>,
     /// RMS net force ending the compaction.
@@ -111,6 +116,8 @@ pub struct ResolvedPacking {
     pub volume_fraction: Sourced<f64>,
     /// Mean bonds per element.
     pub coordination: Sourced<f64>,
+    /// Over which elements: `sample` or `interior`.
+    pub coordination_scope: Sourced<String>,
     /// Packing seed.
     pub seed: Sourced<i64>,
     /// RMS net force ending the compaction.
@@ -242,6 +249,13 @@ impl ResolvedPacking {
                 ),
                 bd.coordination,
             ),
+            coordination_scope: pick(
+                &flags.coordination_scope,
+                "--coordination-scope",
+                &table.coordination_scope,
+                file,
+            )
+            .unwrap_or_else(|| Sourced::default_value(bd.scope.name().to_string())),
             seed: ori(
                 pick(&flags.seed, "--seed", &table.seed, file),
                 d.seed as i64,
@@ -372,8 +386,18 @@ impl ResolvedPacking {
         params.seed = self.seed.value as u64;
         params.force_tolerance = self.force_tolerance.value;
         params.max_iterations = self.max_iterations.value as usize;
+        let scope =
+            CoordinationScope::from_name(&self.coordination_scope.value).ok_or_else(|| {
+                bad(
+                    "coordination_scope",
+                    &self.coordination_scope.origin,
+                    &format!("\"{}\"", self.coordination_scope.value),
+                    &format!("one of {:?}", CoordinationScope::NAMES),
+                )
+            })?;
         let bonds = BondParams {
             coordination: self.coordination.value,
+            scope,
         };
         params.validate().map_err(|e| self.explain(e))?;
         bonds.validate().map_err(|e| self.explain(e))?;
@@ -398,6 +422,7 @@ impl ResolvedPacking {
                     "chi" => Some(self.chi.origin.clone()),
                     "volume_fraction" => Some(self.volume_fraction.origin.clone()),
                     "coordination" => Some(self.coordination.origin.clone()),
+                    "coordination_scope" => Some(self.coordination_scope.origin.clone()),
                     "force_tolerance" => Some(self.force_tolerance.origin.clone()),
                     "max_iterations" => Some(self.max_iterations.origin.clone()),
                     _ => None,

@@ -28,11 +28,11 @@ fn bench_bonds_and_checks(c: &mut Criterion) {
     let params = sphere(20_000);
     let p = pack(&params).unwrap();
     let bp = BondParams::default();
-    let bonds = create_bonds(&p.positions, &p.radii, &bp).unwrap();
+    let bonds = create_bonds(&p.positions, &p.radii, &p.boundary, &bp).unwrap();
     let mut g = c.benchmark_group("domain_20000");
     g.sample_size(20);
     g.bench_function("create_bonds", |b| {
-        b.iter(|| create_bonds(&p.positions, &p.radii, &bp).unwrap())
+        b.iter(|| create_bonds(&p.positions, &p.radii, &p.boundary, &bp).unwrap())
     });
     g.bench_function("inspect", |b| {
         b.iter(|| {
@@ -42,7 +42,7 @@ fn bench_bonds_and_checks(c: &mut Criterion) {
                 &p.radii,
                 &p.boundary,
                 &bonds,
-                &targets_of(&p, 13.2),
+                &targets_of(&p, &dem_geometry::BondParams::default()),
             )
             .unwrap()
         })

@@ -54,15 +54,15 @@ fn main() {
             let t = Instant::now();
             let p = pack(&params).expect("valid parameters");
             let secs = t.elapsed().as_secs_f64();
-            let bonds =
-                create_bonds(&p.positions, &p.radii, &BondParams::default()).expect("bonds");
+            let bonds = create_bonds(&p.positions, &p.radii, &p.boundary, &BondParams::default())
+                .expect("bonds");
             let r = inspect(
                 &params.domain,
                 &p.positions,
                 &p.radii,
                 &p.boundary,
                 &bonds,
-                &targets_of(&p, 13.2),
+                &targets_of(&p, &dem_geometry::BondParams::default()),
             )
             .expect("report");
             let mut per: Vec<f64> = r.overlaps.per_element.clone();

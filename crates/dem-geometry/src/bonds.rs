@@ -1,9 +1,10 @@
 //! Cohesive bonds created once from the packing (model.md section 1).
 //!
 //! A pair is bonded when its gap `|p_j - p_i| - (r_i + r_j)` is below a cut-off; the
-//! cut-off is chosen so that the mean coordination `2 N_b / N` hits its target. The
-//! rest length of a bond is its centre distance at creation, so an overlap left by
-//! the packing stores no stress.
+//! cut-off is chosen so that the mean coordination hits its target, either over the
+//! whole sample (`2 N_b / N`) or over its interior elements only
+//! ([`CoordinationScope`]). The rest length of a bond is its centre distance at
+//! creation, so an overlap left by the packing stores no stress.
 
 use nalgebra::Vector3;
 use rayon::prelude::*;
@@ -11,16 +12,71 @@ use rayon::prelude::*;
 use crate::GeometryError;
 use crate::grid::{CHUNK, CellGrid};
 
+/// Which elements the coordination target is the mean over.
+///
+/// Elements near the domain surface miss the neighbours beyond it and have fewer
+/// bonds; with one cut-off for all, a target met over the whole sample leaves the
+/// interior above it, the more so the smaller the sample (docs/calibration.md
+/// measures 14.3 inside a 10 000-element box bonded at 13.2 overall). Met over the
+/// interior, the bulk has the target coordination at every size and the surface
+/// elements simply have fewer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum CoordinationScope {
+    /// The mean over every element (the paper's wording).
+    #[default]
+    Sample,
+    /// The mean over the interior elements (not flagged boundary: deeper than one
+    /// mean diameter).
+    Interior,
+}
+
+impl CoordinationScope {
+    /// Names as used in configuration files.
+    pub const NAMES: [&'static str; 2] = ["sample", "interior"];
+
+    /// The name of this scope.
+    pub fn name(self) -> &'static str {
+        match self {
+            CoordinationScope::Sample => "sample",
+            CoordinationScope::Interior => "interior",
+        }
+    }
+
+    /// The scope of a name, if it is one.
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "sample" => Some(CoordinationScope::Sample),
+            "interior" => Some(CoordinationScope::Interior),
+            _ => None,
+        }
+    }
+}
+
 /// How bonds are made.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BondParams {
     /// Target mean number of bonds per element (the paper: 13.2).
     pub coordination: f64,
+    /// Over which elements the target is the mean.
+    pub scope: CoordinationScope,
 }
 
 impl Default for BondParams {
     fn default() -> Self {
-        BondParams { coordination: 13.2 }
+        BondParams {
+            coordination: 13.2,
+            scope: CoordinationScope::Sample,
+        }
+    }
+}
+
+impl BondParams {
+    /// The target `coordination` met over the whole sample.
+    pub fn sample(coordination: f64) -> Self {
+        BondParams {
+            coordination,
+            scope: CoordinationScope::Sample,
+        }
     }
 }
 
@@ -110,53 +166,94 @@ impl BondParams {
     }
 }
 
-/// Creates the bonds so that the mean coordination is `params.coordination`
-/// to within `1/N` (the number of bonds is `round(N * target / 2)`).
+/// Creates the bonds so that the mean coordination over `params.scope` is
+/// `params.coordination` to within `1/N` of that scope: the bonds are the smallest
+/// gaps, as many as make `round(N_scope * target)` bond ends in the scope
+/// (`round(N * target / 2)` bonds over the whole sample). `boundary` flags the
+/// elements outside the interior.
 ///
 /// The cut-off is placed halfway between the last bonded and the first unbonded gap,
 /// so a small perturbation of the packing does not change the bond set.
 pub fn create_bonds(
     positions: &[Vector3<f64>],
     radii: &[f64],
+    boundary: &[bool],
     params: &BondParams,
 ) -> Result<Bonds, GeometryError> {
     let n = positions.len();
-    if radii.len() != n {
+    if radii.len() != n || boundary.len() != n {
         return Err(GeometryError::Inconsistent(format!(
-            "{n} positions but {} radii",
-            radii.len()
+            "{n} positions, {} radii, {} boundary flags",
+            radii.len(),
+            boundary.len()
         )));
     }
     params.validate()?;
     let z = params.coordination;
     crate::validate_elements(positions, radii)?;
-    let wanted = (n as f64 * z / 2.0).round() as usize;
-    if n < 2 || wanted == 0 {
+    // Bond ends wanted in the scope, and how many a pair gives.
+    let interior = params.scope == CoordinationScope::Interior;
+    let ends_of = |&[i, j]: &[u32; 2]| {
+        if interior {
+            (!boundary[i as usize]) as usize + (!boundary[j as usize]) as usize
+        } else {
+            2
+        }
+    };
+    let members = if interior {
+        boundary.iter().filter(|&&b| !b).count()
+    } else {
+        n
+    };
+    if params.scope == CoordinationScope::Interior && members == 0 && n >= 2 {
+        return Err(GeometryError::invalid(
+            "coordination_scope",
+            "interior",
+            "a sample with interior elements (every element is within one mean diameter of the surface): use coordination_scope = \"sample\"",
+        ));
+    }
+    // Over the sample, `round(N z / 2)` bonds (two ends each); over the interior,
+    // `round(N_interior z)` ends inside.
+    let wanted_ends = if interior {
+        (members as f64 * z).round() as usize
+    } else {
+        2 * (n as f64 * z / 2.0).round() as usize
+    };
+    if n < 2 || wanted_ends == 0 {
         return Ok(Bonds::default());
     }
     let r_mean = radii.iter().sum::<f64>() / n as f64;
     // Collect candidates with a generous gap; widen until there are enough.
     let mut reach = 0.5 * r_mean;
+    let ends = |c: &[(f64, [u32; 2])]| c.iter().map(|p| ends_of(&p.1)).sum::<usize>();
     let mut cand = loop {
         let c = candidate_pairs(positions, radii, reach);
-        if c.len() > wanted || reach > 8.0 * r_mean {
+        if ends(&c) > wanted_ends || reach > 8.0 * r_mean {
             break c;
         }
         reach *= 2.0;
     };
-    if cand.len() < wanted {
+    if ends(&cand) < wanted_ends {
         return Err(GeometryError::invalid(
             "coordination",
             z,
             format!(
-                "at most {:.2} for this packing (pairs closer than {} mean radii)",
-                2.0 * cand.len() as f64 / n as f64,
+                "at most {:.2} for this packing over its {} (pairs closer than {} mean radii)",
+                ends(&cand) as f64 / members as f64,
+                params.scope.name(),
                 reach / r_mean
             ),
         ));
     }
     // Total order on (gap, i, j): ties are broken by the indices, deterministically.
     cand.par_sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    // The fewest smallest gaps that give the wanted ends.
+    let mut wanted = 0;
+    let mut got = 0;
+    while got < wanted_ends {
+        got += ends_of(&cand[wanted].1);
+        wanted += 1;
+    }
     let cutoff_gap = cutoff_between(&cand, wanted);
     let mut bonded: Vec<(f64, [u32; 2])> = cand.into_iter().take(wanted).collect();
     bonded.par_sort_unstable_by(|a, b| a.1.cmp(&b.1));

@@ -117,6 +117,8 @@ pub struct Targets {
     pub volume_fraction: f64,
     /// Mean coordination asked for.
     pub coordination: f64,
+    /// Over which elements it is the mean.
+    pub coordination_scope: crate::CoordinationScope,
 }
 
 /// Local volume fraction in one radial shell `[inner, outer]` of a spherical domain.
@@ -312,6 +314,22 @@ pub fn inspect(
         .iter()
         .for_each(|&c| coordination_histogram[c as usize] += 1);
     let coordination_mean = 2.0 * bonds.len() as f64 / n as f64;
+    // The mean the target is set over (the interior's when asked so).
+    let scoped_mean = match targets.coordination_scope {
+        crate::CoordinationScope::Sample => coordination_mean,
+        crate::CoordinationScope::Interior => {
+            let (sum, count) = coord
+                .iter()
+                .zip(boundary)
+                .filter(|(_, b)| !**b)
+                .fold((0u64, 0u64), |(s, k), (&c, _)| (s + c as u64, k + 1));
+            if count == 0 {
+                0.0
+            } else {
+                sum as f64 / count as f64
+            }
+        }
+    };
     let below_three = coord.iter().filter(|&&c| c < 3).count();
     let isolated = coordination_histogram[0] as usize;
 
@@ -384,9 +402,14 @@ pub fn inspect(
     checks.extend([
         check(
             "coordination_target",
-            coordination_mean - targets.coordination,
+            scoped_mean - targets.coordination,
             Limit::Between(-COORDINATION_TOLERANCE, COORDINATION_TOLERANCE),
-            "mean coordination minus its target",
+            match targets.coordination_scope {
+                crate::CoordinationScope::Sample => "mean coordination minus its target",
+                crate::CoordinationScope::Interior => {
+                    "mean coordination of the interior elements minus its target"
+                }
+            },
         ),
         check(
             "coordination_floor",
@@ -473,12 +496,13 @@ pub fn inspect(
 }
 
 /// Targets of a packing made by [`pack::pack`] with these bond settings.
-pub fn targets_of(p: &pack::Packing, coordination: f64) -> Targets {
+pub fn targets_of(p: &pack::Packing, bonds: &crate::BondParams) -> Targets {
     Targets {
         r_mean: p.r_mean,
         chi: p.params.chi,
         volume_fraction: p.params.volume_fraction,
-        coordination,
+        coordination: bonds.coordination,
+        coordination_scope: bonds.scope,
     }
 }
 

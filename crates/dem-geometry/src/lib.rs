@@ -23,7 +23,7 @@
 //! let mut params = PackingParams::new(Domain::Sphere { diameter: 0.01 }, 500);
 //! params.force_tolerance = 1e-3;
 //! let p = pack(&params)?;
-//! let bonds = create_bonds(&p.positions, &p.radii, &BondParams::default())?;
+//! let bonds = create_bonds(&p.positions, &p.radii, &p.boundary, &BondParams::default())?;
 //! let coordination = 2.0 * bonds.len() as f64 / p.positions.len() as f64;
 //! assert!((coordination - 13.2).abs() < 0.05, "{coordination}");
 //! // Every centre inside the domain; a bond's rest length is its centre distance.
@@ -47,7 +47,7 @@ pub mod radii;
 pub mod stats;
 pub mod surface;
 
-pub use bonds::{BondParams, Bonds, create_bonds};
+pub use bonds::{BondParams, Bonds, CoordinationScope, create_bonds};
 pub use checks::{Check, Limit, QualityReport, inspect};
 pub use domain::Domain;
 pub use pack::{Packing, PackingParams, PackingStats, pack, pack_observed};

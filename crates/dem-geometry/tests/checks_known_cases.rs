@@ -29,6 +29,7 @@ fn targets(r: f64, vf: f64, z: f64) -> Targets {
         chi: 0.0,
         volume_fraction: vf,
         coordination: z,
+        coordination_scope: Default::default(),
     }
 }
 
@@ -42,7 +43,7 @@ fn simple_cubic_lattice_fabric_is_isotropic_and_coordination_six() {
     // faces: N_b = 3 k^2 (k - 1). Ask for exactly that many.
     let nb = 3 * k * k * (k - 1);
     let z = 2.0 * nb as f64 / x.len() as f64;
-    let bonds = create_bonds(&x, &radii, &BondParams { coordination: z }).unwrap();
+    let bonds = create_bonds(&x, &radii, &vec![false; x.len()], &BondParams::sample(z)).unwrap();
     assert_eq!(bonds.len(), nb);
     // Exactly the nearest neighbours: every rest length is the spacing.
     assert!(bonds.rest_length.iter().all(|&l| (l - a).abs() < 1e-12));
@@ -102,7 +103,7 @@ fn inhomogeneous_domain_fails_subvolume_spread() {
         .map(|p| if p.x < 0.0 { 0.36 } else { 0.5 })
         .collect();
     let r_mean = radii.iter().sum::<f64>() / radii.len() as f64;
-    let bonds = create_bonds(&x, &radii, &BondParams { coordination: 5.0 }).unwrap();
+    let bonds = create_bonds(&x, &radii, &vec![false; x.len()], &BondParams::sample(5.0)).unwrap();
     let boundary = boundary_flags(&domain, &x, r_mean);
     let report = inspect(
         &domain,
@@ -185,7 +186,7 @@ fn radial_profile_is_exact_for_a_central_sphere() {
 fn radius_check_detects_the_wrong_distribution() {
     let (domain, x) = cubic_lattice(10, 1.0);
     let radii = vec![0.5; x.len()];
-    let bonds = create_bonds(&x, &radii, &BondParams { coordination: 5.0 }).unwrap();
+    let bonds = create_bonds(&x, &radii, &vec![false; x.len()], &BondParams::sample(5.0)).unwrap();
     let boundary = boundary_flags(&domain, &x, 0.5);
     let mut t = targets(0.5, 0.52, 5.0);
     t.chi = 0.25;

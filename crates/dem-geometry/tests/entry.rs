@@ -39,8 +39,14 @@ fn a_monodisperse_packing_passes_its_radius_check_with_a_finite_value() {
     p.chi = 0.0;
     p.force_tolerance = 1e-3;
     let packing = pack(&p).unwrap();
-    let bonds = create_bonds(&packing.positions, &packing.radii, &BondParams::default()).unwrap();
-    let targets = dem_geometry::checks::targets_of(&packing, 13.2);
+    let bonds = create_bonds(
+        &packing.positions,
+        &packing.radii,
+        &packing.boundary,
+        &BondParams::default(),
+    )
+    .unwrap();
+    let targets = dem_geometry::checks::targets_of(&packing, &dem_geometry::BondParams::default());
     let r = inspect(
         &p.domain,
         &packing.positions,
@@ -92,6 +98,7 @@ fn elements_and_bonds_from_outside_are_checked() {
         chi: 0.25,
         volume_fraction: 0.68,
         coordination: 13.2,
+        coordination_scope: Default::default(),
     };
     let no_bonds = Bonds::default();
     let domain = Domain::Sphere { diameter: 0.01 };

@@ -1,5 +1,6 @@
 //! Invariants of the packer and of bond creation, over random parameters.
 
+use dem_geometry::CoordinationScope;
 use dem_geometry::checks::targets_of;
 use dem_geometry::{BondParams, Domain, GeometryError, PackingParams, create_bonds, inspect, pack};
 use proptest::prelude::*;
@@ -60,10 +61,28 @@ proptest! {
         for (x, &b) in p.positions.iter().zip(&p.boundary) {
             prop_assert_eq!(b, params.domain.depth(x) < 2.0 * p.r_mean);
         }
-        let bonds = create_bonds(&p.positions, &p.radii, &BondParams { coordination: z }).unwrap();
+        let bonds = create_bonds(&p.positions, &p.radii, &p.boundary, &BondParams::sample(z)).unwrap();
         bonds.validate(n).unwrap();
         let mean = 2.0 * bonds.len() as f64 / n as f64;
         prop_assert!((mean - z).abs() <= 1.0 / n as f64 + 1e-12, "coordination {} for target {}", mean, z);
+        // Over the interior: its mean is the target to within one bond end per
+        // interior element, and the surface elements have fewer (so more bonds
+        // are made overall only if the interior needs them: never fewer ends inside).
+        let interior = p.boundary.iter().filter(|&&b| !b).count();
+        if interior > 0 {
+            let scoped = BondParams { coordination: z, scope: CoordinationScope::Interior };
+            let ib = create_bonds(&p.positions, &p.radii, &p.boundary, &scoped).unwrap();
+            ib.validate(n).unwrap();
+            let c = ib.coordination(n);
+            let inside: u64 = (0..n).filter(|&i| !p.boundary[i]).map(|i| c[i] as u64).sum();
+            let inner_mean = inside as f64 / interior as f64;
+            prop_assert!((inner_mean - z).abs() <= 2.0 / interior as f64 + 1e-12, "interior coordination {} for target {}", inner_mean, z);
+            // The same cut-off rule: bonded pairs are the smallest gaps.
+            for (k, &[i, j]) in ib.pairs.iter().enumerate() {
+                let gap = ib.rest_length[k] - p.radii[i as usize] - p.radii[j as usize];
+                prop_assert!(gap <= ib.cutoff_gap);
+            }
+        }
         for (k, &[i, j]) in bonds.pairs.iter().enumerate() {
             let d = (p.positions[j as usize] - p.positions[i as usize]).norm();
             prop_assert_eq!(bonds.rest_length[k], d);
@@ -96,14 +115,15 @@ fn packing_independent_of_thread_count() {
             .unwrap();
         pool.install(|| {
             let p = pack(&params).unwrap();
-            let b = create_bonds(&p.positions, &p.radii, &BondParams::default()).unwrap();
+            let b =
+                create_bonds(&p.positions, &p.radii, &p.boundary, &BondParams::default()).unwrap();
             let r = inspect(
                 &params.domain,
                 &p.positions,
                 &p.radii,
                 &p.boundary,
                 &b,
-                &targets_of(&p, 13.2),
+                &targets_of(&p, &dem_geometry::BondParams::default()),
             )
             .unwrap();
             (p.positions, p.radii, b, r.checks)
@@ -129,7 +149,7 @@ fn bond_set_is_a_gap_threshold() {
     );
     params.force_tolerance = 1e-3;
     let p = pack(&params).unwrap();
-    let b = create_bonds(&p.positions, &p.radii, &BondParams::default()).unwrap();
+    let b = create_bonds(&p.positions, &p.radii, &p.boundary, &BondParams::default()).unwrap();
     let bonded: std::collections::HashSet<[u32; 2]> = b.pairs.iter().cloned().collect();
     let n = p.positions.len();
     for i in 0..n {
@@ -183,7 +203,7 @@ fn invalid_parameters_name_their_key() {
         height: f64::INFINITY,
     };
     assert_eq!(key_of(&p), "height");
-    let err = create_bonds(&[], &[], &BondParams { coordination: -1.0 }).unwrap_err();
+    let err = create_bonds(&[], &[], &[], &BondParams::sample(-1.0)).unwrap_err();
     assert!(matches!(
         err,
         GeometryError::Invalid {

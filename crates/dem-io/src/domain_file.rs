@@ -3,6 +3,7 @@
 
 use std::path::Path;
 
+use dem_geometry::CoordinationScope;
 use dem_geometry::checks::{QualityReport, Targets};
 use dem_geometry::{Bonds, Domain, Packing};
 use nalgebra::Vector3;
@@ -35,14 +36,14 @@ pub struct DomainData {
 
 impl DomainData {
     /// The record of a packing and its bonds.
-    pub fn from_packing(p: &Packing, bonds: Bonds, coordination: f64) -> Self {
+    pub fn from_packing(p: &Packing, bonds: Bonds, params: &dem_geometry::BondParams) -> Self {
         DomainData {
             domain: p.params.domain,
             positions: p.positions.clone(),
             radii: p.radii.clone(),
             boundary: p.boundary.clone(),
             bonds,
-            targets: dem_geometry::checks::targets_of(p, coordination),
+            targets: dem_geometry::checks::targets_of(p, params),
             seed: Some(p.params.seed),
         }
     }
@@ -143,6 +144,11 @@ pub fn write_domain(
     );
     w.attr("bonds", "cutoff_gap", d.bonds.cutoff_gap);
     w.attr("bonds", "target_coordination", d.targets.coordination);
+    w.attr(
+        "bonds",
+        "coordination_scope",
+        d.targets.coordination_scope.name(),
+    );
 
     w.attr("packing", "r_mean", d.targets.r_mean)
         .attr("packing", "chi", d.targets.chi)
@@ -406,6 +412,19 @@ pub fn read_domain(path: &Path) -> Result<DomainData, H5Error> {
         chi: attr_f64(&pa, "packing", "chi", path)?,
         volume_fraction: attr_f64(&pa, "packing", "target_volume_fraction", path)?,
         coordination: attr_f64(&ba, "bonds", "target_coordination", path)?,
+        // Files written before the scope existed met the target over the sample.
+        coordination_scope: match ba.get("coordination_scope") {
+            None => CoordinationScope::Sample,
+            Some(v) => v
+                .as_str()
+                .and_then(CoordinationScope::from_name)
+                .ok_or_else(|| {
+                    invalid(format!(
+                        "/bonds@coordination_scope = {v:?}: expected one of {:?}",
+                        CoordinationScope::NAMES
+                    ))
+                })?,
+        },
     };
     for (name, v) in [
         ("/packing@r_mean", targets.r_mean),

@@ -49,6 +49,8 @@ mod runner;
 mod sample;
 mod simulation;
 mod stage;
+pub mod statics;
+pub mod uniaxial;
 
 pub use beams::{BeamField, bond_stiffnesses};
 pub use energy::Energies;

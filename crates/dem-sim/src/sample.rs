@@ -213,7 +213,7 @@ impl Sample {
         go_on: impl Fn() -> bool,
     ) -> Result<Sample, SampleError> {
         let p = pack_observed(packing, |_| {}, go_on)?;
-        let b = create_bonds(&p.positions, &p.radii, bonds)?;
+        let b = create_bonds(&p.positions, &p.radii, &p.boundary, bonds)?;
         Sample::new(p.positions, p.radii, p.boundary, b.pairs, b.rest_length)
             .map(|s| s.with_seed(packing.seed))
     }
