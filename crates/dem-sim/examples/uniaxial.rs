@@ -37,7 +37,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let sample = Sample::pack(&packing, &bonds)?;
     let t_pack = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
-    let mut test = Uniaxial::new(&sample, &UniaxialTest::of_domain(&domain, 2)?)?;
+    let test = Uniaxial::new(&sample, &UniaxialTest::of_domain(&domain, 2)?)?;
     let t_setup = t1.elapsed().as_secs_f64();
     let t2 = Instant::now();
     let r = test.run(&sample, &material)?;

@@ -12,7 +12,8 @@
 //! over many thousands of steps. The symbolic factorisation depends only on which
 //! elements are bonded and which degrees of freedom are prescribed, so it is done once
 //! in [`Statics::new`]; [`Statics::solve`] then takes new beam sections (a sweep of
-//! `r_tilde`, say), new prescribed values and new forces, and refactorises values only.
+//! `r_tilde`, say), new prescribed values and new forces, and refactorises values only
+//! (several such solves may run in parallel).
 //!
 //! What the prescribed degrees of freedom must do: every connected part of the beam
 //! network moves rigidly in six ways at no cost, and `K_ff` is singular unless the
@@ -154,7 +155,6 @@ pub struct Statics {
     /// Parallel to `neighbours`: free degrees of freedom of the neighbours before it.
     neighbour_offset: Vec<u32>,
     symbolic: SymbolicCholesky<u32>,
-    factor: Vec<f64>,
 }
 
 const NONE: u32 = u32::MAX;
@@ -313,7 +313,6 @@ impl Statics {
             CholeskySymbolicParams::default(),
         )
         .map_err(|e| StaticError::Factorisation(format!("{e:?}")))?;
-        let factor = vec![0.0; symbolic.len_val()];
         Ok(Statics {
             n,
             pairs: pairs.to_vec(),
@@ -327,7 +326,6 @@ impl Statics {
             neighbours,
             neighbour_offset,
             symbolic,
-            factor,
         })
     }
 
@@ -346,9 +344,9 @@ impl Statics {
         self.col_ptr.len() - 1
     }
 
-    /// Entries of the factor `L`: what the factorisation stores and costs.
+    /// Entries of the factor `L`: what each solve stores (8 bytes each) and costs.
     pub fn factor_entries(&self) -> usize {
-        self.factor.len()
+        self.symbolic.len_val()
     }
 
     /// The prescribed degrees of freedom, in order.
@@ -386,8 +384,11 @@ impl Statics {
     /// order of `pairs`), the prescribed degrees of freedom at `values` (m or rad,
     /// in the order of `prescribed`) and the forces and torques `forces` (N, N m:
     /// `DOFS` per element, those on prescribed degrees of freedom ignored).
+    ///
+    /// Takes `&self`: solves of one problem with other values can run on several
+    /// threads at once, each with its own factor.
     pub fn solve(
-        &mut self,
+        &self,
         stiffness: &[BeamStiffness],
         values: &[f64],
         forces: &[f64],
@@ -500,10 +501,11 @@ impl Statics {
                 .factorize_numeric_llt_scratch::<f64>(par, Default::default())
                 .or(self.symbolic.solve_in_place_scratch::<f64>(1, par)),
         );
+        let mut factor = vec![0.0; self.symbolic.len_val()];
         let llt = self
             .symbolic
             .factorize_numeric_llt(
-                &mut self.factor,
+                &mut factor,
                 a,
                 Side::Lower,
                 LltRegularization::default(),

@@ -355,7 +355,7 @@ impl Uniaxial {
 
     /// Runs the test with the sample's beams of `material`.
     pub fn run(
-        &mut self,
+        &self,
         sample: &Sample,
         material: &Material,
     ) -> Result<UniaxialResult, UniaxialError> {
@@ -367,28 +367,24 @@ impl Uniaxial {
                 "the sample is not the one the test was set up on".into(),
             ));
         }
-        let r = sample.radii();
-        let stiffness: Vec<BeamStiffness> = sample
-            .pairs()
-            .iter()
-            .zip(sample.rest_length())
-            .map(|(&[i, j], &l)| {
-                BeamStiffness::of(&dem_bonds::BeamSection::new(
-                    l,
-                    r[i as usize],
-                    r[j as usize],
-                    material.r_tilde,
-                    material.young,
-                    material.poisson,
-                ))
-            })
-            .collect();
-        self.run_with(&stiffness)
+        self.run_with(&stiffnesses(sample, material))
+    }
+
+    /// [`run`](Self::run) for each material, in parallel over the thread pool (each
+    /// solve on one thread, so the answers are those of `run`, bit for bit). The
+    /// sweep of `r_tilde` a calibration makes.
+    pub fn sweep(
+        &self,
+        sample: &Sample,
+        materials: &[Material],
+    ) -> Result<Vec<UniaxialResult>, UniaxialError> {
+        use rayon::prelude::*;
+        materials.par_iter().map(|m| self.run(sample, m)).collect()
     }
 
     /// Runs the test with these beam stiffnesses (one per bond).
     pub fn run_with(
-        &mut self,
+        &self,
         stiffness: &[BeamStiffness],
     ) -> Result<UniaxialResult, UniaxialError> {
         let n = self.positions.len();
@@ -482,4 +478,24 @@ impl Uniaxial {
             fit_residual: (miss / size.max(f64::MIN_POSITIVE)).sqrt(),
         })
     }
+}
+
+/// The beams of `sample` in `material`, as stiffnesses.
+fn stiffnesses(sample: &Sample, material: &Material) -> Vec<BeamStiffness> {
+    let r = sample.radii();
+    sample
+        .pairs()
+        .iter()
+        .zip(sample.rest_length())
+        .map(|(&[i, j], &l)| {
+            BeamStiffness::of(&dem_bonds::BeamSection::new(
+                l,
+                r[i as usize],
+                r[j as usize],
+                material.r_tilde,
+                material.young,
+                material.poisson,
+            ))
+        })
+        .collect()
 }

@@ -29,7 +29,7 @@ fn a_clamped_chain_is_the_textbook_cantilever() {
     let (x, pairs) = chain(n, l);
     let section = BeamSection::new(l, 0.5e-3, 0.5e-3, 0.6, 129e9, 0.3);
     let k = vec![BeamStiffness::of(&section); pairs.len()];
-    let mut statics = Statics::new(&x, &pairs, &clamp(0)).unwrap();
+    let statics = Statics::new(&x, &pairs, &clamp(0)).unwrap();
     assert_eq!(statics.free_dofs(), DOFS * (n - 1));
     let length = (n - 1) as f64 * l;
     let (e, i) = (section.young, section.inertia());
@@ -115,7 +115,7 @@ fn the_nonlinear_beams_balance_the_loads_at_the_static_answer() {
     let x = sample.positions();
     let n = x.len();
     let supports = determinate(x);
-    let mut statics = Statics::new(x, sample.pairs(), &supports).unwrap();
+    let statics = Statics::new(x, sample.pairs(), &supports).unwrap();
     // Forces f_i = g (x_i - c): a uniform expansion load, zero net force and moment.
     let c = x.iter().sum::<Vector3<f64>>() / n as f64;
     let g = 1e-6 * m.young * 1e-5;
@@ -190,7 +190,7 @@ fn imposed_displacements_give_reactions_in_equilibrium() {
             }
         }
     }
-    let mut statics = Statics::new(x, sample.pairs(), &dofs).unwrap();
+    let statics = Statics::new(x, sample.pairs(), &dofs).unwrap();
     let s = statics
         .solve(bonds.stiffness(), &values, &vec![0.0; DOFS * x.len()])
         .unwrap();

@@ -94,7 +94,7 @@ fn the_moduli_scale_with_the_beams_and_are_isotropic() {
     let mut nu = Vec::new();
     for axis in 0..3 {
         let test = UniaxialTest::of_domain(&domain, axis).unwrap();
-        let mut t = Uniaxial::new(&sample, &test).unwrap();
+        let t = Uniaxial::new(&sample, &test).unwrap();
         let a = t.run(&sample, &m).unwrap();
         // Linear: E_M proportional to E_mu, nu_M independent of it (to round-off),
         // and the lateral supports react nothing.
@@ -119,7 +119,7 @@ fn the_moduli_scale_with_the_beams_and_are_isotropic() {
         // The force through the mid-plane is the end reaction (equilibrium).
         assert!(a.section_balance.abs() < 1e-9, "{:e}", a.section_balance);
         // The same imposed strain twice as large: the same moduli.
-        let mut t2 = Uniaxial::new(
+        let t2 = Uniaxial::new(
             &sample,
             &UniaxialTest {
                 strain: 2e-4,
@@ -189,5 +189,46 @@ fn tests_a_sample_cannot_make_are_refused() {
         },
     ] {
         assert!(Uniaxial::new(&sample, &bad).is_err(), "{bad:?} accepted");
+    }
+}
+
+#[test]
+fn a_sweep_of_r_tilde_is_the_single_runs_and_monotone() {
+    // Thicker beams: a stiffer network (E_M / E_mu grows) whose bending resists
+    // the lateral contraction more (nu_M falls); each point of the parallel sweep is
+    // the single run's, bit for bit (one thread per solve).
+    let domain = Domain::Box {
+        lengths: [0.01, 0.01, 0.02],
+    };
+    let mut p = PackingParams::new(domain, 1200);
+    p.force_tolerance = 1e-3;
+    let bonds = BondParams {
+        scope: dem_geometry::CoordinationScope::Interior,
+        ..BondParams::default()
+    };
+    let sample = Sample::pack(&p, &bonds).unwrap();
+    let t = Uniaxial::new(&sample, &UniaxialTest::of_domain(&domain, 2).unwrap()).unwrap();
+    let materials: Vec<Material> = [0.2, 0.4, 0.6, 0.8, 1.0]
+        .iter()
+        .map(|&r_tilde| Material {
+            r_tilde,
+            ..Material::SILICA
+        })
+        .collect();
+    let sweep = t.sweep(&sample, &materials).unwrap();
+    for (m, r) in materials.iter().zip(&sweep) {
+        assert_eq!(r, &t.run(&sample, m).unwrap());
+    }
+    for w in sweep.windows(2) {
+        assert!(
+            w[1].bulk.young > w[0].bulk.young && w[1].bulk.poisson < w[0].bulk.poisson,
+            "{:?}",
+            (
+                w[0].bulk.young,
+                w[0].bulk.poisson,
+                w[1].bulk.young,
+                w[1].bulk.poisson
+            )
+        );
     }
 }
