@@ -40,6 +40,7 @@
 #![warn(missing_docs)]
 
 mod beams;
+pub mod calibration;
 mod energy;
 mod field;
 pub mod fixtures;

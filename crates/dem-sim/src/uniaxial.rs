@@ -383,10 +383,7 @@ impl Uniaxial {
     }
 
     /// Runs the test with these beam stiffnesses (one per bond).
-    pub fn run_with(
-        &self,
-        stiffness: &[BeamStiffness],
-    ) -> Result<UniaxialResult, UniaxialError> {
+    pub fn run_with(&self, stiffness: &[BeamStiffness]) -> Result<UniaxialResult, UniaxialError> {
         let n = self.positions.len();
         let s = self
             .statics
