@@ -53,9 +53,38 @@ pub fn shape_correction_for(n: usize) -> (f64, String) {
     )
 }
 
+/// The shipped moduli calibration (`dem calibrate`, docs/calibration.md).
+pub const MODULI_FILE: &str = "data/calibration/default.toml";
+const MODULI_TOML: &str = include_str!("../../../data/calibration/default.toml");
+
+/// The shipped moduli calibration, read and checked.
+pub fn default_moduli_calibration() -> ModuliCalibration {
+    read_moduli_calibration(MODULI_TOML, MODULI_FILE)
+        .expect("data/calibration/default.toml is valid (tested)")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_shipped_moduli_calibration_is_the_fit_of_its_points_on_the_default_packing() {
+        let m = default_moduli_calibration();
+        let (p, b) = crate::calibrate_moduli::packing(m.packing.n, m.packing.seeds[0]);
+        assert_eq!(m.packing.coordination_scope, b.scope.name());
+        assert_eq!(m.packing.coordination, b.coordination);
+        assert_eq!(m.packing.volume_fraction, p.volume_fraction);
+        assert_eq!(m.packing.chi, p.chi);
+        assert!(m.proportionality_error < 1e-12);
+        assert_eq!(m.command, "dem calibrate -o data/calibration/default.toml");
+        // Table I's macroscopic silica resolves inside the calibrated range.
+        let (r_tilde, young) = m.calibration.resolve(72e9, 0.17).unwrap();
+        assert!(r_tilde > 0.2 && r_tilde < 1.0 && young > 72e9);
+        assert!(
+            m.calibration.resolve(72e9, 0.265).is_err(),
+            "densified silica's nu_M is out of reach"
+        );
+    }
 
     #[test]
     fn the_shipped_table_is_valid_and_interpolates_between_its_rows() {
@@ -75,4 +104,159 @@ mod tests {
         let (hi, _) = shape_correction_for(100_000_000);
         assert_eq!(hi, t[t.len() - 1][1]);
     }
+}
+
+/// The packing a moduli calibration was made on: a scene using it must match.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibratedPacking {
+    /// `box` (the uniaxial test's prism).
+    pub shape: String,
+    /// Box edges (m).
+    pub lengths: [f64; 3],
+    /// Elements per sample.
+    pub n: usize,
+    /// Radius polydispersity.
+    pub chi: f64,
+    /// Volume fraction.
+    pub volume_fraction: f64,
+    /// Mean coordination.
+    pub coordination: f64,
+    /// Over which elements.
+    pub coordination_scope: String,
+    /// Compaction tolerance.
+    pub force_tolerance: f64,
+    /// One sample per seed.
+    pub seeds: Vec<u64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FitRecord {
+    coefficients: Vec<f64>,
+    degree: usize,
+    range: [f64; 2],
+    rms_residual: f64,
+    max_residual: f64,
+    rms_by_degree: Vec<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ModuliRecord {
+    code_version: String,
+    command: String,
+    test: String,
+    reading: String,
+    young_micro: f64,
+    poisson_micro: f64,
+    packing: CalibratedPacking,
+    young_ratio: FitRecord,
+    poisson: FitRecord,
+    poisson_range: [f64; 2],
+    proportionality_error: f64,
+    points: Vec<[f64; 4]>,
+    seconds: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ModuliFile {
+    calibration: ModuliRecord,
+}
+
+/// A moduli calibration file (`dem calibrate`), read and checked.
+#[derive(Clone, Debug)]
+pub struct ModuliCalibration {
+    /// The relations, refitted from the file's points.
+    pub calibration: dem_sim::calibration::Calibration,
+    /// The packing it holds for.
+    pub packing: CalibratedPacking,
+    /// `nu_mu` of the sweep (the beams' own Poisson's ratio).
+    pub poisson_micro: f64,
+    /// `E_mu` of the sweep (Pa).
+    pub young_micro: f64,
+    /// The test and its reading.
+    pub test: String,
+    /// `bulk` or `nominal`.
+    pub reading: String,
+    /// Largest departure from `E_M` proportional to `E_mu`.
+    pub proportionality_error: f64,
+    /// What the calibration cost (s).
+    pub seconds: f64,
+    /// The command that made it.
+    pub command: String,
+    /// The code version that made it.
+    pub code_version: String,
+}
+
+/// Reads a calibration file's text (`origin` names it in errors). The relations are
+/// fitted again from the points and must give the file's coefficients: a file whose
+/// points or coefficients were edited, or cut short, is refused as corrupt.
+pub fn read_moduli_calibration(text: &str, origin: &str) -> Result<ModuliCalibration, String> {
+    let f: ModuliFile = toml::from_str(text).map_err(|e| {
+        format!(
+            "{origin}: not a calibration file of `dem calibrate`: {}",
+            e.message()
+        )
+    })?;
+    let r = f.calibration;
+    let corrupt = |why: String| format!("{origin}: corrupt calibration: {why}");
+    let points: Vec<dem_sim::calibration::CalibrationPoint> = r
+        .points
+        .iter()
+        .map(
+            |&[r_tilde, seed, young_ratio, poisson]| dem_sim::calibration::CalibrationPoint {
+                r_tilde,
+                seed: seed as u64,
+                young_ratio,
+                poisson,
+            },
+        )
+        .collect();
+    let c = dem_sim::calibration::Calibration::fit(points).map_err(corrupt)?;
+    for (name, stored, fitted) in [
+        ("young_ratio", &r.young_ratio, &c.young),
+        ("poisson", &r.poisson, &c.poisson),
+    ] {
+        let same = stored.coefficients.len() == fitted.polynomial.coefficients.len()
+            && stored.degree + 1 == stored.coefficients.len()
+            && stored
+                .coefficients
+                .iter()
+                .zip(&fitted.polynomial.coefficients)
+                .all(|(a, b)| (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1e-300));
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1e-300);
+        let same = same
+            && close(stored.range[0], fitted.range.0)
+            && close(stored.range[1], fitted.range.1)
+            && close(stored.rms_residual, fitted.rms_residual)
+            && close(stored.max_residual, fitted.max_residual)
+            && stored.rms_by_degree.len() == fitted.rms_by_degree.len();
+        if !same {
+            return Err(corrupt(format!(
+                "the `{name}` fit is not the fit of the points (refitted: coefficients {:?}, range {:?})",
+                fitted.polynomial.coefficients, fitted.range
+            )));
+        }
+    }
+    let (lo, hi) = c.poisson_range();
+    if (r.poisson_range[0] - lo).abs() > 1e-9 || (r.poisson_range[1] - hi).abs() > 1e-9 {
+        return Err(corrupt(format!(
+            "`poisson_range` = {:?} is not that of the fit ({lo}, {hi})",
+            r.poisson_range
+        )));
+    }
+    Ok(ModuliCalibration {
+        calibration: c,
+        packing: r.packing,
+        poisson_micro: r.poisson_micro,
+        young_micro: r.young_micro,
+        test: r.test,
+        reading: r.reading,
+        proportionality_error: r.proportionality_error,
+        seconds: r.seconds,
+        command: r.command,
+        code_version: r.code_version,
+    })
 }

@@ -43,6 +43,9 @@ pub enum Command {
     /// Draw the standard figures of a run file (pressure against volume change,
     /// every scalar series against time) as PNG and SVG.
     Plot(PlotCmd),
+    /// The micro-macro relations of Eq. 7 (r_tilde = f(nu_M), E_mu = g(r_tilde) E_M)
+    /// from a sweep of uniaxial tests, written as a calibration file.
+    Calibrate(CalibrateCmd),
     /// The shape correction c of Eq. 17 from a run under hydrostatic pressure with
     /// the virial stage (volume "boundary_corrected"): specimen / imposed pressure.
     CalibrateShape(CalibrateShapeCmd),
@@ -62,6 +65,23 @@ pub struct ExportCmd {
     /// Element density (kg/m^3); silica at volume fraction 0.68: 2200 / 0.68.
     #[arg(long, default_value_t = 3235.294, allow_negative_numbers = true)]
     pub density: f64,
+}
+
+#[derive(Debug, Args)]
+/// `dem calibrate`.
+pub struct CalibrateCmd {
+    /// Output calibration file.
+    #[arg(short, long, value_name = "FILE", default_value = "calibration.toml")]
+    pub output: PathBuf,
+    /// Elements per sample (a 10 x 10 x 20 mm box).
+    #[arg(long, default_value_t = 10_000)]
+    pub n: usize,
+    /// Packing seeds, one sample each.
+    #[arg(long, value_delimiter = ',', default_value = "1,2,3")]
+    pub seeds: Vec<u64>,
+    /// The r_tilde of the sweep (default 0.2 to 1.0 by 0.1).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    pub r_tilde: Option<Vec<f64>>,
 }
 
 #[derive(Debug, Args)]
@@ -338,6 +358,31 @@ pub fn run(cli: Cli) -> Result<i32, CliError> {
                     "{n} atoms, {nb} bonds -> {} (LAMMPS data, atom_style bpm/sphere)",
                     c.output.display()
                 );
+            }
+            Ok(0)
+        }
+        Command::Calibrate(c) => {
+            let args = crate::calibrate_moduli::CalibrateArgs {
+                output: c.output,
+                n: c.n,
+                seeds: c.seeds,
+                r_tilde: c
+                    .r_tilde
+                    .unwrap_or_else(crate::calibrate_moduli::default_r_tilde),
+                // As typed, with the binary named `dem` wherever it was run from.
+                command: std::iter::once("dem".to_string())
+                    .chain(
+                        std::env::args()
+                            .skip(1)
+                            .map(|a| if a.contains(' ') { format!("'{a}'") } else { a }),
+                    )
+                    .collect::<Vec<_>>()
+                    .join(" "),
+            };
+            let o = crate::calibrate_moduli::calibrate(&args)?;
+            if !cli.quiet {
+                let _ =
+                    out.write_all(crate::calibrate_moduli::summary(&o, &args.output).as_bytes());
             }
             Ok(0)
         }

@@ -33,6 +33,7 @@
 
 pub mod build;
 pub mod calibrate;
+pub mod calibrate_moduli;
 pub mod calibration;
 pub mod check;
 pub mod cli;

@@ -307,3 +307,88 @@ fn export_writes_the_sample_as_a_lammps_data_file_bit_for_bit() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("not an HDF5 file"), "{}", stderr(&o));
 }
+
+#[test]
+fn calibrate_writes_the_relations_and_refuses_a_sweep_it_cannot_fit() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cal.toml");
+    let o = run(dem()
+        .args([
+            "calibrate",
+            "--n",
+            "1500",
+            "--seeds",
+            "4",
+            "--r-tilde",
+            "0.3,0.5,0.7,0.9",
+            "-o",
+        ])
+        .arg(&out));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&out).unwrap();
+    let v: toml::Value = toml::from_str(&text).unwrap();
+    let c = &v["calibration"];
+    assert_eq!(c["points"].as_array().unwrap().len(), 4);
+    assert_eq!(
+        c["packing"]["coordination_scope"].as_str(),
+        Some("interior")
+    );
+    // The test is linear: E_M doubles with E_mu to round-off.
+    assert!(c["proportionality_error"].as_float().unwrap() < 1e-12);
+    // Thicker beams, stiffer network, smaller nu_M: the fits follow the points.
+    let pts: Vec<Vec<f64>> = c["points"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| {
+            p.as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_float().unwrap())
+                .collect()
+        })
+        .collect();
+    assert!(
+        pts.windows(2)
+            .all(|w| w[1][2] > w[0][2] && w[1][3] < w[0][3]),
+        "{pts:?}"
+    );
+    assert!(text.contains("# Made by: "), "{text}");
+    // Read back: the relations refit from the points are the file's.
+    let m = dem_cli::calibration::read_moduli_calibration(&text, "cal.toml").unwrap();
+    assert_eq!(m.calibration.points.len(), 4);
+    let (lo, hi) = m.calibration.poisson_range();
+    let (r_tilde, young) = m.calibration.resolve(72e9, 0.5 * (lo + hi)).unwrap();
+    assert!(
+        r_tilde > 0.3 && r_tilde < 0.9 && young > 72e9,
+        "{r_tilde} {young:e}"
+    );
+    // An edited point no longer gives the stored fit: refused as corrupt.
+    let edited = text.replacen("[[0.3, 4.0, ", "[[0.3, 4.0, 1", 1);
+    assert_ne!(edited, text);
+    let e = dem_cli::calibration::read_moduli_calibration(&edited, "cal.toml").unwrap_err();
+    assert!(e.contains("corrupt calibration"), "{e}");
+    let e = dem_cli::calibration::read_moduli_calibration("[calibration]\nn = 1\n", "cal.toml")
+        .unwrap_err();
+    assert!(e.contains("not a calibration file"), "{e}");
+    assert_eq!(
+        listing(dir.path()),
+        vec![out.clone()],
+        "no lock or temporary left"
+    );
+    for (args, message) in [
+        (
+            vec!["--r-tilde", "0.5,1.5,0.7"],
+            "expected values in (0, 1]",
+        ),
+        (vec!["--r-tilde", "0.5,0.7"], "at least three values"),
+    ] {
+        let o = run(dem()
+            .arg("calibrate")
+            .args(&args)
+            .arg("-o")
+            .arg(dir.path().join("x.toml")));
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(stderr(&o).contains(message), "{}", stderr(&o));
+    }
+}

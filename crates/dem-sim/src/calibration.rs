@@ -2,12 +2,20 @@
 //! `E_mu = g(r_tilde) E_M`, fitted to uniaxial tests ([`crate::uniaxial`]) over a
 //! sweep of `r_tilde` (model.md section 7; docs/calibration.md).
 //!
-//! The paper fits polynomials and does not print them. Here each is fitted by least
-//! squares (faer's QR), `f` with absolute residuals in `r_tilde`, `g` with residuals
-//! relative to `g` (it spans a factor of 40 over `r_tilde` 0.2-1.0). The degree is
-//! the smallest whose RMS residual is within 10 % of the best of degrees up to
-//! [`MAX_DEGREE`]: beyond it, a higher degree fits the seeds' scatter, not the trend.
-//! Targets outside the calibrated range are refused, never extrapolated.
+//! The paper fits polynomials and does not print them. Neither `f` nor `g` is smooth
+//! over the range a calibration needs: `E_mu / E_M` diverges as `r_tilde -> 0`, and
+//! `nu_M` saturates (about 0.26) there, so `r_tilde` against `nu_M` has an infinite
+//! slope at that end. What is smooth is the network's response to its beams, so the
+//! polynomials are fitted in `r_tilde`, by least squares (faer's QR):
+//!
+//! - `E_M / E_mu = h(r_tilde)`, residuals relative to `h`; `g = 1 / h`;
+//! - `nu_M = p(r_tilde)`, absolute residuals; `f = p^-1`, by bisection on the swept
+//!   range, where `p` is checked to be strictly decreasing.
+//!
+//! The degree of each is the smallest whose RMS residual is within 10 % of the best
+//! of degrees up to [`MAX_DEGREE`]: beyond it, a higher degree fits the seeds'
+//! scatter, not the trend. Targets outside the calibrated range are refused, never
+//! extrapolated.
 
 use faer::Mat;
 use faer::linalg::solvers::SolveLstsq;
@@ -116,10 +124,10 @@ pub struct Fit {
 pub struct Calibration {
     /// The tests.
     pub points: Vec<CalibrationPoint>,
-    /// `r_tilde = f(nu_M)`.
-    pub f: Fit,
-    /// `E_mu / E_M = g(r_tilde)`.
-    pub g: Fit,
+    /// `E_M / E_mu` against `r_tilde` (`g = 1 / h`).
+    pub young: Fit,
+    /// `nu_M` against `r_tilde` (`f` is its inverse).
+    pub poisson: Fit,
 }
 
 /// Fits each degree 1..=MAX_DEGREE the points allow; keeps the smallest within 10 %
@@ -175,7 +183,8 @@ fn choose(x: &[f64], y: &[f64], relative: bool) -> Result<Fit, String> {
 }
 
 impl Calibration {
-    /// Fits `f` and `g` to the points.
+    /// Fits `h` and `p` to the points; refuses a `p` that is not strictly decreasing
+    /// over the swept range (then `f` would not be a function).
     pub fn fit(points: Vec<CalibrationPoint>) -> Result<Calibration, String> {
         if let Some(p) = points.iter().find(|p| {
             !(p.r_tilde > 0.0
@@ -188,18 +197,74 @@ impl Calibration {
         }
         let r: Vec<f64> = points.iter().map(|p| p.r_tilde).collect();
         let nu: Vec<f64> = points.iter().map(|p| p.poisson).collect();
-        let g: Vec<f64> = points.iter().map(|p| 1.0 / p.young_ratio).collect();
-        Ok(Calibration {
-            f: choose(&nu, &r, false)?,
-            g: choose(&r, &g, true)?,
+        let h: Vec<f64> = points.iter().map(|p| p.young_ratio).collect();
+        let c = Calibration {
+            young: choose(&r, &h, true)?,
+            poisson: choose(&r, &nu, false)?,
             points,
-        })
+        };
+        let (lo, hi) = c.poisson.range;
+        let p = &c.poisson.polynomial;
+        let samples = 1000;
+        for k in 0..samples {
+            let (a, b) = (
+                lo + (hi - lo) * k as f64 / samples as f64,
+                lo + (hi - lo) * (k + 1) as f64 / samples as f64,
+            );
+            if p.eval(b) >= p.eval(a) {
+                return Err(format!(
+                    "the fitted nu_M(r_tilde) is not decreasing near r_tilde = {a:.3}: nu_M cannot be inverted (more seeds, or fewer r_tilde values)"
+                ));
+            }
+            if c.young.polynomial.eval(a) <= 0.0 {
+                return Err(format!(
+                    "the fitted E_M / E_mu is not positive at r_tilde = {a:.3}"
+                ));
+            }
+        }
+        Ok(c)
+    }
+
+    /// The range of `nu_M` the calibration covers: `p` at the ends of the sweep.
+    pub fn poisson_range(&self) -> (f64, f64) {
+        let (lo, hi) = self.poisson.range;
+        (
+            self.poisson.polynomial.eval(hi),
+            self.poisson.polynomial.eval(lo),
+        )
+    }
+
+    /// `f`: the `r_tilde` of a `nu_M` within [`poisson_range`](Self::poisson_range).
+    pub fn r_tilde_of(&self, poisson_macro: f64) -> Option<f64> {
+        let (nu_lo, nu_hi) = self.poisson_range();
+        if !(poisson_macro >= nu_lo && poisson_macro <= nu_hi) {
+            return None;
+        }
+        let (mut a, mut b) = self.poisson.range;
+        let p = &self.poisson.polynomial;
+        // p decreases: p(a) >= target >= p(b). Bisection to round-off.
+        for _ in 0..200 {
+            let m = 0.5 * (a + b);
+            if m <= a || m >= b {
+                break;
+            }
+            if p.eval(m) > poisson_macro {
+                a = m
+            } else {
+                b = m
+            }
+        }
+        Some(0.5 * (a + b))
+    }
+
+    /// `g`: `E_mu / E_M` at `r_tilde` (within the swept range).
+    pub fn g(&self, r_tilde: f64) -> f64 {
+        1.0 / self.young.polynomial.eval(r_tilde)
     }
 
     /// The bond parameters `(r_tilde, E_mu)` for macroscopic targets `E_M`, `nu_M`:
     /// Eq. 7. A `nu_M` outside the calibrated range is refused (it would be an
-    /// extrapolation); so is a non-positive `E_M`. `f`'s residual can put `r_tilde` a
-    /// hair outside the swept range at its ends: it is kept within it.
+    /// extrapolation); so is a non-positive `E_M`.
     pub fn resolve(
         &self,
         young_macro: f64,
@@ -212,22 +277,17 @@ impl Calibration {
                 "a Young's modulus E_M > 0 (Pa)",
             ));
         }
-        let (lo, hi) = self.f.range;
-        if !(poisson_macro >= lo && poisson_macro <= hi) {
-            let (rl, rh) = self.g.range;
+        let Some(r_tilde) = self.r_tilde_of(poisson_macro) else {
+            let (lo, hi) = self.poisson_range();
+            let (rl, rh) = self.poisson.range;
             return Err(ParameterError::new(
                 "poisson_macro",
                 poisson_macro,
                 format!(
-                    "a Poisson's ratio within the calibrated range {lo:.4}..{hi:.4} (r_tilde {rl}..{rh}); the beam network reaches about 0.26 at most as r_tilde -> 0 (docs/calibration.md)"
+                    "a Poisson's ratio within the calibrated range {lo:.4}..{hi:.4} (r_tilde {rh}..{rl}); the beam network reaches about 0.26 at most, as r_tilde -> 0 (docs/calibration.md)"
                 ),
             ));
-        }
-        let r_tilde = self
-            .f
-            .polynomial
-            .eval(poisson_macro)
-            .clamp(self.g.range.0, self.g.range.1);
-        Ok((r_tilde, self.g.polynomial.eval(r_tilde) * young_macro))
+        };
+        Ok((r_tilde, self.g(r_tilde) * young_macro))
     }
 }

@@ -42,26 +42,32 @@ fn points() -> Vec<CalibrationPoint> {
 #[test]
 fn the_degrees_follow_the_data_and_targets_resolve_inside_the_range() {
     let c = Calibration::fit(points()).unwrap();
-    // nu_M is linear in r_tilde: f is a line (higher degrees fit the scatter only).
+    // nu_M is linear in r_tilde and E_M / E_mu quadratic: the degrees found are 1
+    // and 2 (higher ones fit the scatter only).
     assert_eq!(
-        c.f.polynomial.coefficients.len(),
+        c.poisson.polynomial.coefficients.len(),
         2,
         "{:?}",
-        c.f.rms_by_degree
+        c.poisson.rms_by_degree
     );
-    assert!(c.f.rms_residual < 1e-3);
-    assert!((c.f.range.0 - 0.08).abs() < 2e-4 && (c.f.range.1 - 0.24).abs() < 2e-4);
-    // Round trip at a point: the resolved parameters give back the targets.
+    assert_eq!(
+        c.young.polynomial.coefficients.len(),
+        3,
+        "{:?}",
+        c.young.rms_by_degree
+    );
+    assert!(c.poisson.rms_residual < 2e-4 && c.young.rms_residual < 1e-12);
+    let (lo, hi) = c.poisson_range();
+    assert!(
+        (lo - 0.08).abs() < 1e-4 && (hi - 0.24).abs() < 1e-4,
+        "{lo} {hi}"
+    );
+    // Round trip: the resolved parameters give back the targets.
     let r = 0.55;
     let (e_ratio, nu) = (0.1 * r + 2.0 * r * r, 0.28 - 0.2 * r);
     let (r_tilde, young) = c.resolve(72e9, nu).unwrap();
-    assert!((r_tilde - r).abs() < 2e-3, "r_tilde {r_tilde}");
-    let relative = (young * (0.1 * r_tilde + 2.0 * r_tilde * r_tilde) / 72e9 - 1.0).abs();
-    assert!(
-        relative < 0.01 * c.g.max_residual.max(1.0),
-        "E_M back within the fit: {relative:e}"
-    );
-    assert!((e_ratio * young / 72e9 - 1.0).abs() < 0.02);
+    assert!((r_tilde - r).abs() < 1e-9, "r_tilde {r_tilde}");
+    assert!((e_ratio * young / 72e9 - 1.0).abs() < 1e-9);
     // Outside the calibrated range: refused, with the range in the message.
     let e = c.resolve(72e9, 0.265).unwrap_err().to_string();
     assert!(
@@ -70,4 +76,14 @@ fn the_degrees_follow_the_data_and_targets_resolve_inside_the_range() {
     );
     assert!(c.resolve(-1.0, nu).is_err());
     assert!(c.resolve(72e9, f64::NAN).is_err());
+}
+
+#[test]
+fn a_poisson_ratio_that_does_not_fall_is_refused() {
+    // nu_M rising with r_tilde cannot be inverted into r_tilde = f(nu_M).
+    let mut p = points();
+    for q in &mut p {
+        q.poisson = 0.1 + 0.1 * q.r_tilde;
+    }
+    assert!(Calibration::fit(p).unwrap_err().contains("not decreasing"));
 }
