@@ -80,11 +80,12 @@ impl CheckReport {
         let _ = writeln!(s, "  sample       {n} elements, {nb} bonds, {source}");
         let _ = writeln!(
             s,
-            "  beams        E_mu {:.4e} Pa, r_tilde {}, nu_mu {}, rotation measure {:?}",
+            "  beams        E_mu {:.4e} Pa, r_tilde {:.4}, nu_mu {}, rotation measure {:?} ({})",
             p.material.young,
             p.material.r_tilde,
             p.material.poisson,
-            r.bonds().measure
+            r.bonds().measure,
+            p.material_source
         );
         match (r.pressure_surface(), &p.pressure) {
             (Some((surface, volume0)), Some(schedule)) => {

@@ -713,3 +713,57 @@ fn calibrate_shape_gives_the_ratio_of_specimen_to_imposed_pressure() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("no virial stage"), "{}", stderr(&o));
 }
+
+#[test]
+fn a_scene_with_macroscopic_targets_runs_on_the_calibrated_parameters() {
+    // young_macro and poisson_macro through the shipped calibration: `dem check`
+    // shows the resolved E_mu and r_tilde and where they came from, and the run
+    // uses them (its stored scene is the text; its beams, the resolved values).
+    let dir = tempfile::tempdir().unwrap();
+    let s = scene(
+        dir.path(),
+        "m.toml",
+        r#"
+[domain.packing]
+diameter = 0.01
+n = 800
+seed = 2
+force_tolerance = 1e-3
+coordination_scope = "interior"
+[material]
+young_macro = 72e9
+poisson_macro = 0.17
+density = 3235.294
+[loading]
+pressure = [[0.0, 0.0], [1.0e-6, 1.0e8]]
+[solver]
+steps = 30
+"#,
+    );
+    let o = run(dem()
+        .arg("check")
+        .arg(&s)
+        .arg("-o")
+        .arg(dir.path().join("m.h5")));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    let line = text.lines().find(|l| l.contains("beams")).unwrap();
+    assert!(
+        line.contains("through data/calibration/default.toml (Eq. 7)"),
+        "{line}"
+    );
+    // The shipped relations resolve the targets (r_tilde 0.639, E_mu 107.6 GPa in
+    // docs/calibration.md); the run's beams are those.
+    let (r_tilde, young) = dem_cli::calibration::default_moduli_calibration()
+        .calibration
+        .resolve(72e9, 0.17)
+        .unwrap();
+    let want = format!("E_mu {young:.4e} Pa, r_tilde {r_tilde:.4}");
+    assert!(line.contains(&want), "{line} lacks {want}");
+    let o = run(dem()
+        .arg("run")
+        .arg(&s)
+        .arg("-o")
+        .arg(dir.path().join("m.h5")));
+    assert!(o.status.success(), "{}", stderr(&o));
+}

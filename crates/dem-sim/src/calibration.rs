@@ -284,7 +284,7 @@ impl Calibration {
                 "poisson_macro",
                 poisson_macro,
                 format!(
-                    "a Poisson's ratio within the calibrated range {lo:.4}..{hi:.4} (r_tilde {rh}..{rl}); the beam network reaches about 0.26 at most, as r_tilde -> 0 (docs/calibration.md)"
+                    "a Poisson's ratio within the calibrated range {lo:.4}..{hi:.4} (r_tilde {rl}..{rh}); the beam network reaches about 0.26 at most, as r_tilde -> 0 (docs/calibration.md)"
                 ),
             ));
         };

@@ -162,6 +162,8 @@ pub struct Plan {
     pub material: Material,
     /// Where the `[material]` table was written.
     pub material_origin: Origin,
+    /// Where `young` and `r_tilde` came from: "given", or the calibration and targets.
+    pub material_source: String,
     /// The pressure schedule.
     pub pressure: Option<Schedule>,
     /// The conditions, in order.

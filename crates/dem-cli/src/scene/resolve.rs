@@ -107,30 +107,7 @@ fn resolve(
         Some(b) => b.span(),
         None => file.domain.span(),
     });
-    let m = file.material.get_ref();
-    let poisson = *m.poisson.get_ref();
-    if !(poisson > -1.0 && poisson < 0.5) {
-        return cx.bad(
-            m.poisson.span(),
-            "material.poisson",
-            poisson,
-            "-1 < nu_mu < 0.5",
-        );
-    }
-    let material = Material {
-        young: cx.positive(&m.young, "material.young", "a Young's modulus E_mu (Pa)")?,
-        r_tilde: cx.positive(&m.r_tilde, "material.r_tilde", "a beam radius ratio")?,
-        poisson,
-        density: cx.positive(&m.density, "material.density", "a density (kg/m^3)")?,
-    };
-    if material.r_tilde > 1.0 {
-        return cx.bad(
-            m.r_tilde.span(),
-            "material.r_tilde",
-            material.r_tilde,
-            "0 < r_tilde <= 1 (beam radius over mean element radius)",
-        );
-    }
+    let (material, material_source) = resolve_material(&cx, &file.material, &domain)?;
     let pressure = match &file.loading.pressure {
         None => None,
         Some(p) => Some(resolve_schedule(&cx, p)?),
@@ -172,6 +149,7 @@ fn resolve(
         domain_origin,
         material,
         material_origin: cx.at(file.material.span()),
+        material_source,
         pressure,
         conditions,
         initial,
@@ -798,4 +776,193 @@ fn resolve_output(
         checkpoint,
         fields,
     })
+}
+
+/// `[material]`: the microscopic parameters as given, or macroscopic targets turned
+/// into them through a calibration (Eq. 7). Returns the material and a sentence on
+/// where `young` and `r_tilde` came from.
+fn resolve_material(
+    cx: &Ctx,
+    table: &Spanned<crate::scene::schema::MaterialTable>,
+    domain: &DomainSource,
+) -> Result<(Material, String), CliError> {
+    let m = table.get_ref();
+    let density = cx.positive(&m.density, "material.density", "a density (kg/m^3)")?;
+    let micro = m.young.is_some() || m.r_tilde.is_some();
+    let macro_ = m.young_macro.is_some() || m.poisson_macro.is_some();
+    let here = cx.at(table.span());
+    if micro == macro_ {
+        return Err(CliError::Input(format!(
+            "{here}: [material] needs either `young` and `r_tilde` (the bonds' parameters) or `young_macro` and `poisson_macro` (the material's, turned into the bonds' by a calibration), not {}",
+            if micro { "both" } else { "neither" }
+        )));
+    }
+    let poisson_of = |v: &Spanned<f64>| -> Result<f64, CliError> {
+        let nu = *v.get_ref();
+        if nu > -1.0 && nu < 0.5 {
+            Ok(nu)
+        } else {
+            cx.bad(v.span(), "material.poisson", nu, "-1 < nu_mu < 0.5")
+        }
+    };
+    if micro {
+        if let Some(c) = &m.calibration {
+            return cx.bad(c.span(), "material.calibration", format!("\"{}\"", c.get_ref()), "no calibration with `young` and `r_tilde` given (it turns `young_macro` and `poisson_macro` into them)");
+        }
+        let missing = |key: &str| {
+            CliError::Input(format!(
+                "{here}: `material.{key}` is missing (with `young` and `r_tilde`, [material] needs young, r_tilde, poisson, density)"
+            ))
+        };
+        let young = m.young.as_ref().ok_or_else(|| missing("young"))?;
+        let r_tilde = m.r_tilde.as_ref().ok_or_else(|| missing("r_tilde"))?;
+        let poisson = poisson_of(m.poisson.as_ref().ok_or_else(|| missing("poisson"))?)?;
+        let material = Material {
+            young: cx.positive(young, "material.young", "a Young's modulus E_mu (Pa)")?,
+            r_tilde: cx.positive(r_tilde, "material.r_tilde", "a beam radius ratio")?,
+            poisson,
+            density,
+        };
+        if material.r_tilde > 1.0 {
+            return cx.bad(
+                r_tilde.span(),
+                "material.r_tilde",
+                material.r_tilde,
+                "0 < r_tilde <= 1 (beam radius over mean element radius)",
+            );
+        }
+        return Ok((material, "given".to_string()));
+    }
+    let missing = |key: &str| {
+        CliError::Input(format!(
+            "{here}: `material.{key}` is missing (macroscopic targets need both young_macro and poisson_macro)"
+        ))
+    };
+    let young_macro = m
+        .young_macro
+        .as_ref()
+        .ok_or_else(|| missing("young_macro"))?;
+    let poisson_macro = m
+        .poisson_macro
+        .as_ref()
+        .ok_or_else(|| missing("poisson_macro"))?;
+    let e_macro = cx.positive(
+        young_macro,
+        "material.young_macro",
+        "a Young's modulus E_M (Pa)",
+    )?;
+    let (cal, name) = match &m.calibration {
+        None => (
+            crate::calibration::default_moduli_calibration(),
+            crate::calibration::MODULI_FILE.to_string(),
+        ),
+        Some(c) => {
+            let rel = Path::new(c.get_ref());
+            let full = match cx.path.parent() {
+                Some(dir) if rel.is_relative() => dir.join(rel),
+                _ => rel.to_path_buf(),
+            };
+            let text = crate::packing_config::read_text(&full).map_err(|e| {
+                CliError::Input(format!("{}: `material.calibration`: {e}", cx.at(c.span())))
+            })?;
+            let cal =
+                crate::calibration::read_moduli_calibration(&text, &full.display().to_string())
+                    .map_err(|e| {
+                        CliError::Input(format!("{}: `material.calibration`: {e}", cx.at(c.span())))
+                    })?;
+            (cal, full.display().to_string())
+        }
+    };
+    check_calibrated_packing(cx, table, domain, &cal, &name)?;
+    let poisson = match &m.poisson {
+        None => cal.poisson_micro,
+        Some(v) => {
+            let nu = poisson_of(v)?;
+            if nu != cal.poisson_micro {
+                return cx.bad(
+                    v.span(),
+                    "material.poisson",
+                    nu,
+                    &format!("the calibration's nu_mu = {} (its relations hold for it; leave `poisson` out to take it)", cal.poisson_micro),
+                );
+            }
+            nu
+        }
+    };
+    let (r_tilde, young) = cal
+        .calibration
+        .resolve(e_macro, *poisson_macro.get_ref())
+        .map_err(|e| {
+            CliError::Input(format!(
+                "{}: `material.{}` = {} is not allowed: expected {} ({name})",
+                cx.at(poisson_macro.span()),
+                e.name,
+                e.value,
+                e.allowed
+            ))
+        })?;
+    Ok((
+        Material {
+            young,
+            r_tilde,
+            poisson,
+            density,
+        },
+        format!(
+            "from young_macro = {e_macro:e} Pa and poisson_macro = {} through {name} (Eq. 7)",
+            poisson_macro.get_ref()
+        ),
+    ))
+}
+
+/// A calibration holds for the packing it was made on: the scene's must have the
+/// same volume fraction, polydispersity, coordination and coordination scope.
+fn check_calibrated_packing(
+    cx: &Ctx,
+    table: &Spanned<crate::scene::schema::MaterialTable>,
+    domain: &DomainSource,
+    cal: &crate::calibration::ModuliCalibration,
+    name: &str,
+) -> Result<(), CliError> {
+    let c = &cal.packing;
+    let (vf, chi, z, scope) = match domain {
+        DomainSource::Packing { params, bonds, .. } => (
+            params.volume_fraction,
+            params.chi,
+            bonds.coordination,
+            bonds.scope.name().to_string(),
+        ),
+        DomainSource::File(path) => {
+            let d = dem_io::domain_file::read_domain(path)
+                .map_err(|e| CliError::Input(e.to_string()))?;
+            (
+                d.targets.volume_fraction,
+                d.targets.chi,
+                d.targets.coordination,
+                d.targets.coordination_scope.name().to_string(),
+            )
+        }
+        DomainSource::Explicit { .. } => {
+            return Err(CliError::Input(format!(
+                "{}: macroscopic targets need a packed domain like the calibration's ({name}); listed elements have no packing: give `young` and `r_tilde`",
+                cx.at(table.span())
+            )));
+        }
+    };
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs());
+    if !(close(vf, c.volume_fraction)
+        && close(chi, c.chi)
+        && close(z, c.coordination)
+        && scope == c.coordination_scope)
+    {
+        return Err(CliError::Input(format!(
+            "{}: the calibration {name} holds for packings of volume fraction {}, chi {}, coordination {} over the {}; this scene's domain has {vf}, {chi}, {z} over the {scope}: pack it so (`[domain.packing]` keys volume_fraction, chi, coordination, coordination_scope) or calibrate this packing (`dem calibrate`)",
+            cx.at(table.span()),
+            c.volume_fraction,
+            c.chi,
+            c.coordination,
+            c.coordination_scope
+        )));
+    }
+    Ok(())
 }

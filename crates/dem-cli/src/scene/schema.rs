@@ -83,12 +83,19 @@ pub struct ElementEntry {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MaterialTable {
-    /// Microscopic Young's modulus `E_mu` (Pa).
-    pub young: Spanned<f64>,
-    /// Beam radius ratio `r_tilde`.
-    pub r_tilde: Spanned<f64>,
-    /// Microscopic Poisson's ratio `nu_mu`.
-    pub poisson: Spanned<f64>,
+    /// Microscopic Young's modulus `E_mu` (Pa); or give `young_macro`.
+    pub young: Option<Spanned<f64>>,
+    /// Beam radius ratio `r_tilde`; or give `poisson_macro`.
+    pub r_tilde: Option<Spanned<f64>>,
+    /// Macroscopic Young's modulus `E_M` (Pa), turned into `young` and `r_tilde`
+    /// through a calibration (Eq. 7).
+    pub young_macro: Option<Spanned<f64>>,
+    /// Macroscopic Poisson's ratio `nu_M`, with `young_macro`.
+    pub poisson_macro: Option<Spanned<f64>>,
+    /// The calibration file (`dem calibrate`); default the shipped one.
+    pub calibration: Option<Spanned<String>>,
+    /// Microscopic Poisson's ratio `nu_mu` (with targets: the calibration's).
+    pub poisson: Option<Spanned<f64>>,
     /// Element density (kg/m^3).
     pub density: Spanned<f64>,
 }
