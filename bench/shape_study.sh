@@ -3,11 +3,13 @@
 # each size and seed, an elastic 100 mm silica sphere under a pressure ramped to
 # 1 GPa over 200 us and held 100 us, virial volume Eq. 15 (c = 1), then
 # `dem calibrate-shape`. Prints one markdown row per run and the mean per size.
-#   bench/shape_study.sh "SIZES" "SEEDS"     default: "2000 5000 10000 20000 40000" "1 2 3"
+#   bench/shape_study.sh "SIZES" "SEEDS" [SCOPE]   default: "2000 5000 10000 20000 40000" "1 2 3"
+# SCOPE, `sample` (default) or `interior`, is the packing's coordination_scope.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 sizes=${1:-"2000 5000 10000 20000 40000"}
 seeds=${2:-"1 2 3"}
+scope=${3:-sample}
 cargo build --release -q -p dem-cli
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
@@ -16,7 +18,7 @@ echo "|---|---|---|---|---|"
 declare -A sum count
 for n in $sizes; do
   for seed in $seeds; do
-    sed -e "s/^n = .*/n = $n/" -e "s/^seed = .*/seed = $seed/" \
+    sed -e "s/^n = .*/n = $n/" -e "s/^seed = .*/seed = $seed\ncoordination_scope = \"$scope\"/" \
       data/scenes/virial_boundary_corrected.toml > "$tmp/s.toml"
     t0=$(date +%s.%N)
     ./target/release/dem run -q "$tmp/s.toml" -o "$tmp/r.h5"

@@ -131,6 +131,30 @@ fn resolve(
         None => None,
         Some(v) => Some(resolve_virial(&cx, v)?),
     };
+    // The shipped c of Eq. 17 was measured on sample-scope packings; another scope
+    // needs its own (docs/virial.md gives it for the interior scope).
+    if let (Some(vp), Some(v)) = (&virial, &file.virial)
+        && vp.volume == dem_virial::EffectiveVolume::ShapeCorrected
+        && vp.shape_correction.is_none()
+    {
+        let scope = match &domain {
+            DomainSource::Packing { bonds, .. } => Some(bonds.scope),
+            DomainSource::File(path) => dem_io::domain_file::read_domain(path)
+                .ok()
+                .map(|d| d.targets.coordination_scope),
+            DomainSource::Explicit { .. } => None,
+        };
+        if let Some(scope) = scope
+            && scope != dem_geometry::CoordinationScope::Sample
+        {
+            return Err(CliError::Input(format!(
+                "{}: `virial.shape_correction` is needed: the shipped shape correction ({}) was measured on packings whose coordination is met over the sample, and this domain's is met over the {}; give c (docs/virial.md lists it for such packings, or run `dem calibrate-shape`)",
+                cx.at(v.span()),
+                crate::calibration::SHAPE_CORRECTION_FILE,
+                scope.name()
+            )));
+        }
+    }
     let output = resolve_output(&cx, path, &file.output, output)?;
     if virial.is_none()
         && let Some(f) = output.fields.iter().find(|f| f.needs_virial())
