@@ -13,9 +13,10 @@ use std::time::Instant;
 
 use dem_geometry::{BondParams, CoordinationScope, Domain, PackingParams};
 use dem_sim::calibration::{Calibration, CalibrationPoint, Fit};
+
+use crate::calibration::{CalibratedPacking, ModuliFile, ModuliRecord};
 use dem_sim::uniaxial::{Uniaxial, UniaxialTest};
 use dem_sim::{Material, Sample};
-use serde::Serialize;
 
 use crate::error::CliError;
 
@@ -57,69 +58,6 @@ pub fn packing(n: usize, seed: u64) -> (PackingParams, BondParams) {
             ..BondParams::default()
         },
     )
-}
-
-#[derive(Serialize)]
-struct FitRecord {
-    coefficients: Vec<f64>,
-    degree: usize,
-    range: [f64; 2],
-    rms_residual: f64,
-    max_residual: f64,
-    rms_by_degree: Vec<f64>,
-}
-
-impl From<&Fit> for FitRecord {
-    fn from(f: &Fit) -> Self {
-        FitRecord {
-            coefficients: f.polynomial.coefficients.clone(),
-            degree: f.polynomial.coefficients.len() - 1,
-            range: [f.range.0, f.range.1],
-            rms_residual: f.rms_residual,
-            max_residual: f.max_residual,
-            rms_by_degree: f.rms_by_degree.clone(),
-        }
-    }
-}
-
-#[derive(Serialize)]
-struct PackingRecord {
-    shape: &'static str,
-    lengths: [f64; 3],
-    n: usize,
-    chi: f64,
-    volume_fraction: f64,
-    coordination: f64,
-    coordination_scope: &'static str,
-    force_tolerance: f64,
-    seeds: Vec<u64>,
-}
-
-#[derive(Serialize)]
-struct CalibrationRecord {
-    code_version: &'static str,
-    command: String,
-    test: &'static str,
-    reading: &'static str,
-    young_micro: f64,
-    poisson_micro: f64,
-    packing: PackingRecord,
-    /// `E_M / E_mu = h(r_tilde)`; `g = 1 / h`.
-    young_ratio: FitRecord,
-    /// `nu_M = p(r_tilde)`; `f` is its inverse.
-    poisson: FitRecord,
-    /// `[nu_M at r_tilde max, nu_M at r_tilde min]`: the targets it resolves.
-    poisson_range: [f64; 2],
-    /// `E_M(2 E_mu) / (2 E_M(E_mu)) - 1`, largest over seeds.
-    proportionality_error: f64,
-    /// `[r_tilde, seed, E_M / E_mu, nu_M]`.
-    points: Vec<[f64; 4]>,
-    seconds: f64,
-}
-
-#[derive(Serialize)]
-struct CalibrationFile {
-    calibration: CalibrationRecord,
 }
 
 /// What a calibration made: the fit and the text of its file.
@@ -202,22 +140,22 @@ pub fn calibrate(args: &CalibrateArgs) -> Result<CalibrateOutcome, CliError> {
     let Domain::Box { lengths } = p.domain else {
         unreachable!("the calibration packs a box")
     };
-    let record = CalibrationFile {
-        calibration: CalibrationRecord {
-            code_version: env!("CARGO_PKG_VERSION"),
+    let record = ModuliFile {
+        calibration: ModuliRecord {
+            code_version: env!("CARGO_PKG_VERSION").to_string(),
             command: args.command.clone(),
-            test: "uniaxial along z, static solve (dem_sim::uniaxial)",
-            reading: "bulk",
+            test: "uniaxial along z, static solve (dem_sim::uniaxial)".to_string(),
+            reading: "bulk".to_string(),
             young_micro: base.young,
             poisson_micro: base.poisson,
-            packing: PackingRecord {
-                shape: "box",
+            packing: CalibratedPacking {
+                shape: "box".to_string(),
                 lengths,
                 n: args.n,
                 chi: p.chi,
                 volume_fraction: p.volume_fraction,
                 coordination: b.coordination,
-                coordination_scope: b.scope.name(),
+                coordination_scope: b.scope.name().to_string(),
                 force_tolerance: p.force_tolerance,
                 seeds: args.seeds.clone(),
             },

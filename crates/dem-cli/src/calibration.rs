@@ -1,7 +1,7 @@
 //! Calibration data shipped with the code (data/calibration/), compiled in so that
 //! the binary carries what it was calibrated with.
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 /// The shape correction study (`bench/shape_study.sh`, docs/virial.md).
 pub const SHAPE_CORRECTION_FILE: &str = "data/calibration/shape_correction.toml";
@@ -107,7 +107,7 @@ mod tests {
 }
 
 /// The packing a moduli calibration was made on: a scene using it must match.
-#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CalibratedPacking {
     /// `box` (the uniaxial test's prism).
@@ -130,9 +130,10 @@ pub struct CalibratedPacking {
     pub seeds: Vec<u64>,
 }
 
-#[derive(Deserialize)]
+/// One fitted polynomial as the calibration file holds it.
+#[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct FitRecord {
+pub(crate) struct FitRecord {
     coefficients: Vec<f64>,
     degree: usize,
     range: [f64; 2],
@@ -141,28 +142,49 @@ struct FitRecord {
     rms_by_degree: Vec<f64>,
 }
 
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct ModuliRecord {
-    code_version: String,
-    command: String,
-    test: String,
-    reading: String,
-    young_micro: f64,
-    poisson_micro: f64,
-    packing: CalibratedPacking,
-    young_ratio: FitRecord,
-    poisson: FitRecord,
-    poisson_range: [f64; 2],
-    proportionality_error: f64,
-    points: Vec<[f64; 4]>,
-    seconds: f64,
+impl From<&dem_sim::calibration::Fit> for FitRecord {
+    fn from(f: &dem_sim::calibration::Fit) -> Self {
+        FitRecord {
+            coefficients: f.polynomial.coefficients.clone(),
+            degree: f.polynomial.coefficients.len() - 1,
+            range: [f.range.0, f.range.1],
+            rms_residual: f.rms_residual,
+            max_residual: f.max_residual,
+            rms_by_degree: f.rms_by_degree.clone(),
+        }
+    }
 }
 
-#[derive(Deserialize)]
+/// The `[calibration]` table of a moduli calibration file: what `dem calibrate`
+/// writes and [`read_moduli_calibration`] reads, one schema for both.
+#[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct ModuliFile {
-    calibration: ModuliRecord,
+pub(crate) struct ModuliRecord {
+    pub(crate) code_version: String,
+    pub(crate) command: String,
+    pub(crate) test: String,
+    pub(crate) reading: String,
+    pub(crate) young_micro: f64,
+    pub(crate) poisson_micro: f64,
+    pub(crate) packing: CalibratedPacking,
+    /// `E_M / E_mu = h(r_tilde)`; `g = 1 / h`.
+    pub(crate) young_ratio: FitRecord,
+    /// `nu_M = p(r_tilde)`; `f` is its inverse.
+    pub(crate) poisson: FitRecord,
+    /// `[nu_M at r_tilde max, nu_M at r_tilde min]`: the targets it resolves.
+    pub(crate) poisson_range: [f64; 2],
+    /// `E_M(2 E_mu) / (2 E_M(E_mu)) - 1`, largest over seeds.
+    pub(crate) proportionality_error: f64,
+    /// `[r_tilde, seed, E_M / E_mu, nu_M]`.
+    pub(crate) points: Vec<[f64; 4]>,
+    pub(crate) seconds: f64,
+}
+
+/// A moduli calibration file.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct ModuliFile {
+    pub(crate) calibration: ModuliRecord,
 }
 
 /// A moduli calibration file (`dem calibrate`), read and checked.

@@ -268,9 +268,14 @@ impl Sample {
         m: &Material,
         orientations: &[UnitQuaternion<f64>],
     ) -> Result<BeamBonds, BondError> {
+        BeamBonds::create(&self.pairs, self.sections(m), &self.positions, orientations)
+    }
+
+    /// The section of each bond in material `m` (`r_mu = r_tilde` times the mean
+    /// radius of its ends), in the order of [`pairs`](Self::pairs).
+    pub fn sections(&self, m: &Material) -> Vec<BeamSection> {
         let r = &self.radii;
-        let sections = self
-            .pairs
+        self.pairs
             .iter()
             .zip(&self.rest_length)
             .map(|(&[i, j], &l)| {
@@ -283,8 +288,7 @@ impl Sample {
                     m.poisson,
                 )
             })
-            .collect();
-        BeamBonds::create(&self.pairs, sections, &self.positions, orientations)
+            .collect()
     }
 
     /// Records the packing seed the sample was made with.

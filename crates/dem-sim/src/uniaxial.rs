@@ -479,20 +479,9 @@ impl Uniaxial {
 
 /// The beams of `sample` in `material`, as stiffnesses.
 fn stiffnesses(sample: &Sample, material: &Material) -> Vec<BeamStiffness> {
-    let r = sample.radii();
     sample
-        .pairs()
+        .sections(material)
         .iter()
-        .zip(sample.rest_length())
-        .map(|(&[i, j], &l)| {
-            BeamStiffness::of(&dem_bonds::BeamSection::new(
-                l,
-                r[i as usize],
-                r[j as usize],
-                material.r_tilde,
-                material.young,
-                material.poisson,
-            ))
-        })
+        .map(BeamStiffness::of)
         .collect()
 }
