@@ -4,12 +4,12 @@
 # 1 GPa over 200 us and held 100 us, virial volume Eq. 15 (c = 1), then
 # `dem calibrate-shape`. Prints one markdown row per run and the mean per size.
 #   bench/shape_study.sh "SIZES" "SEEDS" [SCOPE]   default: "2000 5000 10000 20000 40000" "1 2 3"
-# SCOPE, `sample` (default) or `interior`, is the packing's coordination_scope.
+# SCOPE, `interior` (default) or `sample`, is the packing's coordination_scope.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 sizes=${1:-"2000 5000 10000 20000 40000"}
 seeds=${2:-"1 2 3"}
-scope=${3:-sample}
+scope=${3:-interior}
 cargo build --release -q -p dem-cli
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT

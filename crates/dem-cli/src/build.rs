@@ -62,7 +62,7 @@ pub fn shape_correction(plan: &Plan, n: usize) -> Option<(f64, String)> {
     let v = plan.virial.as_ref()?;
     Some(match &v.shape_correction {
         Some((c, o)) => (*c, o.to_string()),
-        None => crate::calibration::shape_correction_for(n),
+        None => crate::calibration::shape_correction_for(v.scope, n),
     })
 }
 
@@ -78,9 +78,13 @@ pub fn setup(plan: &Plan, n: usize) -> dem_sim::Setup {
             .map(|c| Condition {
                 elements: c.selector.clone(),
                 kind: c.kind,
+                axes: c.axes,
+                ramp: c.ramp.clone(),
+                share: c.share.clone(),
             })
             .collect(),
         initial: plan.initial.iter().map(|i| i.motion.clone()).collect(),
+        probes: plan.probes.iter().map(|p| p.probe.clone()).collect(),
     };
     setup.solver = Solver {
         time_step: s.time_step,
@@ -93,6 +97,7 @@ pub fn setup(plan: &Plan, n: usize) -> dem_sim::Setup {
         shape_correction: shape_correction(plan, n).map_or(1.0, |c| c.0),
     });
     setup.energy_tolerance = s.energy_tolerance;
+    setup.stop = s.stop;
     setup
 }
 
@@ -112,6 +117,14 @@ pub fn build_run(plan: &Plan, sample: Sample) -> Result<Simulation, CliError> {
         } => {
             let i = &plan.initial[index];
             CliError::Input(format!("{}: `{}.elements`: {message}", i.origin, i.key))
+        }
+        SimError::Selection {
+            what: "probe",
+            index,
+            message,
+        } => {
+            let p = &plan.probes[index];
+            CliError::Input(format!("{}: `{}.elements`: {message}", p.origin, p.key))
         }
         SimError::Selection { index, message, .. } => {
             let c = &plan.conditions[index];

@@ -1,6 +1,7 @@
 //! Calibration data shipped with the code (data/calibration/), compiled in so that
 //! the binary carries what it was calibrated with.
 
+use dem_geometry::CoordinationScope;
 use serde::{Deserialize, Serialize};
 
 /// The shape correction study (`bench/shape_study.sh`, docs/virial.md).
@@ -8,8 +9,17 @@ pub const SHAPE_CORRECTION_FILE: &str = "data/calibration/shape_correction.toml"
 const SHAPE_CORRECTION_TOML: &str = include_str!("../../../data/calibration/shape_correction.toml");
 
 #[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
 struct ShapeFile {
-    shape_correction: ShapeTable,
+    shape_correction: ShapeTables,
+}
+
+/// One study per coordination scope (the packings differ at the surface).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ShapeTables {
+    sample: ShapeTable,
+    interior: ShapeTable,
 }
 
 #[derive(Deserialize)]
@@ -18,18 +28,22 @@ struct ShapeTable {
     table: Vec<[f64; 2]>,
 }
 
-/// The `(elements, c)` rows of the shipped shape correction study.
-pub fn shape_correction_table() -> Vec<[f64; 2]> {
+/// The `(elements, c)` rows of the shipped shape correction study on packings
+/// whose coordination is met over `scope`.
+pub fn shape_correction_table(scope: CoordinationScope) -> Vec<[f64; 2]> {
     let f: ShapeFile = toml::from_str(SHAPE_CORRECTION_TOML)
         .expect("data/calibration/shape_correction.toml is valid (tested)");
-    f.shape_correction.table
+    match scope {
+        CoordinationScope::Sample => f.shape_correction.sample.table,
+        CoordinationScope::Interior => f.shape_correction.interior.table,
+    }
 }
 
-/// `c` of Eq. 17 for a sample of `n` elements: interpolated linearly in `log n`
-/// between the study's rows, held beyond its ends. Returns `c` and a description of
-/// where it came from.
-pub fn shape_correction_for(n: usize) -> (f64, String) {
-    let t = shape_correction_table();
+/// `c` of Eq. 17 for a sample of `n` elements packed with `scope`: interpolated
+/// linearly in `log n` between the study's rows, held beyond its ends. Returns `c`
+/// and a description of where it came from.
+pub fn shape_correction_for(scope: CoordinationScope, n: usize) -> (f64, String) {
+    let t = shape_correction_table(scope);
     let x = (n.max(1) as f64).ln();
     let c = if x <= t[0][0].ln() {
         t[0][1]
@@ -46,7 +60,8 @@ pub fn shape_correction_for(n: usize) -> (f64, String) {
     (
         c,
         format!(
-            "{SHAPE_CORRECTION_FILE} at {n} elements (study over {} to {} elements)",
+            "{SHAPE_CORRECTION_FILE} ({} scope) at {n} elements (study over {} to {} elements)",
+            scope.name(),
             t[0][0],
             t[t.len() - 1][0]
         ),
@@ -87,22 +102,31 @@ mod tests {
     }
 
     #[test]
-    fn the_shipped_table_is_valid_and_interpolates_between_its_rows() {
-        let t = shape_correction_table();
-        assert!(!t.is_empty());
-        assert!(
-            t.windows(2).all(|w| w[0][0] < w[1][0]),
-            "ascending element counts"
-        );
-        assert!(t.iter().all(|r| r[1] > 0.0 && r[1].is_finite()));
-        for r in &t {
-            let (c, _) = shape_correction_for(r[0] as usize);
-            assert!((c - r[1]).abs() < 1e-12);
+    fn the_shipped_tables_are_valid_and_interpolate_between_their_rows() {
+        for scope in [CoordinationScope::Sample, CoordinationScope::Interior] {
+            let t = shape_correction_table(scope);
+            assert!(!t.is_empty());
+            assert!(
+                t.windows(2).all(|w| w[0][0] < w[1][0]),
+                "ascending element counts"
+            );
+            assert!(t.iter().all(|r| r[1] > 0.0 && r[1].is_finite()));
+            for r in &t {
+                let (c, _) = shape_correction_for(scope, r[0] as usize);
+                assert!((c - r[1]).abs() < 1e-12);
+            }
+            let (lo, _) = shape_correction_for(scope, 1);
+            assert_eq!(lo, t[0][1]);
+            let (hi, _) = shape_correction_for(scope, 100_000_000);
+            assert_eq!(hi, t[t.len() - 1][1]);
         }
-        let (lo, _) = shape_correction_for(1);
-        assert_eq!(lo, t[0][1]);
-        let (hi, _) = shape_correction_for(100_000_000);
-        assert_eq!(hi, t[t.len() - 1][1]);
+        // Surface elements keep fewer bonds on interior-scope packings, so the
+        // specimen reads a larger pressure at every size (docs/virial.md).
+        let (s, i) = (
+            shape_correction_table(CoordinationScope::Sample),
+            shape_correction_table(CoordinationScope::Interior),
+        );
+        assert!(s.iter().zip(&i).all(|(s, i)| s[0] == i[0] && i[1] > s[1]));
     }
 }
 

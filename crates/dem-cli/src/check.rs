@@ -61,6 +61,108 @@ pub fn check_scene(scene: &Path, output: Option<&Path>) -> Result<CheckReport, C
 }
 
 impl CheckReport {
+    /// The resolved plan as JSON (`dem check --json`), for scripts: the sample,
+    /// the material with where it came from, loads, conditions, probes, stop,
+    /// virial, time step, step count, outputs and the cost estimates.
+    pub fn json(&self) -> serde_json::Value {
+        use serde_json::json;
+        let (p, r, c) = (&self.plan, &self.sim, &self.cadences);
+        let vec = |v: &nalgebra::Vector3<f64>| json!([v.x, v.y, v.z]);
+        let conditions: Vec<serde_json::Value> = p
+            .conditions
+            .iter()
+            .zip(r.condition_sizes())
+            .map(|(cp, size)| {
+                let value = match cp.kind {
+                    dem_sim::ConditionKind::Fixed => serde_json::Value::Null,
+                    dem_sim::ConditionKind::Velocity(v)
+                    | dem_sim::ConditionKind::AngularVelocity(v)
+                    | dem_sim::ConditionKind::Displacement(v)
+                    | dem_sim::ConditionKind::Force(v)
+                    | dem_sim::ConditionKind::Torque(v) => vec(&v),
+                };
+                let axes: Vec<&str> = ["x", "y", "z"]
+                    .iter()
+                    .zip(cp.axes)
+                    .filter(|(_, on)| *on)
+                    .map(|(a, _)| *a)
+                    .collect();
+                json!({
+                    "key": cp.key,
+                    "kind": cp.kind.name(),
+                    "value": value,
+                    "axes": axes,
+                    "total": matches!(cp.share, dem_sim::Share::Total { .. }),
+                    "ramp": cp.ramp.as_ref().map(|r| r.points().to_vec()),
+                    "elements": size,
+                })
+            })
+            .collect();
+        let probes: Vec<serde_json::Value> = p
+            .probes
+            .iter()
+            .map(|q| {
+                let columns: Vec<String> = q
+                    .probe
+                    .columns()
+                    .iter()
+                    .map(|c| format!("{}_{c}", q.probe.name))
+                    .collect();
+                let quantity = match q.probe.kind {
+                    dem_sim::ProbeKind::Reaction => "reaction",
+                    dem_sim::ProbeKind::Strain => "strain",
+                };
+                json!({ "name": q.probe.name, "quantity": quantity, "columns": columns })
+            })
+            .collect();
+        let virial = r.virial_params().map(|v| {
+            json!({
+                "volume": v.volume.name(),
+                "n_mean": v.n_mean,
+                "shape_correction": v.shape_correction,
+                "shape_correction_source": crate::build::shape_correction(p, r.elements().len()).map(|c| c.1),
+            })
+        });
+        let fields: Vec<&str> = p.output.fields.iter().map(|f| f.name()).collect();
+        json!({
+            "scene": p.path.display().to_string(),
+            "sample": { "elements": r.elements().len(), "bonds": r.bonds().len() },
+            "material": {
+                "young": p.material.young,
+                "r_tilde": p.material.r_tilde,
+                "poisson": p.material.poisson,
+                "density": p.material.density,
+                "source": p.material_source,
+            },
+            "pressure": p.pressure.as_ref().map(|s| s.schedule.points().to_vec()),
+            "conditions": conditions,
+            "probes": probes,
+            "stop_unbalanced_force": p.solver.stop.map(|e| e.unbalanced_force),
+            "virial": virial,
+            "integrator": {
+                "rotation": format!("{:?}", r.integrator().rotation),
+                "damping": format!("{:?}", r.integrator().damping),
+            },
+            "dt": r.dt(),
+            "stable_dt": r.stable_time_step().map(|s| s.critical),
+            "forced_dt": r.forced(),
+            "steps": self.total_steps,
+            "duration": self.total_steps as f64 * r.dt(),
+            "output": {
+                "file": p.output.file.display().to_string(),
+                "frame_every": c.frame,
+                "series_every": c.series,
+                "checkpoint_every": c.checkpoint,
+                "fields": fields,
+            },
+            "estimates": {
+                "memory_bytes": r.memory_estimate(),
+                "seconds_per_step": self.seconds_per_step,
+                "run_seconds": self.seconds_per_step * self.total_steps as f64,
+            },
+        })
+    }
+
     /// The text `dem check` prints.
     pub fn text(&self) -> String {
         use std::fmt::Write;
@@ -132,7 +234,59 @@ impl CheckReport {
             }
         }
         for (k, (cp, size)) in p.conditions.iter().zip(r.condition_sizes()).enumerate() {
-            let _ = writeln!(s, "  condition {k}  {:?} on {size} elements", cp.kind);
+            let axes: String = ["x", "y", "z"]
+                .iter()
+                .zip(cp.axes)
+                .filter(|(_, on)| *on)
+                .map(|(a, _)| *a)
+                .collect();
+            let value = match cp.kind {
+                dem_sim::ConditionKind::Fixed => String::new(),
+                dem_sim::ConditionKind::Velocity(v)
+                | dem_sim::ConditionKind::AngularVelocity(v)
+                | dem_sim::ConditionKind::Displacement(v)
+                | dem_sim::ConditionKind::Force(v)
+                | dem_sim::ConditionKind::Torque(v) => {
+                    format!(" [{:e}, {:e}, {:e}]", v.x, v.y, v.z)
+                }
+            };
+            let total = match cp.share {
+                dem_sim::Share::Each => "",
+                dem_sim::Share::Total { .. } => " (total, no net moment)",
+            };
+            let ramp = cp.ramp.as_ref().map_or(String::new(), |r| {
+                format!(
+                    ", ramped over {} points to t = {:e} s",
+                    r.points().len(),
+                    r.points()[r.points().len() - 1][0]
+                )
+            });
+            let _ = writeln!(
+                s,
+                "  condition {k}  {}{value}{total} on {axes} of {size} elements{ramp}",
+                cp.kind.name()
+            );
+        }
+        for p in &p.probes {
+            let _ = writeln!(
+                s,
+                "  probe        {} ({:?}): series columns {}",
+                p.probe.name,
+                p.probe.kind,
+                p.probe
+                    .columns()
+                    .iter()
+                    .map(|c| format!("{}_{c}", p.probe.name))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
+        if let Some(e) = p.solver.stop {
+            let _ = writeln!(
+                s,
+                "  stop         at the first series row with an unbalanced force <= {:e}",
+                e.unbalanced_force
+            );
         }
         let _ = writeln!(
             s,

@@ -94,7 +94,8 @@ pub struct CalibrateShapeCmd {
 #[derive(Debug, Args)]
 /// `dem plot`.
 pub struct PlotCmd {
-    /// Run file written by `dem run`.
+    /// Run file written by `dem run`, or a calibration data file (`dem calibrate`
+    /// output, a size study).
     pub file: PathBuf,
     /// Directory for the figures (default: the file's).
     #[arg(short, long, value_name = "DIR")]
@@ -140,6 +141,9 @@ pub struct CheckCmd {
     /// Output HDF5 file (overrides `output.file`).
     #[arg(short, long, value_name = "FILE")]
     pub output: Option<PathBuf>,
+    /// Print the resolved plan as JSON (material included) instead of the report.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -342,7 +346,12 @@ pub fn run(cli: Cli) -> Result<i32, CliError> {
                     ImageFormat::Svg => crate::plot::Format::Svg,
                 })
                 .collect();
-            let written = crate::plot::plot(&c.file, &dir, &formats)?;
+            let toml = c.file.extension().is_some_and(|e| e == "toml");
+            let written = if toml {
+                crate::plot::plot_calibration(&c.file, &dir, &formats)?
+            } else {
+                crate::plot::plot(&c.file, &dir, &formats)?
+            };
             if !cli.quiet {
                 for p in written {
                     let _ = writeln!(out, "{}", p.display());
@@ -405,7 +414,9 @@ pub fn run(cli: Cli) -> Result<i32, CliError> {
         }
         Command::Check(c) => {
             let r = crate::check::check_scene(&c.scene, c.output.as_deref())?;
-            if !cli.quiet {
+            if c.json {
+                let _ = writeln!(out, "{:#}", r.json());
+            } else if !cli.quiet {
                 let _ = out.write_all(r.text().as_bytes());
             }
             Ok(0)

@@ -10,7 +10,7 @@
 //! chi = 0.25                # radii uniform on [r(1-chi), r(1+chi)]
 //! volume_fraction = 0.68
 //! coordination = 13.2       # mean bonds per element
-//! coordination_scope = "sample"  # the mean over: sample | interior
+//! coordination_scope = "interior"  # the mean over: interior (default) | sample
 //! seed = 1
 //! force_tolerance = 2e-4    # RMS net force that ends the compaction (k r_mean units)
 //! max_iterations = 100000

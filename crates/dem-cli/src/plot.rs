@@ -4,6 +4,12 @@
 //!   is loaded by a pressure;
 //! - one figure per scalar series against time.
 //!
+//! And of the calibration data files (docs/calibration.md): a `dem calibrate` file
+//! gives `young_ratio` (`E_M / E_mu` against `r_tilde`, the points and the fit) and
+//! `poisson` (`nu_M` against `r_tilde`); a size study
+//! (`data/calibration/size_study.toml`) gives `young` (`E_M` against the element
+//! count, by coordination scope and reading).
+//!
 //! Text is drawn with the DejaVu Sans Mono font compiled in (assets/, Bitstream Vera
 //! licence), so a machine without fonts draws the same figures.
 
@@ -36,14 +42,50 @@ impl Format {
     }
 }
 
-/// One curve to draw.
+/// One figure to draw.
 struct Figure {
     name: String,
     title: String,
     x_label: String,
     y_label: String,
+    series: Vec<Series>,
+    /// A logarithmic x axis.
+    log_x: bool,
+}
+
+/// A curve (or points) of a figure.
+struct Series {
+    label: String,
     x: Vec<f64>,
     y: Vec<f64>,
+    /// Markers, not a line.
+    points: bool,
+}
+
+impl Figure {
+    /// A single curve.
+    fn line(
+        name: String,
+        title: String,
+        x_label: String,
+        y_label: String,
+        x: Vec<f64>,
+        y: Vec<f64>,
+    ) -> Figure {
+        Figure {
+            name,
+            title,
+            x_label,
+            y_label,
+            series: vec![Series {
+                label: String::new(),
+                x,
+                y,
+                points: false,
+            }],
+            log_x: false,
+        }
+    }
 }
 
 /// Draws the standard figures of the run file `file` into `dir` (named
@@ -69,14 +111,14 @@ pub fn plot(file: &Path, dir: &Path, formats: &[Format]) -> Result<Vec<PathBuf>,
     if names.iter().any(|n| n == "pressure") {
         let p = r.f64s("series/pressure")?;
         let dv = r.f64s("series/volume_change")?;
-        figures.push(Figure {
-            name: "pressure_volume".into(),
-            title: "imposed pressure against volume change".into(),
-            x_label: "volume change -(V - V0)/V0 (%)".into(),
-            y_label: "pressure (GPa)".into(),
-            x: dv.iter().map(|v| -100.0 * v).collect(),
-            y: p.iter().map(|v| v / 1e9).collect(),
-        });
+        figures.push(Figure::line(
+            "pressure_volume".into(),
+            "imposed pressure against volume change".into(),
+            "volume change -(V - V0)/V0 (%)".into(),
+            "pressure (GPa)".into(),
+            dv.iter().map(|v| -100.0 * v).collect(),
+            p.iter().map(|v| v / 1e9).collect(),
+        ));
     }
     for name in names.iter().filter(|n| *n != "time" && *n != "step") {
         let units = r
@@ -84,15 +126,176 @@ pub fn plot(file: &Path, dir: &Path, formats: &[Format]) -> Result<Vec<PathBuf>,
             .get("units")
             .and_then(|v| v.as_str().map(str::to_string))
             .unwrap_or_default();
-        figures.push(Figure {
-            name: name.clone(),
-            title: format!("{name} against time"),
-            x_label: "time (s)".into(),
-            y_label: format!("{name} ({units})"),
-            x: time.clone(),
-            y: r.f64s(&format!("series/{name}"))?,
-        });
+        figures.push(Figure::line(
+            name.clone(),
+            format!("{name} against time"),
+            "time (s)".into(),
+            format!("{name} ({units})"),
+            time.clone(),
+            r.f64s(&format!("series/{name}"))?,
+        ));
     }
+    draw_all(file, dir, formats, &figures)
+}
+
+/// The figures of a calibration data file (a `dem calibrate` output or a size
+/// study); the same file naming as a run's.
+pub fn plot_calibration(
+    file: &Path,
+    dir: &Path,
+    formats: &[Format],
+) -> Result<Vec<PathBuf>, CliError> {
+    if !dir.is_dir() {
+        return Err(CliError::Input(format!(
+            "output directory {} does not exist",
+            dir.display()
+        )));
+    }
+    let text = crate::packing_config::read_text(file)?;
+    let shown = file.display().to_string();
+    let table: toml::Table = toml::from_str(&text)
+        .map_err(|e| CliError::Input(format!("{shown}: not a TOML file: {e}")))?;
+    let figures = if table.contains_key("calibration") {
+        let m =
+            crate::calibration::read_moduli_calibration(&text, &shown).map_err(CliError::Input)?;
+        calibration_figures(&m.calibration)
+    } else if table.contains_key("size_study") {
+        size_figures(&text, &shown)?
+    } else {
+        return Err(CliError::Input(format!(
+            "{shown}: `dem plot` draws run files, `dem calibrate` files ([calibration]) and size studies ([size_study]); this TOML has neither table"
+        )));
+    };
+    draw_all(file, dir, formats, &figures)
+}
+
+/// `E_M / E_mu` and `nu_M` against `r_tilde`: the points, and the fits over their
+/// range.
+fn calibration_figures(c: &dem_sim::calibration::Calibration) -> Vec<Figure> {
+    let (lo, hi) = c.young.range;
+    let grid: Vec<f64> = (0..=100)
+        .map(|k| lo + (hi - lo) * k as f64 / 100.0)
+        .collect();
+    let r: Vec<f64> = c.points.iter().map(|p| p.r_tilde).collect();
+    let figure =
+        |name: &str, title: &str, y_label: &str, y: Vec<f64>, fit: &dem_sim::calibration::Fit| {
+            Figure {
+                name: name.into(),
+                title: title.into(),
+                x_label: "r_tilde".into(),
+                y_label: y_label.into(),
+                series: vec![
+                    Series {
+                        label: format!("uniaxial tests ({} points)", y.len()),
+                        x: r.clone(),
+                        y,
+                        points: true,
+                    },
+                    Series {
+                        label: format!(
+                            "fit, degree {} (RMS residual {:.1e})",
+                            fit.polynomial.coefficients.len() - 1,
+                            fit.rms_residual
+                        ),
+                        x: grid.clone(),
+                        y: grid.iter().map(|&x| fit.polynomial.eval(x)).collect(),
+                        points: false,
+                    },
+                ],
+                log_x: false,
+            }
+        };
+    vec![
+        figure(
+            "young_ratio",
+            "E_M / E_mu against r_tilde (Eq. 7)",
+            "E_M / E_mu",
+            c.points.iter().map(|p| p.young_ratio).collect(),
+            &c.young,
+        ),
+        figure(
+            "poisson",
+            "nu_M against r_tilde (Eq. 7)",
+            "nu_M",
+            c.points.iter().map(|p| p.poisson).collect(),
+            &c.poisson,
+        ),
+    ]
+}
+
+/// A size study: `E_M` of each run against its element count.
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SizeStudyFile {
+    size_study: SizeStudy,
+}
+
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SizeStudy {
+    #[allow(dead_code)]
+    command: String,
+    runs: Vec<SizeRun>,
+}
+
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SizeRun {
+    elements: u64,
+    #[allow(dead_code)]
+    seed: u64,
+    scope: String,
+    bulk_young: f64,
+    nominal_young: f64,
+    #[allow(dead_code)]
+    bulk_poisson: f64,
+    #[allow(dead_code)]
+    nominal_poisson: f64,
+}
+
+fn size_figures(text: &str, shown: &str) -> Result<Vec<Figure>, CliError> {
+    let f: SizeStudyFile = toml::from_str(text)
+        .map_err(|e| CliError::Input(format!("{shown}: not a size study: {e}")))?;
+    let mut series = Vec::new();
+    for scope in ["sample", "interior"] {
+        for (reading, pick) in [
+            ("bulk", (|r: &SizeRun| r.bulk_young) as fn(&SizeRun) -> f64),
+            ("nominal", |r: &SizeRun| r.nominal_young),
+        ] {
+            let runs: Vec<&SizeRun> = f
+                .size_study
+                .runs
+                .iter()
+                .filter(|r| r.scope == scope)
+                .collect();
+            if runs.is_empty() {
+                continue;
+            }
+            series.push(Series {
+                label: format!("{reading} reading, coordination over the {scope}"),
+                x: runs.iter().map(|r| r.elements as f64).collect(),
+                y: runs.iter().map(|r| pick(r) / 1e9).collect(),
+                points: true,
+            });
+        }
+    }
+    Ok(vec![Figure {
+        name: "young".into(),
+        title: "E_M against the element count (Table I beams)".into(),
+        x_label: "elements".into(),
+        y_label: "E_M (GPa)".into(),
+        series,
+        log_x: true,
+    }])
+}
+
+/// Draws `figures` into `dir` as `STEM_NAME.EXT`.
+fn draw_all(
+    file: &Path,
+    dir: &Path,
+    formats: &[Format],
+    figures: &[Figure],
+) -> Result<Vec<PathBuf>, CliError> {
     // Registering the same font twice is harmless.
     plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
         .map_err(|_| CliError::Failure("the compiled-in font is not a font".into()))?;
@@ -100,12 +303,12 @@ pub fn plot(file: &Path, dir: &Path, formats: &[Format]) -> Result<Vec<PathBuf>,
         .file_stem()
         .map_or("run".into(), |s| s.to_string_lossy().into_owned());
     let mut written = Vec::new();
-    for f in &figures {
+    for f in figures {
         for &format in formats {
             let path = dir.join(format!("{stem}_{}.{}", f.name, format.ext()));
             let size = (900, 650);
             crate::commands::check_output_path(&path)?;
-            dem_io::files::not_an_input(&path, &[("run file", file)])?;
+            dem_io::files::not_an_input(&path, &[("input", file)])?;
             let _lock = dem_io::files::OutputLock::acquire(&path)?;
             // Drawn to a temporary file renamed over the figure once complete: a
             // full disk leaves the old figure, not half of a new one.
@@ -156,30 +359,88 @@ where
 {
     let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
     root.fill(&WHITE).map_err(e)?;
-    let (x0, x1) = range(&f.x);
-    let (y0, y1) = range(&f.y);
-    let mut chart = ChartBuilder::on(&root)
+    let xs: Vec<f64> = f.series.iter().flat_map(|s| s.x.iter().copied()).collect();
+    let ys: Vec<f64> = f.series.iter().flat_map(|s| s.y.iter().copied()).collect();
+    let (y0, y1) = range(&ys);
+    let mut builder = ChartBuilder::on(&root);
+    builder
         .caption(&f.title, ("sans-serif", 24))
         .margin(20)
         .x_label_area_size(50)
-        .y_label_area_size(90)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(e)?;
-    chart
-        .configure_mesh()
-        .x_desc(f.x_label.as_str())
-        .y_desc(f.y_label.as_str())
-        .label_style(("sans-serif", 15))
-        .x_label_formatter(&tick)
-        .y_label_formatter(&tick)
-        .draw()
-        .map_err(e)?;
-    chart
-        .draw_series(LineSeries::new(
-            f.x.iter().copied().zip(f.y.iter().copied()),
-            BLUE.stroke_width(2),
-        ))
-        .map_err(e)?;
+        .y_label_area_size(90);
+    let colours = [BLUE, RED, GREEN, MAGENTA, CYAN, BLACK];
+    let legend = f.series.len() > 1;
+    macro_rules! finish {
+        ($chart:expr) => {{
+            let mut chart = $chart;
+            chart
+                .configure_mesh()
+                .x_desc(f.x_label.as_str())
+                .y_desc(f.y_label.as_str())
+                .label_style(("sans-serif", 15))
+                .x_label_formatter(&tick)
+                .y_label_formatter(&tick)
+                .draw()
+                .map_err(e)?;
+            for (k, s) in f.series.iter().enumerate() {
+                let colour = colours[k % colours.len()];
+                let data = s.x.iter().copied().zip(s.y.iter().copied());
+                let drawn = if s.points {
+                    chart
+                        .draw_series(data.map(|p| Circle::new(p, 4, colour.filled())))
+                        .map_err(e)?
+                } else {
+                    chart
+                        .draw_series(LineSeries::new(data, colour.stroke_width(2)))
+                        .map_err(e)?
+                };
+                if legend {
+                    drawn.label(s.label.as_str()).legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
+                    });
+                }
+            }
+            if legend {
+                // The corner the first curve leaves empty: upper left when it rises.
+                let s = &f.series[0];
+                let rises = s.x.len() > 1
+                    && (s.y[s.y.len() - 1] - s.y[0]) * (s.x[s.x.len() - 1] - s.x[0]) > 0.0;
+                chart
+                    .configure_series_labels()
+                    .position(if rises {
+                        SeriesLabelPosition::UpperLeft
+                    } else {
+                        SeriesLabelPosition::UpperRight
+                    })
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK)
+                    .label_font(("sans-serif", 14))
+                    .draw()
+                    .map_err(e)?;
+            }
+        }};
+    }
+    if f.log_x {
+        let lo = xs
+            .iter()
+            .copied()
+            .filter(|x| *x > 0.0)
+            .fold(f64::MAX, f64::min);
+        let hi = xs.iter().copied().fold(f64::MIN, f64::max);
+        let (lo, hi) = if lo <= hi {
+            (lo / 1.2, hi * 1.2)
+        } else {
+            (1.0, 10.0)
+        };
+        finish!(
+            builder
+                .build_cartesian_2d((lo..hi).log_scale(), y0..y1)
+                .map_err(e)?
+        );
+    } else {
+        let (x0, x1) = range(&xs);
+        finish!(builder.build_cartesian_2d(x0..x1, y0..y1).map_err(e)?);
+    }
     root.present().map_err(e)?;
     Ok(())
 }

@@ -59,6 +59,8 @@ pub struct RunOutcome {
     pub last: Observation,
     /// Stopped before the end (Ctrl-C or `--stop-after`): resumable.
     pub interrupted: bool,
+    /// Stopped at static equilibrium (`solver.stop_unbalanced_force`).
+    pub equilibrium: bool,
     /// Frames in the file.
     pub frames: usize,
 }
@@ -252,6 +254,7 @@ pub fn run_scene(args: &RunArgs, stop: &AtomicBool) -> Result<RunOutcome, CliErr
         seconds,
         last,
         interrupted: ended.interrupted,
+        equilibrium: ended.equilibrium,
         frames: out.file.frames().len(),
     };
     out.file.close().map_err(io)?;
@@ -344,6 +347,19 @@ pub fn summary(o: &RunOutcome) -> String {
         }
     }
     rows.push(("frames", o.frames.to_string()));
+    if let Some(u) = o.last.unbalanced_force {
+        rows.push((
+            "unbalanced",
+            format!(
+                "{u:.3e} (mean free net force over mean bond force){}",
+                if o.equilibrium {
+                    ": stopped at static equilibrium"
+                } else {
+                    ""
+                }
+            ),
+        ));
+    }
     if o.interrupted {
         rows.push((
             "stopped",

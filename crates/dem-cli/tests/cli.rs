@@ -15,6 +15,23 @@ fn listing(dir: &Path) -> Vec<PathBuf> {
     v
 }
 
+/// Elements not flagged boundary.
+fn interior(d: &dem_io::domain_file::DomainData) -> usize {
+    d.boundary.iter().filter(|&&b| !b).count()
+}
+
+/// The mean bond count of the interior elements.
+fn interior_coordination(d: &dem_io::domain_file::DomainData) -> f64 {
+    let ends: usize = d
+        .bonds
+        .pairs
+        .iter()
+        .flatten()
+        .filter(|&&i| !d.boundary[i as usize])
+        .count();
+    ends as f64 / interior(d) as f64
+}
+
 #[test]
 fn pack_then_inspect_a_small_sphere() {
     let dir = tempfile::tempdir().unwrap();
@@ -24,9 +41,15 @@ fn pack_then_inspect_a_small_sphere() {
         .arg(&out));
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(
-        stdout(&o).contains("packed 1500 elements, 9900 bonds"),
+        stdout(&o).contains("packed 1500 elements, "),
         "{}",
         stdout(&o)
+    );
+    let d = dem_io::domain_file::read_domain(&out).unwrap();
+    assert!(
+        (interior_coordination(&d) - 13.2).abs() <= 2.0 / interior(&d) as f64,
+        "the default target is met over the interior: {}",
+        interior_coordination(&d)
     );
     // Only the output is left: no temporary file.
     assert_eq!(listing(dir.path()), vec![out.clone()]);
@@ -41,10 +64,12 @@ fn pack_then_inspect_a_small_sphere() {
     assert_eq!(o.status.code(), Some(0));
     let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(j["elements"], 1500);
-    assert_eq!(j["bonds"], 9900);
+    assert_eq!(j["bonds"], d.bonds.len());
     assert_eq!(j["passed"], true);
-    // Coordination 2 N_b / N is 13.2 exactly for these numbers.
-    assert!((j["coordination_mean"].as_f64().unwrap() - 13.2).abs() < 1e-12);
+    // Over the whole sample, below the interior's 13.2: surface elements have fewer.
+    let sample_mean = 2.0 * d.bonds.len() as f64 / 1500.0;
+    assert!((j["coordination_mean"].as_f64().unwrap() - sample_mean).abs() < 1e-12);
+    assert!(sample_mean < 13.2 - 1.0, "{sample_mean}");
     assert!((j["volume_fraction"].as_f64().unwrap() - 0.68).abs() < 1e-12);
     let eig = j["fabric_eigenvalues"].as_array().unwrap();
     let trace: f64 = eig.iter().map(|e| e.as_f64().unwrap()).sum();
@@ -97,7 +122,11 @@ fn pack_from_a_config_file_and_flags_override_it() {
     assert!(o.status.success(), "{}", stderr(&o));
     let d = dem_io::domain_file::read_domain(&out).unwrap();
     assert_eq!(d.positions.len(), 900, "the flag wins over the file");
-    assert_eq!(d.bonds.len(), 4500, "coordination 10 from the file");
+    assert!(
+        (interior_coordination(&d) - 10.0).abs() <= 2.0 / interior(&d) as f64,
+        "coordination 10 from the file: {}",
+        interior_coordination(&d)
+    );
     assert_eq!(
         d.domain,
         dem_geometry::Domain::Box {
@@ -249,13 +278,19 @@ fn export_writes_the_sample_as_a_lammps_data_file_bit_for_bit() {
     let data = dir.path().join("d.data");
     let o = run(dem().arg("export").arg(&domain).arg("-o").arg(&data));
     assert!(o.status.success(), "{}", stderr(&o));
+    let bonds = dem_io::domain_file::read_domain(&domain)
+        .unwrap()
+        .bonds
+        .len();
     assert!(
-        stdout(&o).contains("400 atoms, 2640 bonds"),
+        stdout(&o).contains(&format!("400 atoms, {bonds} bonds")),
         "{}",
         stdout(&o)
     );
     let text = std::fs::read_to_string(&data).unwrap();
-    assert!(text.contains("\n400 atoms\n2640 bonds\n1 atom types\n1 bond types\n"));
+    assert!(text.contains(&format!(
+        "\n400 atoms\n{bonds} bonds\n1 atom types\n1 bond types\n"
+    )));
     let d = dem_io::domain_file::read_domain(&domain).unwrap();
     let atoms: Vec<Vec<f64>> = text
         .split("Atoms # bpm/sphere\n\n")

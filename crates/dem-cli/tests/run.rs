@@ -479,7 +479,7 @@ fn check_reports_the_pipeline_and_writes_nothing() {
     let t = stdout(&o);
     for expected in [
         "valid",
-        "500 elements, 3300 bonds",
+        "500 elements, ",
         "pressure     (0e0 s, 0e0 Pa) (4e-6 s, 5e8 Pa) on a surface of",
         "of the stable estimate",
         "100 steps",
@@ -610,7 +610,8 @@ fn with_the_shipped_shape_correction_the_specimen_pressure_is_the_imposed_one() 
         stdout(&o)
     );
     assert!(
-        stdout(&o).contains("data/calibration/shape_correction.toml at 2000 elements"),
+        stdout(&o)
+            .contains("data/calibration/shape_correction.toml (interior scope) at 2000 elements"),
         "{}",
         stdout(&o)
     );
@@ -760,10 +761,100 @@ steps = 30
         .unwrap();
     let want = format!("E_mu {young:.4e} Pa, r_tilde {r_tilde:.4}");
     assert!(line.contains(&want), "{line} lacks {want}");
+    // The same plan as JSON, for scripts: the resolved values to the bit.
+    let o = run(dem()
+        .arg("check")
+        .arg("--json")
+        .arg(&s)
+        .arg("-o")
+        .arg(dir.path().join("m.h5")));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["material"]["young"].as_f64(), Some(young));
+    assert_eq!(j["material"]["r_tilde"].as_f64(), Some(r_tilde));
+    assert!(
+        j["material"]["source"]
+            .as_str()
+            .unwrap()
+            .contains("data/calibration/default.toml"),
+        "{j}"
+    );
+    assert_eq!(j["sample"]["elements"], 800);
+    assert!(j["steps"].as_u64() == Some(30) && j["dt"].as_f64().unwrap() > 0.0);
     let o = run(dem()
         .arg("run")
         .arg(&s)
         .arg("-o")
         .arg(dir.path().join("m.h5")));
     assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn the_tension_scene_stops_at_equilibrium_with_the_static_moduli() {
+    // data/scenes/uniaxial_tension.toml: ramped end displacements on z only, two
+    // reaction probes and a strain probe, a stop at static equilibrium.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("t.h5");
+    let o = run(dem()
+        .arg("run")
+        .arg(scenes().join("uniaxial_tension.toml"))
+        .arg("-o")
+        .arg(&out));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("stopped at static equilibrium"),
+        "{}",
+        stdout(&o)
+    );
+    let h = H5Reader::open(&out).unwrap();
+    let last = |name: &str| *h.f64s(&format!("series/{name}")).unwrap().last().unwrap();
+    assert!(last("unbalanced_force") <= 1e-6);
+    let (top, bottom) = (last("top_z"), last("bottom_z"));
+    // The prism is in equilibrium: the two end reactions balance, and the ends,
+    // free across, carry no lateral reaction.
+    assert!(
+        top > 0.0 && (top + bottom).abs() < 1e-4 * top,
+        "{top} {bottom}"
+    );
+    for lateral in ["top_x", "top_y", "bottom_x", "bottom_y"] {
+        assert!(
+            last(lateral).abs() < 1e-4 * top,
+            "{lateral} {}",
+            last(lateral)
+        );
+    }
+    let (ezz, exx, eyy) = (last("gauge_zz"), last("gauge_xx"), last("gauge_yy"));
+    let young = top / (0.01 * 0.01) / ezz;
+    let poisson = -0.5 * (exx + eyy) / ezz;
+    // The static solve of the same sample's uniaxial test (end layers one mean
+    // diameter thick, like the scene's): its nominal reading. The scene's layers
+    // are cut at a fixed height, so they differ by a few elements: 1 %.
+    let domain = dem_sim::geometry::Domain::Box {
+        lengths: [0.01, 0.01, 0.02],
+    };
+    let mut p = dem_sim::geometry::PackingParams::new(domain, 2000);
+    p.seed = 1;
+    let sample = dem_sim::Sample::pack(&p, &dem_sim::geometry::BondParams::default()).unwrap();
+    let test = dem_sim::uniaxial::UniaxialTest::of_domain(&domain, 2).unwrap();
+    let m = dem_sim::Material {
+        young: 129e9,
+        r_tilde: 0.6,
+        poisson: 0.3,
+        density: 3235.294,
+    };
+    let statics = dem_sim::uniaxial::Uniaxial::new(&sample, &test)
+        .unwrap()
+        .run(&sample, &m)
+        .unwrap()
+        .nominal;
+    assert!(
+        (young / statics.young - 1.0).abs() < 0.01,
+        "E_M {young:e} against the static {:e}",
+        statics.young
+    );
+    assert!(
+        (poisson - statics.poisson).abs() < 0.005,
+        "nu_M {poisson} against the static {}",
+        statics.poisson
+    );
 }

@@ -23,10 +23,10 @@ use crate::grid::{CHUNK, CellGrid};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum CoordinationScope {
     /// The mean over every element (the paper's wording).
-    #[default]
     Sample,
     /// The mean over the interior elements (not flagged boundary: deeper than one
-    /// mean diameter).
+    /// mean diameter). The default: the bulk's moduli then hold at every size.
+    #[default]
     Interior,
 }
 
@@ -65,7 +65,7 @@ impl Default for BondParams {
     fn default() -> Self {
         BondParams {
             coordination: 13.2,
-            scope: CoordinationScope::Sample,
+            scope: CoordinationScope::Interior,
         }
     }
 }

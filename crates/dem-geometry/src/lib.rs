@@ -19,13 +19,17 @@
 //! ```
 //! use dem_geometry::{BondParams, Domain, PackingParams, create_bonds, pack};
 //!
-//! // 500 spheres in a 10 mm sphere at volume fraction 0.68, bonded at coordination 13.2.
+//! // 500 spheres in a 10 mm sphere at volume fraction 0.68, bonded at coordination
+//! // 13.2 over the interior (the elements deeper than one mean diameter).
 //! let mut params = PackingParams::new(Domain::Sphere { diameter: 0.01 }, 500);
 //! params.force_tolerance = 1e-3;
 //! let p = pack(&params)?;
 //! let bonds = create_bonds(&p.positions, &p.radii, &p.boundary, &BondParams::default())?;
-//! let coordination = 2.0 * bonds.len() as f64 / p.positions.len() as f64;
-//! assert!((coordination - 13.2).abs() < 0.05, "{coordination}");
+//! let interior = p.boundary.iter().filter(|&&b| !b).count() as f64;
+//! let ends = bonds.pairs.iter().flatten().filter(|&&i| !p.boundary[i as usize]).count();
+//! assert!((ends as f64 / interior - 13.2).abs() <= 2.0 / interior);
+//! // The surface elements have fewer.
+//! assert!(2.0 * bonds.len() as f64 / (p.positions.len() as f64) < 12.0);
 //! // Every centre inside the domain; a bond's rest length is its centre distance.
 //! assert!(p.positions.iter().all(|x| x.norm() < 0.005));
 //! let [i, j] = bonds.pairs[0];

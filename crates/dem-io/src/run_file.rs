@@ -203,7 +203,38 @@ fn value(name: &str, r: &Observation) -> f64 {
         "volume_change" => p.map_or(f64::NAN, |p| p.volume_change),
         "specimen_pressure" => v.map_or(f64::NAN, |v| v.0),
         "boundary_pressure" => v.map_or(f64::NAN, |v| v.1),
+        "unbalanced_force" => r.unbalanced_force.unwrap_or(f64::NAN),
         _ => unreachable!("a column of `columns`"),
+    }
+}
+
+/// The columns of the run's probes and equilibrium stop (name, units), in the
+/// order of [`Observation::probes`].
+fn run_columns(sim: &Simulation) -> Vec<(String, String)> {
+    let mut c = Vec::new();
+    if sim.setup().stop.is_some() {
+        c.push((
+            "unbalanced_force".to_string(),
+            "1 (mean free net force over mean bond force)".to_string(),
+        ));
+    }
+    for p in &sim.setup().loading.probes {
+        let units = match p.kind {
+            dem_sim::ProbeKind::Reaction => "N (reaction on the set, -sum of its loads)",
+            dem_sim::ProbeKind::Strain => "1 (affine fit of the set's displacements)",
+        };
+        for suffix in p.columns() {
+            c.push((format!("{}_{suffix}", p.name), units.to_string()));
+        }
+    }
+    c
+}
+
+/// A row's value in column `name`; `probes` names the row's probe values.
+fn value_of(name: &str, r: &Observation, probes: &[String]) -> f64 {
+    match probes.iter().position(|p| p == name) {
+        Some(k) => r.probes[k],
+        None => value(name, r),
     }
 }
 
@@ -222,7 +253,9 @@ pub struct RunFile {
     editor: H5Editor,
     path: PathBuf,
     fields: Vec<FrameField>,
-    columns: Vec<(&'static str, &'static str)>,
+    columns: Vec<(String, String)>,
+    /// The names of the rows' probe values, in order.
+    probe_names: Option<Vec<String>>,
     /// Series rows not yet staged: they go in at the next commit, one append per
     /// column.
     rows: Vec<Observation>,
@@ -362,7 +395,11 @@ impl RunFile {
             );
             w.attr("surface", "volume0", volume0);
         }
-        let columns = columns(has(sim));
+        let mut columns: Vec<(String, String)> = columns(has(sim))
+            .into_iter()
+            .map(|(n, u)| (n.to_string(), u.to_string()))
+            .collect();
+        columns.extend(run_columns(sim));
         w.series("series", "step", Data::U64(vec![]), vec![]);
         for (name, u) in &columns {
             w.series("series", name, Data::F64(vec![]), units(u));
@@ -379,6 +416,7 @@ impl RunFile {
             path: path.to_path_buf(),
             fields: h.fields.clone(),
             columns,
+            probe_names: None,
             rows: Vec::new(),
             last_commit: Instant::now(),
             frames: Vec::new(),
@@ -411,8 +449,14 @@ impl RunFile {
             &Data::U64(self.rows.iter().map(|r| r.step).collect()),
         )
         .map_err(f)?;
+        let probes = self.probe_names.as_deref().unwrap_or(&[]);
         for (name, _) in &self.columns {
-            let col = Data::F64(self.rows.iter().map(|r| value(name, r)).collect());
+            let col = Data::F64(
+                self.rows
+                    .iter()
+                    .map(|r| value_of(name, r, probes))
+                    .collect(),
+            );
             e.append(&format!("series/{name}"), &col).map_err(f)?;
         }
         self.rows.clear();
@@ -649,17 +693,30 @@ impl RunFile {
         let keep = steps.iter().take_while(|&&s| s <= step).count();
         let mut names: Vec<String> = r.datasets("series").map_err(h5)?;
         names.retain(|n| n != "step");
+        // In the order written: the known columns first, then the probes'.
         let known = columns([true; 5]);
-        let columns: Vec<(&'static str, &'static str)> = known
-            .into_iter()
-            .filter(|(n, _)| names.iter().any(|m| m == n))
-            .collect();
+        names.sort_by_key(|n| known.iter().position(|k| k.0 == n).unwrap_or(known.len()));
+        let mut columns: Vec<(String, String)> = Vec::new();
+        for name in names {
+            let u = r
+                .dataset_attrs(&format!("series/{name}"))
+                .map_err(h5)?
+                .get("units")
+                .and_then(|v| v.as_str())
+                .unwrap_or("")
+                .to_string();
+            columns.push((name, u));
+        }
         let mut truncated = Vec::new();
         if keep < steps.len() {
-            truncated.push(("step", Data::U64(steps[..keep].to_vec()), ""));
-            for &(name, u) in &columns {
+            truncated.push((
+                "step".to_string(),
+                Data::U64(steps[..keep].to_vec()),
+                String::new(),
+            ));
+            for (name, u) in &columns {
                 let v = r.f64s(&format!("series/{name}")).map_err(h5)?;
-                truncated.push((name, Data::F64(v[..keep].to_vec()), u));
+                truncated.push((name.clone(), Data::F64(v[..keep].to_vec()), u.clone()));
             }
         }
         let mut frames = Vec::new();
@@ -718,10 +775,10 @@ pub struct Resumption {
 pub struct PendingResume {
     path: PathBuf,
     late_frames: Vec<String>,
-    truncated: Vec<(&'static str, Data, &'static str)>,
+    truncated: Vec<(String, Data, String)>,
     frames: Vec<(u64, f64)>,
     fields: Vec<FrameField>,
-    columns: Vec<(&'static str, &'static str)>,
+    columns: Vec<(String, String)>,
 }
 
 impl PendingResume {
@@ -752,7 +809,7 @@ impl PendingResume {
                     .series(
                         &format!("series/{name}"),
                         data,
-                        if u.is_empty() { vec![] } else { units(u) },
+                        if u.is_empty() { vec![] } else { units(&u) },
                     )
                     .map_err(f)?;
             }
@@ -763,6 +820,7 @@ impl PendingResume {
             path: path.to_path_buf(),
             fields,
             columns,
+            probe_names: None,
             rows: Vec::new(),
             last_commit: Instant::now(),
             frames,
@@ -883,8 +941,33 @@ fn read_checkpoint(r: &H5Reader) -> Result<Checkpoint, IoError> {
 impl Observer for RunFile {
     type Error = IoError;
 
-    fn series(&mut self, _sim: &mut Simulation, row: &Observation) -> Result<(), IoError> {
-        self.rows.push(*row);
+    fn series(&mut self, sim: &mut Simulation, row: &Observation) -> Result<(), IoError> {
+        if self.probe_names.is_none() {
+            let probes: Vec<String> = run_columns(sim)
+                .into_iter()
+                .map(|c| c.0)
+                .filter(|n| n != "unbalanced_force")
+                .collect();
+            let ours: Vec<&str> = self.columns.iter().map(|c| c.0.as_str()).collect();
+            let theirs = columns(has(sim))
+                .into_iter()
+                .map(|c| c.0.to_string())
+                .chain(run_columns(sim).into_iter().map(|c| c.0));
+            if let Some(missing) = theirs.clone().find(|n| !ours.contains(&n.as_str())) {
+                return Err(IoError::Input(format!(
+                    "{}: the run's series has no column `{missing}`: the scene's probes, stop or loads differ from those the file was started with",
+                    self.path.display()
+                )));
+            }
+            if ours.len() != theirs.count() {
+                return Err(IoError::Input(format!(
+                    "{}: the file's series columns are not this run's: the scene's probes, stop or loads differ from those the file was started with",
+                    self.path.display()
+                )));
+            }
+            self.probe_names = Some(probes);
+        }
+        self.rows.push(row.clone());
         Ok(())
     }
 

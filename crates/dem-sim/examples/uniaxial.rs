@@ -1,10 +1,13 @@
 //! A uniaxial test of a packed box, solved statically: the macroscopic moduli its
 //! beams give, with the cost of each part.
 //!
-//! `cargo run --release -p dem-sim --example uniaxial -- N [SEED] [SCOPE] [E_MU] [R_TILDE]`
+//! `cargo run --release -p dem-sim --example uniaxial -- N [SEED] [SCOPE] [E_MU] [R_TILDE] [explicit]`
 //! packs a 10 x 10 x 20 mm box of N elements (default settings: volume fraction
-//! 0.68, chi 0.25, coordination 13.2 over SCOPE, `sample` or `interior`) and
-//! stretches it along z; prints the bulk and nominal readings.
+//! 0.68, chi 0.25, coordination 13.2 over SCOPE, `interior` or `sample`) and
+//! stretches it along z; prints the bulk and nominal readings. With `explicit`,
+//! it also runs the same test in time (strain 1e-7, local damping 0.7, to an
+//! unbalanced force of 1e-7) and prints its readings, their departure from the
+//! static ones, and both costs.
 
 use std::time::Instant;
 
@@ -18,7 +21,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let n: usize = arg(0, "4000").parse()?;
     let seed: u64 = arg(1, "1").parse()?;
     let scope =
-        CoordinationScope::from_name(&arg(2, "sample")).ok_or("SCOPE: sample or interior")?;
+        CoordinationScope::from_name(&arg(2, "interior")).ok_or("SCOPE: sample or interior")?;
     let material = Material {
         young: arg(3, "129e9").parse()?,
         r_tilde: arg(4, "0.6").parse()?,
@@ -36,8 +39,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let sample = Sample::pack(&packing, &bonds)?;
     let t_pack = t0.elapsed().as_secs_f64();
+    let explicit = arg(5, "") == "explicit";
+    let mut spec = UniaxialTest::of_domain(&domain, 2)?;
+    if explicit {
+        spec.strain = 1e-7;
+    }
     let t1 = Instant::now();
-    let test = Uniaxial::new(&sample, &UniaxialTest::of_domain(&domain, 2)?)?;
+    let test = Uniaxial::new(&sample, &spec)?;
     let t_setup = t1.elapsed().as_secs_f64();
     let t2 = Instant::now();
     let r = test.run(&sample, &material)?;
@@ -55,6 +63,65 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         r.section_balance,
         test.statics().free_dofs(),
         test.statics().factor_entries(),
+    );
+    if explicit {
+        run_explicit(&sample, &test, &material, &r, t_setup + t_solve)?;
+    }
+    Ok(())
+}
+
+/// The explicit damped run of the same test, against the static answer.
+fn run_explicit(
+    sample: &Sample,
+    test: &Uniaxial,
+    material: &Material,
+    statics: &dem_sim::uniaxial::UniaxialResult,
+    static_seconds: f64,
+) -> Result<(), Box<dyn std::error::Error>> {
+    use dem_sim::{Cadences, Damping, Equilibrium, Observation, Observer, Setup, Simulation};
+    struct Quiet;
+    impl Observer for Quiet {
+        type Error = std::convert::Infallible;
+        fn series(&mut self, _: &mut Simulation, _: &Observation) -> Result<(), Self::Error> {
+            Ok(())
+        }
+        fn frame(&mut self, _: &mut Simulation) -> Result<(), Self::Error> {
+            Ok(())
+        }
+        fn checkpoint(&mut self, _: &mut Simulation) -> Result<(), Self::Error> {
+            Ok(())
+        }
+    }
+    let t0 = Instant::now();
+    let mut setup = Setup::new(*material);
+    setup.solver.damping = Damping::LocalNonViscous { coefficient: 0.7 };
+    setup.loading = test.explicit_loading(2e-6)?;
+    setup.stop = Some(Equilibrium {
+        unbalanced_force: 1e-7,
+    });
+    let mut sim = Simulation::new(sample.clone(), setup)?;
+    let cadences = Cadences {
+        frame: u64::MAX,
+        series: 200,
+        checkpoint: u64::MAX,
+    };
+    let end = dem_sim::run(&mut sim, 2_000_000, cadences, &mut Quiet, |_| true)?;
+    let seconds = t0.elapsed().as_secs_f64();
+    let row = end.last.ok_or("no series row")?;
+    let [young, poisson, core] = test.explicit_reading(&row.probes);
+    let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
+    println!(
+        "explicit: {} {} steps ({:.2e} s simulated) E_M {young:.6e} ({:.1e} from static) nu_M {poisson:.6} ({:.1e}) core nu_M {core:.6} ({:.1e}) explicit {seconds:.2} s static {static_seconds:.2} s",
+        if end.equilibrium {
+            "equilibrium at"
+        } else {
+            "no equilibrium in"
+        },
+        end.step,
+        sim.time(),
+        rel(young, statics.nominal.young),
+        rel(poisson, statics.nominal.poisson),
+        rel(core, statics.bulk.poisson),
     );
     Ok(())
 }

@@ -4,7 +4,7 @@
 
 use crate::beams::BeamField;
 use dem_geometry::Surface;
-use dem_integrate::{ConditionKind, Elements, ForceField};
+use dem_integrate::{Elements, ForceField};
 use nalgebra::Vector3;
 
 use crate::loading::PressureSchedule;
@@ -52,17 +52,39 @@ impl StageLoads {
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Imposed {
     pub element: u32,
-    pub velocity: bool,
-    pub angular_velocity: bool,
+    /// Which of `[vx, vy, vz, wx, wy, wz]` are imposed.
+    pub components: [bool; 6],
     /// The loads on it at the last evaluation.
     pub last: (Vector3<f64>, Vector3<f64>),
+}
+
+/// A force or torque condition, resolved.
+#[derive(Clone, Debug)]
+pub(crate) struct Applied {
+    pub ids: Vec<u32>,
+    /// A torque, not a force.
+    pub torque: bool,
+    /// The vector, on the condition's axes (N or N m): what each element receives,
+    /// or with `weights` the set's total.
+    pub value: Vector3<f64>,
+    /// Each element's share of a total, summing to 1.
+    pub weights: Option<Vec<f64>>,
+    pub ramp: Option<dem_integrate::Ramp>,
+    /// The ramp's factor at the last evaluation.
+    pub last_factor: f64,
+}
+
+impl Applied {
+    pub fn factor(&self, t: f64) -> f64 {
+        self.ramp.as_ref().map_or(1.0, |r| r.at(t))
+    }
 }
 
 pub(crate) struct Field {
     pub beams: BeamField,
     pub pressure: Option<PressureLoad>,
-    /// Force and torque conditions: elements and what each receives.
-    pub applied: Vec<(Vec<u32>, ConditionKind)>,
+    /// Force and torque conditions.
+    pub applied: Vec<Applied>,
     pub imposed: Vec<Imposed>,
     /// Work of applied loads and imposed motions (J).
     pub load_work: f64,
@@ -236,20 +258,30 @@ impl ForceField for Field {
             p.last = (pressure, volume);
         }
         let dt = self.dt;
-        for (ids, kind) in &self.applied {
+        for a in self.applied.iter_mut() {
+            let factor = a.factor(time);
+            let v = a.value * factor;
+            // The trapezoid over the step of the load times the step's displacement.
+            let mean = a.value * (0.5 * (a.last_factor + factor));
+            a.last_factor = factor;
             let mut power = 0.0;
-            for &i in ids {
-                let i = i as usize;
-                match *kind {
-                    ConditionKind::Force(f) => {
-                        force[i] += f;
-                        power += f.dot(&el.velocity[i]);
+            let (loads, velocity) = if a.torque {
+                (&mut *torque, &el.angular_velocity)
+            } else {
+                (&mut *force, &el.velocity)
+            };
+            match &a.weights {
+                None => {
+                    for &i in &a.ids {
+                        loads[i as usize] += v;
+                        power += mean.dot(&velocity[i as usize]);
                     }
-                    ConditionKind::Torque(t) => {
-                        torque[i] += t;
-                        power += t.dot(&el.angular_velocity[i]);
+                }
+                Some(w) => {
+                    for (&i, &w) in a.ids.iter().zip(w) {
+                        loads[i as usize] += v * w;
+                        power += w * mean.dot(&velocity[i as usize]);
                     }
-                    _ => {}
                 }
             }
             if stepped {
@@ -260,11 +292,15 @@ impl ForceField for Field {
         let mut power = 0.0;
         for m in self.imposed.iter_mut() {
             let i = m.element as usize;
-            if m.velocity {
-                power -= 0.5 * (m.last.0 + force[i]).dot(&el.velocity[i]);
+            let c = &m.components;
+            let on = |v: Vector3<f64>, at: usize| {
+                Vector3::from_fn(|k, _| if c[at + k] { v[k] } else { 0.0 })
+            };
+            if c[..3].iter().any(|&b| b) {
+                power -= 0.5 * on(m.last.0 + force[i], 0).dot(&el.velocity[i]);
             }
-            if m.angular_velocity {
-                power -= 0.5 * (m.last.1 + torque[i]).dot(&el.angular_velocity[i]);
+            if c[3..].iter().any(|&b| b) {
+                power -= 0.5 * on(m.last.1 + torque[i], 3).dot(&el.angular_velocity[i]);
             }
             m.last = (force[i], torque[i]);
         }

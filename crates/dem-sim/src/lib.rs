@@ -55,13 +55,16 @@ pub mod uniaxial;
 
 pub use beams::{BeamField, bond_stiffnesses};
 pub use energy::Energies;
-pub use loading::{Condition, InitialMotion, Loading, PressureSchedule, Selector};
+pub use loading::{
+    Condition, InitialMotion, Loading, PressureSchedule, Probe, ProbeKind, Selector, Share,
+    fit_strain, total_force_weights,
+};
 pub use material::{Material, ParameterError, short_number};
 pub use runner::{Cadences, MAX_STEPS, Observer, RunEnd, RunError, run, steps_for};
 pub use sample::{Sample, SampleError};
 pub use simulation::{
-    Checkpoint, Loads, Observation, PressureState, Setup, Simulation, Solver, TimeStep,
-    VirialSettings,
+    Checkpoint, Equilibrium, Loads, Observation, PressureState, Setup, Simulation, Solver,
+    TimeStep, VirialSettings,
 };
 pub use stage::{BondsMut, Needs, Stage, StageContext, StageState};
 
@@ -70,7 +73,7 @@ pub use dem_bonds as bonds;
 pub use dem_bonds::RotationMeasure;
 pub use dem_geometry as geometry;
 pub use dem_integrate as integrate;
-pub use dem_integrate::{ConditionKind, Damping, RotationScheme};
+pub use dem_integrate::{ConditionKind, Damping, Ramp, RotationScheme};
 pub use dem_virial as virial;
 pub use dem_virial::EffectiveVolume;
 

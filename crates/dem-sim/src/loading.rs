@@ -1,7 +1,7 @@
 //! What acts on a sample: a pressure schedule on its outer surface, conditions on
 //! sets of elements, and the initial motion of sets.
 
-use dem_integrate::ConditionKind;
+use dem_integrate::{ConditionKind, Ramp};
 use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::material::ParameterError;
@@ -150,14 +150,178 @@ impl Selector {
     }
 }
 
-/// A condition on a set: fixed, an imposed (angular) velocity, or an applied force
-/// or torque on each element of the set.
+/// A condition on a set: fixed, an imposed (angular) velocity or displacement, or
+/// an applied force or torque, on some axes only if asked, ramped in time if asked.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Condition {
     /// The set.
     pub elements: Selector,
     /// What it imposes (the integrator's vocabulary).
     pub kind: ConditionKind,
+    /// The components imposed, x, y, z; the others stay free. `Fixed` takes all.
+    pub axes: [bool; 3],
+    /// The value's factor against time; `None`: 1 throughout.
+    pub ramp: Option<Ramp>,
+    /// How a force is shared among the set's elements.
+    pub share: Share,
+}
+
+impl Condition {
+    /// A condition on all axes, not ramped, each element receiving the full load.
+    pub fn new(elements: Selector, kind: ConditionKind) -> Condition {
+        Condition {
+            elements,
+            kind,
+            axes: [true; 3],
+            ramp: None,
+            share: Share::Each,
+        }
+    }
+}
+
+/// How a force condition's vector is shared among the set's elements.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Share {
+    /// Each element receives the vector (a body force, for example).
+    Each,
+    /// The vector is the set's total, shared with weights that put its line of
+    /// action through `about` (the sample's centre of mass when `None`): the set
+    /// then carries no net moment about that point, and two opposite totals on
+    /// the two ends of a prism load it without turning it. The weights are
+    /// `w_i = (1 + a . (x_i - c)) / n` about the set's centroid `c`, with the
+    /// smallest `a` that moves the weighted centroid onto the line; a point whose
+    /// line leaves the set (a weight <= 0) is refused.
+    Total {
+        /// A point of the load's line of action (m).
+        about: Option<Vector3<f64>>,
+    },
+}
+
+/// The weights of a total force `direction` on the elements at `x`, whose line of
+/// action goes through `about`: `sum w = 1`, `sum w_i (x_i - about) x direction =
+/// 0`. An error says why there are none.
+pub fn total_force_weights(
+    x: &[Vector3<f64>],
+    direction: &Vector3<f64>,
+    about: &Vector3<f64>,
+) -> Result<Vec<f64>, String> {
+    let n = x.len() as f64;
+    let norm = direction.norm();
+    if norm == 0.0 {
+        return Ok(vec![1.0 / n; x.len()]);
+    }
+    let f = direction / norm;
+    let c = x.iter().sum::<Vector3<f64>>() / n;
+    let cov = x
+        .iter()
+        .map(|p| (p - c) * (p - c).transpose())
+        .sum::<nalgebra::Matrix3<f64>>()
+        / n;
+    // Only the offset across the line matters: Q (c + C a - about) = 0.
+    let q = nalgebra::Matrix3::identity() - f * f.transpose();
+    let target = q * (about - c);
+    let extent = cov.trace().sqrt().max(f64::MIN_POSITIVE);
+    let a = (q * cov)
+        .svd(true, true)
+        .solve(&target, 1e-12 * extent * extent)
+        .map_err(|e| e.to_string())?;
+    let miss = (q * (c + cov * a - about)).norm();
+    if miss > 1e-9 * extent.max(target.norm()) {
+        return Err(format!(
+            "the set's elements cannot put the load's line through {}: their spread across it is too thin (missed by {miss:e} m)",
+            point(about)
+        ));
+    }
+    let w: Vec<f64> = x.iter().map(|p| (1.0 + a.dot(&(p - c))) / n).collect();
+    if let Some(k) = w.iter().position(|&w| w <= 0.0) {
+        return Err(format!(
+            "the load's line through {} passes too far from the set's centroid {}: its element {k} would be pulled backwards (weight {:.3e}); give `about` inside the set's extent",
+            point(about),
+            point(&c),
+            w[k]
+        ));
+    }
+    Ok(w)
+}
+
+/// The least-squares affine fit `u_i = u_0 + H (x_i - x_c)` of the displacements
+/// `u(i)` of the elements `ids` at `x` (`x_c` their centroid): `sym(H)`, the small
+/// strain, and the RMS misfit over the RMS displacement (0 for an affine field).
+/// `None` when the elements lie in a plane (or are fewer than four).
+pub fn fit_strain(
+    x: &[Vector3<f64>],
+    u: impl Fn(usize) -> Vector3<f64>,
+    ids: &[u32],
+) -> Option<(nalgebra::Matrix3<f64>, f64)> {
+    if ids.len() < 4 {
+        return None;
+    }
+    let at = |i: u32| x[i as usize];
+    let c = ids.iter().map(|&i| at(i)).sum::<Vector3<f64>>() / ids.len() as f64;
+    let u0 = ids.iter().map(|&i| u(i as usize)).sum::<Vector3<f64>>() / ids.len() as f64;
+    let (mut xx, mut ux) = (nalgebra::Matrix3::zeros(), nalgebra::Matrix3::zeros());
+    for &i in ids {
+        let (dx, du) = (at(i) - c, u(i as usize) - u0);
+        xx += dx * dx.transpose();
+        ux += du * dx.transpose();
+    }
+    if xx.determinant().abs() <= 1e-12 * xx.trace().powi(3) {
+        return None;
+    }
+    let h = ux * xx.try_inverse()?;
+    let (mut miss, mut size) = (0.0, 0.0);
+    for &i in ids {
+        let du = u(i as usize) - u0;
+        miss += (du - h * (at(i) - c)).norm_squared();
+        size += du.norm_squared();
+    }
+    let misfit = if size > 0.0 {
+        (miss / size).sqrt()
+    } else {
+        0.0
+    };
+    Some((0.5 * (h + h.transpose()), misfit))
+}
+
+fn point(p: &Vector3<f64>) -> String {
+    format!("[{:.4e}, {:.4e}, {:.4e}] m", p.x, p.y, p.z)
+}
+
+/// What a probe measures, over a set, at every series row.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ProbeKind {
+    /// The reaction on the set: minus the sum of the loads (beams, pressure,
+    /// applied forces) on its elements, `-sum f_i` (N), three columns. For a set
+    /// whose motion is imposed it is the force its conditions apply to hold it;
+    /// at equilibrium, the force the test machine reads.
+    Reaction,
+    /// The strain of the set: the symmetric part of `H` in the least-squares
+    /// affine fit `u_i = u_0 + H (x_i - x_c)` of the element displacements since
+    /// time 0 (`x_c` the set's initial centroid), six columns `xx, yy, zz, yz, xz,
+    /// xy` (tensor components), and the fit's RMS misfit over the RMS
+    /// displacement. The set needs four elements not in a plane.
+    Strain,
+}
+
+/// A named measurement over a set, written to the series.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Probe {
+    /// The name of its series columns (`NAME_x`, `NAME_xx`, ...).
+    pub name: String,
+    /// The set.
+    pub elements: Selector,
+    /// What it measures.
+    pub kind: ProbeKind,
+}
+
+impl Probe {
+    /// The suffixes of its columns.
+    pub fn columns(&self) -> &'static [&'static str] {
+        match self.kind {
+            ProbeKind::Reaction => &["x", "y", "z"],
+            ProbeKind::Strain => &["xx", "yy", "zz", "yz", "xz", "xy", "misfit"],
+        }
+    }
 }
 
 /// The initial motion (and orientation) of a set: what is not given stays at rest
@@ -214,4 +378,6 @@ pub struct Loading {
     pub conditions: Vec<Condition>,
     /// The initial motion of sets of elements.
     pub initial: Vec<InitialMotion>,
+    /// Measurements written to the series.
+    pub probes: Vec<Probe>,
 }

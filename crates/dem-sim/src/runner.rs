@@ -96,7 +96,7 @@ pub enum RunError<E> {
 }
 
 /// Where a run loop ended.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct RunEnd {
     /// The step reached.
     pub step: u64,
@@ -104,6 +104,9 @@ pub struct RunEnd {
     pub interrupted: bool,
     /// The last series row output (of `step` when `step` was an output step).
     pub last: Option<Observation>,
+    /// Stopped at static equilibrium ([`Setup::stop`](crate::Setup::stop)) before
+    /// `end`: a frame and a checkpoint of this step were output.
+    pub equilibrium: bool,
 }
 
 /// Runs `sim` to step `end`, outputting at `cadences` and at `end`. A new run at
@@ -111,7 +114,9 @@ pub struct RunEnd {
 /// (from a worker thread): when it says no, the run outputs a checkpoint of where
 /// it stopped and returns as interrupted. Before any output, an energy imbalance
 /// beyond the setup's tolerance stops the run with
-/// [`SimError::EnergyBalance`]: nothing of that state is output.
+/// [`SimError::EnergyBalance`]: nothing of that state is output. With an
+/// equilibrium stop, a series row whose unbalanced force is below its tolerance
+/// ends the run there, with a frame and a checkpoint.
 pub fn run<O: Observer>(
     sim: &mut Simulation,
     end: u64,
@@ -129,7 +134,7 @@ pub fn run<O: Observer>(
     }
     let mut last = None;
     if sim.step() == 0 && sim.restored_at().is_none() {
-        last = Some(output(sim, observer, [true; 3])?);
+        last = Some(output(sim, observer, [true; 3])?.0);
     }
     while sim.step() < end {
         let target = cadences.next_output(sim.step()).min(end);
@@ -141,6 +146,7 @@ pub fn run<O: Observer>(
                 step,
                 interrupted: true,
                 last,
+                equilibrium: false,
             });
         }
         let due = |c: u64| step.is_multiple_of(c.max(1)) || step == end;
@@ -149,26 +155,44 @@ pub fn run<O: Observer>(
             due(cadences.frame),
             due(cadences.checkpoint),
         ];
-        let row = output(sim, observer, what)?;
+        let (row, at_rest) = output(sim, observer, what)?;
         if what[0] {
             last = Some(row);
+        }
+        if at_rest && sim.step() < end {
+            return Ok(RunEnd {
+                step: sim.step(),
+                interrupted: false,
+                last,
+                equilibrium: true,
+            });
         }
     }
     Ok(RunEnd {
         step: sim.step(),
         interrupted: false,
         last,
+        equilibrium: false,
     })
 }
 
 /// The outputs `[series, frame, checkpoint]` of the current step, after the
-/// energy balance check.
+/// energy balance check; and whether a series row found the state at rest (then
+/// a frame and a checkpoint are output too).
 fn output<O: Observer>(
     sim: &mut Simulation,
     observer: &mut O,
-    [series, frame, checkpoint]: [bool; 3],
-) -> Result<Observation, RunError<O::Error>> {
+    [series, mut frame, mut checkpoint]: [bool; 3],
+) -> Result<(Observation, bool), RunError<O::Error>> {
     let row = sim.observe()?;
+    let at_rest = series
+        && sim.step() > 0
+        && matches!(
+            (sim.setup().stop, row.unbalanced_force),
+            (Some(e), Some(u)) if u <= e.unbalanced_force
+        );
+    frame |= at_rest;
+    checkpoint |= at_rest;
     if let Some(quantity) = row.non_finite() {
         return Err(SimError::NonFinite {
             step: row.step,
@@ -189,5 +213,5 @@ fn output<O: Observer>(
     observer
         .commit(sim.step(), frame || checkpoint)
         .map_err(RunError::Observer)?;
-    Ok(row)
+    Ok((row, at_rest))
 }

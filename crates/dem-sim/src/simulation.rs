@@ -12,8 +12,8 @@ use nalgebra::{UnitQuaternion, Vector3};
 use crate::SimError;
 use crate::beams::{BeamField, bond_stiffnesses};
 use crate::energy::Energies;
-use crate::field::{Field, Imposed, PressureLoad, VirialStage};
-use crate::loading::{Loading, PressureSchedule};
+use crate::field::{Applied, Field, Imposed, PressureLoad, VirialStage};
+use crate::loading::{Loading, PressureSchedule, ProbeKind, Share};
 use crate::material::{Material, ParameterError};
 use crate::sample::Sample;
 use crate::stage::{Stage, StageState};
@@ -72,6 +72,18 @@ pub struct Setup {
     /// The largest relative energy imbalance ([`Energies::relative_imbalance`])
     /// an output may show: beyond it the run stops as unstable. Default 0.05.
     pub energy_tolerance: f64,
+    /// Stop at static equilibrium; `None`: run to the end.
+    pub stop: Option<Equilibrium>,
+}
+
+/// A stop at static equilibrium: at a series row whose
+/// [`unbalanced_force`](Simulation::unbalanced_force) is at most `unbalanced_force`
+/// (checked at series rows only, so their cadence sets how soon it is seen).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Equilibrium {
+    /// The largest unbalanced force ratio, in `(0, 1)`: 1e-2 to 1e-3 for a
+    /// quasi-static state, 1e-8 and below for a static answer to 1e-6.
+    pub unbalanced_force: f64,
 }
 
 impl Setup {
@@ -83,6 +95,7 @@ impl Setup {
             solver: Solver::default(),
             virial: None,
             energy_tolerance: 0.05,
+            stop: None,
         }
     }
 }
@@ -99,7 +112,7 @@ pub struct PressureState {
 }
 
 /// The scalar observation of a state: one row of a run's series.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Observation {
     /// The step.
     pub step: u64,
@@ -111,6 +124,11 @@ pub struct Observation {
     pub pressure: Option<PressureState>,
     /// Specimen and boundary numerical pressures (Pa), with the virial stage.
     pub virial: Option<(f64, f64)>,
+    /// The probes' values, in the order of [`Loading::probes`] and of each
+    /// probe's [`columns`](crate::Probe::columns).
+    pub probes: Vec<f64>,
+    /// [`Simulation::unbalanced_force`], with an equilibrium stop.
+    pub unbalanced_force: Option<f64>,
 }
 
 impl Observation {
@@ -135,6 +153,12 @@ impl Observation {
         }
         if let Some((s, b)) = self.virial {
             values.extend([("specimen_pressure", s), ("boundary_pressure", b)]);
+        }
+        if let Some(u) = self.unbalanced_force {
+            values.push(("unbalanced_force", u));
+        }
+        if self.probes.iter().any(|v| !v.is_finite()) {
+            values.push(("probe", f64::NAN));
         }
         values
             .into_iter()
@@ -190,6 +214,8 @@ pub struct Simulation {
     energy_floor: f64,
     /// The step of the checkpoint the run was restored from.
     restored_at: Option<u64>,
+    /// The elements of each probe.
+    probe_sets: Vec<Vec<u32>>,
 }
 
 impl Simulation {
@@ -226,8 +252,9 @@ impl Simulation {
             .transpose()?;
         // A run pays only for what it uses: the per-bond forces only for the virial
         // or a stage that reads them, the stages' loads only for one that adds some.
-        let keep_bond_forces =
-            setup.virial.is_some() || stages.iter().any(|s| s.needs().bond_forces);
+        let keep_bond_forces = setup.virial.is_some()
+            || setup.stop.is_some()
+            || stages.iter().any(|s| s.needs().bond_forces);
         let beams = BeamField::new(bonds, n, keep_bond_forces);
         let virial = setup.virial.map(|v| VirialStage {
             params: dem_virial::VirialParams {
@@ -260,7 +287,9 @@ impl Simulation {
             energy_at: Some(0),
             elastic: None,
         };
+        let probe_sets = probes(&sample, &setup.loading)?;
         let mut sim = Simulation {
+            probe_sets,
             sample,
             setup,
             elements,
@@ -437,7 +466,11 @@ impl Simulation {
             half_kick: self.half_kick(),
             elastic,
             pressure_work: self.field.pressure.as_ref().map_or(0.0, |p| p.work),
-            load_work: self.field.load_work,
+            // The inertial part of the reactions that ramp an imposed velocity is
+            // the change of the imposed components' kinetic energy (0 otherwise).
+            load_work: self.field.load_work
+                + (self.integrator.imposed_kinetic(el, self.step())
+                    - self.integrator.imposed_kinetic(el, 0)),
             stage_work: self.field.stage_work,
             dissipated: self.integrator.dissipated,
             initial: self.initial_energy,
@@ -460,24 +493,22 @@ impl Simulation {
         const CHUNK: usize = 4096;
         let el = &self.elements;
         let h2 = self.dt() * self.dt() / 8.0;
-        let term = |i: usize, v: bool, w: bool| {
-            let f = if v {
-                el.force[i].norm_squared() / el.mass[i]
-            } else {
-                0.0
+        let term = |i: usize, on: [bool; 6]| {
+            let (f, t) = (el.force[i], el.torque[i]);
+            let sq = |v: Vector3<f64>, at: usize| -> f64 {
+                if on[at..at + 3] == [true; 3] {
+                    v.norm_squared()
+                } else {
+                    (0..3).filter(|&c| on[at + c]).map(|c| v[c] * v[c]).sum()
+                }
             };
-            let t = if w {
-                el.torque[i].norm_squared() / el.inertia[i]
-            } else {
-                0.0
-            };
-            h2 * (f + t)
+            h2 * (sq(f, 0) / el.mass[i] + sq(t, 3) / el.inertia[i])
         };
         let parts: Vec<f64> = (0..el.len().div_ceil(CHUNK))
             .into_par_iter()
             .map(|c| {
                 (c * CHUNK..((c + 1) * CHUNK).min(el.len()))
-                    .map(|i| term(i, true, true))
+                    .map(|i| term(i, [true; 6]))
                     .sum()
             })
             .collect();
@@ -485,7 +516,7 @@ impl Simulation {
             .field
             .imposed
             .iter()
-            .map(|m| term(m.element as usize, m.velocity, m.angular_velocity))
+            .map(|m| term(m.element as usize, m.components))
             .sum();
         parts.iter().sum::<f64>() - imposed
     }
@@ -519,12 +550,94 @@ impl Simulation {
         let virial = self
             .virial()?
             .map(|v| (v.specimen_pressure(), v.boundary_pressure(&boundary)));
+        let probes = self.probe_values();
+        let unbalanced_force = match self.setup.stop {
+            Some(_) => Some(self.unbalanced_force()?),
+            None => None,
+        };
         Ok(Observation {
             step: self.step(),
             time,
             energies,
             pressure,
             virial,
+            probes,
+            unbalanced_force,
+        })
+    }
+
+    /// The probes' values of the current state, flattened (see
+    /// [`Observation::probes`]).
+    pub fn probe_values(&self) -> Vec<f64> {
+        let el = &self.elements;
+        let x0 = self.sample.positions();
+        let mut out = Vec::new();
+        for (probe, ids) in self.setup.loading.probes.iter().zip(&self.probe_sets) {
+            match probe.kind {
+                ProbeKind::Reaction => {
+                    let f: Vector3<f64> = ids.iter().map(|&i| el.force[i as usize]).sum();
+                    out.extend((-f).iter());
+                }
+                ProbeKind::Strain => {
+                    let u = |i: usize| el.position[i] - x0[i];
+                    let (e, misfit) = crate::loading::fit_strain(x0, u, ids)
+                        .expect("checked at the start: four elements not in a plane");
+                    out.extend([
+                        e[(0, 0)],
+                        e[(1, 1)],
+                        e[(2, 2)],
+                        e[(1, 2)],
+                        e[(0, 2)],
+                        e[(0, 1)],
+                        misfit,
+                    ]);
+                }
+            }
+        }
+        out
+    }
+
+    /// The unbalanced force ratio of the current state: the mean over elements of
+    /// the norm of the net force on their free translation components, over the
+    /// mean force norm of the bonds (`|F_b|`, on one end), the criterion of YADE's
+    /// `unbalancedForce`. 0 at static equilibrium; about 1 in a dynamic state.
+    pub fn unbalanced_force(&mut self) -> Result<f64, SimError> {
+        let el = &self.elements;
+        let mut free = vec![[true; 3]; el.len()];
+        for m in &self.field.imposed {
+            for (c, on) in free[m.element as usize].iter_mut().zip(&m.components) {
+                *c &= !on;
+            }
+        }
+        let net: f64 = el
+            .force
+            .iter()
+            .zip(&free)
+            .map(|(f, on)| {
+                (0..3)
+                    .filter(|&k| on[k])
+                    .map(|k| f[k] * f[k])
+                    .sum::<f64>()
+                    .sqrt()
+            })
+            .sum::<f64>()
+            / el.len() as f64;
+        if self.field.beams.bond_forces().is_none() {
+            return Err(SimError::Loads {
+                message: "the unbalanced force needs the bond forces: set `Setup::stop`".into(),
+            });
+        }
+        self.field
+            .refresh_bond_forces(&self.elements)
+            .map_err(|message| SimError::Loads { message })?;
+        let bonds = self.field.beams.bond_forces().expect("kept");
+        let mean_bond = bonds.iter().map(|f| f.norm()).sum::<f64>() / bonds.len().max(1) as f64;
+        Ok(if mean_bond > 0.0 {
+            net / mean_bond
+        } else if net == 0.0 {
+            0.0
+        } else {
+            f64::INFINITY
         })
     }
 
@@ -656,6 +769,9 @@ impl Simulation {
             let i = m.element as usize;
             m.last = (el.force[i], el.torque[i]);
         }
+        for a in f.applied.iter_mut() {
+            a.last_factor = a.factor(time);
+        }
         f.evaluated = Some(ck.step);
         self.restored_at = Some(ck.step);
         f.bond_forces_current = false;
@@ -670,6 +786,16 @@ impl Simulation {
 /// What the setup must satisfy before anything is built.
 fn check_setup(setup: &Setup, stages: &[Box<dyn Stage>]) -> Result<(), SimError> {
     setup.material.validate()?;
+    if let Some(e) = setup.stop
+        && !(e.unbalanced_force > 0.0 && e.unbalanced_force < 1.0)
+    {
+        return Err(ParameterError::new(
+            "unbalanced_force",
+            e.unbalanced_force,
+            "a ratio in (0, 1): 1e-3 for a quasi-static state, 1e-8 for a static answer",
+        )
+        .into());
+    }
     if setup.energy_tolerance.is_nan() || setup.energy_tolerance <= 0.0 {
         return Err(ParameterError::new(
             "energy_tolerance",
@@ -753,20 +879,17 @@ fn check_scales(
     Ok(())
 }
 
-/// Applied loads, by set: what the force field adds (and weighs as work).
-type Applied = Vec<(Vec<u32>, ConditionKind)>;
-
 /// The conditions resolved on the sample: kinematic ones go to the integrator,
 /// force and torque ones to the force field; with each condition's size.
 fn conditions(
     sample: &Sample,
     loading: &Loading,
     integrator: &mut Integrator,
-) -> Result<(Applied, Vec<usize>), SimError> {
+) -> Result<(Vec<Applied>, Vec<usize>), SimError> {
     let mut applied = Vec::new();
     let mut sizes = Vec::new();
-    // Per element, the condition that imposes its translation and its rotation.
-    let mut holder: Vec<[Option<usize>; 2]> = vec![[None, None]; sample.len()];
+    // Per element, the condition that imposes each of its six velocity components.
+    let mut holder: Vec<[Option<usize>; 6]> = vec![[None; 6]; sample.len()];
     for (k, c) in loading.conditions.iter().enumerate() {
         let selection = |message| SimError::Selection {
             what: "condition",
@@ -780,50 +903,143 @@ fn conditions(
                 sample.len()
             )));
         }
-        check_vector(&c.kind)?;
-        check_overlap(k, c.kind, &ids, &loading.conditions, &mut holder).map_err(selection)?;
-        sizes.push(ids.len());
-        match c.kind {
-            ConditionKind::Force(_) | ConditionKind::Torque(_) => applied.push((ids, c.kind)),
-            _ => integrator
-                .conditions
-                .push(IntegratorCondition::new(ids, c.kind)),
+        let mut ic = IntegratorCondition::new(ids.clone(), c.kind).on_axes(c.axes);
+        ic.ramp = c.ramp.clone();
+        if let Some(problem) = ic.problem() {
+            return Err(ParameterError::new(
+                format!("condition[{k}]"),
+                format!("{:?}", c.kind),
+                problem,
+            )
+            .into());
         }
+        check_overlap(k, &ic, &loading.conditions, &mut holder).map_err(selection)?;
+        sizes.push(ids.len());
+        if !c.kind.is_load() {
+            if c.share != Share::Each {
+                return Err(selection(format!(
+                    "a total share is for forces; `{}` imposes a motion",
+                    c.kind.name()
+                )));
+            }
+            integrator.conditions.push(ic);
+            continue;
+        }
+        let mask = |v: Vector3<f64>| Vector3::from_fn(|i, _| if c.axes[i] { v[i] } else { 0.0 });
+        let (value, torque) = match c.kind {
+            ConditionKind::Force(f) => (mask(f), false),
+            ConditionKind::Torque(t) => (mask(t), true),
+            _ => unreachable!("a load"),
+        };
+        let weights = match &c.share {
+            Share::Each => None,
+            Share::Total { .. } if torque => {
+                return Err(selection(
+                    "a total share is for forces (a torque on each element is a body torque)"
+                        .into(),
+                ));
+            }
+            Share::Total { about } => {
+                let about = about.unwrap_or_else(|| centre_of_mass(sample));
+                let x: Vec<Vector3<f64>> = ids
+                    .iter()
+                    .map(|&i| sample.positions()[i as usize])
+                    .collect();
+                Some(crate::loading::total_force_weights(&x, &value, &about).map_err(selection)?)
+            }
+        };
+        let factor = c.ramp.as_ref().map_or(1.0, |r| r.at(0.0));
+        applied.push(Applied {
+            ids,
+            torque,
+            value,
+            weights,
+            ramp: c.ramp.clone(),
+            last_factor: factor,
+        });
     }
     Ok((applied, sizes))
 }
 
-/// The rule of overlapping conditions: one condition at most imposes an element's
-/// translation (`fixed`, `velocity`) and one its rotation (`fixed`,
-/// `angular_velocity`), since a second one would silently win; and a force
-/// (torque) on an element whose translation (rotation) is imposed would do
-/// nothing, so it is refused too. Forces and torques on free elements add up.
+/// The probes' sets, checked.
+fn probes(sample: &Sample, loading: &Loading) -> Result<Vec<Vec<u32>>, SimError> {
+    let mut names = std::collections::BTreeSet::new();
+    loading
+        .probes
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            let selection = |message| SimError::Selection {
+                what: "probe",
+                index: k,
+                message,
+            };
+            if !names.insert(p.name.as_str()) || p.name.is_empty() {
+                return Err(selection(format!(
+                    "name {:?}: each probe needs a name of its own",
+                    p.name
+                )));
+            }
+            let ids = p.elements.select(sample).map_err(selection)?;
+            if ids.is_empty() {
+                return Err(selection("selects no element".into()));
+            }
+            if p.kind == ProbeKind::Strain {
+                let x = sample.positions();
+                let u = |_: usize| Vector3::zeros();
+                if crate::loading::fit_strain(x, u, &ids).is_none() {
+                    return Err(selection(format!(
+                        "a strain fit needs at least four elements not in a plane; the set has {}",
+                        ids.len()
+                    )));
+                }
+            }
+            Ok(ids)
+        })
+        .collect()
+}
+
+/// The centre of mass of the sample's elements (uniform density).
+fn centre_of_mass(sample: &Sample) -> Vector3<f64> {
+    let (mut m, mut mx) = (0.0, Vector3::zeros());
+    for (x, r) in sample.positions().iter().zip(sample.radii()) {
+        let v = r * r * r;
+        m += v;
+        mx += x * v;
+    }
+    mx / m
+}
+
+/// The rule of overlapping conditions: one condition at most imposes each velocity
+/// component of an element (`fixed` all six, a velocity or displacement the
+/// translation on its axes, an angular velocity the rotation on its axes), since a
+/// second one would silently win; and a force (torque) component on an element
+/// whose translation (rotation) component is imposed would do nothing, so it is
+/// refused too. Loads on free components add up.
 fn check_overlap(
     k: usize,
-    kind: ConditionKind,
-    ids: &[u32],
+    c: &IntegratorCondition,
     all: &[crate::loading::Condition],
-    holder: &mut [[Option<usize>; 2]],
+    holder: &mut [[Option<usize>; 6]],
 ) -> Result<(), String> {
-    let name = |c: ConditionKind| match c {
-        ConditionKind::Fixed => "fixed",
-        ConditionKind::Velocity(_) => "velocity",
-        ConditionKind::AngularVelocity(_) => "angular_velocity",
-        ConditionKind::Force(_) => "force",
-        ConditionKind::Torque(_) => "torque",
+    let imposes = c.imposed_components();
+    let loads: [bool; 6] = match c.kind {
+        ConditionKind::Force(_) => std::array::from_fn(|d| d < 3 && c.axes[d]),
+        ConditionKind::Torque(_) => std::array::from_fn(|d| d >= 3 && c.axes[d - 3]),
+        _ => [false; 6],
     };
-    let (imposes, loads): (&[usize], &[usize]) = match kind {
-        ConditionKind::Fixed => (&[0, 1], &[]),
-        ConditionKind::Velocity(_) => (&[0], &[]),
-        ConditionKind::AngularVelocity(_) => (&[1], &[]),
-        ConditionKind::Force(_) => (&[], &[0]),
-        ConditionKind::Torque(_) => (&[], &[1]),
-    };
-    const DOF: [&str; 2] = ["translation", "rotation"];
-    for &i in ids {
-        for &d in imposes.iter().chain(loads) {
+    const DOF: [&str; 6] = [
+        "x translation",
+        "y translation",
+        "z translation",
+        "x rotation",
+        "y rotation",
+        "z rotation",
+    ];
+    for &i in &c.elements {
+        for d in (0..6).filter(|&d| imposes[d] || loads[d]) {
             if let Some(h) = holder[i as usize][d] {
-                let verdict = if imposes.contains(&d) {
+                let verdict = if imposes[d] {
                     "two conditions may not impose the same motion"
                 } else {
                     "a load on an element whose motion is imposed does nothing"
@@ -831,11 +1047,11 @@ fn check_overlap(
                 return Err(format!(
                     "element {i}: its {} is already imposed by condition {h} ({}); {verdict}",
                     DOF[d],
-                    name(all[h].kind)
+                    all[h].kind.name()
                 ));
             }
         }
-        for &d in imposes {
+        for d in (0..6).filter(|&d| imposes[d]) {
             holder[i as usize][d] = Some(k);
         }
     }
@@ -889,40 +1105,24 @@ fn check_damping(d: Damping) -> Result<(), SimError> {
     }
 }
 
-fn check_vector(kind: &ConditionKind) -> Result<(), SimError> {
-    let v = match kind {
-        ConditionKind::Fixed => return Ok(()),
-        ConditionKind::Velocity(v)
-        | ConditionKind::AngularVelocity(v)
-        | ConditionKind::Force(v)
-        | ConditionKind::Torque(v) => v,
-    };
-    if v.iter().all(|c| c.is_finite()) {
-        Ok(())
-    } else {
-        Err(ParameterError::new("condition", format!("{kind:?}"), "finite components").into())
-    }
-}
-
-/// The elements whose motion a kinematic condition imposes, ascending.
+/// The elements whose motion a kinematic condition imposes, ascending, with the
+/// components imposed.
 fn imposed_elements(conditions: &[IntegratorCondition]) -> Vec<Imposed> {
     let mut by: std::collections::BTreeMap<u32, Imposed> = Default::default();
     for c in conditions {
-        let (v, w) = match c.kind {
-            ConditionKind::Fixed => (true, true),
-            ConditionKind::Velocity(_) => (true, false),
-            ConditionKind::AngularVelocity(_) => (false, true),
-            _ => continue,
-        };
+        let on = c.imposed_components();
+        if !on.iter().any(|&b| b) {
+            continue;
+        }
         for &e in &c.elements {
             let m = by.entry(e).or_insert(Imposed {
                 element: e,
-                velocity: false,
-                angular_velocity: false,
+                components: [false; 6],
                 last: (Vector3::zeros(), Vector3::zeros()),
             });
-            m.velocity |= v;
-            m.angular_velocity |= w;
+            for (m, &o) in m.components.iter_mut().zip(&on) {
+                *m |= o;
+            }
         }
     }
     by.into_values().collect()

@@ -70,6 +70,41 @@ impl Dof {
     }
 }
 
+/// Six translations that hold a sample's rigid motions and nothing more
+/// (statically determinate): all three of the element farthest from the origin,
+/// the two across the line to the element farthest from it, and the one across the
+/// plane of a third. Under a self-equilibrated load (a pressure, a uniform
+/// expansion) they react nothing, so the answer is the free body's.
+pub fn determinate_supports(x: &[Vector3<f64>]) -> Vec<Dof> {
+    let far = |from: Vector3<f64>| {
+        (0..x.len())
+            .max_by(|&a, &b| (x[a] - from).norm().total_cmp(&(x[b] - from).norm()))
+            .unwrap()
+    };
+    let a = far(Vector3::zeros());
+    let b = far(x[a]);
+    let mid = (x[a] + x[b]) / 2.0;
+    let c = far(mid);
+    let mut dofs: Vec<Dof> = (0..3).map(|k| Dof::translation(a as u32, k)).collect();
+    // b holds the two directions across the line a-b (any two axes not along it);
+    // c the remaining rotation about that line.
+    let d = (x[b] - x[a]).normalize();
+    let along = (0..3)
+        .max_by(|&p, &q| d[p].abs().total_cmp(&d[q].abs()))
+        .unwrap();
+    dofs.extend(
+        (0..3)
+            .filter(|&k| k != along)
+            .map(|k| Dof::translation(b as u32, k)),
+    );
+    let e = (x[c] - mid).cross(&d);
+    let across = (0..3)
+        .max_by(|&p, &q| e[p].abs().total_cmp(&e[q].abs()))
+        .unwrap();
+    dofs.push(Dof::translation(c as u32, across));
+    dofs
+}
+
 /// What a static problem can refuse.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum StaticError {

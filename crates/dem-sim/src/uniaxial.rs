@@ -217,6 +217,12 @@ pub struct Uniaxial {
     ends: [usize; 2],
     positions: Vec<Vector3<f64>>,
     pairs: Vec<[u32; 2]>,
+    /// The end layers' elements.
+    layers: [Vec<u32>; 2],
+    /// The lateral supports: element and axis.
+    supports: [(u32, usize); 3],
+    /// The imposed end displacement (m).
+    stretch: f64,
 }
 
 impl Uniaxial {
@@ -323,13 +329,15 @@ impl Uniaxial {
             .expect("three or more");
         let join = across(&x[far as usize]) - across(&x[near as usize]);
         let lateral_start = dofs.len();
-        dofs.push(Dof::translation(near, b));
-        dofs.push(Dof::translation(near, c));
         // Across the join: the lateral axis the join is least along.
-        dofs.push(Dof::translation(
-            far,
-            if join.x.abs() > join.y.abs() { c } else { b },
-        ));
+        let supports = [
+            (near, b),
+            (near, c),
+            (far, if join.x.abs() > join.y.abs() { c } else { b }),
+        ];
+        for (e, axis) in supports {
+            dofs.push(Dof::translation(e, axis));
+        }
         values.extend([0.0; 3]);
         let statics = Statics::new(x, sample.pairs(), &dofs)?;
         Ok(Uniaxial {
@@ -345,7 +353,77 @@ impl Uniaxial {
             ends: [first.len(), second.len()],
             positions: x.to_vec(),
             pairs: sample.pairs().to_vec(),
+            layers: [first, second],
+            supports,
+            stretch: d,
         })
+    }
+
+    /// The same test as an explicit run's loading: the end layers' axial
+    /// displacements (`-d/2`, `+d/2`) reached linearly over `ramp` seconds and then
+    /// held, the three lateral supports held, and three probes: `end` (the
+    /// reaction on the second end layer), `gauge` and `core` (the strains of the
+    /// gauge elements, and of those inside the skin). At static equilibrium its
+    /// nominal reading, `end` over the section against `gauge`, and the strains
+    /// are the static solve's, to the beams' nonlinearity (of the order of the
+    /// strain).
+    pub fn explicit_loading(&self, ramp: f64) -> Result<crate::Loading, UniaxialError> {
+        use crate::{Condition, ConditionKind, Probe, ProbeKind, Selector};
+        let r = dem_integrate::Ramp::new(vec![[0.0, 0.0], [ramp, 1.0]])
+            .map_err(|e| ParameterError::new("ramp", ramp, e.allowed))?;
+        let a = self.test.axis;
+        let axis = |k: usize| std::array::from_fn(|c| c == k);
+        let mut conditions = Vec::new();
+        for (layer, sign) in self.layers.iter().zip([-0.5, 0.5]) {
+            let mut d = Vector3::zeros();
+            d[a] = sign * self.stretch;
+            let mut c =
+                Condition::new(Selector::Ids(layer.clone()), ConditionKind::Displacement(d));
+            c.axes = axis(a);
+            c.ramp = Some(r.clone());
+            conditions.push(c);
+        }
+        for (e, k) in self.supports {
+            let mut c = Condition::new(
+                Selector::Ids(vec![e]),
+                ConditionKind::Velocity(Vector3::zeros()),
+            );
+            c.axes = axis(k);
+            conditions.push(c);
+        }
+        let probe = |name: &str, ids: &[u32], kind| Probe {
+            name: name.into(),
+            elements: Selector::Ids(ids.to_vec()),
+            kind,
+        };
+        Ok(crate::Loading {
+            conditions,
+            probes: vec![
+                probe("end", &self.layers[1], ProbeKind::Reaction),
+                probe("gauge", &self.gauge, ProbeKind::Strain),
+                probe("core", &self.core, ProbeKind::Strain),
+            ],
+            ..Default::default()
+        })
+    }
+
+    /// `E_M` and `nu_M` as a test machine reads them from the probes of
+    /// [`explicit_loading`](Self::explicit_loading) (`Observation::probes`): the
+    /// `end` reaction over the section against the `gauge` strain; and `nu_M` of
+    /// the `core` strain.
+    pub fn explicit_reading(&self, probes: &[f64]) -> [f64; 3] {
+        let a = self.test.axis;
+        let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+        // The columns: end x y z, gauge xx yy zz yz xz xy misfit, core the same.
+        let normal = |at: usize, k: usize| probes[at + k];
+        let force = probes[a];
+        let stress = force / self.test.area(0.0);
+        let (g, k) = (3, 10);
+        [
+            stress / normal(g, a),
+            -0.5 * (normal(g, b) + normal(g, c)) / normal(g, a),
+            -0.5 * (normal(k, b) + normal(k, c)) / normal(k, a),
+        ]
     }
 
     /// The underlying static problem (its size, its factor).
@@ -442,28 +520,10 @@ impl Uniaxial {
         set: &[u32],
         stress: f64,
     ) -> Result<Reading, UniaxialError> {
-        let x = &self.positions;
-        let x0 = set.iter().map(|&i| x[i as usize]).sum::<Vector3<f64>>() / set.len() as f64;
-        let u0 = set.iter().map(|&i| u[i as usize]).sum::<Vector3<f64>>() / set.len() as f64;
-        let (mut xx, mut ux) = (Matrix3::zeros(), Matrix3::zeros());
-        for &i in set {
-            let dx = x[i as usize] - x0;
-            let du = u[i as usize] - u0;
-            xx += dx * dx.transpose();
-            ux += du * dx.transpose();
-        }
-        let h = ux
-            * xx.try_inverse().ok_or_else(|| {
+        let (strain, fit_residual) = crate::loading::fit_strain(&self.positions, |i| u[i], set)
+            .ok_or_else(|| {
                 UniaxialError::Sample("the fitted elements lie in a plane: no affine fit".into())
             })?;
-        let (mut miss, mut size) = (0.0, 0.0);
-        for &i in set {
-            let dx = x[i as usize] - x0;
-            let du = u[i as usize] - u0;
-            miss += (du - h * dx).norm_squared();
-            size += du.norm_squared();
-        }
-        let strain = 0.5 * (h + h.transpose());
         let a = self.test.axis;
         let (b, c) = ((a + 1) % 3, (a + 2) % 3);
         Ok(Reading {
@@ -472,7 +532,7 @@ impl Uniaxial {
             stress,
             strain,
             elements: set.len(),
-            fit_residual: (miss / size.max(f64::MIN_POSITIVE)).sqrt(),
+            fit_residual,
         })
     }
 }

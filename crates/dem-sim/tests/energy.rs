@@ -72,24 +72,64 @@ fn imposed_motions_and_applied_loads_do_the_work() {
         normal: Vector3::new(0.0, 0.0, sign),
     };
     setup.loading.conditions = vec![
-        Condition {
-            elements: half(-1.0),
-            kind: ConditionKind::Fixed,
-        },
-        Condition {
-            elements: half(1.0),
-            kind: ConditionKind::Velocity(Vector3::new(0.0, 0.0, 0.05)),
-        },
-        Condition {
-            elements: Selector::Ids(vec![0, 1, 2]),
-            kind: ConditionKind::Force(Vector3::new(1e2, 0.0, 0.0)),
-        },
+        Condition::new(half(-1.0), ConditionKind::Fixed),
+        Condition::new(
+            half(1.0),
+            ConditionKind::Velocity(Vector3::new(0.0, 0.0, 0.05)),
+        ),
+        Condition::new(
+            Selector::Ids(vec![0, 1, 2]),
+            ConditionKind::Force(Vector3::new(1e2, 0.0, 0.0)),
+        ),
     ];
     let mut sim = Simulation::new(sphere(500), setup).unwrap();
     let w = worst(&mut sim, 1000, 10);
     let e = sim.energies().unwrap();
     assert!(e.load_work > 0.0 && e.elastic > 0.0, "{e:?}");
     assert!(w < 1e-3, "worst relative imbalance {w:e}");
+}
+
+#[test]
+fn ramped_motions_on_some_axes_and_ramped_totals_do_the_work() {
+    use dem_sim::{Condition, ConditionKind, Ramp, Selector, Share};
+    use nalgebra::Vector3;
+    let half = |sign: f64| Selector::HalfSpace {
+        point: Vector3::new(0.0, 0.0, sign * 3e-3),
+        normal: Vector3::new(0.0, 0.0, sign),
+    };
+    let ramp = Ramp::new(vec![[0.0, 0.0], [2e-6, 1.0]]).unwrap();
+    for damping in [Damping::None, Damping::LocalNonViscous { coefficient: 0.7 }] {
+        let mut setup = Setup::new(Material::SILICA);
+        setup.solver.damping = damping;
+        let mut pull = Condition::new(
+            half(1.0),
+            ConditionKind::Displacement(Vector3::new(0.0, 0.0, 1e-7)),
+        );
+        pull.axes = [false, false, true];
+        pull.ramp = Some(ramp.clone());
+        let mut hold = Condition::new(half(-1.0), ConditionKind::Velocity(Vector3::zeros()));
+        hold.axes = [false, false, true];
+        // A slab through the middle: the line through the centre of mass crosses it.
+        let slab = Selector::Box {
+            min: Vector3::new(-1.0, -1.0, -1e-3),
+            max: Vector3::new(1.0, 1.0, 1e-3),
+        };
+        let mut side = Condition::new(slab, ConditionKind::Force(Vector3::new(50.0, 0.0, 0.0)));
+        side.share = Share::Total { about: None };
+        side.ramp = Some(ramp.clone());
+        // The ramped spin of one element: its imposed kinetic energy changes.
+        let mut spin = Condition::new(
+            Selector::Ids(vec![250]),
+            ConditionKind::AngularVelocity(Vector3::new(0.0, 0.0, 30.0)),
+        );
+        spin.ramp = Some(ramp.clone());
+        setup.loading.conditions = vec![hold, pull, side, spin];
+        let mut sim = Simulation::new(sphere(500), setup).unwrap();
+        let w = worst(&mut sim, 1000, 10);
+        let e = sim.energies().unwrap();
+        assert!(e.load_work > 0.0 && e.elastic > 0.0, "{damping:?}: {e:?}");
+        assert!(w < 1e-3, "{damping:?}: worst relative imbalance {w:e}");
+    }
 }
 
 /// Counts outputs; fails nothing.

@@ -13,7 +13,7 @@ fn sample() -> Sample {
 }
 
 fn condition(elements: Selector, kind: ConditionKind) -> Condition {
-    Condition { elements, kind }
+    Condition::new(elements, kind)
 }
 
 #[test]

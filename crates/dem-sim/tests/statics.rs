@@ -72,38 +72,6 @@ fn a_clamped_chain_is_the_textbook_cantilever() {
     assert!((t.displacement[n - 1].y - tip / 2.0).abs() < 1e-12 * tip);
 }
 
-/// Supports that hold a body's six rigid motions and nothing more (3 + 2 + 1
-/// translations of three elements not in line).
-fn determinate(x: &[Vector3<f64>]) -> Vec<Dof> {
-    let far = |from: Vector3<f64>| {
-        (0..x.len())
-            .max_by(|&a, &b| (x[a] - from).norm().total_cmp(&(x[b] - from).norm()))
-            .unwrap()
-    };
-    let a = far(Vector3::zeros());
-    let b = far(x[a]);
-    let mid = (x[a] + x[b]) / 2.0;
-    let c = far(mid);
-    let mut dofs: Vec<Dof> = (0..3).map(|k| Dof::translation(a as u32, k)).collect();
-    // b holds the two directions across the line a-b (any two axes not along it);
-    // c the remaining rotation about that line.
-    let d = (x[b] - x[a]).normalize();
-    let along = (0..3)
-        .max_by(|&p, &q| d[p].abs().total_cmp(&d[q].abs()))
-        .unwrap();
-    dofs.extend(
-        (0..3)
-            .filter(|&k| k != along)
-            .map(|k| Dof::translation(b as u32, k)),
-    );
-    let e = (x[c] - mid).cross(&d);
-    let across = (0..3)
-        .max_by(|&p, &q| e[p].abs().total_cmp(&e[q].abs()))
-        .unwrap();
-    dofs.push(Dof::translation(c as u32, across));
-    dofs
-}
-
 #[test]
 fn the_nonlinear_beams_balance_the_loads_at_the_static_answer() {
     // A packed sphere under self-equilibrated forces: the supports react nothing,
@@ -114,7 +82,7 @@ fn the_nonlinear_beams_balance_the_loads_at_the_static_answer() {
     let bonds = sample.beams(&m).unwrap();
     let x = sample.positions();
     let n = x.len();
-    let supports = determinate(x);
+    let supports = dem_sim::statics::determinate_supports(x);
     let statics = Statics::new(x, sample.pairs(), &supports).unwrap();
     // Forces f_i = g (x_i - c): a uniform expansion load, zero net force and moment.
     let c = x.iter().sum::<Vector3<f64>>() / n as f64;

@@ -232,3 +232,53 @@ fn a_sweep_of_r_tilde_is_the_single_runs_and_monotone() {
         );
     }
 }
+
+#[test]
+fn the_explicit_damped_run_of_the_test_reaches_the_static_answer() {
+    use dem_sim::{Cadences, Damping, Equilibrium, Observation, Observer, Setup, Simulation};
+    // The same test, integrated in time from rest with local damping until the
+    // unbalanced force is 1e-7 of the mean bond force, against the linear static
+    // solve. At a strain of 1e-7 the beams' nonlinearity is of that order, and
+    // the rounding of the positions sets a floor of about 3e-8 on the unbalanced
+    // force; the readings must agree to 1e-6 (measured: 1.9e-8 in E_M, 5e-9 in
+    // nu_M, after 5 800 steps).
+    let (sample, domain) = packed_box(1000, 5);
+    let m = Material::SILICA;
+    let mut test = UniaxialTest::of_domain(&domain, 2).unwrap();
+    test.strain = 1e-7;
+    let t = Uniaxial::new(&sample, &test).unwrap();
+    let statics = t.run(&sample, &m).unwrap();
+    let mut setup = Setup::new(m);
+    setup.solver.damping = Damping::LocalNonViscous { coefficient: 0.7 };
+    setup.loading = t.explicit_loading(2e-6).unwrap();
+    setup.stop = Some(Equilibrium {
+        unbalanced_force: 1e-7,
+    });
+    let mut sim = Simulation::new(sample.clone(), setup).unwrap();
+    struct Keep;
+    impl Observer for Keep {
+        type Error = std::convert::Infallible;
+        fn series(&mut self, _: &mut Simulation, _: &Observation) -> Result<(), Self::Error> {
+            Ok(())
+        }
+        fn frame(&mut self, _: &mut Simulation) -> Result<(), Self::Error> {
+            Ok(())
+        }
+        fn checkpoint(&mut self, _: &mut Simulation) -> Result<(), Self::Error> {
+            Ok(())
+        }
+    }
+    let cadences = Cadences {
+        frame: u64::MAX,
+        series: 200,
+        checkpoint: u64::MAX,
+    };
+    let end = dem_sim::run(&mut sim, 60_000, cadences, &mut Keep, |_| true).unwrap();
+    assert!(end.equilibrium, "no equilibrium in {} steps", end.step);
+    let row = end.last.unwrap();
+    let [young, poisson, core_poisson] = t.explicit_reading(&row.probes);
+    let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
+    assert!(rel(young, statics.nominal.young) < 1e-6);
+    assert!(rel(poisson, statics.nominal.poisson) < 1e-6);
+    assert!(rel(core_poisson, statics.bulk.poisson) < 1e-6);
+}

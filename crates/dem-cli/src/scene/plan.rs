@@ -54,7 +54,24 @@ pub struct ConditionPlan {
     pub selector: Selector,
     /// What it imposes (the integrator's vocabulary).
     pub kind: dem_integrate::ConditionKind,
+    /// The components imposed.
+    pub axes: [bool; 3],
+    /// Its factor against time.
+    pub ramp: Option<dem_integrate::Ramp>,
+    /// How a force is shared.
+    pub share: dem_sim::Share,
     /// `loading.conditions[k]`.
+    pub key: String,
+    /// Where it was written.
+    pub origin: Origin,
+}
+
+/// A probe, and where it was written.
+#[derive(Debug, Clone)]
+pub struct ProbePlan {
+    /// The probe.
+    pub probe: dem_sim::Probe,
+    /// `loading.probes[k]`.
     pub key: String,
     /// Where it was written.
     pub origin: Origin,
@@ -101,6 +118,8 @@ pub struct SolverPlan {
     pub threads: Option<usize>,
     /// `solver.energy_tolerance`.
     pub energy_tolerance: f64,
+    /// `solver.stop_unbalanced_force`.
+    pub stop: Option<dem_sim::Equilibrium>,
 }
 
 /// Output cadence: how many frames, or every how many steps.
@@ -127,9 +146,11 @@ impl Cadence {
 pub struct VirialPlan {
     /// The effective volume.
     pub volume: dem_virial::EffectiveVolume,
-    /// `c` given in the scene and where; `None`: the shipped calibration at the
-    /// sample's element count.
+    /// `c` given in the scene and where; `None`: the shipped calibration of the
+    /// packing's scope at the sample's element count.
     pub shape_correction: Option<(f64, Origin)>,
+    /// The coordination scope of the domain's packing (which shipped table).
+    pub scope: dem_geometry::CoordinationScope,
 }
 
 /// What is written, and when.
@@ -168,6 +189,8 @@ pub struct Plan {
     pub pressure: Option<Schedule>,
     /// The conditions, in order.
     pub conditions: Vec<ConditionPlan>,
+    /// The probes, in order.
+    pub probes: Vec<ProbePlan>,
     /// The initial motions, in order.
     pub initial: Vec<InitialPlan>,
     /// The solver.

@@ -30,6 +30,15 @@ impl Ctx<'_> {
         Origin::in_file(self.path, self.text, span)
     }
 
+    /// A path the scene gives: relative ones are taken from the scene's directory.
+    fn relative(&self, given: &str) -> PathBuf {
+        let rel = Path::new(given);
+        match self.path.parent() {
+            Some(dir) if rel.is_relative() => dir.join(rel),
+            _ => rel.to_path_buf(),
+        }
+    }
+
     fn bad<T>(
         &self,
         span: std::ops::Range<usize>,
@@ -119,6 +128,21 @@ fn resolve(
         .enumerate()
         .map(|(k, c)| resolve_condition(&cx, k, c))
         .collect::<Result<Vec<_>, _>>()?;
+    let probes = file
+        .loading
+        .probes
+        .iter()
+        .enumerate()
+        .map(|(k, p)| resolve_probe(&cx, k, p))
+        .collect::<Result<Vec<_>, _>>()?;
+    for (k, p) in probes.iter().enumerate() {
+        if let Some(first) = probes[..k].iter().find(|q| q.probe.name == p.probe.name) {
+            return Err(CliError::Input(format!(
+                "{}: `{}.name` = {:?} is not allowed: expected a name of its own (`{}` has it); the series columns are named by it",
+                p.origin, p.key, p.probe.name, first.key
+            )));
+        }
+    }
     let initial = file
         .loading
         .initial
@@ -127,33 +151,20 @@ fn resolve(
         .map(|(k, t)| resolve_initial(&cx, k, t))
         .collect::<Result<Vec<_>, _>>()?;
     let solver = resolve_solver(&cx, &file.solver)?;
-    let virial = match &file.virial {
+    let mut virial = match &file.virial {
         None => None,
         Some(v) => Some(resolve_virial(&cx, v)?),
     };
-    // The shipped c of Eq. 17 was measured on sample-scope packings; another scope
-    // needs its own (docs/virial.md gives it for the interior scope).
-    if let (Some(vp), Some(v)) = (&virial, &file.virial)
-        && vp.volume == dem_virial::EffectiveVolume::ShapeCorrected
-        && vp.shape_correction.is_none()
-    {
-        let scope = match &domain {
-            DomainSource::Packing { bonds, .. } => Some(bonds.scope),
+    // The shipped c of Eq. 17 depends on the packing's coordination scope; a listed
+    // domain has its bonds as given, met over the whole sample.
+    if let Some(vp) = virial.as_mut() {
+        vp.scope = match &domain {
+            DomainSource::Packing { bonds, .. } => bonds.scope,
             DomainSource::File(path) => dem_io::domain_file::read_domain(path)
-                .ok()
-                .map(|d| d.targets.coordination_scope),
-            DomainSource::Explicit { .. } => None,
+                .map(|d| d.targets.coordination_scope)
+                .unwrap_or_default(),
+            DomainSource::Explicit { .. } => dem_geometry::CoordinationScope::Sample,
         };
-        if let Some(scope) = scope
-            && scope != dem_geometry::CoordinationScope::Sample
-        {
-            return Err(CliError::Input(format!(
-                "{}: `virial.shape_correction` is needed: the shipped shape correction ({}) was measured on packings whose coordination is met over the sample, and this domain's is met over the {}; give c (docs/virial.md lists it for such packings, or run `dem calibrate-shape`)",
-                cx.at(v.span()),
-                crate::calibration::SHAPE_CORRECTION_FILE,
-                scope.name()
-            )));
-        }
     }
     let output = resolve_output(&cx, path, &file.output, output)?;
     if virial.is_none()
@@ -176,6 +187,7 @@ fn resolve(
         material_source,
         pressure,
         conditions,
+        probes,
         initial,
         solver,
         virial,
@@ -210,6 +222,8 @@ fn resolve_virial(cx: &Ctx, v: &Spanned<VirialTable>) -> Result<VirialPlan, CliE
     Ok(VirialPlan {
         volume,
         shape_correction,
+        // Set from the domain once it is resolved.
+        scope: Default::default(),
     })
 }
 
@@ -247,11 +261,7 @@ fn resolve_domain(cx: &Ctx, d: &Spanned<DomainTable>) -> Result<DomainSource, Cl
         });
     }
     if let Some(f) = &t.file {
-        let rel = Path::new(f.get_ref());
-        let full = match cx.path.parent() {
-            Some(dir) if rel.is_relative() => dir.join(rel),
-            _ => rel.to_path_buf(),
-        };
+        let full = cx.relative(f.get_ref());
         if let Err(e) = dem_io::files::regular_input(&full) {
             return Err(CliError::Input(format!(
                 "{}: `domain.file` = \"{}\": {e} (relative paths are taken from the scene's directory)",
@@ -379,25 +389,138 @@ fn resolve_condition(
     if let Some(v) = &t.angular_velocity {
         kinds.push(K::AngularVelocity(vec3(v, "angular_velocity")?));
     }
+    if let Some(v) = &t.displacement {
+        kinds.push(K::Displacement(vec3(v, "displacement")?));
+    }
     if let Some(v) = &t.force {
         kinds.push(K::Force(vec3(v, "force")?));
+    }
+    let mut share = dem_sim::Share::Each;
+    if let Some(v) = &t.total_force {
+        kinds.push(K::Force(vec3(v, "total_force")?));
+        share = dem_sim::Share::Total {
+            about: t.about.as_ref().map(|a| vec3(a, "about")).transpose()?,
+        };
+    } else if let Some(a) = &t.about {
+        return cx.bad(
+            a.span(),
+            &format!("{key}.about"),
+            "a point",
+            "`about` only with `total_force` (the point its line of action goes through)",
+        );
     }
     if let Some(v) = &t.torque {
         kinds.push(K::Torque(vec3(v, "torque")?));
     }
     if kinds.len() != 1 {
         return Err(CliError::Input(format!(
-            "{}: `{key}` needs exactly one of `fixed = true`, `velocity`, `angular_velocity`, `force`, `torque` ([x, y, z]); it has {}",
+            "{}: `{key}` needs exactly one of `fixed = true`, `velocity`, `angular_velocity`, `displacement`, `force`, `total_force`, `torque` ([x, y, z]); it has {}",
             cx.at(c.span()),
             kinds.len()
+        )));
+    }
+    let kind = kinds[0];
+    let axes = match &t.axes {
+        None => [true; 3],
+        Some(list) => {
+            let mut axes = [false; 3];
+            for name in list.get_ref() {
+                let Some(k) = ["x", "y", "z"].iter().position(|a| a == name) else {
+                    return cx.bad(
+                        list.span(),
+                        &format!("{key}.axes"),
+                        format!("{name:?}"),
+                        "some of \"x\", \"y\", \"z\", each once",
+                    );
+                };
+                if axes[k] {
+                    return cx.bad(
+                        list.span(),
+                        &format!("{key}.axes"),
+                        format!("{name:?} twice"),
+                        "some of \"x\", \"y\", \"z\", each once",
+                    );
+                }
+                axes[k] = true;
+            }
+            if kind == K::Fixed || !axes.iter().any(|&a| a) {
+                return cx.bad(
+                    list.span(),
+                    &format!("{key}.axes"),
+                    format!("{:?}", list.get_ref()),
+                    if kind == K::Fixed {
+                        "no `axes` with `fixed` (it holds all six components); to hold some translations, use `velocity = [0, 0, 0]` with `axes`"
+                    } else {
+                        "at least one of \"x\", \"y\", \"z\""
+                    },
+                );
+            }
+            axes
+        }
+    };
+    let ramp =
+        match &t.ramp {
+            None => None,
+            Some(r) => {
+                let points: Vec<[f64; 2]> = r.get_ref().iter().map(|p| p.0).collect();
+                Some(dem_integrate::Ramp::new(points).map_err(|e| {
+                    CliError::Input(format!("{}: `{key}.ramp`: {e}", cx.at(r.span())))
+                })?)
+            }
+        };
+    if let (K::Displacement(d), None) = (kind, &ramp)
+        && d != Vector3::zeros()
+    {
+        return Err(CliError::Input(format!(
+            "{}: `{key}.displacement` needs a `ramp` ([[time (s), factor], ...] from [0.0, 0.0]): a displacement imposed at once is a shock",
+            cx.at(c.span())
         )));
     }
     let selector = resolve_set(cx, &key, &t.elements)?;
     Ok(ConditionPlan {
         selector,
-        kind: kinds[0],
+        kind,
+        axes,
+        ramp,
+        share,
         key,
         origin: cx.at(c.span()),
+    })
+}
+
+fn resolve_probe(cx: &Ctx, k: usize, p: &Spanned<ProbeTable>) -> Result<ProbePlan, CliError> {
+    let key = format!("loading.probes[{k}]");
+    let t = p.get_ref();
+    let name = t.name.get_ref();
+    let valid = !name.is_empty() && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+    if !valid {
+        return cx.bad(
+            t.name.span(),
+            &format!("{key}.name"),
+            format!("{name:?}"),
+            "a name of letters, digits and `_` (the series columns are NAME_x, ...)",
+        );
+    }
+    let kind = match t.quantity.get_ref().as_str() {
+        "reaction" => dem_sim::ProbeKind::Reaction,
+        "strain" => dem_sim::ProbeKind::Strain,
+        other => {
+            return cx.bad(
+                t.quantity.span(),
+                &format!("{key}.quantity"),
+                format!("{other:?}"),
+                "\"reaction\" (N, minus the loads on the set) or \"strain\" (affine fit of its displacements)",
+            );
+        }
+    };
+    Ok(ProbePlan {
+        probe: dem_sim::Probe {
+            name: name.clone(),
+            elements: resolve_set(cx, &key, &t.elements)?,
+            kind,
+        },
+        key,
+        origin: cx.at(p.span()),
     })
 }
 
@@ -691,6 +814,23 @@ fn resolve_solver(cx: &Ctx, s: &Spanned<SolverTable>) -> Result<SolverPlan, CliE
         None => 0.05,
         Some(v) => cx.positive(v, "solver.energy_tolerance", "a relative energy imbalance")?,
     };
+    let stop = match &t.stop_unbalanced_force {
+        None => None,
+        Some(v) => {
+            let u = *v.get_ref();
+            if !(u > 0.0 && u < 1.0) {
+                return cx.bad(
+                    v.span(),
+                    "solver.stop_unbalanced_force",
+                    u,
+                    "a ratio in (0, 1): 1e-3 for a quasi-static state, 1e-8 for a static answer",
+                );
+            }
+            Some(dem_sim::Equilibrium {
+                unbalanced_force: u,
+            })
+        }
+    };
     let threads = match &t.threads {
         None => None,
         Some(n) => {
@@ -716,6 +856,7 @@ fn resolve_solver(cx: &Ctx, s: &Spanned<SolverTable>) -> Result<SolverPlan, CliE
         damping,
         end,
         threads,
+        stop,
     })
 }
 
@@ -881,11 +1022,7 @@ fn resolve_material(
             crate::calibration::MODULI_FILE.to_string(),
         ),
         Some(c) => {
-            let rel = Path::new(c.get_ref());
-            let full = match cx.path.parent() {
-                Some(dir) if rel.is_relative() => dir.join(rel),
-                _ => rel.to_path_buf(),
-            };
+            let full = cx.relative(c.get_ref());
             let text = crate::packing_config::read_text(&full).map_err(|e| {
                 CliError::Input(format!("{}: `material.calibration`: {e}", cx.at(c.span())))
             })?;

@@ -113,6 +113,9 @@ pub struct LoadingTable {
     /// `[[loading.initial]]`: initial motion and orientation of sets, in order.
     #[serde(default)]
     pub initial: Vec<Spanned<InitialTable>>,
+    /// `[[loading.probes]]`: measurements written to the series.
+    #[serde(default)]
+    pub probes: Vec<Spanned<ProbeTable>>,
 }
 
 /// The initial state of a set: what is not given stays at rest and unrotated.
@@ -141,10 +144,32 @@ pub struct ConditionTable {
     pub velocity: Option<Spanned<Exact<f64, 3>>>,
     /// Imposed angular velocity (rad/s).
     pub angular_velocity: Option<Spanned<Exact<f64, 3>>>,
+    /// Displacement from the initial position (m), reached along `ramp`.
+    pub displacement: Option<Spanned<Exact<f64, 3>>>,
     /// Force on each element of the set (N).
     pub force: Option<Spanned<Exact<f64, 3>>>,
+    /// The set's total force (N), shared so that it has no moment about `about`.
+    pub total_force: Option<Spanned<Exact<f64, 3>>>,
+    /// A point of the total force's line of action (m); default the centre of mass.
+    pub about: Option<Spanned<Exact<f64, 3>>>,
     /// Torque on each element of the set (N m).
     pub torque: Option<Spanned<Exact<f64, 3>>>,
+    /// The components imposed: some of "x", "y", "z" (default all three).
+    pub axes: Option<Spanned<Vec<String>>>,
+    /// The value's factor against time: `[time (s), factor]` points.
+    pub ramp: Option<Spanned<Vec<Exact<f64, 2>>>>,
+}
+
+/// A probe: a named measurement over a set, written to the series.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProbeTable {
+    /// The columns' prefix.
+    pub name: Spanned<String>,
+    /// The set.
+    pub elements: Spanned<SetTable>,
+    /// `"reaction"` or `"strain"`.
+    pub quantity: Spanned<String>,
 }
 
 /// An element set: exactly one selector.
@@ -238,6 +263,8 @@ pub struct SolverTable {
     pub threads: Option<Spanned<i64>>,
     /// Largest relative energy imbalance an output may show (default 0.05).
     pub energy_tolerance: Option<Spanned<f64>>,
+    /// Stop at the first series row whose unbalanced force ratio is at most this.
+    pub stop_unbalanced_force: Option<Spanned<f64>>,
 }
 
 /// `[output]`.

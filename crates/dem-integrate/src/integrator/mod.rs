@@ -270,12 +270,17 @@ impl Integrator {
                 quantity,
             });
         }
+        let time = self.time();
         for c in &self.conditions {
+            let on_axes =
+                |v: Vector3<f64>| Vector3::from_fn(|k, _| if c.axes[k] { v[k] } else { 0.0 });
             match c.kind {
                 ConditionKind::Force(f) => {
+                    let f = on_axes(f) * c.factor(time);
                     c.elements.iter().for_each(|&i| el.force[i as usize] += f)
                 }
                 ConditionKind::Torque(t) => {
+                    let t = on_axes(t) * c.factor(time);
                     c.elements.iter().for_each(|&i| el.torque[i as usize] += t)
                 }
                 _ => {}
@@ -316,10 +321,10 @@ impl Integrator {
         if !go_on(self.step) {
             return Ok(false);
         }
-        let imposed = self.imposed();
+        let plan = self.imposed_plan();
         let mut cache = std::mem::take(&mut self.factors);
         cache.refresh(self.dt, el);
-        let result = self.advance_with(el, field, target, go_on, &cache.factors, &imposed);
+        let result = self.advance_with(el, field, target, go_on, &cache.factors, &plan);
         self.factors = cache;
         result
     }
@@ -332,68 +337,138 @@ impl Integrator {
         target: u64,
         mut go_on: impl FnMut(u64) -> bool,
         factors: &Factors,
-        imposed: &[Imposed],
+        plan: &ImposedPlan,
     ) -> Result<bool, Instability> {
         // The damping's share of each half kick is added in the order of the kicks
         // (a step's closing kick, then the next one's opening kick), so the total
         // is the same bits however the run is cut into calls.
-        let sweep = |it: &mut Self, el: &mut Elements, what| {
-            let [close, open, closing_kick, opening_kick] = it.sweep(el, factors, imposed, what)?;
+        let sweep = |it: &mut Self, el: &mut Elements, what, m: &Values| {
+            let [close, open, closing_kick, opening_kick] =
+                it.sweep(el, factors, &m.close, &m.open, what)?;
             it.dissipated += close;
             it.dissipated += open;
             it.kick_gap += closing_kick;
             it.kick_gap -= opening_kick;
             Ok::<(), Instability>(())
         };
-        sweep(self, el, Sweep::Open)?;
+        // Constant conditions are resolved once; ramped ones at every step.
+        let mut values = self.values(plan, self.step);
+        sweep(self, el, Sweep::Open, &values)?;
         loop {
             self.step += 1;
             if let Err(e) = self.evaluate(el, field) {
                 // A force field that fails on a state gone non-finite: report the state.
                 return Err(self.check(el, factors).err().unwrap_or(e));
             }
+            if plan.time_dependent {
+                values = self.values(plan, self.step);
+            }
             if self.step < target && go_on(self.step) {
-                sweep(self, el, Sweep::CloseOpen)?;
+                sweep(self, el, Sweep::CloseOpen, &values)?;
             } else {
-                sweep(self, el, Sweep::Close)?;
+                sweep(self, el, Sweep::Close, &values)?;
                 return Ok(self.step >= target);
             }
         }
     }
 
-    /// The kinematic conditions resolved per element, by element: what imposing
-    /// every condition in scene order leaves.
-    fn imposed(&self) -> Vec<Imposed> {
-        let mut by_element: BTreeMap<u32, Imposed> = BTreeMap::new();
-        for c in &self.conditions {
-            let (v, w) = match c.kind {
-                ConditionKind::Fixed => (Some(Vector3::zeros()), Some(Vector3::zeros())),
-                ConditionKind::Velocity(v) => (Some(v), None),
-                ConditionKind::AngularVelocity(w) => (None, Some(w)),
-                ConditionKind::Force(_) | ConditionKind::Torque(_) => continue,
-            };
+    /// Which condition imposes each component of each element: every condition in
+    /// order, a later one taking over a component an earlier one imposed.
+    fn imposed_plan(&self) -> ImposedPlan {
+        let mut by_element: BTreeMap<u32, [Option<u32>; 6]> = BTreeMap::new();
+        for (k, c) in self.conditions.iter().enumerate() {
+            let on = c.imposed_components();
+            if !on.iter().any(|&b| b) {
+                continue;
+            }
             for &e in &c.elements {
-                let slot = by_element.entry(e).or_insert(Imposed {
-                    element: e as usize,
-                    velocity: None,
-                    angular_velocity: None,
-                });
-                slot.velocity = v.or(slot.velocity);
-                slot.angular_velocity = w.or(slot.angular_velocity);
+                let slot = by_element.entry(e).or_insert([None; 6]);
+                for (s, &b) in slot.iter_mut().zip(&on) {
+                    if b {
+                        *s = Some(k as u32);
+                    }
+                }
             }
         }
-        by_element.into_values().collect()
+        ImposedPlan {
+            slots: by_element.into_iter().collect(),
+            time_dependent: self.conditions.iter().any(|c| c.time_dependent()),
+        }
     }
 
-    /// Imposes the kinematic conditions on velocities.
-    fn constrain(&self, el: &mut Elements) {
-        for m in self.imposed() {
-            if let Some(v) = m.velocity {
-                el.velocity[m.element] = v;
+    /// The imposed components around `step`: after its closing kick (the velocity
+    /// at `step dt`) and for its drift (over `[step dt, (step + 1) dt]`).
+    fn values(&self, plan: &ImposedPlan, step: u64) -> Values {
+        let t = step as f64 * self.dt;
+        let per_condition: Vec<[[Option<f64>; 6]; 2]> = self
+            .conditions
+            .iter()
+            .map(|c| {
+                let [drift, _] = c.components(t, t + self.dt);
+                let [_, at_t] = c.components(t - self.dt, t);
+                [drift, at_t]
+            })
+            .collect();
+        let pick = |which: usize| {
+            plan.slots
+                .iter()
+                .map(|(e, src)| {
+                    let get = |c: usize| src[c].and_then(|k| per_condition[k as usize][which][c]);
+                    Imposed {
+                        element: *e as usize,
+                        velocity: [get(0), get(1), get(2)],
+                        angular_velocity: [get(3), get(4), get(5)],
+                    }
+                })
+                .collect()
+        };
+        Values {
+            open: pick(0),
+            close: pick(1),
+        }
+    }
+
+    /// The kinetic energy of the imposed velocity components at `step`, from the
+    /// conditions' values (J): what the reactions that change them put in.
+    pub fn imposed_kinetic(&self, el: &Elements, step: u64) -> f64 {
+        if !self.conditions.iter().any(|c| c.time_dependent()) {
+            return 0.0;
+        }
+        let mut e = 0.0;
+        for m in self.values(&self.imposed_plan(), step).close {
+            let (mass, inertia) = (el.mass[m.element], el.inertia[m.element]);
+            for c in 0..3 {
+                e += 0.5 * mass * m.velocity[c].map_or(0.0, |v| v * v);
+                e += 0.5 * inertia * m.angular_velocity[c].map_or(0.0, |w| w * w);
             }
-            if let Some(w) = m.angular_velocity {
-                el.angular_velocity[m.element] = w;
+        }
+        e
+    }
+
+    /// Imposes the kinematic conditions on velocities (at the current step).
+    fn constrain(&self, el: &mut Elements) {
+        for m in self.values(&self.imposed_plan(), self.step).close {
+            for c in 0..3 {
+                if let Some(v) = m.velocity[c] {
+                    el.velocity[m.element][c] = v;
+                }
+                if let Some(w) = m.angular_velocity[c] {
+                    el.angular_velocity[m.element][c] = w;
+                }
             }
         }
     }
+}
+
+/// Which condition imposes each component `[vx, vy, vz, wx, wy, wz]` of each
+/// element whose motion is (partly) imposed, by element.
+struct ImposedPlan {
+    slots: Vec<(u32, [Option<u32>; 6])>,
+    time_dependent: bool,
+}
+
+/// The imposed components at a step: after its closing kick, and for its drift.
+struct Values {
+    close: Vec<Imposed>,
+    open: Vec<Imposed>,
 }

@@ -19,7 +19,8 @@ impl Integrator {
         &self,
         el: &mut Elements,
         factors: &Factors,
-        imposed: &[Imposed],
+        close: &[Imposed],
+        open: &[Imposed],
         what: Sweep,
     ) -> Result<[f64; 4], Instability> {
         let energy = self.energy_ceiling.is_some() && what != Sweep::Open;
@@ -31,13 +32,19 @@ impl Integrator {
                 #[cfg(target_arch = "x86_64")]
                 if std::arch::is_x86_feature_detected!("avx512f") {
                     #[target_feature(enable = "avx512f")]
-                    fn wide(it: &Integrator, p: Part, m: &[Imposed], w: Sweep, e: bool) -> Found {
+                    fn wide(
+                        it: &Integrator,
+                        p: Part,
+                        m: [&[Imposed]; 2],
+                        w: Sweep,
+                        e: bool,
+                    ) -> Found {
                         it.sweep_part(p, m, w, e)
                     }
                     // SAFETY: the processor has AVX-512F (checked above).
-                    return unsafe { wide(self, p, imposed, what, energy) };
+                    return unsafe { wide(self, p, [close, open], what, energy) };
                 }
-                self.sweep_part(p, imposed, what, energy)
+                self.sweep_part(p, [close, open], what, energy)
             })
             .collect();
         self.verdict(el, &found, energy)?;
@@ -53,16 +60,24 @@ impl Integrator {
 
     /// [`sweep`](Self::sweep) on one part, tile by tile.
     #[inline(always)]
-    fn sweep_part(&self, mut p: Part, imposed: &[Imposed], what: Sweep, energy: bool) -> Found {
+    fn sweep_part(
+        &self,
+        mut p: Part,
+        [close, open]: [&[Imposed]; 2],
+        what: Sweep,
+        energy: bool,
+    ) -> Found {
         let mut found = Found::default();
         for start in (0..p.len()).step_by(TILE) {
             let r = start..(start + TILE).min(p.len());
-            let here = within(imposed, p.first + r.start..p.first + r.end);
+            // The same elements in both lists, with other values.
+            let span = within(close, p.first + r.start..p.first + r.end);
+            let (here_close, here) = (&close[span.clone()], &open[span]);
             if what != Sweep::Open {
-                let (taken, kicked) = self.kick(&mut p, r.clone(), here);
+                let (taken, kicked) = self.kick(&mut p, r.clone(), here_close);
                 found.dissipated[0] += taken;
                 found.kicked[0] += kicked;
-                p.constrain(here);
+                p.constrain(here_close);
                 let v = p.view(r.clone());
                 if !v.healthy(self.dt) {
                     found.unhealthy.push(p.first + r.start..p.first + r.end);
@@ -113,19 +128,24 @@ impl Integrator {
         // The share of elements whose velocity is imposed, formed before the kick
         // from the same operations, is taken out again.
         let mut imposed_share = [0.0; 2];
-        let mut leave_out = |(vb, d): (Vector3<f64>, f64), v: Vector3<f64>, f: Vector3<f64>| {
-            imposed_share[0] += d;
-            imposed_share[1] += f.dot(&(vb - v));
+        let mut leave_out = |(vb, d): (Vector3<f64>, Vector3<f64>),
+                             v: Vector3<f64>,
+                             f: Vector3<f64>,
+                             on: [Option<f64>; 3]| {
+            for c in (0..3).filter(|&c| on[c].is_some()) {
+                imposed_share[0] += d[c];
+                imposed_share[1] += f[c] * (vb[c] - v[c]);
+            }
         };
         for m in imposed {
             let k = m.element - p.first;
-            if m.velocity.is_some() {
+            if m.velocity.iter().any(Option::is_some) {
                 let kicked = self.damped_kick(p.v[k], p.f[k], p.kv[k][0], p.m[k]);
-                leave_out(kicked, p.v[k], p.f[k]);
+                leave_out(kicked, p.v[k], p.f[k], m.velocity);
             }
-            if m.angular_velocity.is_some() {
+            if m.angular_velocity.iter().any(Option::is_some) {
                 let kicked = self.damped_kick(p.w[k], p.t[k], p.kw[k][0], p.inertia[k]);
-                leave_out(kicked, p.w[k], p.t[k]);
+                leave_out(kicked, p.w[k], p.t[k], m.angular_velocity);
             }
         }
         let (v, w) = (&mut p.v[r.clone()], &mut p.w[r.clone()]);
@@ -148,7 +168,7 @@ impl Integrator {
                 for k in 0..v.len() {
                     let (vb, dv) = self.damped_kick(v[k], f[k], kv[k][0], m[k]);
                     let (wb, dw) = self.damped_kick(w[k], t[k], kw[k][0], inertia[k]);
-                    taken[0] += dv + dw;
+                    taken[0] += dv.sum() + dw.sum();
                     taken[1] += f[k].dot(&(vb - v[k])) + t[k].dot(&(wb - w[k]));
                     (v[k], w[k]) = (vb, wb);
                 }
@@ -163,7 +183,8 @@ impl Integrator {
     }
 
     /// One element's damped half kick: the new velocity, and the damping's share of
-    /// the kick in units of `4 / dt` J (`(f - f_damped) . (v_before + v_after)`).
+    /// the kick in units of `4 / dt` J, by component (`(f - f_damped) (v_before +
+    /// v_after)`).
     #[inline(always)]
     fn damped_kick(
         &self,
@@ -171,19 +192,15 @@ impl Integrator {
         f: Vector3<f64>,
         k: f64,
         inertia: f64,
-    ) -> (Vector3<f64>, f64) {
-        match self.damping {
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let fd = match self.damping {
             Damping::LocalNonViscous { coefficient } => {
-                let fd = Vector3::from_fn(|c, _| f[c] - coefficient * f[c].abs() * sign(v[c]));
-                let vb = Vector3::from_fn(|c, _| v[c] + fd[c] * k);
-                (vb, (0..3).map(|c| (f[c] - fd[c]) * (v[c] + vb[c])).sum())
+                Vector3::from_fn(|c, _| f[c] - coefficient * f[c].abs() * sign(v[c]))
             }
-            _ => {
-                let fd = damped(self.damping, f, v, inertia);
-                let vb = v + fd * k;
-                (vb, (f - fd).dot(&(v + vb)))
-            }
-        }
+            _ => damped(self.damping, f, v, inertia),
+        };
+        let vb = Vector3::from_fn(|c, _| v[c] + fd[c] * k);
+        (vb, Vector3::from_fn(|c, _| (f[c] - fd[c]) * (v[c] + vb[c])))
     }
 
     /// Eq. 6 on the tile's orientations; it needs `w(t)` and `dw/dt(t)`, so it runs
@@ -196,12 +213,15 @@ impl Integrator {
             let w = p.w[k];
             let prescribed = imposed
                 .binary_search_by_key(&i, |m| m.element)
-                .is_ok_and(|j| imposed[j].angular_velocity.is_some());
-            let alpha = if prescribed {
-                Vector3::zeros()
-            } else {
-                damped(self.damping, p.t[k], w, p.inertia[k]) / p.inertia[k]
-            };
+                .map_or([None; 3], |j| imposed[j].angular_velocity);
+            let free = damped(self.damping, p.t[k], w, p.inertia[k]) / p.inertia[k];
+            let alpha = Vector3::from_fn(|c, _| {
+                if prescribed[c].is_some() {
+                    0.0
+                } else {
+                    free[c]
+                }
+            });
             let qv = p.q[k].into_inner();
             let wq = Quaternion::from_imag(w) * qv;
             let d1 = wq * 0.5;
@@ -219,15 +239,16 @@ pub(crate) const TILE: usize = 128;
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Imposed {
     pub(crate) element: usize,
-    pub(crate) velocity: Option<Vector3<f64>>,
-    pub(crate) angular_velocity: Option<Vector3<f64>>,
+    /// The imposed components, `None` where free.
+    pub(crate) velocity: [Option<f64>; 3],
+    pub(crate) angular_velocity: [Option<f64>; 3],
 }
 
-/// The entries of `imposed` (sorted by element) in `range`.
-pub(crate) fn within(imposed: &[Imposed], range: Range<usize>) -> &[Imposed] {
+/// Where the entries of `imposed` (sorted by element) in `range` are.
+pub(crate) fn within(imposed: &[Imposed], range: Range<usize>) -> Range<usize> {
     let lo = imposed.partition_point(|m| m.element < range.start);
     let hi = imposed.partition_point(|m| m.element < range.end);
-    &imposed[lo..hi]
+    lo..hi
 }
 
 /// What a sweep does to each tile.
@@ -386,11 +407,13 @@ impl Part<'_> {
     fn constrain(&mut self, imposed: &[Imposed]) {
         for m in imposed {
             let k = m.element - self.first;
-            if let Some(v) = m.velocity {
-                self.v[k] = v;
-            }
-            if let Some(w) = m.angular_velocity {
-                self.w[k] = w;
+            for c in 0..3 {
+                if let Some(v) = m.velocity[c] {
+                    self.v[k][c] = v;
+                }
+                if let Some(w) = m.angular_velocity[c] {
+                    self.w[k][c] = w;
+                }
             }
         }
     }
