@@ -285,7 +285,7 @@ fn size_figures(text: &str, shown: &str) -> Result<Vec<Figure>, CliError> {
         x_label: "elements".into(),
         y_label: "E_M (GPa)".into(),
         series,
-        log_x: true,
+        log_x: false,
     }])
 }
 

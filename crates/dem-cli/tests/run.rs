@@ -576,6 +576,43 @@ fn plot_draws_png_and_svg_of_every_series() {
     );
 }
 
+#[test]
+fn plot_draws_the_shipped_calibration_data() {
+    // docs/calibration.md's figures come from the shipped files by `dem plot`.
+    let dir = tempfile::tempdir().unwrap();
+    let data = scenes().parent().unwrap().join("calibration");
+    for (file, figures) in [
+        (
+            "default.toml",
+            &["default_young_ratio", "default_poisson"][..],
+        ),
+        ("size_study.toml", &["size_study_young"][..]),
+    ] {
+        let o = run(dem()
+            .arg("plot")
+            .arg(data.join(file))
+            .arg("-o")
+            .arg(dir.path()));
+        assert!(o.status.success(), "{file}: {}", stderr(&o));
+        for fig in figures {
+            let png = std::fs::read(dir.path().join(format!("{fig}.png"))).unwrap();
+            assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{fig}");
+            let svg = std::fs::read_to_string(dir.path().join(format!("{fig}.svg"))).unwrap();
+            // The points are drawn as circles, the fits as lines.
+            assert!(svg.contains("<circle"), "{fig}");
+        }
+    }
+    // A TOML of neither kind: a clear refusal.
+    let other = scene(dir.path(), "other.toml", "[packing]\nn = 300\n");
+    let o = run(dem().arg("plot").arg(&other).arg("-o").arg(dir.path()));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("this TOML has neither table"),
+        "{}",
+        stderr(&o)
+    );
+}
+
 /// The 100 mm silica sphere of the virial scenes at `n` elements and `seed`.
 fn virial_scene(n: usize, seed: u64, volume: &str) -> String {
     std::fs::read_to_string(scenes().join("virial_boundary_corrected.toml"))

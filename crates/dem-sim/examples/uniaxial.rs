@@ -1,13 +1,15 @@
 //! A uniaxial test of a packed box, solved statically: the macroscopic moduli its
 //! beams give, with the cost of each part.
 //!
-//! `cargo run --release -p dem-sim --example uniaxial -- N [SEED] [SCOPE] [E_MU] [R_TILDE] [explicit]`
+//! `cargo run --release -p dem-sim --example uniaxial -- N [SEED] [SCOPE] [E_MU] [R_TILDE] [explicit [STOP]]`
 //! packs a 10 x 10 x 20 mm box of N elements (default settings: volume fraction
 //! 0.68, chi 0.25, coordination 13.2 over SCOPE, `interior` or `sample`) and
 //! stretches it along z; prints the bulk and nominal readings. With `explicit`,
 //! it also runs the same test in time (strain 1e-7, local damping 0.7, to an
-//! unbalanced force of 1e-7) and prints its readings, their departure from the
-//! static ones, and both costs.
+//! unbalanced force of 1e-7, or the seventh argument) and prints its readings,
+//! their departure from the static ones, and both costs. The rounding of the
+//! positions sets a floor on the unbalanced force that grows as the elements
+//! shrink: about 3e-8 at 2 000 elements, so at 10 000 give 3e-7.
 
 use std::time::Instant;
 
@@ -65,7 +67,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         test.statics().factor_entries(),
     );
     if explicit {
-        run_explicit(&sample, &test, &material, &r, t_setup + t_solve)?;
+        let stop: f64 = arg(6, "1e-7").parse()?;
+        run_explicit(&sample, &test, &material, &r, t_setup + t_solve, stop)?;
     }
     Ok(())
 }
@@ -77,6 +80,7 @@ fn run_explicit(
     material: &Material,
     statics: &dem_sim::uniaxial::UniaxialResult,
     static_seconds: f64,
+    stop: f64,
 ) -> Result<(), Box<dyn std::error::Error>> {
     use dem_sim::{Cadences, Damping, Equilibrium, Observation, Observer, Setup, Simulation};
     struct Quiet;
@@ -97,7 +101,7 @@ fn run_explicit(
     setup.solver.damping = Damping::LocalNonViscous { coefficient: 0.7 };
     setup.loading = test.explicit_loading(2e-6)?;
     setup.stop = Some(Equilibrium {
-        unbalanced_force: 1e-7,
+        unbalanced_force: stop,
     });
     let mut sim = Simulation::new(sample.clone(), setup)?;
     let cadences = Cadences {
@@ -105,7 +109,7 @@ fn run_explicit(
         series: 200,
         checkpoint: u64::MAX,
     };
-    let end = dem_sim::run(&mut sim, 2_000_000, cadences, &mut Quiet, |_| true)?;
+    let end = dem_sim::run(&mut sim, 200_000, cadences, &mut Quiet, |_| true)?;
     let seconds = t0.elapsed().as_secs_f64();
     let row = end.last.ok_or("no series row")?;
     let [young, poisson, core] = test.explicit_reading(&row.probes);
