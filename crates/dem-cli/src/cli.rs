@@ -52,6 +52,24 @@ pub enum Command {
     /// Write a domain file as a LAMMPS data file (BPM package, atom style
     /// bpm/sphere), so that the same bonded sample runs in LAMMPS.
     Export(ExportCmd),
+    /// Check a densification law (a material file, `data/materials/*.toml`) and
+    /// print it with the permanent volume change of hydrostatic cycles.
+    Law(LawCmd),
+}
+
+#[derive(Debug, Args)]
+/// `dem law`.
+pub struct LawCmd {
+    /// Material file.
+    pub file: PathBuf,
+    /// Peak pressures of the cycles (Pa), comma-separated.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "5e9,8e9,10e9,12e9,14e9,16e9,18e9,20e9,22e9,25e9,30e9",
+        allow_negative_numbers = true
+    )]
+    pub max_pressure: Vec<f64>,
 }
 
 #[derive(Debug, Args)]
@@ -356,6 +374,23 @@ pub fn run(cli: Cli) -> Result<i32, CliError> {
                 for p in written {
                     let _ = writeln!(out, "{}", p.display());
                 }
+            }
+            Ok(0)
+        }
+        Command::Law(c) => {
+            let law = crate::law::read_law(&c.file)?;
+            if let Some(bad) = c
+                .max_pressure
+                .iter()
+                .find(|p| !(p.is_finite() && **p >= 0.0))
+            {
+                return Err(CliError::Input(format!(
+                    "flag --max-pressure: {bad} is not allowed: expected pressures >= 0 (Pa)"
+                )));
+            }
+            if !cli.quiet {
+                let _ =
+                    out.write_all(crate::law::describe(&c.file, &law, &c.max_pressure).as_bytes());
             }
             Ok(0)
         }

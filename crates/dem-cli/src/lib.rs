@@ -40,6 +40,7 @@ pub mod cli;
 pub mod commands;
 pub mod error;
 pub mod export;
+pub mod law;
 pub mod origin;
 pub mod packing_config;
 pub mod plot;
