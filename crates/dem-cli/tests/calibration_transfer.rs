@@ -14,14 +14,19 @@ use dem_sim::{Material, Sample};
 
 const TARGET: (f64, f64) = (72e9, 0.17);
 
-fn check(domain: Domain, n: usize, seed: u64, axis: usize) {
+/// Table I's silica through the shipped calibration.
+fn calibrated() -> Material {
     let cal = default_moduli_calibration();
     let (r_tilde, young) = cal.calibration.resolve(TARGET.0, TARGET.1).unwrap();
-    let material = Material {
+    Material {
         young,
         r_tilde,
         ..Material::SILICA
-    };
+    }
+}
+
+fn check(domain: Domain, n: usize, seed: u64, axis: usize) {
+    let material = calibrated();
     let mut p = PackingParams::new(domain, n);
     p.seed = seed;
     let sample = Sample::pack(&p, &BondParams::default()).unwrap();
@@ -74,13 +79,7 @@ fn a_sphere_under_pressure_has_the_calibrated_bulk_modulus() {
     // (3 (1 - 2 (nu + 0.01)))], and the strain must be isotropic.
     use dem_sim::statics::{DOFS, Statics, determinate_supports};
     use nalgebra::Vector3;
-    let cal = default_moduli_calibration();
-    let (r_tilde, young) = cal.calibration.resolve(TARGET.0, TARGET.1).unwrap();
-    let material = Material {
-        young,
-        r_tilde,
-        ..Material::SILICA
-    };
+    let material = calibrated();
     let mut p = PackingParams::new(Domain::Sphere { diameter: 0.02 }, 6000);
     p.seed = 12;
     let sample = Sample::pack(&p, &BondParams::default()).unwrap();

@@ -59,6 +59,27 @@ impl ConditionKind {
     }
 }
 
+/// The value at `t` of the piecewise-linear function through `[time, value]`
+/// points (times non-decreasing, at least one point), held before the first and
+/// after the last; at two points of one time, the later value.
+pub fn piecewise_linear(points: &[[f64; 2]], t: f64) -> f64 {
+    let p = points;
+    if t <= p[0][0] {
+        return p[0][1];
+    }
+    for w in p.windows(2) {
+        let ([t0, v0], [t1, v1]) = (w[0], w[1]);
+        if t <= t1 {
+            return if t1 > t0 {
+                v0 + (v1 - v0) * (t - t0) / (t1 - t0)
+            } else {
+                v1
+            };
+        }
+    }
+    p[p.len() - 1][1]
+}
+
 /// A factor against time, piecewise linear through `[time (s), factor]` points and
 /// held before the first and after the last: how a condition's value is ramped.
 #[derive(Clone, Debug, PartialEq)]
@@ -108,17 +129,7 @@ impl Ramp {
 
     /// The factor at time `t`.
     pub fn at(&self, t: f64) -> f64 {
-        let p = &self.points;
-        if t <= p[0][0] {
-            return p[0][1];
-        }
-        match p.windows(2).find(|w| t <= w[1][0]) {
-            Some(w) => {
-                let ([t0, f0], [t1, f1]) = (w[0], w[1]);
-                f0 + (f1 - f0) * (t - t0) / (t1 - t0)
-            }
-            None => p[p.len() - 1][1],
-        }
+        piecewise_linear(&self.points, t)
     }
 
     /// `integral_0^t r` (s): exact for the piecewise-linear factor.

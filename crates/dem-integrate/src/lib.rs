@@ -44,7 +44,7 @@ mod integrator;
 mod state;
 mod timestep;
 
-pub use conditions::{Condition, ConditionKind, Ramp, RampError};
+pub use conditions::{Condition, ConditionKind, Ramp, RampError, piecewise_linear};
 pub use integrator::{
     Damping, ForceField, Instability, Integrator, RotationScheme, TimeStepRefused,
 };

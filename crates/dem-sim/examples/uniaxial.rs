@@ -82,20 +82,7 @@ fn run_explicit(
     static_seconds: f64,
     stop: f64,
 ) -> Result<(), Box<dyn std::error::Error>> {
-    use dem_sim::{Cadences, Damping, Equilibrium, Observation, Observer, Setup, Simulation};
-    struct Quiet;
-    impl Observer for Quiet {
-        type Error = std::convert::Infallible;
-        fn series(&mut self, _: &mut Simulation, _: &Observation) -> Result<(), Self::Error> {
-            Ok(())
-        }
-        fn frame(&mut self, _: &mut Simulation) -> Result<(), Self::Error> {
-            Ok(())
-        }
-        fn checkpoint(&mut self, _: &mut Simulation) -> Result<(), Self::Error> {
-            Ok(())
-        }
-    }
+    use dem_sim::{Cadences, Damping, Equilibrium, Setup, Simulation};
     let t0 = Instant::now();
     let mut setup = Setup::new(*material);
     setup.solver.damping = Damping::LocalNonViscous { coefficient: 0.7 };
@@ -109,7 +96,7 @@ fn run_explicit(
         series: 200,
         checkpoint: u64::MAX,
     };
-    let end = dem_sim::run(&mut sim, 200_000, cadences, &mut Quiet, |_| true)?;
+    let end = dem_sim::run(&mut sim, 200_000, cadences, &mut dem_sim::Discard, |_| true)?;
     let seconds = t0.elapsed().as_secs_f64();
     let row = end.last.ok_or("no series row")?;
     let [young, poisson, core] = test.explicit_reading(&row.probes);

@@ -60,7 +60,7 @@ pub use loading::{
     fit_strain, total_force_weights,
 };
 pub use material::{Material, ParameterError, short_number};
-pub use runner::{Cadences, MAX_STEPS, Observer, RunEnd, RunError, run, steps_for};
+pub use runner::{Cadences, Discard, MAX_STEPS, Observer, RunEnd, RunError, run, steps_for};
 pub use sample::{Sample, SampleError};
 pub use simulation::{
     Checkpoint, Equilibrium, Loads, Observation, PressureState, Setup, Simulation, Solver,

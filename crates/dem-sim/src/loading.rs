@@ -41,21 +41,7 @@ impl PressureSchedule {
 
     /// The pressure at time `t` (Pa).
     pub fn at(&self, t: f64) -> f64 {
-        let p = &self.points;
-        if t <= p[0][0] {
-            return p[0][1];
-        }
-        for w in p.windows(2) {
-            let ([t0, p0], [t1, p1]) = (w[0], w[1]);
-            if t <= t1 {
-                return if t1 > t0 {
-                    p0 + (p1 - p0) * (t - t0) / (t1 - t0)
-                } else {
-                    p1
-                };
-            }
-        }
-        p[p.len() - 1][1]
+        dem_integrate::piecewise_linear(&self.points, t)
     }
 
     /// The largest magnitude of the schedule (Pa).

@@ -84,6 +84,24 @@ pub trait Observer {
     }
 }
 
+/// An observer that keeps nothing: for runs read through [`RunEnd::last`] and the
+/// simulation itself (a static answer reached by an explicit run, a benchmark).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Discard;
+
+impl Observer for Discard {
+    type Error = std::convert::Infallible;
+    fn series(&mut self, _: &mut Simulation, _: &Observation) -> Result<(), Self::Error> {
+        Ok(())
+    }
+    fn frame(&mut self, _: &mut Simulation) -> Result<(), Self::Error> {
+        Ok(())
+    }
+    fn checkpoint(&mut self, _: &mut Simulation) -> Result<(), Self::Error> {
+        Ok(())
+    }
+}
+
 /// Why a run loop returned early.
 #[derive(Debug, thiserror::Error)]
 pub enum RunError<E> {

@@ -216,6 +216,8 @@ pub struct Simulation {
     restored_at: Option<u64>,
     /// The elements of each probe.
     probe_sets: Vec<Vec<u32>>,
+    /// The imposed components' kinetic energy at step 0, from the conditions.
+    imposed_kinetic0: f64,
 }
 
 impl Simulation {
@@ -288,7 +290,9 @@ impl Simulation {
             elastic: None,
         };
         let probe_sets = probes(&sample, &setup.loading)?;
+        let imposed_kinetic0 = integrator.imposed_kinetic(&elements, 0);
         let mut sim = Simulation {
+            imposed_kinetic0,
             probe_sets,
             sample,
             setup,
@@ -469,8 +473,7 @@ impl Simulation {
             // The inertial part of the reactions that ramp an imposed velocity is
             // the change of the imposed components' kinetic energy (0 otherwise).
             load_work: self.field.load_work
-                + (self.integrator.imposed_kinetic(el, self.step())
-                    - self.integrator.imposed_kinetic(el, 0)),
+                + (self.integrator.imposed_kinetic(el, self.step()) - self.imposed_kinetic0),
             stage_work: self.field.stage_work,
             dissipated: self.integrator.dissipated,
             initial: self.initial_energy,

@@ -235,7 +235,7 @@ fn a_sweep_of_r_tilde_is_the_single_runs_and_monotone() {
 
 #[test]
 fn the_explicit_damped_run_of_the_test_reaches_the_static_answer() {
-    use dem_sim::{Cadences, Damping, Equilibrium, Observation, Observer, Setup, Simulation};
+    use dem_sim::{Cadences, Damping, Equilibrium, Setup, Simulation};
     // The same test, integrated in time from rest with local damping until the
     // unbalanced force is 1e-7 of the mean bond force, against the linear static
     // solve. At a strain of 1e-7 the beams' nonlinearity is of that order, and
@@ -255,25 +255,12 @@ fn the_explicit_damped_run_of_the_test_reaches_the_static_answer() {
         unbalanced_force: 1e-7,
     });
     let mut sim = Simulation::new(sample.clone(), setup).unwrap();
-    struct Keep;
-    impl Observer for Keep {
-        type Error = std::convert::Infallible;
-        fn series(&mut self, _: &mut Simulation, _: &Observation) -> Result<(), Self::Error> {
-            Ok(())
-        }
-        fn frame(&mut self, _: &mut Simulation) -> Result<(), Self::Error> {
-            Ok(())
-        }
-        fn checkpoint(&mut self, _: &mut Simulation) -> Result<(), Self::Error> {
-            Ok(())
-        }
-    }
     let cadences = Cadences {
         frame: u64::MAX,
         series: 200,
         checkpoint: u64::MAX,
     };
-    let end = dem_sim::run(&mut sim, 60_000, cadences, &mut Keep, |_| true).unwrap();
+    let end = dem_sim::run(&mut sim, 60_000, cadences, &mut dem_sim::Discard, |_| true).unwrap();
     assert!(end.equilibrium, "no equilibrium in {} steps", end.step);
     let row = end.last.unwrap();
     let [young, poisson, core_poisson] = t.explicit_reading(&row.probes);
