@@ -230,6 +230,59 @@ impl BeamBonds {
             .sum()
     }
 
+    /// Changes the sections of the listed bonds to what `f(b, current)` gives, and
+    /// returns the change of their elastic energy at the state `positions`,
+    /// `orientations` (J), summed in list order: what a stage that changes few
+    /// bonds at a step calls (the others are not visited). New sections are formed
+    /// in parallel and written after, so the result does not depend on the thread
+    /// count.
+    pub fn update_listed_at(
+        &mut self,
+        positions: &[Vector3<f64>],
+        orientations: &[UnitQuaternion<f64>],
+        bonds: &[u32],
+        f: impl Fn(usize, &BeamSection) -> BeamSection + Sync,
+    ) -> f64 {
+        let (pairs, frames, measure) = (&self.pairs, &self.frames, self.measure);
+        let (sections, stiffness) = (&self.sections, &self.stiffness);
+        let new: Vec<(BeamSection, BeamStiffness, f64)> = bonds
+            .par_chunks(CHUNK)
+            .flat_map_iter(|chunk| {
+                chunk.iter().map(|&b| {
+                    let b = b as usize;
+                    let [i, j] = pairs[b].map(|e| e as usize);
+                    let old = &sections[b];
+                    let section = f(b, old);
+                    let k = BeamStiffness::of(&section);
+                    // One strain for both energies: a section changes only the rest
+                    // length the strain reads (`dl`), and the stiffnesses.
+                    let work = crate::beam::strain_with(
+                        measure,
+                        old,
+                        &frames[b],
+                        &positions[i],
+                        &orientations[i],
+                        &positions[j],
+                        &orientations[j],
+                    )
+                    .map_or(0.0, |mut st| {
+                        let before = stiffness[b].energy(&st);
+                        st.dl = st.length - section.rest_length;
+                        k.energy(&st) - before
+                    });
+                    (section, k, work)
+                })
+            })
+            .collect();
+        let mut work = 0.0;
+        for (&b, (section, k, w)) in bonds.iter().zip(new) {
+            self.sections[b as usize] = section;
+            self.stiffness[b as usize] = k;
+            work += w;
+        }
+        work
+    }
+
     /// [`update_sections`](Self::update_sections), and the change of the changed
     /// beams' elastic energy at the state `positions`, `orientations` that the
     /// change made (J): the work a stage did on the beams.
@@ -240,8 +293,20 @@ impl BeamBonds {
         f: impl Fn(usize, &BeamSection) -> Option<BeamSection> + Sync,
     ) -> (usize, f64) {
         let (pairs, frames, measure) = (&self.pairs, &self.frames, self.measure);
-        let energy = |b: usize, s: &BeamSection, k: &BeamStiffness| {
-            one_energy(measure, pairs[b], s, k, &frames[b], positions, orientations).unwrap_or(0.0)
+        // One strain for both energies: a section changes only the rest length the
+        // strain reads (`dl`), and the stiffnesses.
+        let strain = |b: usize, s: &BeamSection| {
+            let [i, j] = pairs[b].map(|e| e as usize);
+            crate::beam::strain_with(
+                measure,
+                s,
+                &frames[b],
+                &positions[i],
+                &orientations[i],
+                &positions[j],
+                &orientations[j],
+            )
+            .ok()
         };
         let parts: Vec<(usize, f64)> = self
             .sections
@@ -253,10 +318,14 @@ impl BeamBonds {
                 for (k, (s, k_s)) in sections.iter_mut().zip(stiffness).enumerate() {
                     let b = c * CHUNK + k;
                     if let Some(new) = f(b, s) {
-                        let before = energy(b, s, k_s);
+                        let st = strain(b, s);
+                        let before = st.as_ref().map_or(0.0, |st| k_s.energy(st));
                         *s = new;
                         *k_s = BeamStiffness::of(&new);
-                        work += energy(b, s, k_s) - before;
+                        if let Some(mut st) = st {
+                            st.dl = st.length - new.rest_length;
+                            work += k_s.energy(&st) - before;
+                        }
                         changed += 1;
                     }
                 }

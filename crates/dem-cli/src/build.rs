@@ -105,7 +105,8 @@ pub fn setup(plan: &Plan, n: usize) -> dem_sim::Setup {
 pub fn build_run(plan: &Plan, sample: Sample) -> Result<Simulation, CliError> {
     let setup = setup(plan, sample.len());
     let origin = &plan.solver.time_step_origin;
-    Simulation::new(sample, setup).map_err(|e| match e {
+    let stages = stages(plan, &sample);
+    Simulation::with_stages(sample, setup, stages).map_err(|e| match e {
         SimError::TimeStep(t) => CliError::Input(format!(
             "{origin}: `solver.dt`: {t} (`solver.force_dt = true`)"
         )),
@@ -162,6 +163,24 @@ pub fn build_run(plan: &Plan, sample: Sample) -> Result<Simulation, CliError> {
         }
         other => CliError::Failure(format!("initial loads: {other}")),
     })
+}
+
+/// The plan's stages on `sample`: what its tables ask for, nothing else.
+pub fn stages(plan: &Plan, sample: &Sample) -> Vec<Box<dyn dem_sim::Stage>> {
+    let mut stages: Vec<Box<dyn dem_sim::Stage>> = Vec::new();
+    if let Some(d) = &plan.densification {
+        stages.push(Box::new(dem_sim::Densification::new(
+            sample,
+            dem_sim::DensificationSettings {
+                law: d.law.clone(),
+                reading: d.reading,
+                local: d.local,
+                pressure_ratio: d.pressure_ratio.0.clone(),
+                properties: d.properties.as_ref().map(|p| p.0.clone()),
+            },
+        )));
+    }
+    stages
 }
 
 /// The run's step count at time step `dt`, at most [`dem_sim::MAX_STEPS`].

@@ -68,6 +68,51 @@ pub fn shape_correction_for(scope: CoordinationScope, n: usize) -> (f64, String)
     )
 }
 
+/// The pressure ratio of the densification stage (docs/densification.md).
+pub const PRESSURE_RATIO_FILE: &str = "data/calibration/pressure_ratio.toml";
+const PRESSURE_RATIO_TOML: &str = include_str!("../../../data/calibration/pressure_ratio.toml");
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RatioFile {
+    pressure_ratio: toml::Spanned<RatioTable>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RatioTable {
+    #[allow(dead_code)]
+    packing: Option<toml::Value>,
+    #[allow(dead_code)]
+    elements: Option<u64>,
+    points: toml::Spanned<Vec<toml::Spanned<crate::scene::schema::Exact<f64, 2>>>>,
+}
+
+/// Reads a pressure ratio table (`[pressure_ratio] points = [[P, rho], ...]`);
+/// errors name the file, line and point.
+pub fn read_pressure_ratio(
+    text: &str,
+    name: &str,
+) -> Result<dem_densify::PressureRatio, crate::error::CliError> {
+    let path = std::path::Path::new(name);
+    let f: RatioFile = crate::packing_config::parse_toml(path, text)?;
+    let points = &f.pressure_ratio.get_ref().points;
+    dem_densify::PressureRatio::new(points.get_ref().iter().map(|p| p.get_ref().0).collect())
+        .map_err(|(k, allowed)| {
+            let span = points.get_ref().get(k).map_or(points.span(), |p| p.span());
+            crate::error::CliError::Input(format!(
+                "{}: `pressure_ratio.points[{k}]` is not allowed: expected {allowed}",
+                crate::origin::Origin::in_file(path, text, span)
+            ))
+        })
+}
+
+/// The shipped pressure ratio.
+pub fn default_pressure_ratio() -> dem_densify::PressureRatio {
+    read_pressure_ratio(PRESSURE_RATIO_TOML, PRESSURE_RATIO_FILE)
+        .expect("data/calibration/pressure_ratio.toml is valid (tested)")
+}
+
 /// The shipped moduli calibration (`dem calibrate`, docs/calibration.md).
 pub const MODULI_FILE: &str = "data/calibration/default.toml";
 const MODULI_TOML: &str = include_str!("../../../data/calibration/default.toml");

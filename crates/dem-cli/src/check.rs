@@ -139,6 +139,15 @@ impl CheckReport {
             "probes": probes,
             "stop_unbalanced_force": p.solver.stop.map(|e| e.unbalanced_force),
             "virial": virial,
+            "densification": p.densification.as_ref().map(|d| json!({
+                "law": d.law_path.display().to_string(),
+                "reading": d.reading.name(),
+                "local": d.local.name(),
+                "pressure_ratio": d.pressure_ratio.1,
+                "evolving_properties": d.properties.is_some(),
+                "poisson_held_at": d.properties.as_ref().and_then(|p| p.1).map(|c| c.used),
+                "stiffening": r.stiffening(),
+            })),
             "integrator": {
                 "rotation": format!("{:?}", r.integrator().rotation),
                 "damping": format!("{:?}", r.integrator().damping),
@@ -214,7 +223,7 @@ impl CheckReport {
             Some(v) => {
                 let _ = writeln!(
                     s,
-                    "  virial       Eq. 12, volume {} ({}), n_mean {:.3}{}; evaluated at outputs only",
+                    "  virial       Eq. 12, volume {} ({}), n_mean {:.3}{}; evaluated at outputs{}",
                     v.volume.name(),
                     v.volume.equation(),
                     v.n_mean,
@@ -226,12 +235,45 @@ impl CheckReport {
                         )
                     } else {
                         String::new()
+                    },
+                    if p.densification.is_some() {
+                        ", its pressures every step for the densification"
+                    } else {
+                        " only"
                     }
                 );
             }
             None => {
                 let _ = writeln!(s, "  virial       none (no [virial] table)");
             }
+        }
+        if let Some(d) = &p.densification {
+            let _ = writeln!(
+                s,
+                "  densification law {} (onset {:e} Pa, saturation {:e} Pa, eps_p,max {}); reading {}, local state {}, pressure ratio {}",
+                d.law_path.display(),
+                d.law.spec().onset_pressure,
+                d.law.spec().saturation_pressure,
+                d.law.max_permanent_strain(),
+                d.reading.name(),
+                d.local.name(),
+                d.pressure_ratio.1
+            );
+            let props = match &d.properties {
+                None => "constant bond parameters".to_string(),
+                Some((_, clamp)) => format!(
+                    "bond parameters evolving with the densified fraction (Eq. 7 through the material's calibration, Eq. 24 bond means){}",
+                    clamp.map_or(String::new(), |c| format!(
+                        "; nu_M {:.4} at saturation is beyond the calibrated {:.4}: held there from the fraction {:.3} on",
+                        c.asked, c.used, c.from_fraction
+                    ))
+                ),
+            };
+            let _ = writeln!(
+                s,
+                "               {props}; the time step is the pristine estimate over sqrt({:.3}), the stiffest the bonds may become",
+                r.stiffening()
+            );
         }
         for (k, (cp, size)) in p.conditions.iter().zip(r.condition_sizes()).enumerate() {
             let axes: String = ["x", "y", "z"]

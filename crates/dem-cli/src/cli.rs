@@ -55,6 +55,30 @@ pub enum Command {
     /// Check a densification law (a material file, `data/materials/*.toml`) and
     /// print it with the permanent volume change of hydrostatic cycles.
     Law(LawCmd),
+    /// Run a densifying scene's load-unload cycle scaled to each maximum pressure
+    /// and tabulate the permanent volume change beside the law's (CSV, HDF5, figure).
+    Campaign(CampaignCmd),
+}
+
+#[derive(Debug, Args)]
+/// `dem campaign`.
+pub struct CampaignCmd {
+    /// Scene file with a pressure cycle and a [densification] table.
+    pub scene: PathBuf,
+    /// Peak pressures of the cycles (Pa), comma-separated.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "5e9,8e9,10e9,12e9,14e9,16e9,18e9,20e9,22e9,25e9,30e9",
+        allow_negative_numbers = true
+    )]
+    pub max_pressure: Vec<f64>,
+    /// Runs at once (default: the cores; each gets cores / jobs threads).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Directory for the runs, the table and the figure (default: the current one).
+    #[arg(short, long, value_name = "DIR")]
+    pub out_dir: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -258,7 +282,10 @@ pub fn run(cli: Cli) -> Result<i32, CliError> {
             .map_err(|e| CliError::Failure(format!("cannot start {t} threads: {e}")))?;
     }
     // Ctrl-C raises STOP: a packing stops within an iteration, a run checkpoints.
-    if matches!(cli.command, Command::Pack(_) | Command::Run(_)) {
+    if matches!(
+        cli.command,
+        Command::Pack(_) | Command::Run(_) | Command::Campaign(_)
+    ) {
         let _ = ctrlc::set_handler(|| STOP.store(true, std::sync::atomic::Ordering::Relaxed));
     }
     let mut out = std::io::stdout().lock();
@@ -376,6 +403,26 @@ pub fn run(cli: Cli) -> Result<i32, CliError> {
                 }
             }
             Ok(0)
+        }
+        Command::Campaign(c) => {
+            let dir = c.out_dir.unwrap_or_else(|| PathBuf::from("."));
+            let t0 = std::time::Instant::now();
+            let rows = crate::campaign::campaign(&c.scene, &c.max_pressure, c.jobs, &dir, &STOP)?;
+            if !cli.quiet {
+                let _ = out.write_all(crate::campaign::table(&rows).as_bytes());
+                let _ = writeln!(
+                    out,
+                    "{} runs in {:.1} s; table and figure in {}",
+                    rows.len(),
+                    t0.elapsed().as_secs_f64(),
+                    dir.display()
+                );
+            }
+            Ok(if rows.iter().any(|r| r.failure.is_some()) {
+                1
+            } else {
+                0
+            })
         }
         Command::Law(c) => {
             let law = crate::law::read_law(&c.file)?;

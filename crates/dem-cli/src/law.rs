@@ -48,7 +48,12 @@ struct Properties {
 
 /// Reads and checks the law of the material file `path`.
 pub fn read_law(path: &Path) -> Result<ReferenceLaw, CliError> {
-    let text = read_text(path)?;
+    parse_law(path, &read_text(path)?)
+}
+
+/// Checks the law of a material file's text (`path` names it in errors).
+pub fn parse_law(path: &Path, text: &str) -> Result<ReferenceLaw, CliError> {
+    let text = text.to_string();
     let f: LawFile = parse_toml(path, &text)?;
     let (e, d) = (f.elastic.get_ref(), f.densification.get_ref());
     let p = d.properties.get_ref();

@@ -35,6 +35,7 @@ pub mod build;
 pub mod calibrate;
 pub mod calibrate_moduli;
 pub mod calibration;
+pub mod campaign;
 pub mod check;
 pub mod cli;
 pub mod commands;

@@ -111,14 +111,35 @@ pub fn plot(file: &Path, dir: &Path, formats: &[Format]) -> Result<Vec<PathBuf>,
     if names.iter().any(|n| n == "pressure") {
         let p = r.f64s("series/pressure")?;
         let dv = r.f64s("series/volume_change")?;
-        figures.push(Figure::line(
+        let mut f = Figure::line(
             "pressure_volume".into(),
             "imposed pressure against volume change".into(),
             "volume change -(V - V0)/V0 (%)".into(),
             "pressure (GPa)".into(),
             dv.iter().map(|v| -100.0 * v).collect(),
             p.iter().map(|v| v / 1e9).collect(),
-        ));
+        );
+        // A densifying run: the reference law's cycle to the run's largest pressure.
+        if let Some(text) = root.get("densification_law").and_then(|v| v.as_str()) {
+            let name = root
+                .get("densification_law_file")
+                .and_then(|v| v.as_str())
+                .unwrap_or("the run's law");
+            let law = crate::law::parse_law(Path::new(name), text)?;
+            let name = Path::new(name)
+                .file_name()
+                .map_or(name.into(), |f| f.to_string_lossy());
+            let (x, y) = law_cycle(&law, p.iter().copied().fold(0.0, f64::max));
+            f.series[0].label = "specimen".into();
+            f.series.push(Series {
+                label: format!("reference law ({name})"),
+                x,
+                y,
+                points: false,
+            });
+            f.title = "imposed pressure against volume change, beside the law".into();
+        }
+        figures.push(f);
     }
     for name in names.iter().filter(|n| *n != "time" && *n != "step") {
         let units = r
@@ -136,6 +157,80 @@ pub fn plot(file: &Path, dir: &Path, formats: &[Format]) -> Result<Vec<PathBuf>,
         ));
     }
     draw_all(file, dir, formats, &figures)
+}
+
+/// The figure of a campaign: the specimen's permanent volume change against the
+/// cycle's largest pressure, beside the law's prediction, as
+/// `STEM_permanent.png` and `.svg` beside the campaign's table `STEM.h5`.
+pub fn plot_campaign(
+    rows: &[crate::campaign::CampaignRow],
+    table: &Path,
+) -> Result<Vec<PathBuf>, CliError> {
+    let done: Vec<&crate::campaign::CampaignRow> =
+        rows.iter().filter(|r| r.failure.is_none()).collect();
+    let mut law_x: Vec<f64> = rows.iter().map(|r| r.max_pressure / 1e9).collect();
+    law_x.sort_by(f64::total_cmp);
+    let law_y = law_x
+        .iter()
+        .map(|&p| {
+            rows.iter()
+                .find(|r| r.max_pressure / 1e9 == p)
+                .map_or(f64::NAN, |r| 100.0 * r.law)
+        })
+        .collect();
+    let f = Figure {
+        name: "permanent".into(),
+        title: "permanent volume change after a hydrostatic cycle".into(),
+        x_label: "largest pressure of the cycle (GPa)".into(),
+        y_label: "permanent volume change (%)".into(),
+        series: vec![
+            Series {
+                label: "reference law".into(),
+                x: law_x,
+                y: law_y,
+                points: false,
+            },
+            Series {
+                label: "specimen".into(),
+                x: done.iter().map(|r| r.max_pressure / 1e9).collect(),
+                y: done.iter().map(|r| 100.0 * r.permanent).collect(),
+                points: true,
+            },
+        ],
+        log_x: false,
+    };
+    let dir = table.parent().unwrap_or(Path::new("."));
+    draw_all(table, dir, &[Format::Png, Format::Svg], &[f])
+}
+
+/// The law's hydrostatic cycle to `max_pressure` and back to zero: volume change
+/// (%) and pressure (GPa), in strain steps of 1e-4.
+fn law_cycle(law: &dem_densify::ReferenceLaw, max_pressure: f64) -> (Vec<f64>, Vec<f64>) {
+    let mut state = dem_densify::LawState::default();
+    let (mut x, mut y) = (vec![0.0], vec![0.0]);
+    let mut eps = 0.0;
+    let de = 1e-4;
+    while eps < 0.95 {
+        eps += de;
+        let p = law.respond(eps, &mut state);
+        x.push(100.0 * eps);
+        y.push(p / 1e9);
+        if p >= max_pressure {
+            break;
+        }
+    }
+    while eps > 0.0 {
+        eps -= de;
+        let p = law.respond(eps, &mut state);
+        if p <= 0.0 {
+            x.push(100.0 * state.permanent_strain);
+            y.push(0.0);
+            break;
+        }
+        x.push(100.0 * eps);
+        y.push(p / 1e9);
+    }
+    (x, y)
 }
 
 /// The figures of a calibration data file (a `dem calibrate` output or a size

@@ -63,6 +63,45 @@ pub struct RunOutcome {
     pub equilibrium: bool,
     /// Frames in the file.
     pub frames: usize,
+    /// With a densification stage: its state at the end.
+    pub densification: Option<DensifiedState>,
+}
+
+/// The densification at the end of a run, beside the law.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DensifiedState {
+    /// The elements' mean permanent volumetric strain.
+    pub mean_permanent_strain: f64,
+    /// The fraction of elements at saturation.
+    pub saturated: f64,
+    /// The largest pressure of the schedule (Pa).
+    pub max_pressure: f64,
+    /// The law's permanent strain after a cycle to it.
+    pub law_permanent_strain: f64,
+}
+
+/// The densification state of `sim` under `plan`, if it densifies.
+pub fn densified_state(plan: &Plan, sim: &dem_sim::Simulation) -> Option<DensifiedState> {
+    let d = plan.densification.as_ref()?;
+    let ck = sim.checkpoint();
+    let e = ck
+        .stages
+        .iter()
+        .find(|(n, _)| n == "densification")?
+        .1
+        .get("permanent_strain")?
+        .to_vec();
+    let n = e.len().max(1) as f64;
+    let max = d.law.max_permanent_strain();
+    let max_pressure = plan.pressure.as_ref().map_or(0.0, |p| {
+        p.schedule.points().iter().map(|q| q[1]).fold(0.0, f64::max)
+    });
+    Some(DensifiedState {
+        mean_permanent_strain: e.iter().sum::<f64>() / n,
+        saturated: e.iter().filter(|&&x| x >= max).count() as f64 / n,
+        max_pressure,
+        law_permanent_strain: d.law.permanent_strain_after_cycle(max_pressure),
+    })
 }
 
 /// The cadences of a plan's run of `total` steps.
@@ -117,9 +156,13 @@ impl Observer for Outputs {
     }
 }
 
-/// The run file and the simulation of `plan`: new, or resumed from the file's
-/// checkpoint.
-fn open(args: &RunArgs, plan: &Plan) -> Result<(RunFile, Simulation), CliError> {
+/// The run file and the simulation of `plan`: new (on `sample` when given, else
+/// the plan's), or resumed from the file's checkpoint.
+fn open(
+    args: &RunArgs,
+    plan: &Plan,
+    sample: Option<dem_sim::Sample>,
+) -> Result<(RunFile, Simulation), CliError> {
     let path = &plan.output.file;
     if args.resume {
         // Nothing of the file is dropped before the checkpoint is restored: a
@@ -132,7 +175,10 @@ fn open(args: &RunArgs, plan: &Plan) -> Result<(RunFile, Simulation), CliError> 
         tracing::info!(step = sim.step(), "resuming from the checkpoint");
         return Ok((file, sim));
     }
-    let sample = build_sample(plan)?;
+    let sample = match sample {
+        Some(s) => s,
+        None => build_sample(plan)?,
+    };
     tracing::info!(
         elements = sample.len(),
         bonds = sample.bonds(),
@@ -143,6 +189,20 @@ fn open(args: &RunArgs, plan: &Plan) -> Result<(RunFile, Simulation), CliError> 
         scene: Some((plan.text.clone(), plan.path.display().to_string())),
         total_steps: Some(total_steps(plan, sim.dt())?),
         fields: plan.output.fields.clone(),
+        // What `dem plot` draws the run beside.
+        attributes: match &plan.densification {
+            Some(d) => vec![
+                (
+                    "densification_law".to_string(),
+                    crate::packing_config::read_text(&d.law_path)?,
+                ),
+                (
+                    "densification_law_file".to_string(),
+                    d.law_path.display().to_string(),
+                ),
+            ],
+            None => Vec::new(),
+        },
     };
     Ok((RunFile::create(path, &header, &sim).map_err(io)?, sim))
 }
@@ -167,23 +227,36 @@ fn progress_bar(shown: bool, total: u64, first: u64) -> indicatif::ProgressBar {
 /// its file and returns as interrupted.
 pub fn run_scene(args: &RunArgs, stop: &AtomicBool) -> Result<RunOutcome, CliError> {
     let plan = scene::load(&args.scene, args.output.as_deref())?;
+    use_threads(&plan);
+    run_plan(args, plan, None, stop)
+}
+
+/// Runs a resolved plan (on `sample` when given: a campaign packs once), in the
+/// current thread pool.
+pub fn run_plan(
+    args: &RunArgs,
+    plan: Plan,
+    sample: Option<dem_sim::Sample>,
+    stop: &AtomicBool,
+) -> Result<RunOutcome, CliError> {
     let path = plan.output.file.clone();
     // Held until the run returns: a second run on the same output is refused.
     let _lock = claim_output(&path, &plan.inputs())?;
-    if let scene::DomainSource::Packing { params, .. } = &plan.domain {
+    if let scene::DomainSource::Packing { params, .. } = &plan.domain
+        && sample.is_none()
+    {
         check_memory(
             params.memory_estimate(),
             "the scene's packing",
             "fewer elements (`domain.packing.n`)",
         )?;
     }
-    use_threads(&plan);
     if args.xdmf && !plan.output.fields.contains(&scene::Field::Position) {
         return Err(CliError::Input(
             "--xdmf needs the \"position\" field in `output.fields`: ParaView places the elements by it".into(),
         ));
     }
-    let (file, mut sim) = open(args, &plan)?;
+    let (file, mut sim) = open(args, &plan, sample)?;
     if sim.forced() && args.announce {
         eprintln!(
             "warning: dt {:.4e} s is above the stable estimate {:.4e} s and runs only because solver.force_dt = true: the run may go unstable (the file records forced_time_step = 1)",
@@ -256,6 +329,7 @@ pub fn run_scene(args: &RunArgs, stop: &AtomicBool) -> Result<RunOutcome, CliErr
         interrupted: ended.interrupted,
         equilibrium: ended.equilibrium,
         frames: out.file.frames().len(),
+        densification: densified_state(&plan, &sim),
     };
     out.file.close().map_err(io)?;
     Ok(outcome)
@@ -343,6 +417,31 @@ pub fn summary(o: &RunOutcome) -> String {
             rows.push((
                 "bulk modulus",
                 format!("{:.4e} Pa (secant, -p / (dV/V0))", -p / dv),
+            ));
+        }
+    }
+    if let Some(d) = &o.densification {
+        rows.push((
+            "densification",
+            format!(
+                "mean permanent strain of the elements {:.4} ({:.1} % of them saturated); the law's after a cycle to {:.4e} Pa: {:.4}",
+                d.mean_permanent_strain,
+                100.0 * d.saturated,
+                d.max_pressure,
+                d.law_permanent_strain
+            ),
+        ));
+        if let Some(ps) = o.last.pressure
+            && ps.pressure == 0.0
+        {
+            rows.push((
+                "permanent",
+                format!(
+                    "volume change {:.2} % after unloading, the law's {:.2} % ({:+.2} points)",
+                    -100.0 * ps.volume_change,
+                    100.0 * d.law_permanent_strain,
+                    -100.0 * ps.volume_change - 100.0 * d.law_permanent_strain
+                ),
             ));
         }
     }

@@ -266,6 +266,41 @@ impl ReferenceLaw {
         elastic(e)
     }
 
+    /// The return mapping driven by a pressure: `pressure` is a trial pressure,
+    /// elastic about the permanent strain `reference` (what the element's bonds
+    /// hold; at most `state`'s). Where the trial relieved to the state's permanent
+    /// strain still exceeds the yield pressure, the permanent strain grows to the
+    /// `e` at which `pressure - K(reference) (e - reference) = Y(e)` (the left side
+    /// decreases, the right side increases: one root, solved exactly on the branch's
+    /// linear pieces), or to saturation. Returns the pressure after the return. What
+    /// the rest-length reading uses: its beams give the trial, the law the yield.
+    pub fn return_pressure(&self, pressure: f64, reference: f64, state: &mut LawState) -> f64 {
+        let e0 = state.permanent_strain;
+        let max = self.max_permanent_strain();
+        let k = self.bulk_modulus(reference);
+        let relieved = |e: f64| pressure - k * (e - reference);
+        if e0 >= max || relieved(e0) <= self.yield_pressure(e0) {
+            return relieved(e0);
+        }
+        let e = if relieved(max) >= self.yield_pressure(max) {
+            max
+        } else {
+            let h = &self.spec.hardening;
+            let mut seg = h.partition_point(|p| p[0] <= e0).clamp(1, h.len() - 1) - 1;
+            loop {
+                let ([a, ya], [b, yb]) = (h[seg], h[seg + 1]);
+                let slope = (yb - ya) / (b - a);
+                let e = (pressure + k * reference - ya + slope * a) / (k + slope);
+                if e <= b || seg + 2 == h.len() {
+                    break e.clamp(e0, max);
+                }
+                seg += 1;
+            }
+        };
+        state.permanent_strain = e;
+        relieved(e)
+    }
+
     /// The permanent strain left by a hydrostatic cycle to `max_pressure` and back to
     /// zero: the branch inverted at the largest pressure reached.
     pub fn permanent_strain_after_cycle(&self, max_pressure: f64) -> f64 {

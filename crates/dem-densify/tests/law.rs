@@ -192,3 +192,71 @@ fn bad_laws_are_refused_with_the_key_at_fault() {
         assert_eq!(e.key, key, "{e}");
     }
 }
+
+#[test]
+fn the_pressure_driven_return_lands_on_the_branch_and_never_goes_back() {
+    // A tabulated branch of three pieces: the root is exact on whichever piece.
+    let mut spec = silica();
+    spec.hardening = vec![[0.0, 8e9], [0.05, 11e9], [0.12, 17e9], [0.174, 20e9]];
+    let law = ReferenceLaw::new(spec).unwrap();
+    for &(held, trial) in &[
+        (0.0, 12e9),
+        (0.0, 30e9),
+        (0.04, 14e9),
+        (0.1, 19e9),
+        (0.0, 60e9),
+    ] {
+        let mut s = LawState {
+            permanent_strain: held,
+        };
+        let p = law.return_pressure(trial, held, &mut s);
+        let e = s.permanent_strain;
+        let k = law.bulk_modulus(held);
+        // Elastic relief from the trial, about the strain the bonds held.
+        assert!(rel(p, trial - k * (e - held)) < 1e-12, "{held} {trial}");
+        if e < law.max_permanent_strain() {
+            assert!(
+                rel(p, law.yield_pressure(e)) < 1e-12,
+                "{held} {trial}: {p} vs Y"
+            );
+        } else {
+            assert!(p >= law.yield_pressure(e) * (1.0 - 1e-12));
+        }
+        assert!(e >= held);
+    }
+    // Below the yield: nothing changes, the trial is the pressure.
+    let mut s = LawState {
+        permanent_strain: 0.05,
+    };
+    assert_eq!(law.return_pressure(10e9, 0.05, &mut s), 10e9);
+    assert_eq!(s.permanent_strain, 0.05);
+}
+
+#[test]
+fn the_pressure_ratio_inverts_exactly_and_refuses_what_cannot_be_inverted() {
+    use dem_densify::PressureRatio;
+    let r = PressureRatio::new(vec![
+        [0.0, 0.948],
+        [5e9, 0.939],
+        [10e9, 0.918],
+        [20e9, 0.866],
+        [25e9, 0.826],
+    ])
+    .unwrap();
+    for k in 0..=400 {
+        let p = 40e9 * k as f64 / 400.0;
+        let q = r.law_pressure(r.at(p) * p);
+        assert!((q - p).abs() <= 1e-12 * p.max(1.0), "{p}: {q}");
+    }
+    assert_eq!(r.law_pressure(-1e9), -1e9 / 0.948);
+    assert_eq!(PressureRatio::none().law_pressure(3e9), 3e9);
+    // rho P must increase, so that each reading has one pressure.
+    assert_eq!(
+        PressureRatio::new(vec![[0.0, 0.9], [1e10, 0.9], [2e10, 0.4]])
+            .unwrap_err()
+            .0,
+        2
+    );
+    assert_eq!(PressureRatio::new(vec![[1e9, 0.9]]).unwrap_err().0, 0);
+    assert!(PressureRatio::new(vec![[0.0, 0.0]]).is_err());
+}

@@ -130,6 +130,9 @@ pub struct RunHeader {
     pub total_steps: Option<u64>,
     /// The per-element fields of each frame.
     pub fields: Vec<FrameField>,
+    /// Further root attributes, `(name, text)`: what a reader needs to compare the
+    /// run with (the densification law's material file, for `dem plot`).
+    pub attributes: Vec<(String, String)>,
 }
 
 /// The series columns of a run (name, units), in file order.
@@ -305,6 +308,9 @@ fn header(w: &mut H5Writer, h: &RunHeader, sim: &Simulation) {
     if let Some((text, file)) = &h.scene {
         w.attr("", "scene", text.as_str())
             .attr("", "scene_file", file.as_str());
+    }
+    for (name, text) in &h.attributes {
+        w.attr("", name, text.as_str());
     }
     if let Some(t) = h.total_steps {
         w.attr("", "total_steps", t);

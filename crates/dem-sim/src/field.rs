@@ -170,7 +170,13 @@ impl Field {
             s.scratch.1.copy_from_slice(torque);
         }
         let Field {
-            beams: BeamField { bonds, buffers, .. },
+            beams:
+                BeamField {
+                    bonds,
+                    buffers,
+                    incidence,
+                    ..
+                },
             virial,
             stages,
             stage_work,
@@ -194,6 +200,11 @@ impl Field {
                     .virial
                     .then_some(virial.as_ref().map(|v| &v.out))
                     .flatten(),
+                virial_params: needs
+                    .virial_params
+                    .then_some(virial.as_ref().map(|v| &v.params))
+                    .flatten(),
+                incidence,
                 force,
                 torque,
             };

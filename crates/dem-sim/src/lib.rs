@@ -41,6 +41,7 @@
 
 mod beams;
 pub mod calibration;
+mod densification;
 mod energy;
 mod field;
 pub mod fixtures;
@@ -54,6 +55,7 @@ pub mod statics;
 pub mod uniaxial;
 
 pub use beams::{BeamField, bond_stiffnesses};
+pub use densification::{Densification, DensificationSettings, PoissonClamp, property_table};
 pub use energy::Energies;
 pub use loading::{
     Condition, InitialMotion, Loading, PressureSchedule, Probe, ProbeKind, Selector, Share,
@@ -71,6 +73,7 @@ pub use stage::{BondsMut, Needs, Stage, StageContext, StageState};
 /// The crates a run is made of, for their types.
 pub use dem_bonds as bonds;
 pub use dem_bonds::RotationMeasure;
+pub use dem_densify as densify;
 pub use dem_geometry as geometry;
 pub use dem_integrate as integrate;
 pub use dem_integrate::{ConditionKind, Damping, Ramp, RotationScheme};

@@ -208,6 +208,8 @@ pub struct Simulation {
     field: Field,
     integrator: Integrator,
     stable: Option<StableTimeStep>,
+    /// The stages' largest [`Stage::stiffening`].
+    stiffening: f64,
     condition_sizes: Vec<usize>,
     initial_energy: f64,
     /// [`Energies::floor`].
@@ -241,7 +243,14 @@ impl Simulation {
         bonds.measure = setup.solver.measure;
         let stiffnesses = bond_stiffnesses(&bonds);
         check_scales(&setup.material, &elements, &stiffnesses)?;
-        let stable = stable_time_step(&elements.mass, &elements.inertia, &stiffnesses);
+        // The stiffest the stages may make the bonds bounds the step from the start.
+        let stiffening = stages.iter().map(|s| s.stiffening()).fold(1.0, f64::max);
+        let stable = stable_time_step(&elements.mass, &elements.inertia, &stiffnesses).map(|s| {
+            StableTimeStep {
+                critical: s.critical / stiffening.sqrt(),
+                ..s
+            }
+        });
         let dt = time_step(setup.solver.time_step, stable)?;
         let mut integrator = Integrator::new(dt, setup.solver.rotation);
         integrator.damping = setup.solver.damping;
@@ -300,6 +309,7 @@ impl Simulation {
             field,
             integrator,
             stable,
+            stiffening,
             condition_sizes,
             initial_energy: 0.0,
             energy_floor: 0.0,
@@ -380,6 +390,12 @@ impl Simulation {
     /// The stable time step estimate (none without bonds).
     pub fn stable_time_step(&self) -> Option<StableTimeStep> {
         self.stable
+    }
+    /// The largest factor by which the stages may stiffen the bonds
+    /// ([`Stage::stiffening`]): the stable estimate is the pristine bonds' over its
+    /// square root.
+    pub fn stiffening(&self) -> f64 {
+        self.stiffening
     }
     /// Whether `dt` is above the stable estimate (only with [`TimeStep::Forced`]).
     pub fn forced(&self) -> bool {
@@ -819,7 +835,9 @@ fn check_setup(setup: &Setup, stages: &[Box<dyn Stage>]) -> Result<(), SimError>
         .into());
     }
     if setup.virial.is_none()
-        && let Some(s) = stages.iter().find(|s| s.needs().virial)
+        && let Some(s) = stages
+            .iter()
+            .find(|s| s.needs().virial || s.needs().virial_params)
     {
         return Err(SimError::Stage {
             name: s.name().to_string(),

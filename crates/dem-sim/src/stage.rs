@@ -20,6 +20,10 @@ pub struct Needs {
     /// The per-element virial stress of the step (needs the virial stage in the
     /// setup, and implies the bond forces).
     pub virial: bool,
+    /// The virial settings (effective volume, `n_mean`, `c`), for a stage that
+    /// forms its own pressures from the bond forces (needs the virial stage in the
+    /// setup).
+    pub virial_params: bool,
     /// Whether the stage adds loads ([`StageContext::force`]): their work is then
     /// summed in the energy balance (48 bytes an element more).
     pub adds_loads: bool,
@@ -82,6 +86,18 @@ impl BondsMut<'_> {
         *self.work += work;
         changed
     }
+    /// Changes the sections of the listed bonds (ascending, each once) to what
+    /// `f` gives ([`BeamBonds::update_listed_at`]): only they are visited.
+    pub fn update_listed(
+        &mut self,
+        bonds: &[u32],
+        f: impl Fn(usize, &BeamSection) -> BeamSection + Sync,
+    ) {
+        let el = self.elements;
+        *self.work += self
+            .bonds
+            .update_listed_at(&el.position, &el.orientation, bonds, f);
+    }
     /// Bond count.
     pub fn len(&self) -> usize {
         self.bonds.len()
@@ -106,6 +122,10 @@ pub struct StageContext<'a> {
     pub bond_forces: Option<&'a [Vector3<f64>]>,
     /// The virial stress of this state, when [`Needs::virial`].
     pub virial: Option<&'a dem_virial::Virial>,
+    /// The virial parameters, when [`Needs::virial_params`].
+    pub virial_params: Option<&'a dem_virial::VirialParams>,
+    /// Which bonds touch each element.
+    pub incidence: &'a dem_bonds::set::Incidence,
     /// The loads of the step so far (beams); a stage may add to them (a correction
     /// force keeps Newton's third law if it adds opposite forces at both ends).
     pub force: &'a mut [Vector3<f64>],
@@ -121,6 +141,13 @@ pub trait Stage: Send {
     /// What the stage reads; by default nothing.
     fn needs(&self) -> Needs {
         Needs::default()
+    }
+    /// The largest factor by which the stage may raise a bond's stiffness over the
+    /// run (1: it never stiffens them). The run's stable time step is the estimate
+    /// of the pristine bonds over its square root, so that the step stays stable
+    /// as the bonds stiffen, without re-estimating it mid-run.
+    fn stiffening(&self) -> f64 {
+        1.0
     }
     /// Runs once at each step.
     fn apply(&mut self, cx: StageContext<'_>) -> Result<(), String>;

@@ -141,6 +141,13 @@ pub fn bond_sum(
     (w, lengths, n)
 }
 
+/// The pressure `P_i = -tr(sigma_i)/3 = -sum_j l_ij . f_ij / (6 Omega_i)` (Eq. 12) of
+/// an element of radius `r` from its sums over its bonds: `sum_j l_ij . f_ij`, `sum_j
+/// |l_ij|` and the bond count (the trace of [`bond_sum`], a third of its work).
+pub fn pressure_of(params: &VirialParams, r: f64, (work, lengths, n): (f64, f64, usize)) -> f64 {
+    -work / (6.0 * effective_volume(params, r, lengths, n))
+}
+
 /// Voigt order of a symmetric tensor: `xx, yy, zz, yz, xz, xy`.
 pub type Voigt = [f64; 6];
 

@@ -153,6 +153,26 @@ pub struct VirialPlan {
     pub scope: dem_geometry::CoordinationScope,
 }
 
+/// The densification stage, resolved.
+#[derive(Debug, Clone)]
+pub struct DensificationPlan {
+    /// The law each element follows.
+    pub law: dem_densify::ReferenceLaw,
+    /// Its material file.
+    pub law_path: PathBuf,
+    /// How its answer is returned into the bonds.
+    pub reading: dem_densify::Reading,
+    /// Which pressure and strain of an element the law reads.
+    pub local: dem_densify::LocalState,
+    /// The pressure ratio the law's pressures are read through, and its source.
+    pub pressure_ratio: (dem_densify::PressureRatio, String),
+    /// The densified glass's bond parameters (Eq. 7, 24), and where its Poisson's
+    /// ratio leaves the calibrated range; `None`: constant properties.
+    pub properties: Option<(dem_densify::PropertyTable, Option<dem_sim::PoissonClamp>)>,
+    /// Where the table was written.
+    pub origin: Origin,
+}
+
 /// What is written, and when.
 #[derive(Debug, Clone)]
 pub struct OutputPlan {
@@ -197,6 +217,8 @@ pub struct Plan {
     pub solver: SolverPlan,
     /// The virial stage.
     pub virial: Option<VirialPlan>,
+    /// The densification stage.
+    pub densification: Option<DensificationPlan>,
     /// The outputs.
     pub output: OutputPlan,
 }
@@ -207,6 +229,9 @@ impl Plan {
         let mut v = vec![("scene file", self.path.as_path())];
         if let DomainSource::File(f) = &self.domain {
             v.push(("domain file", f.as_path()));
+        }
+        if let Some(d) = &self.densification {
+            v.push(("law file", d.law_path.as_path()));
         }
         v
     }

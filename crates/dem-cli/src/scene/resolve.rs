@@ -99,11 +99,9 @@ fn resolve(
     output: Option<&Path>,
 ) -> Result<Plan, CliError> {
     let cx = Ctx { path, text };
-    for (name, table) in [
-        ("densification", &file.densification),
-        ("calibration", &file.calibration),
-    ] {
-        if let Some(t) = table {
+    {
+        let name = "calibration";
+        if let Some(t) = &file.calibration {
             return Err(CliError::Input(format!(
                 "{}: the [{name}] stage is not built yet in this version of dem; remove the table (see docs/scenes.md for what a scene can hold today)",
                 cx.at(t.span())
@@ -116,7 +114,7 @@ fn resolve(
         Some(b) => b.span(),
         None => file.domain.span(),
     });
-    let (material, material_source) = resolve_material(&cx, &file.material, &domain)?;
+    let (material, material_source, calibrated) = resolve_material(&cx, &file.material, &domain)?;
     let pressure = match &file.loading.pressure {
         None => None,
         Some(p) => Some(resolve_schedule(&cx, p)?),
@@ -177,6 +175,15 @@ fn resolve(
             f.name()
         )));
     }
+    let densification = match &file.densification {
+        None => None,
+        Some(d) => Some(resolve_densification(
+            &cx,
+            d,
+            virial.as_ref(),
+            calibrated.as_ref(),
+        )?),
+    };
     Ok(Plan {
         path: path.to_path_buf(),
         text: text.to_string(),
@@ -191,8 +198,139 @@ fn resolve(
         initial,
         solver,
         virial,
+        densification,
         output,
     })
+}
+
+/// `[densification]`: the law read from its file, the reading, and the evolving
+/// bond parameters through the scene's calibration. The law's pristine moduli must
+/// be the material's targets: the sample is calibrated to them.
+fn resolve_densification(
+    cx: &Ctx,
+    table: &Spanned<DensificationTable>,
+    virial: Option<&VirialPlan>,
+    calibrated: Option<&Calibrated>,
+) -> Result<DensificationPlan, CliError> {
+    let t = table.get_ref();
+    let here = cx.at(table.span());
+    let Some(v) = virial else {
+        return Err(CliError::Input(format!(
+            "{here}: [densification] reads each element's virial pressure: add a [virial] table (volume \"shape_corrected\", Eq. 17)"
+        )));
+    };
+    if v.volume == dem_virial::EffectiveVolume::Constant {
+        return Err(CliError::Input(format!(
+            "{here}: [densification] needs an effective volume that follows the element (virial.volume \"variable\", \"boundary_corrected\" or \"shape_corrected\"); \"constant\" (Eq. 13) gives pressures of the undeformed volume"
+        )));
+    }
+    let law_path = cx.relative(t.law.get_ref());
+    let law = crate::law::read_law(&law_path).map_err(|e| match e {
+        CliError::Input(m) => {
+            CliError::Input(format!("{}: `densification.law`: {m}", cx.at(t.law.span())))
+        }
+        other => other,
+    })?;
+    let reading = match &t.reading {
+        None => dem_densify::Reading::default(),
+        Some(r) => cx.choice(
+            r,
+            "densification.reading",
+            &dem_densify::Reading::ALL.map(|r| (r.name(), r)),
+        )?,
+    };
+    let local = match &t.local {
+        None => dem_densify::LocalState::default(),
+        Some(r) => cx.choice(
+            r,
+            "densification.local",
+            &dem_densify::LocalState::ALL.map(|r| (r.name(), r)),
+        )?,
+    };
+    let pressure_ratio = match &t.pressure_ratio {
+        None => (
+            crate::calibration::default_pressure_ratio(),
+            crate::calibration::PRESSURE_RATIO_FILE.to_string(),
+        ),
+        Some(r) if r.get_ref() == "none" => (
+            dem_densify::PressureRatio::none(),
+            "none (rho = 1)".to_string(),
+        ),
+        Some(r) => {
+            let full = cx.relative(r.get_ref());
+            let text = read_text(&full).map_err(|e| {
+                CliError::Input(format!(
+                    "{}: `densification.pressure_ratio`: {e}",
+                    cx.at(r.span())
+                ))
+            })?;
+            let name = full.display().to_string();
+            (
+                crate::calibration::read_pressure_ratio(&text, &name).map_err(|e| {
+                    CliError::Input(format!(
+                        "{}: `densification.pressure_ratio`: {e}",
+                        cx.at(r.span())
+                    ))
+                })?,
+                name,
+            )
+        }
+    };
+    let evolving = match &t.properties {
+        None => true,
+        Some(p) => cx.choice(
+            p,
+            "densification.properties",
+            &[("evolving", true), ("constant", false)],
+        )?,
+    };
+    let spec = law.spec();
+    if let Some(c) = calibrated {
+        let same = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs();
+        if !(same(c.young_macro, spec.young) && same(c.poisson_macro, spec.poisson)) {
+            return Err(CliError::Input(format!(
+                "{here}: the law's pristine glass ({}: E = {:e} Pa, nu = {}) is not the material's targets (young_macro = {:e} Pa, poisson_macro = {}): give the law's moduli in [material]",
+                law_path.display(),
+                spec.young,
+                spec.poisson,
+                c.young_macro,
+                c.poisson_macro
+            )));
+        }
+    }
+    let properties = match (evolving, calibrated) {
+        (false, _) => None,
+        (true, None) => {
+            return Err(CliError::Input(format!(
+                "{here}: evolving properties (the default) turn the densified glass's E and nu into bond parameters through a calibration (Eq. 7): give [material] as `young_macro` and `poisson_macro`, or set `densification.properties = \"constant\"`"
+            )));
+        }
+        (true, Some(c)) => Some(
+            dem_sim::property_table(&law, &c.calibration.calibration).map_err(|m| {
+                CliError::Input(format!(
+                    "{here}: the densified glass's bond parameters through {}: {m}",
+                    c.name
+                ))
+            })?,
+        ),
+    };
+    Ok(DensificationPlan {
+        law,
+        law_path,
+        reading,
+        local,
+        pressure_ratio,
+        properties,
+        origin: here,
+    })
+}
+
+/// The calibration a material's targets went through, and the targets.
+struct Calibrated {
+    calibration: crate::calibration::ModuliCalibration,
+    name: String,
+    young_macro: f64,
+    poisson_macro: f64,
 }
 
 fn resolve_virial(cx: &Ctx, v: &Spanned<VirialTable>) -> Result<VirialPlan, CliError> {
@@ -950,7 +1088,7 @@ fn resolve_material(
     cx: &Ctx,
     table: &Spanned<crate::scene::schema::MaterialTable>,
     domain: &DomainSource,
-) -> Result<(Material, String), CliError> {
+) -> Result<(Material, String, Option<Calibrated>), CliError> {
     let m = table.get_ref();
     let density = cx.positive(&m.density, "material.density", "a density (kg/m^3)")?;
     let micro = m.young.is_some() || m.r_tilde.is_some();
@@ -996,7 +1134,7 @@ fn resolve_material(
                 "0 < r_tilde <= 1 (beam radius over mean element radius)",
             );
         }
-        return Ok((material, "given".to_string()));
+        return Ok((material, "given".to_string(), None));
     }
     let missing = |key: &str| {
         CliError::Input(format!(
@@ -1062,6 +1200,10 @@ fn resolve_material(
                 e.allowed
             ))
         })?;
+    let source = format!(
+        "from young_macro = {e_macro:e} Pa and poisson_macro = {} through {name} (Eq. 7)",
+        poisson_macro.get_ref()
+    );
     Ok((
         Material {
             young,
@@ -1069,10 +1211,13 @@ fn resolve_material(
             poisson,
             density,
         },
-        format!(
-            "from young_macro = {e_macro:e} Pa and poisson_macro = {} through {name} (Eq. 7)",
-            poisson_macro.get_ref()
-        ),
+        source,
+        Some(Calibrated {
+            poisson_macro: *poisson_macro.get_ref(),
+            young_macro: e_macro,
+            calibration: cal,
+            name,
+        }),
     ))
 }
 

@@ -49,9 +49,9 @@ pub struct SceneFile {
     pub output: OutputTable,
     /// The virial stress stage (Eq. 12-17).
     pub virial: Option<Spanned<VirialTable>>,
-    /// Tables of stages not built yet: named so that the error says so.
-    pub densification: Option<Spanned<toml::Value>>,
-    /// See `densification`.
+    /// The predictive-corrective densification stage (Eq. 18-24).
+    pub densification: Option<Spanned<DensificationTable>>,
+    /// A table of a stage not built yet: named so that the error says so.
     pub calibration: Option<Spanned<toml::Value>>,
 }
 
@@ -233,6 +233,27 @@ pub struct VirialTable {
     pub volume: Option<Spanned<String>>,
     /// `c` of Eq. 17; default: the shipped calibration (data/calibration/).
     pub shape_correction: Option<Spanned<f64>>,
+}
+
+/// `[densification]`: every element follows a reference law of pressure against
+/// volume change (a material file), the difference returned into its bonds.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DensificationTable {
+    /// The material file of the law (`data/materials/silica.toml`), relative to the
+    /// scene file.
+    pub law: Spanned<String>,
+    /// `"rest_length"` (default) or `"force_correction"` (Eq. 23).
+    pub reading: Option<Spanned<String>>,
+    /// `"neighbourhood"` (default) or `"element"`: which pressure and strain of an
+    /// element the law reads.
+    pub local: Option<Spanned<String>>,
+    /// A pressure ratio file (relative to the scene file), or `"none"`; default
+    /// the shipped one (data/calibration/pressure_ratio.toml).
+    pub pressure_ratio: Option<Spanned<String>>,
+    /// `"evolving"` (default: the densified glass's E and nu through the
+    /// calibration, Eq. 7 and 24) or `"constant"`.
+    pub properties: Option<Spanned<String>>,
 }
 
 /// `[solver]`.

@@ -1,0 +1,290 @@
+//! `dem campaign`: a densifying scene's load-unload cycle scaled to a list of
+//! maximum pressures, one run each (several at once where the cores allow, each on
+//! its own thread pool, so that every run is the bits it would be alone), and the
+//! permanent volume change of each beside the law's prediction: a table (CSV and
+//! HDF5) and a figure (docs/densification.md).
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use dem_io::h5::{Data, H5Writer};
+
+use crate::error::CliError;
+use crate::run::{RunArgs, run_plan};
+use crate::scene::{self, Plan};
+
+/// One run of a campaign.
+#[derive(Debug, Clone)]
+pub struct CampaignRow {
+    /// The cycle's largest pressure (Pa).
+    pub max_pressure: f64,
+    /// The run file.
+    pub file: PathBuf,
+    /// The specimen's permanent volume change, `-(V - V0)/V0` at the end.
+    pub permanent: f64,
+    /// The law's permanent volumetric strain after the cycle.
+    pub law: f64,
+    /// The elements' mean permanent strain at the end.
+    pub mean_permanent_strain: f64,
+    /// The fraction of elements at saturation.
+    pub saturated: f64,
+    /// Steps run.
+    pub steps: u64,
+    /// Wall time of the run (s).
+    pub seconds: f64,
+    /// Why the run stopped early (an instability, with its diagnostic), if it did.
+    pub failure: Option<String>,
+}
+
+/// The scene's plan with its pressure schedule scaled to peak at `max_pressure`
+/// and its run file in `dir`.
+fn scaled(plan: &Plan, max_pressure: f64, dir: &Path) -> Result<Plan, CliError> {
+    let mut p = plan.clone();
+    let s = p
+        .pressure
+        .as_mut()
+        .expect("checked: the scene has a pressure");
+    let peak = s.schedule.points().iter().map(|q| q[1]).fold(0.0, f64::max);
+    let points = s
+        .schedule
+        .points()
+        .iter()
+        .map(|&[t, v]| [t, v * max_pressure / peak])
+        .collect();
+    s.schedule = dem_sim::PressureSchedule::new(points)
+        .map_err(|e| CliError::Input(format!("the scaled schedule: {e}")))?;
+    let stem = plan
+        .output
+        .file
+        .file_stem()
+        .map_or("run".into(), |s| s.to_string_lossy().to_string());
+    p.output.file = dir.join(format!("{stem}_{:.1}gpa.h5", max_pressure / 1e9));
+    Ok(p)
+}
+
+/// Runs the campaign; writes `STEM_campaign.csv`, `.h5` and the figure into
+/// `dir`; returns the rows in the order of `max_pressures`.
+pub fn campaign(
+    scene_path: &Path,
+    max_pressures: &[f64],
+    jobs: Option<usize>,
+    dir: &Path,
+    stop: &AtomicBool,
+) -> Result<Vec<CampaignRow>, CliError> {
+    if let Some(bad) = max_pressures.iter().find(|p| !(p.is_finite() && **p > 0.0)) {
+        return Err(CliError::Input(format!(
+            "flag --max-pressure: {bad} is not allowed: expected pressures > 0 (Pa)"
+        )));
+    }
+    if !dir.is_dir() {
+        return Err(CliError::Input(format!(
+            "output directory {} does not exist",
+            dir.display()
+        )));
+    }
+    let plan = scene::load(scene_path, None)?;
+    let Some(d) = &plan.densification else {
+        return Err(CliError::Input(format!(
+            "{}: a campaign compares the permanent volume change with the densification law: the scene needs a [densification] table",
+            plan.path.display()
+        )));
+    };
+    let peak = plan.pressure.as_ref().map_or(0.0, |p| {
+        p.schedule.points().iter().map(|q| q[1]).fold(0.0, f64::max)
+    });
+    if peak <= 0.0 {
+        return Err(CliError::Input(format!(
+            "{}: a campaign scales the scene's `loading.pressure` cycle: the scene needs a schedule that reaches a positive pressure",
+            plan.path.display()
+        )));
+    }
+    let plans = max_pressures
+        .iter()
+        .map(|&p| scaled(&plan, p, dir))
+        .collect::<Result<Vec<_>, _>>()?;
+    // One packing for every run: they differ only in the load.
+    let sample = crate::build::build_sample(&plan)?;
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let jobs = jobs.unwrap_or(cores).clamp(1, plans.len().max(1));
+    let threads = (cores / jobs).max(1);
+    let law = d.law.clone();
+    let args = RunArgs {
+        scene: plan.path.clone(),
+        output: None,
+        resume: false,
+        stop_after: None,
+        xdmf: false,
+        progress: false,
+        announce: false,
+    };
+    let next = Mutex::new(0usize);
+    let rows: Mutex<Vec<Option<CampaignRow>>> = Mutex::new(vec![None; plans.len()]);
+    let errors: Mutex<Vec<CliError>> = Mutex::new(Vec::new());
+    std::thread::scope(|scope| {
+        for _ in 0..jobs {
+            scope.spawn(|| {
+                let pool = match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
+                    Ok(p) => p,
+                    Err(e) => {
+                        errors
+                            .lock()
+                            .unwrap()
+                            .push(CliError::Failure(format!("a thread pool: {e}")));
+                        return;
+                    }
+                };
+                loop {
+                    let k = {
+                        let mut n = next.lock().unwrap();
+                        let k = *n;
+                        *n += 1;
+                        k
+                    };
+                    let Some(p) = plans.get(k) else { break };
+                    let max_pressure = max_pressures[k];
+                    let t0 = Instant::now();
+                    let outcome =
+                        pool.install(|| run_plan(&args, p.clone(), Some(sample.clone()), stop));
+                    let row = match outcome {
+                        Ok(o) => {
+                            let dens = o.densification.clone();
+                            CampaignRow {
+                                max_pressure,
+                                file: o.file.clone(),
+                                permanent: o.last.pressure.map_or(f64::NAN, |s| -s.volume_change),
+                                law: law.permanent_strain_after_cycle(max_pressure),
+                                mean_permanent_strain: dens
+                                    .as_ref()
+                                    .map_or(f64::NAN, |d| d.mean_permanent_strain),
+                                saturated: dens.as_ref().map_or(f64::NAN, |d| d.saturated),
+                                steps: o.last_step,
+                                seconds: o.seconds,
+                                failure: o.interrupted.then(|| "interrupted".to_string()),
+                            }
+                        }
+                        Err(CliError::Failure(m)) => CampaignRow {
+                            max_pressure,
+                            file: p.output.file.clone(),
+                            permanent: f64::NAN,
+                            law: law.permanent_strain_after_cycle(max_pressure),
+                            mean_permanent_strain: f64::NAN,
+                            saturated: f64::NAN,
+                            steps: 0,
+                            seconds: t0.elapsed().as_secs_f64(),
+                            failure: Some(m),
+                        },
+                        Err(e) => {
+                            errors.lock().unwrap().push(e);
+                            break;
+                        }
+                    };
+                    rows.lock().unwrap()[k] = Some(row);
+                }
+            });
+        }
+    });
+    if let Some(e) = errors.into_inner().unwrap().into_iter().next() {
+        return Err(e);
+    }
+    let rows: Vec<CampaignRow> = rows.into_inner().unwrap().into_iter().flatten().collect();
+    write(&plan, dir, &rows)?;
+    Ok(rows)
+}
+
+fn stem(plan: &Plan) -> String {
+    plan.output
+        .file
+        .file_stem()
+        .map_or("run".into(), |s| s.to_string_lossy().to_string())
+}
+
+/// The table (CSV, HDF5) and the figure of a campaign.
+fn write(plan: &Plan, dir: &Path, rows: &[CampaignRow]) -> Result<(), CliError> {
+    let stem = stem(plan);
+    let mut csv = String::from(
+        "max_pressure_pa,permanent_volume_change,law_permanent_strain,mean_permanent_strain,saturated_fraction,steps,seconds,failure\n",
+    );
+    for r in rows {
+        csv.push_str(&format!(
+            "{:e},{:.6},{:.6},{:.6},{:.4},{},{:.2},{}\n",
+            r.max_pressure,
+            r.permanent,
+            r.law,
+            r.mean_permanent_strain,
+            r.saturated,
+            r.steps,
+            r.seconds,
+            r.failure.as_deref().unwrap_or("").replace([',', '\n'], ";")
+        ));
+    }
+    let io = |e: std::io::Error, p: &Path| CliError::Failure(format!("{}: {e}", p.display()));
+    let csv_path = dir.join(format!("{stem}_campaign.csv"));
+    std::fs::write(&csv_path, csv).map_err(|e| io(e, &csv_path))?;
+    let col = |f: &dyn Fn(&CampaignRow) -> f64| Data::F64(rows.iter().map(f).collect());
+    let mut w = H5Writer::new();
+    w.attr("", "format", "dem-campaign")
+        .attr("", "scene", plan.text.as_str())
+        .attr("", "scene_file", plan.path.display().to_string().as_str());
+    let n = rows.len();
+    for (name, data, units) in [
+        ("max_pressure", col(&|r| r.max_pressure), "Pa"),
+        (
+            "permanent_volume_change",
+            col(&|r| r.permanent),
+            "1 (-(V - V0)/V0 after unloading)",
+        ),
+        ("law_permanent_strain", col(&|r| r.law), "1"),
+        (
+            "mean_permanent_strain",
+            col(&|r| r.mean_permanent_strain),
+            "1 (elements' mean)",
+        ),
+        ("saturated_fraction", col(&|r| r.saturated), "1"),
+        ("seconds", col(&|r| r.seconds), "s (wall time)"),
+    ] {
+        w.dataset("campaign", name, data, &[n], vec![("units", units.into())]);
+    }
+    w.dataset(
+        "campaign",
+        "failure",
+        Data::Strings(
+            rows.iter()
+                .map(|r| r.failure.clone().unwrap_or_default())
+                .collect(),
+        ),
+        &[n],
+        vec![],
+    );
+    let h5_path = dir.join(format!("{stem}_campaign.h5"));
+    w.write(&h5_path).map_err(|e| io(e, &h5_path))?;
+    crate::plot::plot_campaign(rows, &h5_path)?;
+    Ok(())
+}
+
+/// The table `dem campaign` prints.
+pub fn table(rows: &[CampaignRow]) -> String {
+    let mut s = String::from(
+        "max pressure   permanent   law      difference   elements' mean   saturated   wall time\n",
+    );
+    for r in rows {
+        match &r.failure {
+            None => s.push_str(&format!(
+                "{:>8.1} GPa   {:>7.2} %   {:>5.2} %   {:>+6.2} points   {:>10.4}   {:>8.1} %   {:>7.1} s\n",
+                r.max_pressure / 1e9,
+                100.0 * r.permanent,
+                100.0 * r.law,
+                100.0 * (r.permanent - r.law),
+                r.mean_permanent_strain,
+                100.0 * r.saturated,
+                r.seconds
+            )),
+            Some(m) => s.push_str(&format!(
+                "{:>8.1} GPa   stopped: {m}\n",
+                r.max_pressure / 1e9
+            )),
+        }
+    }
+    s
+}

@@ -1,0 +1,188 @@
+//! Densification through the command line: a small sphere through load, unload and
+//! reload against the law (`dem campaign`), and the densified glass's moduli
+//! through the calibration (Eq. 7, 24) measured with the calibration's own test.
+
+use std::path::Path;
+use std::process::Command;
+
+use dem_cli::calibration::default_moduli_calibration;
+use dem_io::h5::H5Reader;
+use dem_sim::geometry::{BondParams, Domain, PackingParams};
+use dem_sim::uniaxial::{Uniaxial, UniaxialTest};
+use dem_sim::{Material, Sample};
+
+fn law() -> dem_densify::ReferenceLaw {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/materials/silica.toml");
+    dem_cli::law::read_law(&path).unwrap()
+}
+
+/// The bond parameters the stage gives a glass of permanent strain `eps_p` (all
+/// elements alike, so every bond's Eq. 24 mean is the table's value), measured
+/// with the calibration's uniaxial test (bulk reading) on a 4 000-element box it
+/// never saw: E_M must grow as the law's E(eps_p) / E_0 = 1 + 0.46 s within 1 %
+/// (the box's own offset, +1.6 % on the pristine glass, cancels in the ratio), and
+/// nu_M be the law's nu(eps_p), as far as the calibration reaches (0.2455), within
+/// its 0.01.
+#[test]
+fn the_densified_glass_has_the_laws_moduli_through_the_calibration() {
+    let law = law();
+    let cal = default_moduli_calibration();
+    let (table, clamp) = dem_sim::property_table(&law, &cal.calibration).unwrap();
+    let clamp = clamp.expect("silica's saturated nu 0.265 is beyond the calibration");
+    assert!((clamp.used - cal.calibration.poisson_range().1).abs() < 1e-12);
+    let domain = Domain::Box {
+        lengths: [0.015, 0.012, 0.012],
+    };
+    let mut p = PackingParams::new(domain, 4000);
+    p.seed = 8;
+    let sample = Sample::pack(&p, &BondParams::default()).unwrap();
+    let test = UniaxialTest::of_domain(&domain, 0).unwrap();
+    let uniaxial = Uniaxial::new(&sample, &test).unwrap();
+    let measure = |eps_p: f64| {
+        let (r_tilde, young) = table.at(eps_p);
+        let material = Material {
+            young,
+            r_tilde,
+            ..Material::SILICA
+        };
+        uniaxial.run(&sample, &material).unwrap().bulk
+    };
+    let pristine = measure(0.0);
+    for s in [0.5, 1.0] {
+        let eps_p = s * law.max_permanent_strain();
+        let r = measure(eps_p);
+        let (e, nu) = law.moduli(eps_p);
+        let nu = nu.min(clamp.used);
+        let gain = r.young / pristine.young;
+        let expected = e / law.spec().young;
+        assert!(
+            (gain / expected - 1.0).abs() < 0.01,
+            "s {s}: E_M grew by {gain:.4}, the law's {expected:.4}"
+        );
+        assert!(
+            (r.poisson - nu).abs() < 0.01,
+            "s {s}: nu_M {:.4} against {nu:.4}",
+            r.poisson
+        );
+    }
+}
+
+const SCENE: &str = r#"
+[domain.packing]
+shape = "sphere"
+diameter = 0.02
+n = 2000
+seed = 1
+
+[material]
+young_macro = 72e9
+poisson_macro = 0.17
+density = 3235.294
+
+[loading]
+# Loaded, unloaded, held; loaded again to the same pressure, unloaded, held.
+pressure = [[0.0, 0.0], [1.0e-4, 1.0e9], [2.0e-4, 0.0], [2.5e-4, 0.0],
+            [3.5e-4, 1.0e9], [4.5e-4, 0.0], [5.0e-4, 0.0]]
+
+[solver]
+duration = 5.0e-4
+damping = "local_non_viscous"
+damping_coefficient = 0.7
+energy_tolerance = 0.1
+
+[virial]
+
+[densification]
+law = "LAW"
+
+[output]
+file = "cycle.h5"
+frames = 2
+series_every = 10
+"#;
+
+/// The series `name` of a run file at time `t` (the row nearest it).
+fn at(file: &Path, name: &str, t: f64) -> f64 {
+    let r = H5Reader::open(file).unwrap();
+    let time = r.f64s("series/time").unwrap();
+    let v = r.f64s(&format!("series/{name}")).unwrap();
+    let k = time
+        .iter()
+        .enumerate()
+        .min_by(|a, b| (a.1 - t).abs().total_cmp(&(b.1 - t).abs()))
+        .unwrap()
+        .0;
+    v[k]
+}
+
+/// `dem campaign` of two load-unload-reload cycles, to 5 GPa (below the onset)
+/// and 14 GPa (mid-densification), on a 2 000-element sphere.
+#[test]
+fn a_small_sphere_follows_the_law_through_load_unload_and_reload() {
+    let dir = tempfile::tempdir().unwrap();
+    let law_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/materials/silica.toml");
+    let scene = dir.path().join("cycle.toml");
+    std::fs::write(
+        &scene,
+        SCENE.replace("LAW", &law_path.display().to_string()),
+    )
+    .unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_dem"))
+        .current_dir(dir.path())
+        .args([
+            "campaign",
+            "cycle.toml",
+            "--max-pressure",
+            "5e9,14e9",
+            "-o",
+            ".",
+        ])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    for f in [
+        "cycle_campaign.csv",
+        "cycle_campaign.h5",
+        "cycle_campaign_permanent.png",
+        "cycle_campaign_permanent.svg",
+    ] {
+        assert!(dir.path().join(f).is_file(), "{f}");
+    }
+    let law = law();
+    let r = H5Reader::open(&dir.path().join("cycle_campaign.h5")).unwrap();
+    let permanent = r.f64s("campaign/permanent_volume_change").unwrap();
+    let mean = r.f64s("campaign/mean_permanent_strain").unwrap();
+    // Below the onset: no element densified, the sphere came back.
+    assert_eq!(mean[0], 0.0);
+    assert!(permanent[0].abs() < 1e-3, "{}", permanent[0]);
+    // At 14 GPa: the law's 8.7 %.
+    let expected = law.permanent_strain_after_cycle(14e9);
+    let run = dir.path().join("cycle_14.0gpa.h5");
+    let first = -at(&run, "volume_change", 2.5e-4);
+    let second = -at(&run, "volume_change", 5.0e-4);
+    let loading = -at(&run, "volume_change", 0.857e-4);
+    let mut s = dem_densify::LawState::default();
+    let mut eps = 0.0;
+    while law.respond(eps, &mut s) < 12e9 {
+        eps += 1e-5;
+    }
+    // Measured 2026-12-17: 7.30 % after the first cycle, 7.42 % after the second;
+    // at 12 GPa on loading 27.7 % against the law's 31.7 %.
+    // - The specimen's permanent change is below the law's: its boundary layer (a
+    //   fifth of the elements at this size) densifies less; within 2 points.
+    assert!(
+        first > expected - 0.02 && first < expected + 0.005,
+        "{first}"
+    );
+    // - The reload is elastic but for the elements the first cycle stiffened,
+    //   which draw more of the load: within 0.2 point.
+    assert!((second - first).abs() < 2e-3, "{first} then {second}");
+    // - On loading the beams stiffen with compression, the law's bulk modulus
+    //   does not: within 5 points at 12 GPa.
+    assert!((loading - eps).abs() < 0.05, "{loading} against {eps}");
+}

@@ -1,0 +1,400 @@
+//! The predictive-corrective densification as a stage (docs/densification.md;
+//! Jebahi et al. 2017, Eq. 18-24): every step, each element's volumetric strain
+//! and virial pressure go through [`dem_densify::Densifier`], and its answer is
+//! returned into the bonds in the chosen [`Reading`]:
+//!
+//! - force correction: each bond's force along its axis is scaled by its ratio
+//!   (Eq. 23, the mean of its two ends'), added as opposite forces at its two ends.
+//!   Only the axial component is scaled: the pressure reads nothing else
+//!   (`tr(l (x) f) = l . f`), and a central pair keeps both momenta;
+//! - rest length: bonds touching an element whose permanent strain grew get the
+//!   shorter rest length `l_0 (f_i + f_j)/2`, `f = (1 - eps_p)^(1/3)`.
+//!
+//! With a [`PropertyTable`], the bonds touching a densifying element also take the
+//! densified glass's parameters: `r_tilde` and `E_mu` of each end from the table
+//! (Eq. 7), their means for the bond (Eq. 24).
+
+use dem_densify::{
+    Densifier, LocalState, PressureRatio, PropertyTable, Reading, ReferenceLaw, rest_length_factor,
+};
+use nalgebra::Vector3;
+use rayon::prelude::*;
+
+use crate::calibration::Calibration;
+use crate::sample::Sample;
+use crate::stage::{Needs, Stage, StageContext, StageState};
+
+/// Elements per parallel task (fixed: results do not depend on the thread count).
+const CHUNK: usize = 1024;
+
+/// What the densification of a run is built from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DensificationSettings {
+    /// The reference law each element follows.
+    pub law: ReferenceLaw,
+    /// How its answer is returned into the bonds.
+    pub reading: Reading,
+    /// Which pressure and strain of an element the law reads.
+    pub local: LocalState,
+    /// The ratio of numerical to imposed pressure the law's pressures are read
+    /// through.
+    pub pressure_ratio: PressureRatio,
+    /// The bond parameters of the densified glass (Eq. 7, 24); `None` keeps the
+    /// pristine ones.
+    pub properties: Option<PropertyTable>,
+}
+
+/// Where the evolving Poisson's ratio leaves the calibrated range and is held at
+/// its end.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PoissonClamp {
+    /// The law's `nu` at saturation.
+    pub asked: f64,
+    /// The largest `nu_M` the calibration covers, used from `from_fraction` on.
+    pub used: f64,
+    /// The densified fraction from which `nu` is held.
+    pub from_fraction: f64,
+}
+
+/// The bond parameters of the law's densified glass through `calibration` (Eq. 7):
+/// `E(s)` and `nu(s)` at 65 fractions. A `nu` beyond the calibrated range is held at
+/// its end (the beam network cannot reach it; the pressure is the law's in the
+/// force correction and the yield's in the rest-length reading, so only the
+/// deviatoric stiffness is affected), and said so.
+pub fn property_table(
+    law: &ReferenceLaw,
+    calibration: &Calibration,
+) -> Result<(PropertyTable, Option<PoissonClamp>), String> {
+    let (lo, hi) = calibration.poisson_range();
+    let table = PropertyTable::new(law, 65, |e, nu| {
+        calibration
+            .resolve(e, nu.clamp(lo, hi))
+            .map_err(|e| e.to_string())
+    })?;
+    let (nu0, gain) = (law.spec().poisson, law.spec().poisson_gain);
+    let asked = nu0 * (1.0 + gain);
+    let clamp = (asked > hi || asked < lo).then(|| {
+        let used = asked.clamp(lo, hi);
+        PoissonClamp {
+            asked,
+            used,
+            from_fraction: ((used / nu0 - 1.0) / gain).clamp(0.0, 1.0),
+        }
+    });
+    Ok((table, clamp))
+}
+
+/// The densification stage.
+pub struct Densification {
+    densifier: Densifier,
+    properties: Option<PropertyTable>,
+    pairs: Vec<[u32; 2]>,
+    rest_length0: Vec<f64>,
+    radii: Vec<f64>,
+    boundary: Vec<bool>,
+    local: LocalState,
+    /// Per bond, `l . f` and `|l|` of the step.
+    bond_sums: Vec<[f64; 2]>,
+    /// Each element's own pressure and strain, and the neighbourhood means.
+    pressure: Vec<f64>,
+    strain: Vec<f64>,
+    mean_pressure: Vec<f64>,
+    mean_strain: Vec<f64>,
+    ratio: Vec<f64>,
+    changed: Vec<bool>,
+    /// Each element's rest-length factor and `(r_tilde, E_mu)` at the permanent
+    /// strain its bonds hold.
+    factor: Vec<f64>,
+    parameters: Vec<(f64, f64)>,
+    /// Scratch: the bonds to update at a step.
+    listed: Vec<u32>,
+    stiffening: f64,
+}
+
+impl Densification {
+    /// The stage for `sample`, all elements pristine.
+    pub fn new(sample: &Sample, settings: DensificationSettings) -> Densification {
+        let n = sample.len();
+        let x = sample.positions();
+        // Each element's mean bond length at the start: the reference of its strain.
+        let (mut sum, mut count) = (vec![0.0; n], vec![0usize; n]);
+        for &[i, j] in sample.pairs() {
+            let l = (x[j as usize] - x[i as usize]).norm();
+            for e in [i as usize, j as usize] {
+                sum[e] += l;
+                count[e] += 1;
+            }
+        }
+        let mean_length0 = sum
+            .iter()
+            .zip(&count)
+            .map(|(s, &c)| if c > 0 { s / c as f64 } else { 0.0 })
+            .collect();
+        let densifier = Densifier::new(settings.law, settings.reading, mean_length0)
+            .with_pressure_ratio(settings.pressure_ratio);
+        let stiffening = densifier.stiffening(settings.properties.as_ref());
+        let parameters = settings
+            .properties
+            .as_ref()
+            .map_or(Vec::new(), |t| vec![t.at(0.0); n]);
+        Densification {
+            densifier,
+            properties: settings.properties,
+            pairs: sample.pairs().to_vec(),
+            rest_length0: sample.rest_length().to_vec(),
+            radii: sample.radii().to_vec(),
+            boundary: sample.boundary().to_vec(),
+            local: settings.local,
+            mean_pressure: if settings.local == LocalState::Neighbourhood {
+                vec![0.0; n]
+            } else {
+                Vec::new()
+            },
+            mean_strain: if settings.local == LocalState::Neighbourhood {
+                vec![0.0; n]
+            } else {
+                Vec::new()
+            },
+            strain: vec![0.0; n],
+            bond_sums: vec![[0.0; 2]; sample.pairs().len()],
+            pressure: vec![0.0; n],
+            ratio: vec![0.0; n],
+            changed: vec![false; n],
+            factor: vec![1.0; n],
+            parameters,
+            listed: Vec::new(),
+            stiffening,
+        }
+    }
+
+    /// The reading.
+    pub fn reading(&self) -> Reading {
+        self.densifier.reading()
+    }
+
+    /// Each element's permanent volumetric strain.
+    pub fn permanent_strain(&self) -> Vec<f64> {
+        self.densifier
+            .states()
+            .iter()
+            .map(|s| s.permanent_strain)
+            .collect()
+    }
+
+    /// Each element's virial pressure (Eq. 12, the trace only) and mean bond length.
+    /// A bond gives both its ends the same `l . f` (`l` and `f` both change sign)
+    /// and length: one pass over the bonds, then a gather of scalars.
+    fn predict(
+        &mut self,
+        cx: &StageContext<'_>,
+        params: &dem_virial::VirialParams,
+        forces: &[Vector3<f64>],
+    ) {
+        let (x, pairs) = (&cx.elements.position, &self.pairs);
+        self.bond_sums
+            .par_chunks_mut(CHUNK)
+            .enumerate()
+            .for_each(|(c, out)| {
+                for (k, o) in out.iter_mut().enumerate() {
+                    let b = c * CHUNK + k;
+                    let [i, j] = pairs[b];
+                    let l = x[j as usize] - x[i as usize];
+                    *o = [l.dot(&forces[b]), l.norm()];
+                }
+            });
+        let (incidence, radii, sums) = (cx.incidence, &self.radii, &self.bond_sums);
+        let densifier = &self.densifier;
+        // The rest-length reading reads pressures only.
+        let needs_strain = densifier.reading() == Reading::ForceCorrection;
+        self.pressure
+            .par_chunks_mut(CHUNK)
+            .zip(self.strain.par_chunks_mut(CHUNK))
+            .enumerate()
+            .for_each(|(c, (p, e))| {
+                for k in 0..p.len() {
+                    let i = c * CHUNK + k;
+                    let (mut work, mut lengths, mut n) = (0.0, 0.0, 0usize);
+                    for (b, _) in incidence.of(i) {
+                        work += sums[b][0];
+                        lengths += sums[b][1];
+                        n += 1;
+                    }
+                    p[k] = dem_virial::pressure_of(params, radii[i], (work, lengths, n));
+                    e[k] = if n > 0 && needs_strain {
+                        densifier.strain(i, lengths / n as f64)
+                    } else {
+                        0.0
+                    };
+                }
+            });
+        if self.local == LocalState::Neighbourhood {
+            let (pressure, strain, boundary, pairs) =
+                (&self.pressure, &self.strain, &self.boundary, &self.pairs);
+            self.mean_pressure
+                .par_chunks_mut(CHUNK)
+                .zip(self.mean_strain.par_chunks_mut(CHUNK))
+                .enumerate()
+                .for_each(|(c, (mp, me))| {
+                    for k in 0..mp.len() {
+                        let i = c * CHUNK + k;
+                        // Sums over the interior neighbours, and over all of them
+                        // (for a boundary element with no interior neighbour).
+                        let (mut sp, mut se, mut n) = if boundary[i] {
+                            (0.0, 0.0, 0usize)
+                        } else {
+                            (pressure[i], strain[i], 1usize)
+                        };
+                        let (mut ap, mut ae, mut an) = (0.0, 0.0, 0usize);
+                        for (b, first) in incidence.of(i) {
+                            let [a, d] = pairs[b];
+                            let j = if first { d } else { a } as usize;
+                            if !boundary[j] {
+                                sp += pressure[j];
+                                se += strain[j];
+                                n += 1;
+                            }
+                            ap += pressure[j];
+                            ae += strain[j];
+                            an += 1;
+                        }
+                        if boundary[i] && n == 0 {
+                            (sp, se, n) = (ap, ae, an);
+                        }
+                        (mp[k], me[k]) = if !boundary[i] {
+                            (sp / n as f64, se / n as f64)
+                        } else if n > 0 {
+                            // Not ahead of the elements beneath it (its one-sided
+                            // virial reads high at low pressure), nor beyond its
+                            // own bonds (which fall far below under strong
+                            // compression).
+                            (pressure[i].min(sp / n as f64), strain[i].min(se / n as f64))
+                        } else {
+                            (pressure[i], strain[i])
+                        };
+                    }
+                });
+        }
+    }
+}
+
+impl Stage for Densification {
+    fn name(&self) -> &str {
+        "densification"
+    }
+
+    fn needs(&self) -> Needs {
+        Needs {
+            bond_forces: true,
+            virial: false,
+            virial_params: true,
+            adds_loads: self.reading() == Reading::ForceCorrection,
+        }
+    }
+
+    fn stiffening(&self) -> f64 {
+        self.stiffening
+    }
+
+    fn apply(&mut self, mut cx: StageContext<'_>) -> Result<(), String> {
+        let params = *cx
+            .virial_params
+            .ok_or("the virial settings are not given")?;
+        let forces = cx.bond_forces.ok_or("the bond forces are not kept")?;
+        self.predict(&cx, &params, forces);
+        let x = &cx.elements.position;
+        let (strain, pressure) = match self.local {
+            LocalState::Element => (&self.strain, &self.pressure),
+            LocalState::Neighbourhood => (&self.mean_strain, &self.mean_pressure),
+        };
+        let changed = self.densifier.predict_correct(
+            strain,
+            pressure,
+            &self.pressure,
+            &mut self.ratio,
+            &mut self.changed,
+        );
+        let this = &*self;
+        if this.reading() == Reading::ForceCorrection && this.ratio.iter().any(|&r| r != 0.0) {
+            cx.force
+                .par_chunks_mut(CHUNK)
+                .enumerate()
+                .for_each(|(c, force)| {
+                    for (k, f_i) in force.iter_mut().enumerate() {
+                        let i = c * CHUNK + k;
+                        for (b, first) in cx.incidence.of(i) {
+                            let [a, d] = this.pairs[b];
+                            let j = if first { d } else { a } as usize;
+                            let r = Densifier::bond_ratio(&this.ratio, i, j);
+                            if r == 0.0 {
+                                continue;
+                            }
+                            let axis = (x[j] - x[i]).normalize();
+                            let f = if first { forces[b] } else { -forces[b] };
+                            *f_i += axis * (r * f.dot(&axis));
+                        }
+                    }
+                });
+        }
+        let rest_length = self.reading() == Reading::RestLength;
+        if changed > 0 && (rest_length || self.properties.is_some()) {
+            // The bonds of the flagged elements, each once, ascending; each end's
+            // factor and parameters formed once.
+            self.listed.clear();
+            for i in (0..self.changed.len()).filter(|&i| self.changed[i]) {
+                let e = self.densifier.held()[i];
+                self.factor[i] = rest_length_factor(e);
+                if let Some(t) = &self.properties {
+                    self.parameters[i] = t.at(e);
+                }
+                self.listed
+                    .extend(cx.incidence.of(i).map(|(b, _)| b as u32));
+            }
+            self.listed.sort_unstable();
+            self.listed.dedup();
+            let (pairs, l0, radii) = (&self.pairs, &self.rest_length0, &self.radii);
+            let (factor, parameters) = (&self.factor, &self.parameters);
+            let evolving = self.properties.is_some();
+            cx.bonds.update_listed(&self.listed, |b, s| {
+                let [i, j] = pairs[b].map(|e| e as usize);
+                let mut s = *s;
+                if rest_length {
+                    s.rest_length = l0[b] * 0.5 * (factor[i] + factor[j]);
+                }
+                if evolving {
+                    let ((ri, ei), (rj, ej)) = (parameters[i], parameters[j]);
+                    s.radius = 0.25 * (ri + rj) * (radii[i] + radii[j]);
+                    s.young = 0.5 * (ei + ej);
+                }
+                s
+            });
+        }
+        Ok(())
+    }
+
+    fn save(&self) -> StageState {
+        StageState {
+            arrays: vec![
+                ("permanent_strain".into(), self.permanent_strain()),
+                ("held_strain".into(), self.densifier.held().to_vec()),
+            ],
+        }
+    }
+
+    fn restore(&mut self, state: &StageState) -> Result<(), String> {
+        let get = |name: &str| {
+            state.get(name).ok_or(format!(
+                "the checkpoint has no `{name}` for the densification"
+            ))
+        };
+        self.densifier
+            .set_states(get("permanent_strain")?, get("held_strain")?)?;
+        // The caches of what the bonds hold.
+        for (i, &e) in self.densifier.held().iter().enumerate() {
+            self.factor[i] = rest_length_factor(e);
+            if let Some(t) = &self.properties {
+                self.parameters[i] = t.at(e);
+            }
+        }
+        Ok(())
+    }
+}
