@@ -177,6 +177,7 @@ pub fn stages(plan: &Plan, sample: &Sample) -> Vec<Box<dyn dem_sim::Stage>> {
                 local: d.local,
                 pressure_ratio: d.pressure_ratio.0.clone(),
                 properties: d.properties.as_ref().map(|p| p.0.clone()),
+                every: d.every,
             },
         )));
     }

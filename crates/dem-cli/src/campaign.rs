@@ -30,6 +30,10 @@ pub struct CampaignRow {
     pub mean_permanent_strain: f64,
     /// The fraction of elements at saturation.
     pub saturated: f64,
+    /// The loading curve's departure from the law's: the root mean square, over
+    /// the series rows of the first loading from the onset to the peak, of the
+    /// specimen's volume change less the law's strain at the imposed pressure.
+    pub curve_error: f64,
     /// Steps run.
     pub steps: u64,
     /// Wall time of the run (s).
@@ -159,6 +163,7 @@ pub fn campaign(
                                     .as_ref()
                                     .map_or(f64::NAN, |d| d.mean_permanent_strain),
                                 saturated: dens.as_ref().map_or(f64::NAN, |d| d.saturated),
+                                curve_error: curve_error(&o.file, &law).unwrap_or(f64::NAN),
                                 steps: o.last_step,
                                 seconds: o.seconds,
                                 failure: o.interrupted.then(|| "interrupted".to_string()),
@@ -171,6 +176,7 @@ pub fn campaign(
                             law: law.permanent_strain_after_cycle(max_pressure),
                             mean_permanent_strain: f64::NAN,
                             saturated: f64::NAN,
+                            curve_error: f64::NAN,
                             steps: 0,
                             seconds: t0.elapsed().as_secs_f64(),
                             failure: Some(m),
@@ -193,6 +199,29 @@ pub fn campaign(
     Ok(rows)
 }
 
+/// [`CampaignRow::curve_error`] of the run file `file`.
+pub fn curve_error(file: &Path, law: &dem_densify::ReferenceLaw) -> Result<f64, CliError> {
+    let r = dem_io::h5::H5Reader::open(file)
+        .map_err(|e| CliError::Failure(format!("{}: {e}", file.display())))?;
+    let read = |name: &str| {
+        r.f64s(&format!("series/{name}"))
+            .map_err(|e| CliError::Failure(format!("{}: {e}", file.display())))
+    };
+    let (p, dv) = (read("pressure")?, read("volume_change")?);
+    let peak = p.iter().copied().fold(0.0, f64::max);
+    let end = p.iter().position(|&x| x >= peak).unwrap_or(p.len());
+    let onset = law.spec().onset_pressure;
+    let (mut sum, mut n) = (0.0, 0usize);
+    for k in 0..end {
+        if p[k] >= onset {
+            let d = -dv[k] - law.loading_strain(p[k]);
+            sum += d * d;
+            n += 1;
+        }
+    }
+    Ok(if n > 0 { (sum / n as f64).sqrt() } else { 0.0 })
+}
+
 fn stem(plan: &Plan) -> String {
     plan.output
         .file
@@ -204,14 +233,15 @@ fn stem(plan: &Plan) -> String {
 fn write(plan: &Plan, dir: &Path, rows: &[CampaignRow]) -> Result<(), CliError> {
     let stem = stem(plan);
     let mut csv = String::from(
-        "max_pressure_pa,permanent_volume_change,law_permanent_strain,mean_permanent_strain,saturated_fraction,steps,seconds,failure\n",
+        "max_pressure_pa,permanent_volume_change,law_permanent_strain,curve_error,mean_permanent_strain,saturated_fraction,steps,seconds,failure\n",
     );
     for r in rows {
         csv.push_str(&format!(
-            "{:e},{:.6},{:.6},{:.6},{:.4},{},{:.2},{}\n",
+            "{:e},{:.6},{:.6},{:.6},{:.6},{:.4},{},{:.2},{}\n",
             r.max_pressure,
             r.permanent,
             r.law,
+            r.curve_error,
             r.mean_permanent_strain,
             r.saturated,
             r.steps,
@@ -236,6 +266,11 @@ fn write(plan: &Plan, dir: &Path, rows: &[CampaignRow]) -> Result<(), CliError> 
             "1 (-(V - V0)/V0 after unloading)",
         ),
         ("law_permanent_strain", col(&|r| r.law), "1"),
+        (
+            "curve_error",
+            col(&|r| r.curve_error),
+            "1 (rms of the loading curve's volume change less the law's, onset to peak)",
+        ),
         (
             "mean_permanent_strain",
             col(&|r| r.mean_permanent_strain),
@@ -266,16 +301,17 @@ fn write(plan: &Plan, dir: &Path, rows: &[CampaignRow]) -> Result<(), CliError> 
 /// The table `dem campaign` prints.
 pub fn table(rows: &[CampaignRow]) -> String {
     let mut s = String::from(
-        "max pressure   permanent   law      difference   elements' mean   saturated   wall time\n",
+        "max pressure   permanent   law      difference     curve rms   elements' mean   saturated   wall time\n",
     );
     for r in rows {
         match &r.failure {
             None => s.push_str(&format!(
-                "{:>8.1} GPa   {:>7.2} %   {:>5.2} %   {:>+6.2} points   {:>10.4}   {:>8.1} %   {:>7.1} s\n",
+                "{:>8.1} GPa   {:>7.2} %   {:>5.2} %   {:>+6.2} points   {:>5.2} points   {:>10.4}   {:>8.1} %   {:>7.1} s\n",
                 r.max_pressure / 1e9,
                 100.0 * r.permanent,
                 100.0 * r.law,
                 100.0 * (r.permanent - r.law),
+                100.0 * r.curve_error,
                 r.mean_permanent_strain,
                 100.0 * r.saturated,
                 r.seconds

@@ -301,6 +301,19 @@ impl ReferenceLaw {
         relieved(e)
     }
 
+    /// The strain (compaction positive) at `pressure` on a first, monotonic loading:
+    /// `P / K_0` below the onset, else `eps_p + P / K(eps_p)` with `eps_p` the
+    /// branch's at `P` (held at saturation beyond it). What a specimen's loading
+    /// curve is compared with.
+    pub fn loading_strain(&self, pressure: f64) -> f64 {
+        let e = self.permanent_strain_at_yield(pressure.max(0.0));
+        if pressure <= self.spec.onset_pressure {
+            pressure / self.bulk_modulus(0.0)
+        } else {
+            e + pressure / self.bulk_modulus(e)
+        }
+    }
+
     /// The permanent strain left by a hydrostatic cycle to `max_pressure` and back to
     /// zero: the branch inverted at the largest pressure reached.
     pub fn permanent_strain_after_cycle(&self, max_pressure: f64) -> f64 {

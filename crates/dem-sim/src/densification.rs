@@ -42,6 +42,10 @@ pub struct DensificationSettings {
     /// The bond parameters of the densified glass (Eq. 7, 24); `None` keeps the
     /// pristine ones.
     pub properties: Option<PropertyTable>,
+    /// The rest-length reading runs at every this many steps (1: every step); the
+    /// force correction runs at every step whatever this is (its forces are the
+    /// step's).
+    pub every: u64,
 }
 
 /// Where the evolving Poisson's ratio leaves the calibrated range and is held at
@@ -109,6 +113,7 @@ pub struct Densification {
     /// Scratch: the bonds to update at a step.
     listed: Vec<u32>,
     stiffening: f64,
+    every: u64,
 }
 
 impl Densification {
@@ -163,6 +168,7 @@ impl Densification {
             factor: vec![1.0; n],
             parameters,
             listed: Vec::new(),
+            every: settings.every.max(1),
             stiffening,
         }
     }
@@ -296,6 +302,9 @@ impl Stage for Densification {
     }
 
     fn apply(&mut self, mut cx: StageContext<'_>) -> Result<(), String> {
+        if self.reading() == Reading::RestLength && !cx.step.is_multiple_of(self.every) {
+            return Ok(());
+        }
         let params = *cx
             .virial_params
             .ok_or("the virial settings are not given")?;

@@ -48,6 +48,7 @@ fn build(sample: &Sample, reading: Reading, schedule: Vec<[f64; 2]>) -> Simulati
             local: LocalState::Neighbourhood,
             pressure_ratio: PressureRatio::none(),
             properties: None,
+            every: 1,
         },
     );
     Simulation::with_stages(sample.clone(), setup, vec![Box::new(stage)]).unwrap()

@@ -164,6 +164,8 @@ pub struct DensificationPlan {
     pub reading: dem_densify::Reading,
     /// Which pressure and strain of an element the law reads.
     pub local: dem_densify::LocalState,
+    /// The rest-length reading's cadence (steps).
+    pub every: u64,
     /// The pressure ratio the law's pressures are read through, and its source.
     pub pressure_ratio: (dem_densify::PressureRatio, String),
     /// The densified glass's bond parameters (Eq. 7, 24), and where its Poisson's

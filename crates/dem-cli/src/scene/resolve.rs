@@ -247,6 +247,20 @@ fn resolve_densification(
             &dem_densify::LocalState::ALL.map(|r| (r.name(), r)),
         )?,
     };
+    let every = match &t.every {
+        None => DENSIFY_EVERY,
+        Some(e) => {
+            if reading == dem_densify::Reading::ForceCorrection && *e.get_ref() != 1 {
+                return cx.bad(
+                    e.span(),
+                    "densification.every",
+                    e.get_ref(),
+                    "1 with the force correction (its forces are every step's)",
+                );
+            }
+            cx.count(e, "densification.every", "a step count")?
+        }
+    };
     let pressure_ratio = match &t.pressure_ratio {
         None => (
             crate::calibration::default_pressure_ratio(),
@@ -319,11 +333,19 @@ fn resolve_densification(
         law_path,
         reading,
         local,
+        every: if reading == dem_densify::Reading::ForceCorrection {
+            1
+        } else {
+            every
+        },
         pressure_ratio,
         properties,
         origin: here,
     })
 }
+
+/// The rest-length reading's default cadence (docs/densification.md).
+const DENSIFY_EVERY: u64 = 4;
 
 /// The calibration a material's targets went through, and the targets.
 struct Calibrated {

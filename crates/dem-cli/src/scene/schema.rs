@@ -248,6 +248,8 @@ pub struct DensificationTable {
     /// `"neighbourhood"` (default) or `"element"`: which pressure and strain of an
     /// element the law reads.
     pub local: Option<Spanned<String>>,
+    /// The rest-length reading runs at every this many steps (default 4).
+    pub every: Option<Spanned<i64>>,
     /// A pressure ratio file (relative to the scene file), or `"none"`; default
     /// the shipped one (data/calibration/pressure_ratio.toml).
     pub pressure_ratio: Option<Spanned<String>>,
