@@ -250,26 +250,18 @@ impl BeamBonds {
             .flat_map_iter(|chunk| {
                 chunk.iter().map(|&b| {
                     let b = b as usize;
-                    let [i, j] = pairs[b].map(|e| e as usize);
                     let old = &sections[b];
                     let section = f(b, old);
                     let k = BeamStiffness::of(&section);
-                    // One strain for both energies: a section changes only the rest
-                    // length the strain reads (`dl`), and the stiffnesses.
-                    let work = crate::beam::strain_with(
+                    let work = section_work(
                         measure,
-                        old,
+                        pairs[b],
                         &frames[b],
-                        &positions[i],
-                        &orientations[i],
-                        &positions[j],
-                        &orientations[j],
-                    )
-                    .map_or(0.0, |mut st| {
-                        let before = stiffness[b].energy(&st);
-                        st.dl = st.length - section.rest_length;
-                        k.energy(&st) - before
-                    });
+                        positions,
+                        orientations,
+                        (old, &stiffness[b]),
+                        (&section, &k),
+                    );
                     (section, k, work)
                 })
             })
@@ -293,20 +285,20 @@ impl BeamBonds {
         f: impl Fn(usize, &BeamSection) -> Option<BeamSection> + Sync,
     ) -> (usize, f64) {
         let (pairs, frames, measure) = (&self.pairs, &self.frames, self.measure);
-        // One strain for both energies: a section changes only the rest length the
-        // strain reads (`dl`), and the stiffnesses.
-        let strain = |b: usize, s: &BeamSection| {
-            let [i, j] = pairs[b].map(|e| e as usize);
-            crate::beam::strain_with(
+        let work_of = |b: usize,
+                       old: &BeamSection,
+                       k_old: &BeamStiffness,
+                       new: &BeamSection,
+                       k_new: &BeamStiffness| {
+            section_work(
                 measure,
-                s,
+                pairs[b],
                 &frames[b],
-                &positions[i],
-                &orientations[i],
-                &positions[j],
-                &orientations[j],
+                positions,
+                orientations,
+                (old, k_old),
+                (new, k_new),
             )
-            .ok()
         };
         let parts: Vec<(usize, f64)> = self
             .sections
@@ -318,14 +310,9 @@ impl BeamBonds {
                 for (k, (s, k_s)) in sections.iter_mut().zip(stiffness).enumerate() {
                     let b = c * CHUNK + k;
                     if let Some(new) = f(b, s) {
-                        let st = strain(b, s);
-                        let before = st.as_ref().map_or(0.0, |st| k_s.energy(st));
-                        *s = new;
-                        *k_s = BeamStiffness::of(&new);
-                        if let Some(mut st) = st {
-                            st.dl = st.length - new.rest_length;
-                            work += k_s.energy(&st) - before;
-                        }
+                        let k_new = BeamStiffness::of(&new);
+                        work += work_of(b, s, k_s, &new, &k_new);
+                        (*s, *k_s) = (new, k_new);
                         changed += 1;
                     }
                 }
@@ -698,6 +685,36 @@ fn one_energy(
         &orientations[j],
     )
     .map(|st| stiffness.energy(&st))
+}
+
+/// The change of a beam's elastic energy when its section goes from `old` to `new`
+/// at the given state (J; 0 for coincident ends). One strain serves both energies:
+/// a section changes only the rest length the strain reads (`dl`), and the
+/// stiffnesses.
+fn section_work(
+    measure: RotationMeasure,
+    [i, j]: [u32; 2],
+    frames: &EndFrames,
+    positions: &[Vector3<f64>],
+    orientations: &[UnitQuaternion<f64>],
+    (old, k_old): (&BeamSection, &BeamStiffness),
+    (new, k_new): (&BeamSection, &BeamStiffness),
+) -> f64 {
+    let (i, j) = (i as usize, j as usize);
+    crate::beam::strain_with(
+        measure,
+        old,
+        frames,
+        &positions[i],
+        &orientations[i],
+        &positions[j],
+        &orientations[j],
+    )
+    .map_or(0.0, |mut st| {
+        let before = k_old.energy(&st);
+        st.dl = st.length - new.rest_length;
+        k_new.energy(&st) - before
+    })
 }
 
 /// The error of the first chunk that failed, if any.

@@ -59,12 +59,7 @@ fn scaled(plan: &Plan, max_pressure: f64, dir: &Path) -> Result<Plan, CliError> 
         .collect();
     s.schedule = dem_sim::PressureSchedule::new(points)
         .map_err(|e| CliError::Input(format!("the scaled schedule: {e}")))?;
-    let stem = plan
-        .output
-        .file
-        .file_stem()
-        .map_or("run".into(), |s| s.to_string_lossy().to_string());
-    p.output.file = dir.join(format!("{stem}_{:.1}gpa.h5", max_pressure / 1e9));
+    p.output.file = dir.join(format!("{}_{:.1}gpa.h5", stem(plan), max_pressure / 1e9));
     Ok(p)
 }
 

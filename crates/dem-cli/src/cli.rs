@@ -60,6 +60,10 @@ pub enum Command {
     Campaign(CampaignCmd),
 }
 
+/// The peak pressures of `dem law` and `dem campaign` by default (Pa): the
+/// issue's series, across the onset, the range and saturation.
+const PEAKS: &str = "5e9,8e9,10e9,12e9,14e9,16e9,18e9,20e9,22e9,25e9,30e9";
+
 #[derive(Debug, Args)]
 /// `dem campaign`.
 pub struct CampaignCmd {
@@ -69,7 +73,7 @@ pub struct CampaignCmd {
     #[arg(
         long,
         value_delimiter = ',',
-        default_value = "5e9,8e9,10e9,12e9,14e9,16e9,18e9,20e9,22e9,25e9,30e9",
+        default_value = PEAKS,
         allow_negative_numbers = true
     )]
     pub max_pressure: Vec<f64>,
@@ -90,7 +94,7 @@ pub struct LawCmd {
     #[arg(
         long,
         value_delimiter = ',',
-        default_value = "5e9,8e9,10e9,12e9,14e9,16e9,18e9,20e9,22e9,25e9,30e9",
+        default_value = PEAKS,
         allow_negative_numbers = true
     )]
     pub max_pressure: Vec<f64>,
