@@ -410,6 +410,29 @@ pub fn beam_loads_with(
 /// matrix is symmetric, positive semi-definite, and its null space is the six rigid
 /// motions of the pair.
 pub fn linear_stiffness(k: &BeamStiffness, x: &Vector3<f64>) -> nalgebra::SMatrix<f64, 12, 12> {
+    let mut m = nalgebra::SMatrix::<f64, 12, 12>::zeros();
+    for j in 0..12 {
+        let mut d = [Vector3::zeros(); 4];
+        d[j / 3][j % 3] = 1.0;
+        let col = linear_loads(k, x, &d);
+        for (block, v) in col.iter().enumerate() {
+            for c in 0..3 {
+                m[(3 * block + c, j)] = v[c];
+            }
+        }
+    }
+    m
+}
+
+/// [`linear_stiffness`] times one displacement `[u1, w1, u2, w2]` without forming
+/// the matrix: the loads `K d` that hold the ends so displaced (force on end 1,
+/// torque on end 1, force on end 2, torque on end 2), for matrix-free products
+/// (the time step's spectral estimate).
+pub fn linear_loads(
+    k: &BeamStiffness,
+    x: &Vector3<f64>,
+    d: &[Vector3<f64>; 4],
+) -> [Vector3<f64>; 4] {
     let y = x
         .cross(&if x.x.abs() < 0.9 {
             Vector3::x()
@@ -419,31 +442,20 @@ pub fn linear_stiffness(k: &BeamStiffness, x: &Vector3<f64>) -> nalgebra::SMatri
         .normalize();
     let z = x.cross(&y);
     let l = k.rest_length;
-    let mut m = nalgebra::SMatrix::<f64, 12, 12>::zeros();
-    for j in 0..12 {
-        let mut d = [Vector3::zeros(); 4];
-        d[j / 3][j % 3] = 1.0;
-        let [u1, w1, u2, w2] = d;
-        let du = u2 - u1;
-        let psi = x.cross(&du) / l;
-        let (b1, b2) = (w1 - psi, w2 - psi);
-        let strain = BeamStrain {
-            dl: x.dot(&du),
-            length: l,
-            x: *x,
-            y,
-            z,
-            theta1: Vector3::new(-0.5 * x.dot(&(w2 - w1)), b1.dot(&y), b1.dot(&z)),
-            theta2: Vector3::new(0.5 * x.dot(&(w2 - w1)), b2.dot(&y), b2.dot(&z)),
-        };
-        let f = k.loads(&strain);
-        // The beam's loads on its ends resist the displacement: K = -d(loads)/d(dofs).
-        let col = [-f.f1, -f.t1, f.f1, -f.t2];
-        for (block, v) in col.iter().enumerate() {
-            for c in 0..3 {
-                m[(3 * block + c, j)] = v[c];
-            }
-        }
-    }
-    m
+    let [u1, w1, u2, w2] = *d;
+    let du = u2 - u1;
+    let psi = x.cross(&du) / l;
+    let (b1, b2) = (w1 - psi, w2 - psi);
+    let strain = BeamStrain {
+        dl: x.dot(&du),
+        length: l,
+        x: *x,
+        y,
+        z,
+        theta1: Vector3::new(-0.5 * x.dot(&(w2 - w1)), b1.dot(&y), b1.dot(&z)),
+        theta2: Vector3::new(0.5 * x.dot(&(w2 - w1)), b2.dot(&y), b2.dot(&z)),
+    };
+    let f = k.loads(&strain);
+    // The beam's loads on its ends resist the displacement: K = -d(loads)/d(dofs).
+    [-f.f1, -f.t1, f.f1, -f.t2]
 }

@@ -31,7 +31,7 @@ pub mod set;
 
 pub use beam::{
     BeamLoads, BeamSection, BeamStiffness, BeamStrain, EndFrames, RotationMeasure, beam_loads,
-    beam_loads_with, linear_stiffness, loads, strain, strain_with,
+    beam_loads_with, linear_loads, linear_stiffness, loads, strain, strain_with,
 };
 pub use lanes::Isa;
 pub use set::{BeamBonds, EndLoads, Incidence, LoadBuffers};

@@ -90,6 +90,7 @@ pub fn setup(plan: &Plan, n: usize) -> dem_sim::Setup {
         time_step: s.time_step,
         rotation: s.rotation,
         measure: s.measure,
+        estimate: s.estimate,
         damping: s.damping,
     };
     setup.virial = plan.virial.as_ref().map(|v| VirialSettings {

@@ -109,15 +109,7 @@ pub fn campaign(
     let jobs = jobs.unwrap_or(cores).clamp(1, plans.len().max(1));
     let threads = (cores / jobs).max(1);
     let law = d.law.clone();
-    let args = RunArgs {
-        scene: plan.path.clone(),
-        output: None,
-        resume: false,
-        stop_after: None,
-        xdmf: false,
-        progress: false,
-        announce: false,
-    };
+    let args = RunArgs::quiet(plan.path.clone());
     let next = Mutex::new(0usize);
     let rows: Mutex<Vec<Option<CampaignRow>>> = Mutex::new(vec![None; plans.len()]);
     let errors: Mutex<Vec<CliError>> = Mutex::new(Vec::new());

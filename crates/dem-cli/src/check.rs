@@ -154,6 +154,9 @@ impl CheckReport {
             },
             "dt": r.dt(),
             "stable_dt": r.stable_time_step().map(|s| s.critical),
+            "gershgorin_dt": r.step_limit().map(|l| l.gershgorin),
+            "lanczos_dt": r.step_limit().and_then(|l| l.lanczos).map(|e| 2.0 / e.upper().sqrt()),
+            "lanczos_steps": r.step_limit().and_then(|l| l.lanczos).map(|e| e.steps),
             "forced_dt": r.forced(),
             "steps": self.total_steps,
             "duration": self.total_steps as f64 * r.dt(),
@@ -341,17 +344,19 @@ impl CheckReport {
             Some(st) => {
                 let _ = writeln!(
                     s,
-                    "  dt {:.4e} s = {:.3} of the stable estimate {:.4e} s (set by element {}){}",
+                    "  dt {:.4e} s = {:.3} of the stable estimate {:.4e} s{}",
                     r.dt(),
                     r.dt() / st.critical,
                     st.critical,
-                    st.element,
                     if r.forced() {
                         "; ABOVE IT, forced by solver.force_dt"
                     } else {
                         ""
                     }
                 );
+                if let Some(l) = r.step_limit() {
+                    let _ = writeln!(s, "  {}", limit_text(&l, st.element));
+                }
             }
             None => {
                 let _ = writeln!(s, "  dt {:.4e} s (no bonds: no stable estimate)", r.dt());
@@ -392,4 +397,41 @@ impl CheckReport {
         );
         s
     }
+}
+
+/// How the stable estimate was found: the undamped steps of the Lanczos estimate and
+/// of the Gershgorin bound, then the stiffening and the damping applied to them.
+fn limit_text(l: &dem_sim::StepLimit, element: usize) -> String {
+    let mut t = match l.lanczos {
+        Some(e) => format!(
+            "estimate: Lanczos {:.4e} s ({} products, residual {:.1e}), {:.2} times the Gershgorin bound {:.4e} s (stiffest row: element {element})",
+            2.0 / e.upper().sqrt(),
+            e.steps,
+            e.residual / e.ritz,
+            2.0 / e.upper().sqrt() / l.gershgorin,
+            l.gershgorin
+        ),
+        None => format!(
+            "estimate: Gershgorin bound {:.4e} s (stiffest row: element {element})",
+            l.gershgorin
+        ),
+    };
+    let undamped = l
+        .lanczos
+        .map_or(l.gershgorin, |e| (2.0 / e.upper().sqrt()).max(l.gershgorin))
+        / l.stiffening.sqrt();
+    if l.stiffening > 1.0 {
+        t.push_str(&format!(
+            "; over sqrt({:.2}) for the stages' stiffening",
+            l.stiffening
+        ));
+    }
+    if l.critical < undamped * (1.0 - 1e-9) {
+        t.push_str(&format!(
+            "; the viscous damping lowers it to {:.4e} s ({:.3} of the undamped)",
+            l.critical,
+            l.critical / undamped
+        ));
+    }
+    t
 }

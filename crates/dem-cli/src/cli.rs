@@ -58,6 +58,19 @@ pub enum Command {
     /// Run a densifying scene's load-unload cycle scaled to each maximum pressure
     /// and tabulate the permanent volume change beside the law's (CSV, HDF5, figure).
     Campaign(CampaignCmd),
+    /// Error against run time: a base scene run once per value of each axis of a
+    /// study file; a CSV table and figures with the Pareto front.
+    Study(StudyCmd),
+}
+
+#[derive(Debug, Args)]
+/// `dem study`.
+pub struct StudyCmd {
+    /// Study file (`data/studies/*.toml`).
+    pub spec: PathBuf,
+    /// Directory for the runs, the table and the figures (default: the current one).
+    #[arg(short, long, value_name = "DIR")]
+    pub out_dir: Option<PathBuf>,
 }
 
 /// The peak pressures of `dem law` and `dem campaign` by default (Pa): the
@@ -140,8 +153,8 @@ pub struct CalibrateShapeCmd {
 #[derive(Debug, Args)]
 /// `dem plot`.
 pub struct PlotCmd {
-    /// Run file written by `dem run`, or a calibration data file (`dem calibrate`
-    /// output, a size study).
+    /// Run file written by `dem run`, a calibration data file (`dem calibrate`
+    /// output, a size study), or a study's CSV table (`dem study`).
     pub file: PathBuf,
     /// Directory for the figures (default: the file's).
     #[arg(short, long, value_name = "DIR")]
@@ -288,7 +301,7 @@ pub fn run(cli: Cli) -> Result<i32, CliError> {
     // Ctrl-C raises STOP: a packing stops within an iteration, a run checkpoints.
     if matches!(
         cli.command,
-        Command::Pack(_) | Command::Run(_) | Command::Campaign(_)
+        Command::Pack(_) | Command::Run(_) | Command::Campaign(_) | Command::Study(_)
     ) {
         let _ = ctrlc::set_handler(|| STOP.store(true, std::sync::atomic::Ordering::Relaxed));
     }
@@ -396,8 +409,12 @@ pub fn run(cli: Cli) -> Result<i32, CliError> {
                 })
                 .collect();
             let toml = c.file.extension().is_some_and(|e| e == "toml");
+            let csv = c.file.extension().is_some_and(|e| e == "csv");
             let written = if toml {
                 crate::plot::plot_calibration(&c.file, &dir, &formats)?
+            } else if csv {
+                let study = crate::study::read_csv(&c.file)?;
+                crate::plot::plot_study(&study, &c.file, &dir, &formats)?
             } else {
                 crate::plot::plot(&c.file, &dir, &formats)?
             };
@@ -423,6 +440,26 @@ pub fn run(cli: Cli) -> Result<i32, CliError> {
                 );
             }
             Ok(if rows.iter().any(|r| r.failure.is_some()) {
+                1
+            } else {
+                0
+            })
+        }
+        Command::Study(c) => {
+            let dir = c.out_dir.unwrap_or_else(|| PathBuf::from("."));
+            let t0 = std::time::Instant::now();
+            let study = crate::study::study(&c.spec, &dir, &STOP)?;
+            if !cli.quiet {
+                let _ = out.write_all(crate::study::table(&study).as_bytes());
+                let _ = writeln!(
+                    out,
+                    "{} runs in {:.1} s; table and figures in {}",
+                    study.rows.len(),
+                    t0.elapsed().as_secs_f64(),
+                    dir.display()
+                );
+            }
+            Ok(if study.rows.iter().any(|r| r.failure.is_some()) {
                 1
             } else {
                 0

@@ -48,6 +48,7 @@ pub mod plot;
 pub mod report;
 pub mod run;
 pub mod scene;
+pub mod study;
 pub mod xdmf;
 
 pub use error::CliError;

@@ -51,6 +51,8 @@ struct Figure {
     series: Vec<Series>,
     /// A logarithmic x axis.
     log_x: bool,
+    /// A logarithmic y axis.
+    log_y: bool,
 }
 
 /// A curve (or points) of a figure.
@@ -84,6 +86,7 @@ impl Figure {
                 points: false,
             }],
             log_x: false,
+            log_y: false,
         }
     }
 }
@@ -198,9 +201,66 @@ pub fn plot_campaign(
             },
         ],
         log_x: false,
+        log_y: false,
     };
     let dir = table.parent().unwrap_or(Path::new("."));
     draw_all(table, dir, &[Format::Png, Format::Svg], &[f])
+}
+
+/// A study's figures: each error (%) against wall time (s), log-log, one marker
+/// series per axis and the Pareto front as a line; `STEM_NAME.png/svg` beside the
+/// CSV table `table` (named after it).
+pub fn plot_study(
+    s: &crate::study::Study,
+    table: &Path,
+    dir: &Path,
+    formats: &[Format],
+) -> Result<Vec<PathBuf>, CliError> {
+    let mut axes: Vec<&str> = Vec::new();
+    for r in &s.rows {
+        if !axes.contains(&r.axis.as_str()) {
+            axes.push(&r.axis);
+        }
+    }
+    let ok = |r: &&crate::study::StudyRow| r.failure.is_none();
+    let figures = (0..2)
+        .map(|k| {
+            let name = s.measure.errors()[k];
+            let mut front: Vec<(f64, f64)> = s
+                .rows
+                .iter()
+                .zip(&s.front[k])
+                .filter(|(_, on)| **on)
+                .map(|(r, _)| (r.seconds, 100.0 * r.errors[k]))
+                .collect();
+            front.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let mut series = vec![Series {
+                label: "Pareto front".into(),
+                x: front.iter().map(|p| p.0).collect(),
+                y: front.iter().map(|p| p.1).collect(),
+                points: false,
+            }];
+            for a in &axes {
+                let rows: Vec<_> = s.rows.iter().filter(ok).filter(|r| r.axis == *a).collect();
+                series.push(Series {
+                    label: a.to_string(),
+                    x: rows.iter().map(|r| r.seconds).collect(),
+                    y: rows.iter().map(|r| 100.0 * r.errors[k]).collect(),
+                    points: true,
+                });
+            }
+            Figure {
+                name: name.into(),
+                title: format!("{} against run time", name.replace('_', " ")),
+                x_label: "wall time of the run (s)".into(),
+                y_label: format!("{} (%)", name.replace('_', " ")),
+                series,
+                log_x: true,
+                log_y: true,
+            }
+        })
+        .collect::<Vec<_>>();
+    draw_all(table, dir, formats, &figures)
 }
 
 /// The law's hydrostatic cycle to `max_pressure` and back to zero: volume change
@@ -298,6 +358,7 @@ fn calibration_figures(c: &dem_sim::calibration::Calibration) -> Vec<Figure> {
                     },
                 ],
                 log_x: false,
+                log_y: false,
             }
         };
     vec![
@@ -381,6 +442,7 @@ fn size_figures(text: &str, shown: &str) -> Result<Vec<Figure>, CliError> {
         y_label: "E_M (GPa)".into(),
         series,
         log_x: false,
+        log_y: false,
     }])
 }
 
@@ -463,7 +525,20 @@ where
         .margin(20)
         .x_label_area_size(50)
         .y_label_area_size(90);
-    let colours = [BLUE, RED, GREEN, MAGENTA, CYAN, BLACK];
+    let colours = [
+        BLUE,
+        RED,
+        GREEN,
+        MAGENTA,
+        CYAN,
+        BLACK,
+        RGBColor(230, 140, 0),
+        RGBColor(120, 60, 170),
+        RGBColor(140, 90, 40),
+        RGBColor(120, 130, 0),
+        RGBColor(0, 120, 120),
+        RGBColor(128, 128, 128),
+    ];
     let legend = f.series.len() > 1;
     macro_rules! finish {
         ($chart:expr) => {{
@@ -515,26 +590,57 @@ where
             }
         }};
     }
-    if f.log_x {
-        let lo = xs
+    let log_range = |v: &[f64]| {
+        let lo = v
             .iter()
             .copied()
-            .filter(|x| *x > 0.0)
+            .filter(|x| *x > 0.0 && x.is_finite())
             .fold(f64::MAX, f64::min);
-        let hi = xs.iter().copied().fold(f64::MIN, f64::max);
-        let (lo, hi) = if lo <= hi {
+        let hi = v
+            .iter()
+            .copied()
+            .filter(|x| x.is_finite())
+            .fold(f64::MIN, f64::max);
+        if lo <= hi {
             (lo / 1.2, hi * 1.2)
         } else {
             (1.0, 10.0)
-        };
-        finish!(
-            builder
-                .build_cartesian_2d((lo..hi).log_scale(), y0..y1)
-                .map_err(e)?
-        );
-    } else {
-        let (x0, x1) = range(&xs);
-        finish!(builder.build_cartesian_2d(x0..x1, y0..y1).map_err(e)?);
+        }
+    };
+    // A log axis over less than a decade would have no labelled tick: linear then.
+    let decades = |v: &[f64]| {
+        let (lo, hi) = log_range(v);
+        hi / lo > 12.0
+    };
+    match (f.log_x && decades(&xs), f.log_y && decades(&ys)) {
+        (true, true) => {
+            let ((x0, x1), (y0, y1)) = (log_range(&xs), log_range(&ys));
+            finish!(
+                builder
+                    .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+                    .map_err(e)?
+            );
+        }
+        (true, false) => {
+            let (x0, x1) = log_range(&xs);
+            finish!(
+                builder
+                    .build_cartesian_2d((x0..x1).log_scale(), y0..y1)
+                    .map_err(e)?
+            );
+        }
+        (false, true) => {
+            let ((x0, x1), (y0, y1)) = (range(&xs), log_range(&ys));
+            finish!(
+                builder
+                    .build_cartesian_2d(x0..x1, (y0..y1).log_scale())
+                    .map_err(e)?
+            );
+        }
+        (false, false) => {
+            let (x0, x1) = range(&xs);
+            finish!(builder.build_cartesian_2d(x0..x1, y0..y1).map_err(e)?);
+        }
     }
     root.present().map_err(e)?;
     Ok(())

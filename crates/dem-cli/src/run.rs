@@ -32,6 +32,22 @@ pub struct RunArgs {
     pub announce: bool,
 }
 
+impl RunArgs {
+    /// A fresh run of `scene` that prints nothing (no progress bar, no warnings),
+    /// for commands that drive many runs (`dem campaign`, `dem study`).
+    pub fn quiet(scene: PathBuf) -> RunArgs {
+        RunArgs {
+            scene,
+            output: None,
+            resume: false,
+            stop_after: None,
+            xdmf: false,
+            progress: false,
+            announce: false,
+        }
+    }
+}
+
 /// What a run did.
 #[derive(Debug, Clone)]
 pub struct RunOutcome {

@@ -18,6 +18,8 @@
 //! | `# unchanged: FILE` | FILE has the same bytes after the commands as before |
 //! | `# absent: FILE` | FILE does not exist afterwards |
 //! | `# finite: FILE` | every number in the HDF5 file FILE is finite |
+//! | `# stdout: TEXT` | text its standard output must contain |
+//! | `# copy: PATH` | copies the workspace's file PATH (a law, say) into the directory first |
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
@@ -40,6 +42,8 @@ struct Case {
     unchanged: Vec<String>,
     absent: Vec<String>,
     finite: Vec<String>,
+    stdout: Vec<String>,
+    copy: Vec<String>,
 }
 
 fn words(s: &str) -> Vec<String> {
@@ -75,6 +79,8 @@ fn parse(path: &Path) -> Case {
             "unchanged" => c.unchanged.push(value.to_string()),
             "absent" => c.absent.push(value.to_string()),
             "finite" => c.finite.push(value.to_string()),
+            "stdout" => c.stdout.push(value.to_string()),
+            "copy" => c.copy.push(value.to_string()),
             _ => {}
         }
     }
@@ -112,6 +118,11 @@ fn run_case(path: &Path) {
     std::fs::copy(path, d.join("case.toml")).unwrap();
     for m in &c.domain {
         mutate(&d.join("domain.h5"), m);
+    }
+    for f in &c.copy {
+        let from = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(f);
+        let name = Path::new(f).file_name().unwrap();
+        std::fs::copy(&from, d.join(name)).unwrap_or_else(|e| panic!("{what}: copy {f}: {e}"));
     }
     for f in &c.fifo {
         let ok = Command::new("mkfifo")
@@ -170,6 +181,13 @@ fn run_case(path: &Path) {
         assert!(
             err.contains(e.as_str()),
             "{what}:\n expected: {e}\n got:      {err}"
+        );
+    }
+    let out = String::from_utf8_lossy(&o.stdout);
+    for t in &c.stdout {
+        assert!(
+            out.contains(t.as_str()),
+            "{what}:\n expected on stdout: {t}\n got: {out}"
         );
     }
     for (f, bytes) in c.unchanged.iter().zip(&before) {
@@ -238,6 +256,20 @@ fn silently_accepted_nonsense() {
 #[test]
 fn misleading_messages() {
     run_class("misleading_messages");
+}
+
+/// The stability matrix (docs/accuracy.md): extreme and stiff cases, each stable
+/// or stopped with its diagnostic (step, element, quantity), never a panic or a
+/// non-finite output.
+#[test]
+fn stability() {
+    run_class("stability");
+}
+
+/// Bad study files (`dem study`): each refused before any run, with the place.
+#[test]
+fn bad_studies() {
+    run_class("bad_studies");
 }
 
 #[test]

@@ -49,4 +49,7 @@ pub use integrator::{
     Damping, ForceField, Instability, Integrator, RotationScheme, TimeStepRefused,
 };
 pub use state::Elements;
-pub use timestep::{BondStiffness, StableTimeStep, stable_time_step};
+pub use timestep::{
+    BondStiffness, SpectralEstimate, StableTimeStep, damped_critical, lanczos_largest,
+    stable_time_step,
+};

@@ -2,8 +2,8 @@
 //! one adapter between `dem-bonds` and `dem-integrate`, for drivers, tests and
 //! benches that step beams alone.
 
-use dem_bonds::{BeamBonds, BeamSection, BondError, Incidence, LoadBuffers};
-use dem_integrate::{BondStiffness, Elements, ForceField};
+use dem_bonds::{BeamBonds, BeamSection, BondError, Incidence, LoadBuffers, linear_loads};
+use dem_integrate::{BondStiffness, Elements, ForceField, SpectralEstimate, lanczos_largest};
 use nalgebra::Vector3;
 
 /// Beams and their incidence (kept in step with them: the pairs cannot change),
@@ -107,4 +107,61 @@ pub fn bond_stiffnesses(bonds: &BeamBonds) -> Vec<BondStiffness> {
             length: k.rest_length,
         })
         .collect()
+}
+
+/// Lanczos stops when the residual is this fraction of the Ritz value: the step is
+/// then within half of it (0.5 %) of the limit, on the safe side.
+pub const SPECTRAL_TOLERANCE: f64 = 1e-2;
+
+/// Lanczos products at most; a packed sample of 2 000 to 50 000 elements converges
+/// in 20 to 40 (docs/integration.md).
+pub const SPECTRAL_STEPS: usize = 120;
+
+/// The largest eigenvalue of the beams' mass-normalised stiffness `M^-1/2 K M^-1/2`
+/// (translations and rotations of every element, linearised at the state `el`,
+/// [`dem_bonds::linear_loads`]), by Lanczos: the square of the highest angular
+/// frequency, from which the stable time step is `2 / w`. All degrees of freedom
+/// count: holding some (supports, imposed motions) can only lower it. `None`
+/// without bonds.
+pub fn spectral_estimate(bonds: &BeamBonds, el: &Elements) -> Option<SpectralEstimate> {
+    if bonds.is_empty() {
+        return None;
+    }
+    let n = el.len();
+    let scale: Vec<[f64; 2]> = (0..n)
+        .map(|e| [el.mass[e].sqrt().recip(), el.inertia[e].sqrt().recip()])
+        .collect();
+    let directions: Vec<Vector3<f64>> = bonds
+        .pairs
+        .iter()
+        .map(|&[i, j]| (el.position[j as usize] - el.position[i as usize]).normalize())
+        .collect();
+    let block = |v: &[f64], e: usize, r: usize| {
+        let s = scale[e][r];
+        let o = 6 * e + 3 * r;
+        Vector3::new(v[o] * s, v[o + 1] * s, v[o + 2] * s)
+    };
+    lanczos_largest(6 * n, SPECTRAL_TOLERANCE, SPECTRAL_STEPS, |x, y| {
+        y.iter_mut().for_each(|v| *v = 0.0);
+        for ((&[i, j], k), d) in bonds.pairs.iter().zip(bonds.stiffness()).zip(&directions) {
+            let (i, j) = (i as usize, j as usize);
+            let loads = linear_loads(
+                k,
+                d,
+                &[
+                    block(x, i, 0),
+                    block(x, i, 1),
+                    block(x, j, 0),
+                    block(x, j, 1),
+                ],
+            );
+            for (q, (e, r)) in [(i, 0), (i, 1), (j, 0), (j, 1)].into_iter().enumerate() {
+                let s = scale[e][r];
+                let o = 6 * e + 3 * r;
+                for c in 0..3 {
+                    y[o + c] += loads[q][c] * s;
+                }
+            }
+        }
+    })
 }

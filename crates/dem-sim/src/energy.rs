@@ -7,6 +7,11 @@
 //! damping leave a small, bounded imbalance while the run is stable. An unstable run breaks it long before a state overflows, so
 //! the run loop checks it before every output.
 
+/// Damping can take out at most what went in (`|work| + |initial|`); the run stops
+/// as creating energy when its accounted dissipation exceeds this many times that,
+/// plus what the sample still holds ([`Energies::created`]).
+pub const ENERGY_CREATED: f64 = 2.0;
+
 /// The energies of a state and the path integrals that led to it (J).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Energies {
@@ -55,6 +60,20 @@ impl Energies {
         (self.work().abs() + self.initial.abs())
             .max(self.kinetic + self.elastic)
             .max(self.floor)
+    }
+
+    /// Whether the damping's accounted dissipation exceeds [`ENERGY_CREATED`]
+    /// times what went in plus what the sample holds (and the noise floor): energy
+    /// conservation bounds it by what went in, so only an integration creating
+    /// energy passes it. Viscous damping above its time step limit does so while
+    /// the balance still closes: the damping's share of each kick and the kicks'
+    /// gap (`half_kick`) grow together with the runaway and hide it.
+    pub fn created(&self) -> bool {
+        self.dissipated
+            > ENERGY_CREATED * (self.work().abs() + self.initial.abs())
+                + self.kinetic
+                + self.elastic
+            && self.dissipated > self.floor
     }
 
     /// [`imbalance`](Self::imbalance) over [`scale`](Self::scale); 0 while nothing

@@ -28,7 +28,7 @@
 //! let row = sim.observe()?;
 //! let p = row.pressure.unwrap();
 //! assert!(p.volume_change < 0.0, "compressed");
-//! // Undamped, at half the stable step: the energy balance holds to 1 %.
+//! // Undamped, at the default 0.8 of the stable step: the balance holds to 1 %.
 //! assert!(row.energies.relative_imbalance().abs() < 0.01);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
@@ -54,9 +54,11 @@ mod stage;
 pub mod statics;
 pub mod uniaxial;
 
-pub use beams::{BeamField, bond_stiffnesses};
+pub use beams::{
+    BeamField, SPECTRAL_STEPS, SPECTRAL_TOLERANCE, bond_stiffnesses, spectral_estimate,
+};
 pub use densification::{Densification, DensificationSettings, PoissonClamp, property_table};
-pub use energy::Energies;
+pub use energy::{ENERGY_CREATED, Energies};
 pub use loading::{
     Condition, InitialMotion, Loading, PressureSchedule, Probe, ProbeKind, Selector, Share,
     fit_strain, total_force_weights,
@@ -66,7 +68,7 @@ pub use runner::{Cadences, Discard, MAX_STEPS, Observer, RunEnd, RunError, run, 
 pub use sample::{Sample, SampleError};
 pub use simulation::{
     Checkpoint, Equilibrium, Loads, Observation, PressureState, Setup, Simulation, Solver,
-    TimeStep, VirialSettings,
+    StepEstimate, StepLimit, TimeStep, VirialSettings,
 };
 pub use stage::{BondsMut, Needs, Stage, StageContext, StageState};
 
@@ -127,7 +129,7 @@ pub enum SimError {
     Instability(#[from] dem_integrate::Instability),
     /// The energy balance is broken beyond the tolerance: the run is unstable.
     #[error(
-        "the run went unstable: step {step}: the energy balance is off by {:.2} % of the energy put in (tolerance {:.2} %): kinetic {:.3e} J + elastic {:.3e} J - work {:.3e} J + dissipated {:.3e} J - initial {:.3e} J; lower the time step",
+        "the run went unstable: step {step}: the energy balance is off by {:.2} % of the energy put in (tolerance {:.2} %): kinetic {:.3e} J + elastic {:.3e} J - work {:.3e} J + dissipated {:.3e} J - initial {:.3e} J; element {element} is the fastest ({speed:.3e} m/s, {spin:.3e} rad/s); lower the time step (if a smaller one stops at the same state, the sample has left the beams' range: docs/accuracy.md)",
         relative * 100.0, tolerance * 100.0, energies.kinetic, energies.elastic, energies.work(), energies.dissipated, energies.initial
     )]
     EnergyBalance {
@@ -137,8 +139,36 @@ pub enum SimError {
         relative: f64,
         /// The setup's tolerance.
         tolerance: f64,
-        /// The energies of the state.
-        energies: Energies,
+        /// The energies of the state (boxed: the error stays small).
+        energies: Box<Energies>,
+        /// The element of the largest kinetic energy.
+        element: usize,
+        /// Its speed (m/s).
+        speed: f64,
+        /// Its angular speed (rad/s).
+        spin: f64,
+    },
+    /// The damping took out more energy than ever went in: the integration creates
+    /// it (a time step above the damped limit, which the damping's accounting hides
+    /// from the balance).
+    #[error(
+        "the run went unstable: step {step}: damping took out {dissipated:.3e} J, more than {ENERGY_CREATED} times the {input:.3e} J that went in (|work| + initial) plus the {held:.3e} J the sample holds: energy is being created; element {element} is the fastest ({speed:.3e} m/s, {spin:.3e} rad/s); lower the time step"
+    )]
+    EnergyCreated {
+        /// The step of the state.
+        step: u64,
+        /// The energy the damping took out (J).
+        dissipated: f64,
+        /// Kinetic plus elastic energy (J).
+        held: f64,
+        /// `|work| + |initial|` (J).
+        input: f64,
+        /// The element of the largest kinetic energy.
+        element: usize,
+        /// Its speed (m/s).
+        speed: f64,
+        /// Its angular speed (rad/s).
+        spin: f64,
     },
     /// Loads that could not be evaluated outside a step.
     #[error("loads: {message}")]

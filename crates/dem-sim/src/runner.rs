@@ -132,7 +132,7 @@ pub struct RunEnd {
 /// (from a worker thread): when it says no, the run outputs a checkpoint of where
 /// it stopped and returns as interrupted. Before any output, an energy imbalance
 /// beyond the setup's tolerance stops the run with
-/// [`SimError::EnergyBalance`]: nothing of that state is output. With an
+/// [`SimError::EnergyBalance`] (or [`SimError::EnergyCreated`]): nothing of that state is output. With an
 /// equilibrium stop, a series row whose unbalanced force is below its tolerance
 /// ends the run there, with a frame and a checkpoint.
 pub fn run<O: Observer>(

@@ -30,9 +30,11 @@ pub enum TimeStep {
 }
 
 impl Default for TimeStep {
-    /// Half the stable estimate.
+    /// 0.8 of the stable estimate: the Lanczos limit is the limit itself to 0.5 %,
+    /// and the study of error against run time found every error flat from 0.25
+    /// to 1.0 and every shipped scene stable at 0.9 (docs/accuracy.md).
     fn default() -> Self {
-        TimeStep::Safety(0.5)
+        TimeStep::Safety(0.8)
     }
 }
 
@@ -47,6 +49,46 @@ pub struct Solver {
     pub measure: RotationMeasure,
     /// Damping (none for dynamics).
     pub damping: Damping,
+    /// How the stable time step is estimated.
+    pub estimate: StepEstimate,
+}
+
+/// How the stable time step is estimated, before damping and the stages'
+/// stiffening.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum StepEstimate {
+    /// The smaller of the block Gershgorin bound and a Lanczos estimate of the
+    /// mass-normalised stiffness's largest eigenvalue ([`crate::spectral_estimate`]):
+    /// the limit itself to 0.5 %, 1.3 to 1.5 times the Gershgorin step on packed
+    /// samples (docs/integration.md).
+    #[default]
+    Lanczos,
+    /// The block Gershgorin bound alone: rigorous for the linearised beams, and
+    /// conservative.
+    Gershgorin,
+}
+
+impl StepEstimate {
+    /// The name in a scene.
+    pub fn name(self) -> &'static str {
+        match self {
+            StepEstimate::Lanczos => "lanczos",
+            StepEstimate::Gershgorin => "gershgorin",
+        }
+    }
+}
+
+/// How the stable time step was found: [`Simulation::step_limit`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepLimit {
+    /// The undamped step of the block Gershgorin bound on the pristine bonds (s).
+    pub gershgorin: f64,
+    /// The Lanczos estimate, when asked for.
+    pub lanczos: Option<dem_integrate::SpectralEstimate>,
+    /// The stages' stiffening the limit allows for.
+    pub stiffening: f64,
+    /// The limit with all of it and the damping (s): [`StableTimeStep::critical`].
+    pub critical: f64,
 }
 
 /// The virial stress stage (Eq. 12-17), evaluated at outputs and for stages.
@@ -87,7 +129,8 @@ pub struct Equilibrium {
 }
 
 impl Setup {
-    /// A material, unloaded, at half the stable time step, no damping, no virial.
+    /// A material, unloaded, at the default safety of the stable time step, no
+    /// damping, no virial.
     pub fn new(material: Material) -> Setup {
         Setup {
             material,
@@ -208,6 +251,7 @@ pub struct Simulation {
     field: Field,
     integrator: Integrator,
     stable: Option<StableTimeStep>,
+    limit: Option<StepLimit>,
     /// The stages' largest [`Stage::stiffening`].
     stiffening: f64,
     condition_sizes: Vec<usize>,
@@ -245,12 +289,12 @@ impl Simulation {
         check_scales(&setup.material, &elements, &stiffnesses)?;
         // The stiffest the stages may make the bonds bounds the step from the start.
         let stiffening = stages.iter().map(|s| s.stiffening()).fold(1.0, f64::max);
-        let stable = stable_time_step(&elements.mass, &elements.inertia, &stiffnesses).map(|s| {
-            StableTimeStep {
-                critical: s.critical / stiffening.sqrt(),
-                ..s
-            }
+        let limit = step_limit(&setup.solver, &elements, &bonds, &stiffnesses, stiffening);
+        let stable = limit.map(|(l, element)| StableTimeStep {
+            critical: l.critical,
+            element,
         });
+        let limit = limit.map(|(l, _)| l);
         let dt = time_step(setup.solver.time_step, stable)?;
         let mut integrator = Integrator::new(dt, setup.solver.rotation);
         integrator.damping = setup.solver.damping;
@@ -309,6 +353,7 @@ impl Simulation {
             field,
             integrator,
             stable,
+            limit,
             stiffening,
             condition_sizes,
             initial_energy: 0.0,
@@ -390,6 +435,10 @@ impl Simulation {
     /// The stable time step estimate (none without bonds).
     pub fn stable_time_step(&self) -> Option<StableTimeStep> {
         self.stable
+    }
+    /// How the stable time step was found (none without bonds).
+    pub fn step_limit(&self) -> Option<StepLimit> {
+        self.limit
     }
     /// The largest factor by which the stages may stiffen the bonds
     /// ([`Stage::stiffening`]): the stable estimate is the pristine bonds' over its
@@ -660,19 +709,51 @@ impl Simulation {
         })
     }
 
-    /// Stops as unstable when `energies` are off balance by more than the setup's
-    /// tolerance.
+    /// Stops as unstable when the damping took out more energy than went in
+    /// ([`Energies::created`]), or when `energies` are off balance by more than the
+    /// setup's tolerance.
     pub fn check_balance(&self, energies: &Energies) -> Result<(), SimError> {
+        if energies.created() {
+            let (element, speed, spin) = self.fastest();
+            return Err(SimError::EnergyCreated {
+                step: self.step(),
+                dissipated: energies.dissipated,
+                held: energies.kinetic + energies.elastic,
+                input: energies.work().abs() + energies.initial.abs(),
+                element,
+                speed,
+                spin,
+            });
+        }
         let r = energies.relative_imbalance();
         if r.abs() > self.setup.energy_tolerance || !r.is_finite() {
+            let (element, speed, spin) = self.fastest();
             return Err(SimError::EnergyBalance {
                 step: self.step(),
                 relative: r,
                 tolerance: self.setup.energy_tolerance,
-                energies: *energies,
+                energies: Box::new(*energies),
+                element,
+                speed,
+                spin,
             });
         }
         Ok(())
+    }
+
+    /// The element of the largest kinetic energy, its speed (m/s) and angular speed
+    /// (rad/s): where an unstable run's energy went.
+    fn fastest(&self) -> (usize, f64, f64) {
+        let el = &self.elements;
+        let e = |i: usize| {
+            el.mass[i] * el.velocity[i].norm_squared()
+                + el.inertia[i] * el.angular_velocity[i].norm_squared()
+        };
+        let k = (0..el.len()).fold(0, |a, i| if e(i) > e(a) { i } else { a });
+        if el.is_empty() {
+            return (0, 0.0, 0.0);
+        }
+        (k, el.velocity[k].norm(), el.angular_velocity[k].norm())
     }
 
     /// The restart state.
@@ -1077,6 +1158,36 @@ fn check_overlap(
         }
     }
     Ok(())
+}
+
+/// The stable step: the estimate's highest frequency, raised by the stages'
+/// stiffening, through the damping's stability bound
+/// ([`dem_integrate::damped_critical`]); with the element of the stiffest Gershgorin
+/// row.
+fn step_limit(
+    solver: &Solver,
+    el: &Elements,
+    bonds: &BeamBonds,
+    stiffnesses: &[dem_integrate::BondStiffness],
+    stiffening: f64,
+) -> Option<(StepLimit, usize)> {
+    let g = stable_time_step(&el.mass, &el.inertia, stiffnesses)?;
+    let bound = (2.0 / g.critical).powi(2);
+    let lanczos = match solver.estimate {
+        StepEstimate::Lanczos => crate::beams::spectral_estimate(bonds, el),
+        StepEstimate::Gershgorin => None,
+    };
+    let lambda = lanczos.map_or(bound, |s| s.upper().min(bound));
+    let critical = dem_integrate::damped_critical((lambda * stiffening).sqrt(), solver.damping);
+    Some((
+        StepLimit {
+            gershgorin: g.critical,
+            lanczos,
+            stiffening,
+            critical,
+        },
+        g.element,
+    ))
 }
 
 fn time_step(t: TimeStep, stable: Option<StableTimeStep>) -> Result<f64, SimError> {

@@ -153,9 +153,10 @@ fn an_unstable_forced_run_stops_on_the_balance_before_an_output() {
     let probe = Simulation::new(sphere(500), pressure_ramp(Damping::None)).unwrap();
     let critical = probe.stable_time_step().unwrap().critical;
     let mut setup = pressure_ramp(Damping::None);
-    // Velocity Verlet is unstable above the limit of the stiffest mode; the bound
-    // is conservative, so go well above it.
-    setup.solver.time_step = TimeStep::Forced(1.6 * critical);
+    // Velocity Verlet is unstable above the limit of the stiffest mode; the
+    // estimate is that limit to 0.5 %, so 10 % above it grows slowly enough for
+    // the balance to see it before a state overflows.
+    setup.solver.time_step = TimeStep::Forced(1.1 * critical);
     let mut sim = Simulation::new(sphere(500), setup).unwrap();
     assert!(sim.forced());
     let every = Cadences {

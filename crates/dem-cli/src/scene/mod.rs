@@ -11,4 +11,4 @@ mod resolve;
 pub mod schema;
 
 pub use plan::*;
-pub use resolve::{DEFAULT_FRAMES, DEFAULT_SAFETY, DEFAULT_SERIES, load};
+pub use resolve::{DEFAULT_FRAMES, DEFAULT_SAFETY, DEFAULT_SERIES, load, load_text};

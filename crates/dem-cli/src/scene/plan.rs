@@ -108,6 +108,8 @@ pub struct SolverPlan {
     pub rotation: RotationScheme,
     /// How end rotations are read off the quaternions.
     pub measure: RotationMeasure,
+    /// How the stable time step is estimated.
+    pub estimate: dem_sim::StepEstimate,
     /// Damping.
     pub damping: Damping,
     /// When the run ends.

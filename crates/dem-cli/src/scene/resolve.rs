@@ -20,6 +20,13 @@ pub fn load(path: &Path, output: Option<&Path>) -> Result<Plan, CliError> {
     resolve(path, &text, file, output)
 }
 
+/// Resolves scene text as if it were the file `path` (its relative paths are taken
+/// from `path`'s directory, and errors name `path`): a study's variants of a scene.
+pub fn load_text(path: &Path, text: &str, output: Option<&Path>) -> Result<Plan, CliError> {
+    let file: SceneFile = parse_toml(path, text)?;
+    resolve(path, text, file, output)
+}
+
 struct Ctx<'a> {
     path: &'a Path,
     text: &'a str,
@@ -894,6 +901,17 @@ fn resolve_solver(cx: &Ctx, s: &Spanned<SolverTable>) -> Result<SolverPlan, CliE
             ],
         )?,
     };
+    let estimate = match &t.time_step_estimate {
+        None => dem_sim::StepEstimate::default(),
+        Some(e) => cx.choice(
+            e,
+            "solver.time_step_estimate",
+            &[
+                ("lanczos", dem_sim::StepEstimate::Lanczos),
+                ("gershgorin", dem_sim::StepEstimate::Gershgorin),
+            ],
+        )?,
+    };
     let damping_name = t.damping.as_ref().map_or("none", |d| d.get_ref().as_str());
     let damping = match damping_name {
         "none" => {
@@ -1013,6 +1031,7 @@ fn resolve_solver(cx: &Ctx, s: &Spanned<SolverTable>) -> Result<SolverPlan, CliE
         energy_tolerance,
         rotation,
         measure,
+        estimate,
         damping,
         end,
         threads,
@@ -1021,7 +1040,7 @@ fn resolve_solver(cx: &Ctx, s: &Spanned<SolverTable>) -> Result<SolverPlan, CliE
 }
 
 /// The default fraction of the stable time step estimate.
-pub const DEFAULT_SAFETY: f64 = 0.5;
+pub const DEFAULT_SAFETY: f64 = 0.8;
 /// Default number of frames over a run.
 pub const DEFAULT_FRAMES: u64 = 20;
 /// Default number of scalar series rows over a run.

@@ -276,6 +276,8 @@ pub struct SolverTable {
     pub rotation: Option<Spanned<String>>,
     /// `"half_angle_sine"` or `"exact"`.
     pub measure: Option<Spanned<String>>,
+    /// `"lanczos"` (default) or `"gershgorin"`: how the stable step is estimated.
+    pub time_step_estimate: Option<Spanned<String>>,
     /// `"none"`, `"local_non_viscous"` or `"viscous"`.
     pub damping: Option<Spanned<String>>,
     /// Local non-viscous damping coefficient in [0, 1).

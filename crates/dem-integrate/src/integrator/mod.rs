@@ -161,7 +161,7 @@ pub struct Integrator {
 /// A time step refused against the stable limit.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error(
-    "time step {dt:.3e} s exceeds the stable limit {limit:.3e} s (safety {safety} x critical {critical:.3e} s, set by element {element}); lower it, or force it knowingly"
+    "time step {dt:.3e} s exceeds the stable limit {limit:.3e} s (safety {safety} x critical {critical:.3e} s; stiffest bonds at element {element}); lower it, or force it knowingly"
 )]
 pub struct TimeStepRefused {
     /// The time step asked for (s).
