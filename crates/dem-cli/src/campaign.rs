@@ -194,7 +194,16 @@ pub fn curve_error(file: &Path, law: &dem_densify::ReferenceLaw) -> Result<f64, 
         r.f64s(&format!("series/{name}"))
             .map_err(|e| CliError::Failure(format!("{}: {e}", file.display())))
     };
-    let (p, dv) = (read("pressure")?, read("volume_change")?);
+    Ok(curve_error_of(
+        &read("pressure")?,
+        &read("volume_change")?,
+        law,
+    ))
+}
+
+/// [`CampaignRow::curve_error`] of the series rows' imposed pressure `p` (Pa) and
+/// volume change `dv`.
+pub fn curve_error_of(p: &[f64], dv: &[f64], law: &dem_densify::ReferenceLaw) -> f64 {
     let peak = p.iter().copied().fold(0.0, f64::max);
     let end = p.iter().position(|&x| x >= peak).unwrap_or(p.len());
     let onset = law.spec().onset_pressure;
@@ -206,7 +215,7 @@ pub fn curve_error(file: &Path, law: &dem_densify::ReferenceLaw) -> Result<f64, 
             n += 1;
         }
     }
-    Ok(if n > 0 { (sum / n as f64).sqrt() } else { 0.0 })
+    if n > 0 { (sum / n as f64).sqrt() } else { 0.0 }
 }
 
 fn stem(plan: &Plan) -> String {

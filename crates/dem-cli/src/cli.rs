@@ -77,11 +77,9 @@ pub struct StudyCmd {
 /// issue's series, across the onset, the range and saturation.
 const PEAKS: &str = "5e9,8e9,10e9,12e9,14e9,16e9,18e9,20e9,22e9,25e9,30e9";
 
+/// The peak pressures of `dem law` and `dem campaign`.
 #[derive(Debug, Args)]
-/// `dem campaign`.
-pub struct CampaignCmd {
-    /// Scene file with a pressure cycle and a [densification] table.
-    pub scene: PathBuf,
+pub struct Peaks {
     /// Peak pressures of the cycles (Pa), comma-separated.
     #[arg(
         long,
@@ -90,6 +88,16 @@ pub struct CampaignCmd {
         allow_negative_numbers = true
     )]
     pub max_pressure: Vec<f64>,
+}
+
+#[derive(Debug, Args)]
+/// `dem campaign`.
+pub struct CampaignCmd {
+    /// Scene file with a pressure cycle and a [densification] table.
+    pub scene: PathBuf,
+    /// The cycles' peak pressures.
+    #[command(flatten)]
+    pub peaks: Peaks,
     /// Runs at once (default: the cores; each gets cores / jobs threads).
     #[arg(long)]
     pub jobs: Option<usize>,
@@ -103,14 +111,9 @@ pub struct CampaignCmd {
 pub struct LawCmd {
     /// Material file.
     pub file: PathBuf,
-    /// Peak pressures of the cycles (Pa), comma-separated.
-    #[arg(
-        long,
-        value_delimiter = ',',
-        default_value = PEAKS,
-        allow_negative_numbers = true
-    )]
-    pub max_pressure: Vec<f64>,
+    /// The cycles' peak pressures.
+    #[command(flatten)]
+    pub peaks: Peaks,
 }
 
 #[derive(Debug, Args)]
@@ -428,7 +431,8 @@ pub fn run(cli: Cli) -> Result<i32, CliError> {
         Command::Campaign(c) => {
             let dir = c.out_dir.unwrap_or_else(|| PathBuf::from("."));
             let t0 = std::time::Instant::now();
-            let rows = crate::campaign::campaign(&c.scene, &c.max_pressure, c.jobs, &dir, &STOP)?;
+            let rows =
+                crate::campaign::campaign(&c.scene, &c.peaks.max_pressure, c.jobs, &dir, &STOP)?;
             if !cli.quiet {
                 let _ = out.write_all(crate::campaign::table(&rows).as_bytes());
                 let _ = writeln!(
@@ -468,6 +472,7 @@ pub fn run(cli: Cli) -> Result<i32, CliError> {
         Command::Law(c) => {
             let law = crate::law::read_law(&c.file)?;
             if let Some(bad) = c
+                .peaks
                 .max_pressure
                 .iter()
                 .find(|p| !(p.is_finite() && **p >= 0.0))
@@ -477,8 +482,9 @@ pub fn run(cli: Cli) -> Result<i32, CliError> {
                 )));
             }
             if !cli.quiet {
-                let _ =
-                    out.write_all(crate::law::describe(&c.file, &law, &c.max_pressure).as_bytes());
+                let _ = out.write_all(
+                    crate::law::describe(&c.file, &law, &c.peaks.max_pressure).as_bytes(),
+                );
             }
             Ok(0)
         }

@@ -406,7 +406,7 @@ fn errors(
             let peak = p.iter().copied().fold(0.0, f64::max);
             let permanent = -dv.last().copied().unwrap_or(f64::NAN);
             Ok([
-                crate::campaign::curve_error(file, law)?,
+                crate::campaign::curve_error_of(&p, &dv, law),
                 (permanent - law.permanent_strain_after_cycle(peak)).abs(),
             ])
         }

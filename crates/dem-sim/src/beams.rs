@@ -113,8 +113,8 @@ pub fn bond_stiffnesses(bonds: &BeamBonds) -> Vec<BondStiffness> {
 /// then within half of it (0.5 %) of the limit, on the safe side.
 pub const SPECTRAL_TOLERANCE: f64 = 1e-2;
 
-/// Lanczos products at most; a packed sample of 2 000 to 50 000 elements converges
-/// in 20 to 40 (docs/integration.md).
+/// Lanczos products at most; packed spheres of 300 to 20 000 elements converge in
+/// 11 to 22 (docs/integration.md).
 pub const SPECTRAL_STEPS: usize = 120;
 
 /// The largest eigenvalue of the beams' mass-normalised stiffness `M^-1/2 K M^-1/2`
