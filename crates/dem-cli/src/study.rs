@@ -431,13 +431,15 @@ fn pareto(rows: &[StudyRow], k: usize) -> Vec<bool> {
         .collect()
 }
 
+/// The table, its numbers written to round-trip (shortest exact form), so that
+/// the front columns are those its own numbers give.
 fn write(s: &Study, csv_path: &Path) -> Result<(), CliError> {
     let [e0, e1] = s.measure.errors();
     let mut csv =
         format!("axis,value,elements,dt_s,steps,seconds,{e0},{e1},front_{e0},front_{e1},failure\n");
     for (k, r) in s.rows.iter().enumerate() {
         csv.push_str(&format!(
-            "{},{},{},{:e},{},{:.2},{:.6},{:.6},{},{},{}\n",
+            "{},{},{},{:e},{},{},{},{},{},{},{}\n",
             r.axis.replace(',', ";"),
             r.label.replace(',', ";"),
             r.elements,
