@@ -91,7 +91,8 @@ fn bond_frame(x: &Vector3<f64>) -> UnitQuaternion<f64> {
         .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::z_axis(), PI))
 }
 
-/// The deformation of one beam in its local frame.
+/// The deformation of one beam: its stretch, its local frame, the end rotations
+/// relative to the chord, and the end sections' normals the exact loads need.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BeamStrain {
     /// Current length minus rest length (m).
@@ -110,6 +111,15 @@ pub struct BeamStrain {
     pub theta1: Vector3<f64>,
     /// End 2's rotations about the local x, y, z (rad).
     pub theta2: Vector3<f64>,
+    /// The end sections' normals `a_1`, `a_2` (world, unit): the bending angles are
+    /// functions of `x . a_i` and the cross term of `a_1 . a_2`, which is what the
+    /// loads differentiate.
+    pub normals: [Vector3<f64>; 2],
+    /// `d phi / d t`, the measured twist's slope against the swing-twist angle `t`
+    /// (1 for [`RotationMeasure::Exact`], `cos(t/2)` for the half-angle sine).
+    pub twist_slope: f64,
+    /// How the angles are read.
+    pub measure: RotationMeasure,
 }
 
 impl BeamStrain {
@@ -185,6 +195,74 @@ impl RotationMeasure {
     fn signed_angle(self, s: f64, c: f64) -> f64 {
         self.angle(s.abs(), c).copysign(s)
     }
+
+    /// `d angle / d a` at the angle of cosine `c`: 1 for the exact angle, `cos(a/2)`
+    /// for `2 sin(a/2)`.
+    #[inline]
+    fn slope(self, c: f64) -> f64 {
+        match self {
+            RotationMeasure::Exact => 1.0,
+            RotationMeasure::HalfAngleSine => (0.5 * (1.0 + c)).max(0.0).sqrt(),
+        }
+    }
+
+    /// One end's bending as a function of `c = x . a` (the cosine of its swing `a`
+    /// from the chord): its rotation vector is `theta = h(c) (x cross a)`, whose
+    /// square is `H(c) = h^2 (1 - c^2)`. Returns `(h, h', H', 1/(1 + c))`, with
+    /// `s = |x cross a|` and `one_plus_c = 1 + c` given accurately by the caller.
+    #[inline]
+    fn bending(self, c: f64, s: f64, one_plus_c: f64) -> EndBending {
+        // A swing of exactly a half turn has no axis; its floor keeps the loads
+        // finite (no physical beam gets there).
+        let opc = one_plus_c.max(1e-24);
+        let k = 1.0 / opc;
+        match self {
+            RotationMeasure::HalfAngleSine => {
+                // h = sqrt(2 / (1 + c)), H = 2 (1 - c).
+                let h = (2.0 * k).sqrt();
+                EndBending {
+                    h,
+                    dh: -0.5 * h * k,
+                    d_square: -2.0,
+                    k,
+                }
+            }
+            RotationMeasure::Exact => {
+                // h = a / sin a, H = a^2, H' = -2 h; h' = (h c - 1) / s^2, by its
+                // series where that cancels.
+                let a = s.atan2(c);
+                let h = if s > 1e-150 {
+                    a / s
+                } else if c > 0.0 {
+                    1.0
+                } else {
+                    a / 1e-150
+                };
+                let dh = if a < 1e-3 {
+                    -(1.0 / 3.0 + 7.0 / 90.0 * a * a) * h
+                } else {
+                    (h * c - 1.0) / (s * s).max(1e-300)
+                };
+                EndBending {
+                    h,
+                    dh,
+                    d_square: -2.0 * h,
+                    k,
+                }
+            }
+        }
+    }
+}
+
+/// One end's bending function and its derivatives (see [`RotationMeasure::bending`]).
+#[derive(Clone, Copy, Debug)]
+struct EndBending {
+    h: f64,
+    dh: f64,
+    /// `H'(c)`.
+    d_square: f64,
+    /// `1 / (1 + c)`, what the twist's gradient needs.
+    k: f64,
 }
 
 /// The beam's deformation from the element positions and orientations, end
@@ -259,7 +337,8 @@ pub fn strain_with(
     // Reference directions with each swing undone: both across the chord.
     let r1 = unswing(&b1, &w1, c1);
     let r2 = unswing(&b2, &w2, c2);
-    let phi = measure.signed_angle(x.dot(&r1.cross(&r2)), r1.dot(&r2));
+    let cos_twist = r1.dot(&r2);
+    let phi = measure.signed_angle(x.dot(&r1.cross(&r2)), cos_twist);
     // y halfway (in twist) between the ends, the bisector of r1 and r2: objective
     // and symmetric in 1 <-> 2. At a half-turn twist, a quarter turn from r1.
     let sum = r1 + r2;
@@ -290,6 +369,9 @@ pub fn strain_with(
         z,
         theta1: Vector3::new(-0.5 * phi, bend1.dot(&y), bend1.dot(&z)),
         theta2: Vector3::new(0.5 * phi, bend2.dot(&y), bend2.dot(&z)),
+        normals: [a1, a2],
+        twist_slope: measure.slope(cos_twist),
+        measure,
     })
 }
 
@@ -345,28 +427,58 @@ impl BeamStiffness {
         0.5 * (self.axial * s.dl * s.dl + self.torsion * phi * phi) + self.bending * bend
     }
 
-    /// Loads of the beam in the deformation `s` (Eq. 1-4, with the twist as the
-    /// difference `theta_2x - theta_1x`, model.md section 2).
+    /// Loads of the beam in the deformation `s`: minus the gradient of
+    /// [`energy`](Self::energy), exactly, at any rotation (Eq. 1-4 at small ones,
+    /// with the twist as the difference `theta_2x - theta_1x`, model.md section 2).
     ///
-    /// The shear force is Eq. 1's `6 E I / l^2 (theta_1 + theta_2)` with one `l` of
-    /// the lever arm taken as the current length `L`: `6 E I / (l L)`. Torque balance
-    /// `T1 + T2 + (p2 - p1) x F2 = 0` then holds exactly at any stretch, and the two
-    /// agree to `O(dl / l)`.
+    /// The energy is a function of five invariants of the pair: the length `L`, the
+    /// swing cosines `c_i = x . a_i` of the end normals `a_i`, their dot product
+    /// `a_1 . a_2` (the bending cross term, `theta_1 . theta_2 = h_1 h_2 (w_1 .
+    /// w_2)` with `w_i = x cross a_i`), and the swing-twist angle `t`. Their
+    /// gradients are closed forms: `dx = (I - x x^T) dp / L`; a rotation `delta` of
+    /// element `i` turns `a_i` by `delta x a_i`; and the twist, the angle between
+    /// the two ends' frames each carried onto the chord by its minimal rotation,
+    /// moves by `(a_i + x) . delta / (1 + c_i)` (signed: + for end 2) and by
+    /// `(w_2 / (1 + c_2) - w_1 / (1 + c_1)) . dx` when the chord turns (the
+    /// holonomy of the minimal rotation, found from the energy's invariance under
+    /// a rigid rotation of the pair). So force and torque balance hold exactly, a
+    /// closed path of deformation does no work, and the shear force's lever arm is
+    /// the current length `L`.
     #[inline]
     pub fn loads(&self, s: &BeamStrain) -> BeamLoads {
-        let axial = self.axial * s.dl;
-        let (t1, t2) = (&s.theta1, &s.theta2);
+        let x = s.x;
+        let [a1, a2] = s.normals;
+        let (c1, c2) = (x.dot(&a1), x.dot(&a2));
+        let (w1, w2) = (x.cross(&a1), x.cross(&a2));
+        // 1 + c_i = |x + a_i|^2 / 2, accurate where c_i is near -1.
+        let one_plus = |c: f64, a: &Vector3<f64>| {
+            if c > 0.0 {
+                1.0 + c
+            } else {
+                0.5 * (x + a).norm_squared()
+            }
+        };
+        let e1 = s.measure.bending(c1, w1.norm(), one_plus(c1, &a1));
+        let e2 = s.measure.bending(c2, w2.norm(), one_plus(c2, &a2));
+        let w12 = w1.dot(&w2);
+        let hh = e1.h * e2.h;
         let b = self.bending;
-        let shear = 3.0 * b / s.length;
-        let f1 = s.x * axial + (s.y * -(t2.z + t1.z) + s.z * (t2.y + t1.y)) * shear;
-        let torsion = self.torsion * s.twist();
-        let t1w = s.x * torsion - (s.y * (t2.y + 2.0 * t1.y) + s.z * (t2.z + 2.0 * t1.z)) * b;
-        let t2w = -s.x * torsion - (s.y * (2.0 * t2.y + t1.y) + s.z * (2.0 * t2.z + t1.z)) * b;
-        BeamLoads {
-            f1,
-            t1: t1w,
-            t2: t2w,
-        }
+        // dU/dc_1, dU/dc_2 and dU/d(a_1 . a_2) of the bending energy
+        // b (H(c_1) + H(c_2) + h(c_1) h(c_2) (a_1 . a_2 - c_1 c_2)).
+        let bc1 = b * (e1.d_square + e1.dh * e2.h * w12 - hh * c2);
+        let bc2 = b * (e2.d_square + e1.h * e2.dh * w12 - hh * c1);
+        let be = b * hh;
+        // dU/dt of the twist energy (G I_o / l) phi^2 / 2.
+        let tau = self.torsion * s.twist() * s.twist_slope;
+        // The components of a_i across the chord, and a_1 x a_2, from the w_i (no
+        // cancellation at small angles).
+        let (p1, p2) = (a1 - x * c1, a2 - x * c2);
+        let a12 = w2 * c1 - w1 * c2 + x * x.dot(&w1.cross(&w2));
+        let f1 = x * (self.axial * s.dl)
+            + (p1 * bc1 + p2 * bc2 + (w2 * e2.k - w1 * e1.k) * tau) / s.length;
+        let t1 = w1 * bc1 - a12 * be + (x + p1 * e1.k) * tau;
+        let t2 = w2 * bc2 + a12 * be - (x + p2 * e2.k) * tau;
+        BeamLoads { f1, t1, t2 }
     }
 }
 
@@ -433,29 +545,20 @@ pub fn linear_loads(
     x: &Vector3<f64>,
     d: &[Vector3<f64>; 4],
 ) -> [Vector3<f64>; 4] {
-    let y = x
-        .cross(&if x.x.abs() < 0.9 {
-            Vector3::x()
-        } else {
-            Vector3::y()
-        })
-        .normalize();
-    let z = x.cross(&y);
     let l = k.rest_length;
     let [u1, w1, u2, w2] = *d;
     let du = u2 - u1;
+    // The chord turns by psi; each end's rotation relative to it, across x.
     let psi = x.cross(&du) / l;
-    let (b1, b2) = (w1 - psi, w2 - psi);
-    let strain = BeamStrain {
-        dl: x.dot(&du),
-        length: l,
-        x: *x,
-        y,
-        z,
-        theta1: Vector3::new(-0.5 * x.dot(&(w2 - w1)), b1.dot(&y), b1.dot(&z)),
-        theta2: Vector3::new(0.5 * x.dot(&(w2 - w1)), b2.dot(&y), b2.dot(&z)),
+    let across = |v: Vector3<f64>| v - x * x.dot(&v);
+    let (b1, b2) = (across(w1 - psi), across(w2 - psi));
+    let phi = x.dot(&(w2 - w1));
+    let f1 = x * (k.axial * x.dot(&du)) + x.cross(&(b1 + b2)) * (3.0 * k.bending / l);
+    let f = BeamLoads {
+        f1,
+        t1: x * (k.torsion * phi) - (b1 * 2.0 + b2) * k.bending,
+        t2: -x * (k.torsion * phi) - (b2 * 2.0 + b1) * k.bending,
     };
-    let f = k.loads(&strain);
     // The beam's loads on its ends resist the displacement: K = -d(loads)/d(dofs).
     [-f.f1, -f.t1, f.f1, -f.t2]
 }

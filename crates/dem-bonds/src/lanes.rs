@@ -86,25 +86,23 @@ fn axis_x(w: f64, v: V) -> V {
 }
 
 /// The loads of every lane of the block, regular case: [`strain_with`] under
-/// HalfAngleSine and [`loads`] with the branches resolved for cosines > 0.
+/// HalfAngleSine and [`BeamStiffness::loads`] with the branches resolved for swing
+/// cosines > 0.
 ///
-/// Three rewrites make it cheaper than the scalar kernel, all exact in real
-/// arithmetic. The loads do not depend on the choice of `y, z` across the chord: with
-/// `B = theta_1 + theta_2` across it, Eq. 1's `z (B . y) - y (B . z)` is `x cross B`
-/// and Eq. 2-4's `y (v . y) + z (v . z)` is `v`, so the bisector and its square root
-/// are never formed. The three reciprocals (`1/L`, `1/(1 + c_i)`) come from one
-/// division of their product (prefix products, then back): a division costs ten to
-/// twenty multiplications on this hardware; the section's own (`1/l`, `1/(1 + nu)`)
-/// are in its [`BeamStiffness`]. And the
-/// twist comes from quaternions, not from the end frames' `y` axes: with
-/// `s_i = (1 + c_i, a_i x x)` the unnormalised swing that turns end `i`'s axis `a_i`
-/// onto the chord `x`, `V = s_2 m_2 m_1* s_1*` is the relative rotation of the two
-/// swung frames, a turn about `x` by the twist angle `t`, of norm
-/// `2 sqrt((1 + c_1)(1 + c_2))`; `V . x = U . (x + a_1)` and
-/// `V_w = U_w (1 + c_1) + U . (a_1 x x)` for `U = s_2 m_2 m_1*` (`s_1 . x = 0`), and
-/// `2 sin(t/2) = sign(V_w) (V . x) sqrt(k_1 k_2)` with `k_i = 1/(1 + c_i)`, whose root
-/// is the product of the two bending roots `sqrt(2 k_i)` over 2. No division and
-/// no root of its own.
+/// Two rewrites make it cheaper than the scalar kernel, both exact in real
+/// arithmetic. The three reciprocals (`1/L`, `1/(1 + c_i)`) come from one division
+/// of their product (prefix products, then back): a division costs ten to twenty
+/// multiplications on this hardware; the section's own (`1/l`, `1/(1 + nu)`) are in
+/// its [`BeamStiffness`]. And the twist comes from quaternions, not from the end
+/// frames' `y` axes: with `s_i = (1 + c_i, a_i x x)` the unnormalised swing that
+/// turns end `i`'s axis `a_i` onto the chord `x`, `V = s_2 m_2 m_1* s_1*` is the
+/// relative rotation of the two swung frames, a turn about `x` by the twist angle
+/// `t`, of squared norm `4 (1 + c_1)(1 + c_2)`; `V . x = U . (x + a_1)` and
+/// `V_w = U_w (1 + c_1) + U . (a_1 x x)` for `U = s_2 m_2 m_1*` (`s_1 . x = 0`).
+/// The energy needs `phi^2 = 4 sin^2(t/2) = (V . x)^2 k_1 k_2` and the loads
+/// `phi cos(t/2) = sin t = (V . x) V_w k_1 k_2 / 2` (`k_i = 1/(1 + c_i)`): no sign,
+/// no division and no root of their own. The one root left is `sqrt(k_1 k_2)`, the
+/// product of the two ends' half-angle factors over 2.
 #[inline(always)]
 fn compute<S: Sink>(
     positions: &[Vector3<f64>],
@@ -158,14 +156,11 @@ fn compute<S: Sink>(
         let (c1, c2) = (da1 * inv_length, da2 * inv_length);
         let (k1, k2) = (length * inv_u1, length * inv_u2);
         let (w1, w2) = (cross(&x, &a1), cross(&x, &a2));
-        let (s1, s2) = ((2.0 * k1).sqrt(), (2.0 * k2).sqrt());
-        let (bend1, bend2) = (w1 * s1, w2 * s2);
         // Twist: U = s_2 (m_2 m_1*), with s_2 = (1 + c_2, -w_2) (see above).
         let (pw, pv) = qmul(m2w, m2v, m1w, -m1v);
         let (uw, uv) = qmul(1.0 + c2, -w2, pw, pv);
         let along = dot(&uv, &(x + a1));
         let vw = fma(uw, 1.0 + c1, -dot(&uv, &w1));
-        let phi = along * (0.5 * s1 * s2).copysign(vw);
 
         out.put(
             k,
@@ -174,9 +169,17 @@ fn compute<S: Sink>(
                 x,
                 dl: length - rest,
                 inv_length,
-                bend1,
-                bend2,
-                phi,
+                w1,
+                w2,
+                p1: axpy(&x, -c1, &a1),
+                p2: axpy(&x, -c2, &a2),
+                c1,
+                c2,
+                k1,
+                k2,
+                root: (k1 * k2).sqrt(),
+                along,
+                vw,
             },
         );
         // NaN fails every comparison, so non-finite input goes to the scalar kernel,
@@ -186,22 +189,29 @@ fn compute<S: Sink>(
             & (product > f64::MIN_POSITIVE)
             & (product < f64::MAX)
             & (c1 > 0.0)
-            & (c2 > 0.0)
-            // The twist below a quarter turn: cos(t/2) above sin(t/2).
-            & (vw.abs() > along.abs());
+            & (c2 > 0.0);
     }
 }
 
-/// A bond's deformation as the block loop has it: the chord's direction, the
-/// stretch, `1/L`, the end rotations as vectors across the chord (`theta_i` in the
-/// world frame), the twist.
+/// A bond's deformation as the block loop has it (see [`compute`]): the chord's
+/// direction, the stretch, `1/L`, per end `w_i = x cross a_i`, the normal's part
+/// across the chord `a_i - c_i x`, `c_i`, `k_i = 1/(1 + c_i)`; `sqrt(k_1 k_2)`, and
+/// the twist's `V . x` and `V_w`.
 struct Strain {
     x: V,
     dl: f64,
     inv_length: f64,
-    bend1: V,
-    bend2: V,
-    phi: f64,
+    w1: V,
+    w2: V,
+    p1: V,
+    p2: V,
+    c1: f64,
+    c2: f64,
+    k1: f64,
+    k2: f64,
+    root: f64,
+    along: f64,
+    vw: f64,
 }
 
 /// What the block loop makes of each bond's deformation.
@@ -210,17 +220,26 @@ trait Sink {
 }
 
 impl Sink for BlockLoads {
-    /// Loads (Eq. 1-4, [`BeamStiffness::loads`]).
+    /// Loads ([`BeamStiffness::loads`] under the half-angle measure: `h_i =
+    /// sqrt(2 k_i)`, `h_i' = -h_i k_i / 2`, `H' = -2`).
     #[inline(always)]
     fn put(&mut self, k: usize, s: &BeamStiffness, e: &Strain) {
-        let (x, bend1, bend2) = (&e.x, &e.bend1, &e.bend2);
-        let axial = s.axial * e.dl;
-        let bb = s.bending;
-        let shear = 3.0 * bb * e.inv_length;
-        let f1 = axpy(x, axial, &(cross(x, &(bend1 + bend2)) * shear));
-        let torsion = s.torsion * e.phi;
-        let t1 = axpy(x, torsion, &(axpy(bend1, 2.0, bend2) * -bb));
-        let t2 = axpy(x, -torsion, &(axpy(bend2, 2.0, bend1) * -bb));
+        let (x, w1, w2) = (&e.x, &e.w1, &e.w2);
+        let b = s.bending;
+        let w12 = dot(w1, w2);
+        let bc1 = -b * fma(e.root, fma(e.k1, w12, 2.0 * e.c2), 2.0);
+        let bc2 = -b * fma(e.root, fma(e.k2, w12, 2.0 * e.c1), 2.0);
+        let be = 2.0 * b * e.root;
+        let tau = s.torsion * (0.5 * e.along * e.vw) * (e.k1 * e.k2);
+        let a12 = axpy(x, dot(x, &cross(w1, w2)), &axpy(w2, e.c1, &(w1 * -e.c2)));
+        let shear = axpy(
+            &e.p1,
+            bc1,
+            &axpy(&e.p2, bc2, &(axpy(w2, e.k2, &(w1 * -e.k1)) * tau)),
+        );
+        let f1 = axpy(x, s.axial * e.dl, &(shear * e.inv_length));
+        let t1 = axpy(w1, bc1, &axpy(&a12, -be, &(axpy(&e.p1, e.k1, x) * tau)));
+        let t2 = axpy(w2, bc2, &axpy(&a12, be, &(axpy(&e.p2, e.k2, x) * -tau)));
         self.set(k, &BeamLoads { f1, t1, t2 });
     }
 }
@@ -231,9 +250,16 @@ struct BlockEnergy([f64; BLOCK]);
 impl Sink for BlockEnergy {
     #[inline(always)]
     fn put(&mut self, k: usize, s: &BeamStiffness, e: &Strain) {
-        let (b1, b2) = (&e.bend1, &e.bend2);
-        let bend = dot(b1, b1) + dot(b1, b2) + dot(b2, b2);
-        self.0[k] = 0.5 * (s.axial * e.dl * e.dl + s.torsion * e.phi * e.phi) + s.bending * bend;
+        let (w1, w2) = (&e.w1, &e.w2);
+        // |theta_i|^2 = 2 k_i |w_i|^2, theta_1 . theta_2 = 2 sqrt(k_1 k_2) w_1 . w_2.
+        let bend = 2.0
+            * fma(
+                e.k1,
+                dot(w1, w1),
+                fma(e.k2, dot(w2, w2), e.root * dot(w1, w2)),
+            );
+        let phi2 = e.along * e.along * (e.k1 * e.k2);
+        self.0[k] = 0.5 * (s.axial * e.dl * e.dl + s.torsion * phi2) + s.bending * bend;
     }
 }
 

@@ -46,7 +46,7 @@ mod timestep;
 
 pub use conditions::{Condition, ConditionKind, Ramp, RampError, piecewise_linear};
 pub use integrator::{
-    Damping, ForceField, Instability, Integrator, RotationScheme, TimeStepRefused,
+    Damping, ForceField, Instability, Integrator, MAX_TURN, RotationScheme, TimeStepRefused,
 };
 pub use state::Elements;
 pub use timestep::{

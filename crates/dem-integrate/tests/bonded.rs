@@ -176,7 +176,8 @@ fn above_the_bound_is_refused_and_far_above_is_stopped() {
     match err {
         Instability::Runaway { step, .. }
         | Instability::NotFinite { step, .. }
-        | Instability::TooFast { step, .. } => {
+        | Instability::TooFast { step, .. }
+        | Instability::Spinning { step, .. } => {
             assert!(step > 0)
         }
         other => panic!("unexpected {other}"),
@@ -238,7 +239,10 @@ fn extreme_cases_keep_invariants() {
         );
     }
     let stable = stable_time_step(&el.mass, &el.inertia, &field.stiffnesses()).unwrap();
-    let mut it = Integrator::new(0.5 * stable.critical, RotationScheme::default());
+    // Releasing end rotations of about 2 rad spins an element at about 2 rad times
+    // the critical step's fraction, per step: 0.1 keeps it below MAX_TURN (at 0.5
+    // the run stops, rightly, as unresolved: the rotation guard's case).
+    let mut it = Integrator::new(0.1 * stable.critical, RotationScheme::default());
     it.damping = Damping::LocalNonViscous { coefficient: 0.7 };
     it.initialize(&mut el, &mut field).unwrap();
     for _ in 0..500 {
@@ -411,7 +415,9 @@ fn advance_stops_an_unstable_run_as_step_does() {
         assert_eq!(stepped, advanced);
         match stepped {
             Instability::Runaway { step, .. } => assert!(ceiling && step > 1),
-            Instability::TooFast { step, .. } | Instability::NotFinite { step, .. } => {
+            Instability::TooFast { step, .. }
+            | Instability::Spinning { step, .. }
+            | Instability::NotFinite { step, .. } => {
                 assert!(!ceiling && step > 1)
             }
             other => panic!("unexpected {other}"),

@@ -299,3 +299,41 @@ fn an_element_moving_its_radius_in_one_step_stops_the_run() {
         }
     }
 }
+
+#[test]
+fn an_element_turning_a_radian_in_one_step_stops_the_run() {
+    use dem_integrate::{Instability, MAX_TURN};
+    // dt 0.1 s: 9 rad/s turns 0.9 rad per step and runs; 11 rad/s turns 1.1 rad and
+    // is refused at the first step, naming it; and so is exactly 2 pi per step, which
+    // leaves the orientation where it was (the alias the check exists for).
+    let dt = 0.1;
+    for (spin, ok) in [
+        (9.0, true),
+        (11.0, false),
+        (std::f64::consts::TAU / dt, false),
+    ] {
+        for scheme in [
+            RotationScheme::ExponentialMap,
+            RotationScheme::QuaternionVerlet,
+        ] {
+            let mut el =
+                Elements::spheres(&[Vector3::zeros(), Vector3::x() * 5.0], &[1.0, 1.0], 1.0);
+            el.angular_velocity[1] = Vector3::new(0.6, 0.0, 0.8) * spin;
+            let mut it = Integrator::new(dt, scheme);
+            it.initialize(&mut el, &mut NoLoad).unwrap();
+            match it.step(&mut el, &mut NoLoad) {
+                Ok(()) => assert!(ok, "{scheme:?} {spin}"),
+                Err(Instability::Spinning {
+                    step,
+                    element,
+                    angle,
+                }) => {
+                    assert!(!ok && angle > MAX_TURN, "{scheme:?} {spin}");
+                    assert_eq!((step, element), (1, 1));
+                    assert!((angle - spin * dt).abs() < 1e-12 * angle);
+                }
+                Err(e) => panic!("{e}"),
+            }
+        }
+    }
+}

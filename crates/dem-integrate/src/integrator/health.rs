@@ -1,4 +1,4 @@
-//! The checks of a state: non-finite values, elements too fast, a kinetic energy
+//! The checks of a state: non-finite values, elements too fast or spinning, a kinetic energy
 //! above the ceiling, found where they appear.
 
 use std::ops::Range;
@@ -7,7 +7,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
 use super::sweep::{Factors, Found};
-use super::{Instability, Integrator};
+use super::{Instability, Integrator, MAX_TURN};
 use crate::state::{CHUNK, Elements};
 
 impl Integrator {
@@ -112,6 +112,14 @@ impl Integrator {
                 radius: (2.5 * el.inertia[i] / el.mass[i]).sqrt(),
             });
         }
+        let turn2 = MAX_TURN * MAX_TURN;
+        if let Some(i) = all().find(|&i| el.angular_velocity[i].norm_squared() * dt2 > turn2) {
+            return Err(Instability::Spinning {
+                step: self.step,
+                element: i,
+                angle: el.angular_velocity[i].norm() * self.dt,
+            });
+        }
         Ok(())
     }
 }
@@ -142,13 +150,16 @@ impl View<'_> {
         }
     }
 
-    /// No non-finite value and no element moving its radius in one step.
+    /// No non-finite value, no element moving its radius in one step and none
+    /// turning by more than [`MAX_TURN`].
     #[inline(always)]
     pub(crate) fn healthy(&self, dt: f64) -> bool {
         let dt2 = dt * dt;
+        let turn2 = MAX_TURN * MAX_TURN;
         nan_free(self.x.len(), |k| {
             let q = &self.q[k].coords;
-            let too_fast = self.v[k].norm_squared() * dt2 > self.limit[k];
+            let too_fast = (self.v[k].norm_squared() * dt2 > self.limit[k])
+                | (self.w[k].norm_squared() * dt2 > turn2);
             poison(&self.x[k])
                 + poison(&self.v[k])
                 + poison(&self.w[k])

@@ -116,6 +116,18 @@ pub enum Instability {
         /// Its radius (m).
         radius: f64,
     },
+    #[error(
+        "step {step}: element {element} turned {angle:.3e} rad in one step, more than {MAX_TURN} rad (its surface moved more than its radius): the run is unstable, an element spinning near 2 pi per step would look still to its bonds; lower the time step"
+    )]
+    /// An element turned by more than [`MAX_TURN`] in one step.
+    Spinning {
+        /// The step.
+        step: u64,
+        /// The element.
+        element: usize,
+        /// Its rotation in the step, `|w| dt` (rad).
+        angle: f64,
+    },
     /// The force field refused the state.
     #[error("step {step}: force field: {message}")]
     Loads {
@@ -125,6 +137,15 @@ pub enum Instability {
         message: String,
     },
 }
+
+/// The largest rotation of an element in one step, `|w| dt` (rad), before the run
+/// is stopped as unstable: the rotational twin of the speed check (a sphere's
+/// surface moving by its radius). A stable explicit run turns an element by a
+/// small fraction of it: a rotational vibration of amplitude `A` turns by at most
+/// `2 A` times the safety per step, so 1 rad needs an amplitude far beyond the
+/// beams' range. Without it, an element spun up to 2 pi per step (a runaway)
+/// aliases to rest: its bonds, which read orientations, see nothing.
+pub const MAX_TURN: f64 = 1.0;
 
 /// Advances [`Elements`] in time.
 #[derive(Clone, Debug)]
