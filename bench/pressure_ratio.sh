@@ -1,24 +1,34 @@
 #!/usr/bin/env bash
 # The ratio rho(P) of the densification's local pressure to the imposed one on the
-# elastic specimen (docs/densification.md, data/calibration/pressure_ratio.toml):
+# elastic specimen (docs/densification.md, "the pressure ratio"):
 # the main job's sphere (data/scenes/silica_sphere.toml without [densification]),
 # pressure raised in 100 us ramps to each level and held 100 us, a frame of the
 # element pressures at the end of each ramp and hold; then, per frame, the mean over
 # the interior elements of their neighbourhood pressure (the element and its bonded
 # interior neighbours), over the imposed one, with the boundary and own readings
 # beside it. Needs python3 with h5py and numpy.
-#   bench/pressure_ratio.sh ["LEVELS (GPa)"] [SEED]    default: "1 5 10 15 20 25" 1
+#   bench/pressure_ratio.sh ["LEVELS (GPa)"] [SEED] [N] [SHAPE]
+# default: "1 5 10 15 20 25" 1 20000 sphere (SHAPE: sphere, box (80 mm cube),
+# cylinder (80 x 100 mm)). It also prints the ratio the stage computes for the
+# sample, the interior's c over the run's (data/calibration/shape_correction.toml).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 levels=${1:-"1 5 10 15 20 25"}
 seed=${2:-1}
+n=${3:-20000}
+shape=${4:-sphere}
 cargo build --release -q -p dem-cli
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
-python3 - "$levels" "$seed" data/scenes/silica_sphere.toml "$tmp/s.toml" <<'EOP'
+python3 - "$levels" "$seed" data/scenes/silica_sphere.toml "$tmp/s.toml" "$n" "$shape" <<'EOP'
 import re, sys
-levels, seed, src, dst = sys.argv[1].split(), sys.argv[2], sys.argv[3], sys.argv[4]
+levels, seed, src, dst, n, shape = sys.argv[1].split(), sys.argv[2], sys.argv[3], sys.argv[4], sys.argv[5], sys.argv[6]
 s = open(src).read()
+s = re.sub(r'^n = .*$', f'n = {n}', s, flags=re.M)
+domain = {'sphere': 'shape = "sphere"\ndiameter = 0.1',
+          'box': 'shape = "box"\nlengths = [0.08, 0.08, 0.08]',
+          'cylinder': 'shape = "cylinder"\ndiameter = 0.08\nheight = 0.1'}[shape]
+s = re.sub(r'^shape = .*\ndiameter = .*$', domain, s, flags=re.M)
 s = re.sub(r'\[densification\][^\[]*', '', s)
 pts, t = ['[0.0, 0.0]'], 0.0
 for p in levels:
@@ -37,15 +47,17 @@ dt=$(./target/release/dem check --json "$tmp/s.toml" | python3 -c 'import json,s
 every=$(python3 -c "print(round(1e-4 / $dt))")
 sed -i "s/^frames = 1/frame_every = $every/" "$tmp/s.toml"
 ./target/release/dem run -q "$tmp/s.toml" -o "$tmp/r.h5" || echo "(the run stopped: the frames before it are read)"
-python3 - "$tmp/r.h5" <<'EOP'
-import sys
+python3 - "$tmp/r.h5" data/calibration/shape_correction.toml <<'EOP'
+import sys, tomllib
 import h5py, numpy as np
 f = h5py.File(sys.argv[1], 'r')
+line = tomllib.load(open(sys.argv[2], 'rb'))['shape_correction']['interior']['fit']
 s = f['series']
 steps, imposed = s['step'][:], s['pressure'][:]
 b = f['elements/boundary'][:].astype(bool)
 pairs = f['bonds/pairs'][:]
-print(f"# {len(b)} elements, seed {f.attrs['seed']}, c {f.attrs['shape_correction']}")
+c = f.attrs['shape_correction']
+print(f"# {len(b)} elements, seed {f.attrs['seed']}, boundary fraction {b.mean():.4f}, c {c:.4f}; computed ratio (the interior's c over it) {line['intercept'] / c:.4f}")
 print("# imposed GPa | interior neighbourhood | interior own (std) | boundary own")
 rows = []
 for name in sorted(f['frames'].keys())[1:]:

@@ -56,18 +56,26 @@ pub fn build_sample(plan: &Plan) -> Result<Sample, CliError> {
     }
 }
 
-/// The shape correction of the virial stage and where it came from, for a sample
-/// of `n` elements.
-pub fn shape_correction(plan: &Plan, n: usize) -> Option<(f64, String)> {
-    let v = plan.virial.as_ref()?;
-    Some(match &v.shape_correction {
+/// The shape correction of the virial stage and where it came from, for
+/// `sample`: the scene's, or the shipped study's at the sample's boundary
+/// fraction (refused outside what it measured).
+pub fn shape_correction(plan: &Plan, sample: &Sample) -> Result<Option<(f64, String)>, CliError> {
+    let Some(v) = plan.virial.as_ref() else {
+        return Ok(None);
+    };
+    Ok(Some(match &v.shape_correction {
         Some((c, o)) => (*c, o.to_string()),
-        None => crate::calibration::shape_correction_for(v.scope, n),
-    })
+        None if v.volume != dem_virial::EffectiveVolume::ShapeCorrected => (1.0, String::new()),
+        None => {
+            let f = sample.boundary().iter().filter(|&&b| b).count() as f64 / sample.len() as f64;
+            crate::calibration::shape_correction_for(v.scope, f)
+                .map_err(|m| CliError::Input(format!("{}: `virial`: {m}", v.origin)))?
+        }
+    }))
 }
 
-/// The setup of a plan, for a sample of `n` elements.
-pub fn setup(plan: &Plan, n: usize) -> dem_sim::Setup {
+/// The setup of a plan for `sample`.
+pub fn setup(plan: &Plan, sample: &Sample) -> Result<dem_sim::Setup, CliError> {
     let s = &plan.solver;
     let mut setup = dem_sim::Setup::new(plan.material);
     setup.loading = Loading {
@@ -95,18 +103,21 @@ pub fn setup(plan: &Plan, n: usize) -> dem_sim::Setup {
     };
     setup.virial = plan.virial.as_ref().map(|v| VirialSettings {
         volume: v.volume,
-        shape_correction: shape_correction(plan, n).map_or(1.0, |c| c.0),
+        shape_correction: 1.0,
     });
+    if let Some(v) = setup.virial.as_mut() {
+        v.shape_correction = shape_correction(plan, sample)?.map_or(1.0, |c| c.0);
+    }
     setup.energy_tolerance = s.energy_tolerance;
     setup.stop = s.stop;
-    setup
+    Ok(setup)
 }
 
 /// Builds the simulation of `plan` on `sample` (at rest, in its initial state).
 pub fn build_run(plan: &Plan, sample: Sample) -> Result<Simulation, CliError> {
-    let setup = setup(plan, sample.len());
+    let setup = setup(plan, &sample)?;
     let origin = &plan.solver.time_step_origin;
-    let stages = stages(plan, &sample);
+    let stages = stages(plan, &sample)?;
     Simulation::with_stages(sample, setup, stages).map_err(|e| match e {
         SimError::TimeStep(t) => CliError::Input(format!(
             "{origin}: `solver.dt`: {t} (`solver.force_dt = true`)"
@@ -166,23 +177,62 @@ pub fn build_run(plan: &Plan, sample: Sample) -> Result<Simulation, CliError> {
     })
 }
 
+/// The densification's pressure ratio on `sample` and where it came from: the
+/// scene's, or the interior's, computed: the interior elements read the imposed
+/// pressure times their own `c` (the shape correction study's, at the sample's
+/// boundary fraction) over the run's `c`, whatever the pressure
+/// (docs/densification.md).
+pub fn pressure_ratio(
+    plan: &Plan,
+    sample: &Sample,
+) -> Result<Option<(dem_densify::PressureRatio, String)>, CliError> {
+    let Some(d) = &plan.densification else {
+        return Ok(None);
+    };
+    if let Some(r) = &d.pressure_ratio {
+        return Ok(Some(r.clone()));
+    }
+    let (c, _) = shape_correction(plan, sample)?.unwrap_or((1.0, String::new()));
+    let scope = plan.virial.as_ref().map_or(Default::default(), |v| v.scope);
+    let t = crate::calibration::shape_correction_table(scope);
+    let f = sample.boundary().iter().filter(|&&b| b).count() as f64 / sample.len() as f64;
+    let interior = t.interior_fit.at(f);
+    let rho = interior / c;
+    let ratio = dem_densify::PressureRatio::new(vec![[0.0, rho]]).map_err(|(_, m)| {
+        CliError::Input(format!(
+            "{}: the interior's pressure ratio {rho}: {m}",
+            d.origin
+        ))
+    })?;
+    Ok(Some((
+        ratio,
+        format!(
+            "the interior's, rho = {rho:.4}: the interior elements' c ({interior:.4} at boundary fraction {f:.4}, {}, {} scope) over the run's ({c:.4})",
+            crate::calibration::SHAPE_CORRECTION_FILE,
+            scope.name()
+        ),
+    )))
+}
+
 /// The plan's stages on `sample`: what its tables ask for, nothing else.
-pub fn stages(plan: &Plan, sample: &Sample) -> Vec<Box<dyn dem_sim::Stage>> {
+pub fn stages(plan: &Plan, sample: &Sample) -> Result<Vec<Box<dyn dem_sim::Stage>>, CliError> {
     let mut stages: Vec<Box<dyn dem_sim::Stage>> = Vec::new();
     if let Some(d) = &plan.densification {
+        let (ratio, _) = pressure_ratio(plan, sample)?.expect("a densification");
         stages.push(Box::new(dem_sim::Densification::new(
             sample,
             dem_sim::DensificationSettings {
                 law: d.law.clone(),
                 reading: d.reading,
                 local: d.local,
-                pressure_ratio: d.pressure_ratio.0.clone(),
+                pressure_ratio: ratio,
                 properties: d.properties.as_ref().map(|p| p.0.clone()),
                 every: d.every,
+                skin: plan.material.skin,
             },
         )));
     }
-    stages
+    Ok(stages)
 }
 
 /// The run's step count at time step `dt`, at most [`dem_sim::MAX_STEPS`].

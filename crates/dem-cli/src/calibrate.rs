@@ -24,6 +24,14 @@ pub struct ShapeFit {
     pub elements: usize,
     /// Its packing seed, when generated.
     pub seed: Option<u64>,
+    /// The fraction of its elements that are boundary elements (within one mean
+    /// diameter of the surface): what `c` is a function of, whatever the shape
+    /// (docs/virial.md).
+    pub boundary_fraction: f64,
+    /// The same fit over the interior elements alone: the `c` that makes them read
+    /// the imposed pressure (what the densification's law reads, through the
+    /// pressure ratio `c_interior / c`).
+    pub c_interior: f64,
 }
 
 /// Least-squares `specimen = r imposed` over the loaded rows of the run file.
@@ -73,6 +81,18 @@ pub fn calibrate_shape(file: &Path) -> Result<ShapeFit, CliError> {
     }
     let ratio =
         rows.iter().map(|(p, s)| p * s).sum::<f64>() / rows.iter().map(|(p, _)| p * p).sum::<f64>();
+    // The interior's mean from the specimen's and the boundary's.
+    let flags = r.u8s("elements/boundary")?;
+    let f = flags.iter().filter(|&&v| v != 0).count() as f64 / flags.len().max(1) as f64;
+    let boundary = r.f64s("series/boundary_pressure")?;
+    let interior: Vec<(f64, f64)> = imposed
+        .iter()
+        .zip(specimen.iter().zip(&boundary))
+        .filter(|(p, _)| **p >= 0.5 * p_max)
+        .map(|(p, (s, b))| (*p, (s - f * b) / (1.0 - f)))
+        .collect();
+    let ratio_interior = interior.iter().map(|(p, s)| p * s).sum::<f64>()
+        / interior.iter().map(|(p, _)| p * p).sum::<f64>();
     let ratio_range = rows
         .iter()
         .map(|(p, s)| s / p)
@@ -84,5 +104,7 @@ pub fn calibrate_shape(file: &Path) -> Result<ShapeFit, CliError> {
         ratio_range,
         elements: r.shape("elements/radius")?[0],
         seed: root.get("seed").and_then(|v| v.as_u64()),
+        boundary_fraction: f,
+        c_interior: c_used * ratio_interior,
     })
 }

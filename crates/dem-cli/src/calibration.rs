@@ -22,55 +22,88 @@ struct ShapeTables {
     interior: ShapeTable,
 }
 
-#[derive(Deserialize)]
-struct ShapeTable {
-    /// `[elements, c]`, ascending in elements: the mean over seeds.
-    table: Vec<[f64; 2]>,
+/// `c` against the boundary fraction `f`: the runs and their line.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShapeTable {
+    #[allow(dead_code)]
+    packing: toml::Value,
+    /// `[shape, elements, seed, boundary fraction, c, interior c]`, one per run.
+    pub runs: Vec<(String, u64, u64, f64, f64, f64)>,
+    /// `c = intercept + slope f`, least squares over the runs.
+    pub fit: ShapeFit,
+    /// The same for the interior elements' own `c`.
+    pub interior_fit: ShapeFit,
 }
 
-/// The `(elements, c)` rows of the shipped shape correction study on packings
-/// whose coordination is met over `scope`.
-pub fn shape_correction_table(scope: CoordinationScope) -> Vec<[f64; 2]> {
-    let f: ShapeFile = toml::from_str(SHAPE_CORRECTION_TOML)
-        .expect("data/calibration/shape_correction.toml is valid (tested)");
-    match scope {
-        CoordinationScope::Sample => f.shape_correction.sample.table,
-        CoordinationScope::Interior => f.shape_correction.interior.table,
+/// The line of a shape correction study.
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShapeFit {
+    /// `c` at `f = 0`.
+    pub intercept: f64,
+    /// `dc / df`.
+    pub slope: f64,
+    /// The runs' RMS departure from the line.
+    pub rms: f64,
+}
+
+impl ShapeFit {
+    /// The line at boundary fraction `f`.
+    pub fn at(&self, f: f64) -> f64 {
+        self.intercept + self.slope * f
     }
 }
 
-/// `c` of Eq. 17 for a sample of `n` elements packed with `scope`: interpolated
-/// linearly in `log n` between the study's rows, held beyond its ends. Returns `c`
-/// and a description of where it came from.
-pub fn shape_correction_for(scope: CoordinationScope, n: usize) -> (f64, String) {
-    let t = shape_correction_table(scope);
-    let x = (n.max(1) as f64).ln();
-    let c = if x <= t[0][0].ln() {
-        t[0][1]
-    } else if x >= t[t.len() - 1][0].ln() {
-        t[t.len() - 1][1]
-    } else {
-        let k = t
-            .windows(2)
-            .position(|w| x <= w[1][0].ln())
-            .expect("inside");
-        let ([n0, c0], [n1, c1]) = (t[k], t[k + 1]);
-        c0 + (c1 - c0) * (x - n0.ln()) / (n1.ln() - n0.ln())
-    };
-    (
-        c,
-        format!(
-            "{SHAPE_CORRECTION_FILE} ({} scope) at {n} elements (study over {} to {} elements)",
-            scope.name(),
-            t[0][0],
-            t[t.len() - 1][0]
-        ),
-    )
+impl ShapeTable {
+    /// The smallest and largest boundary fractions measured.
+    pub fn range(&self) -> (f64, f64) {
+        self.runs.iter().fold((f64::MAX, f64::MIN), |(lo, hi), r| {
+            (lo.min(r.3), hi.max(r.3))
+        })
+    }
 }
 
-/// The pressure ratio of the densification stage (docs/densification.md).
-pub const PRESSURE_RATIO_FILE: &str = "data/calibration/pressure_ratio.toml";
-const PRESSURE_RATIO_TOML: &str = include_str!("../../../data/calibration/pressure_ratio.toml");
+/// The shipped shape correction study on packings whose coordination is met over
+/// `scope`.
+pub fn shape_correction_table(scope: CoordinationScope) -> ShapeTable {
+    let f: ShapeFile = toml::from_str(SHAPE_CORRECTION_TOML)
+        .expect("data/calibration/shape_correction.toml is valid (tested)");
+    match scope {
+        CoordinationScope::Sample => f.shape_correction.sample,
+        CoordinationScope::Interior => f.shape_correction.interior,
+    }
+}
+
+/// `c` of Eq. 17 for a sample packed with `scope` whose elements are boundary
+/// elements in the fraction `boundary_fraction`: the study's line, inside the range
+/// of fractions it measured (spheres, cubes and cylinders of 2 000 to 100 000
+/// elements: `c` follows the boundary fraction whatever the shape, docs/virial.md).
+/// Returns `c` and where it came from, or why not.
+pub fn shape_correction_for(
+    scope: CoordinationScope,
+    boundary_fraction: f64,
+) -> Result<(f64, String), String> {
+    let t = shape_correction_table(scope);
+    let (lo, hi) = t.range();
+    if !(boundary_fraction >= lo && boundary_fraction <= hi) {
+        return Err(format!(
+            "the sample's boundary fraction {boundary_fraction:.4} is outside the {lo:.4} to {hi:.4} that {SHAPE_CORRECTION_FILE} measured ({} scope): give `virial.shape_correction`, measured with `dem calibrate-shape` on an elastic run of this sample (docs/virial.md)",
+            scope.name()
+        ));
+    }
+    let c = t.fit.at(boundary_fraction);
+    Ok((
+        c,
+        format!(
+            "{SHAPE_CORRECTION_FILE} ({} scope) at boundary fraction {boundary_fraction:.4}: c = {:.4} + {:.4} f (measured over {lo:.3} to {hi:.3}, rms {:.4})",
+            scope.name(),
+            t.fit.intercept,
+            t.fit.slope,
+            t.fit.rms
+        ),
+    ))
+}
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -107,12 +140,6 @@ pub fn read_pressure_ratio(
         })
 }
 
-/// The shipped pressure ratio.
-pub fn default_pressure_ratio() -> dem_densify::PressureRatio {
-    read_pressure_ratio(PRESSURE_RATIO_TOML, PRESSURE_RATIO_FILE)
-        .expect("data/calibration/pressure_ratio.toml is valid (tested)")
-}
-
 /// The shipped moduli calibration (`dem calibrate`, docs/calibration.md).
 pub const MODULI_FILE: &str = "data/calibration/default.toml";
 const MODULI_TOML: &str = include_str!("../../../data/calibration/default.toml");
@@ -147,31 +174,46 @@ mod tests {
     }
 
     #[test]
-    fn the_shipped_tables_are_valid_and_interpolate_between_their_rows() {
+    fn the_shipped_shape_correction_is_the_line_through_its_runs() {
         for scope in [CoordinationScope::Sample, CoordinationScope::Interior] {
             let t = shape_correction_table(scope);
-            assert!(!t.is_empty());
-            assert!(
-                t.windows(2).all(|w| w[0][0] < w[1][0]),
-                "ascending element counts"
-            );
-            assert!(t.iter().all(|r| r[1] > 0.0 && r[1].is_finite()));
-            for r in &t {
-                let (c, _) = shape_correction_for(scope, r[0] as usize);
-                assert!((c - r[1]).abs() < 1e-12);
+            let n = t.runs.len() as f64;
+            assert!(n >= 5.0);
+            // The line is the least-squares one, and its rms is the runs'.
+            for (fit, y) in [
+                (t.fit, t.runs.iter().map(|r| r.4).collect::<Vec<_>>()),
+                (t.interior_fit, t.runs.iter().map(|r| r.5).collect()),
+            ] {
+                let f: Vec<f64> = t.runs.iter().map(|r| r.3).collect();
+                let (mf, my) = (f.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
+                let cov: f64 = f.iter().zip(&y).map(|(f, y)| (f - mf) * (y - my)).sum();
+                let var: f64 = f.iter().map(|f| (f - mf).powi(2)).sum();
+                assert!((fit.slope - cov / var).abs() < 1e-4, "{scope:?} slope");
+                assert!(
+                    (fit.intercept - (my - cov / var * mf)).abs() < 1e-4,
+                    "{scope:?} intercept"
+                );
+                let rms = (f
+                    .iter()
+                    .zip(&y)
+                    .map(|(f, y)| (y - fit.at(*f)).powi(2))
+                    .sum::<f64>()
+                    / n)
+                    .sqrt();
+                assert!((rms - fit.rms).abs() < 1e-4, "{scope:?} rms {rms}");
             }
-            let (lo, _) = shape_correction_for(scope, 1);
-            assert_eq!(lo, t[0][1]);
-            let (hi, _) = shape_correction_for(scope, 100_000_000);
-            assert_eq!(hi, t[t.len() - 1][1]);
+            // Every shape measured lies on it within three rms.
+            for r in &t.runs {
+                let (c, _) = shape_correction_for(scope, r.3).unwrap();
+                assert!(
+                    (c - r.4).abs() < 3.0 * t.fit.rms.max(1e-4),
+                    "{scope:?} {r:?}"
+                );
+            }
+            let (lo, hi) = t.range();
+            assert!(shape_correction_for(scope, lo - 1e-3).is_err());
+            assert!(shape_correction_for(scope, hi + 1e-3).is_err());
         }
-        // Surface elements keep fewer bonds on interior-scope packings, so the
-        // specimen reads a larger pressure at every size (docs/virial.md).
-        let (s, i) = (
-            shape_correction_table(CoordinationScope::Sample),
-            shape_correction_table(CoordinationScope::Interior),
-        );
-        assert!(s.iter().zip(&i).all(|(s, i)| s[0] == i[0] && i[1] > s[1]));
     }
 }
 

@@ -120,7 +120,7 @@ impl CheckReport {
                 "volume": v.volume.name(),
                 "n_mean": v.n_mean,
                 "shape_correction": v.shape_correction,
-                "shape_correction_source": crate::build::shape_correction(p, r.elements().len()).map(|c| c.1),
+                "shape_correction_source": crate::build::shape_correction(p, r.sample()).ok().flatten().map(|c| c.1),
             })
         });
         let fields: Vec<&str> = p.output.fields.iter().map(|f| f.name()).collect();
@@ -143,7 +143,7 @@ impl CheckReport {
                 "law": d.law_path.display().to_string(),
                 "reading": d.reading.name(),
                 "local": d.local.name(),
-                "pressure_ratio": d.pressure_ratio.1,
+                "pressure_ratio": crate::build::pressure_ratio(p, r.sample()).ok().flatten().map(|r| r.1),
                 "evolving_properties": d.properties.is_some(),
                 "poisson_held_at": d.properties.as_ref().and_then(|p| p.1).map(|c| c.used),
                 "stiffening": r.stiffening(),
@@ -234,7 +234,10 @@ impl CheckReport {
                         format!(
                             ", c = {:.4} from {}",
                             v.shape_correction,
-                            crate::build::shape_correction(p, n).map_or(String::new(), |c| c.1)
+                            crate::build::shape_correction(p, r.sample())
+                                .ok()
+                                .flatten()
+                                .map_or(String::new(), |c| c.1)
                         )
                     } else {
                         String::new()
@@ -260,15 +263,18 @@ impl CheckReport {
                 d.law.max_permanent_strain(),
                 d.reading.name(),
                 d.local.name(),
-                d.pressure_ratio.1
+                crate::build::pressure_ratio(p, r.sample())
+                    .ok()
+                    .flatten()
+                    .map_or(String::new(), |r| r.1)
             );
             let props = match &d.properties {
                 None => "constant bond parameters".to_string(),
                 Some((_, clamp)) => format!(
                     "bond parameters evolving with the densified fraction (Eq. 7 through the material's calibration, Eq. 24 bond means){}",
                     clamp.map_or(String::new(), |c| format!(
-                        "; nu_M {:.4} at saturation is beyond the calibrated {:.4}: held there from the fraction {:.3} on",
-                        c.asked, c.used, c.from_fraction
+                        "; properties `{}`: nu_M {:.4} at saturation, held at {:.4} from the fraction {:.3} on",
+                        c.mapping.name(), c.asked, c.used, c.from_fraction
                     ))
                 ),
             };

@@ -529,10 +529,12 @@ pub fn run(cli: Cli) -> Result<i32, CliError> {
             if !cli.quiet {
                 let _ = writeln!(
                     out,
-                    "c = {:.5}  ({} elements{}; {} rows at p >= p_max/2, specimen/imposed {:.5} .. {:.5}; the run used c = {})",
+                    "c = {:.5}  ({} elements{}, boundary fraction {:.4}, interior c {:.5}; {} rows at p >= p_max/2, specimen/imposed {:.5} .. {:.5}; the run used c = {})",
                     f.c,
                     f.elements,
                     f.seed.map_or(String::new(), |s| format!(", seed {s}")),
+                    f.boundary_fraction,
+                    f.c_interior,
                     f.rows,
                     f.ratio_range.0,
                     f.ratio_range.1,

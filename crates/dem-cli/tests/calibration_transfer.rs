@@ -71,7 +71,7 @@ fn a_smaller_box_stretched_across_has_the_calibrated_moduli() {
 
 #[test]
 fn a_sphere_under_pressure_has_the_calibrated_bulk_modulus() {
-    // A sphere has no prism to stretch: under a uniform pressure on its hull it
+    // A sphere has no prism to stretch: under a uniform pressure on its surface it
     // compresses by K = E_M / (3 (1 - 2 nu_M)). Read as the calibration reads its
     // bulk moduli, on the interior elements (deeper than one mean diameter), the
     // affine strain fit gives K = -p / tr(epsilon). Within the goal's 2 % in E_M
@@ -88,9 +88,9 @@ fn a_sphere_under_pressure_has_the_calibrated_bulk_modulus() {
     let supports = determinate_supports(x);
     let statics = Statics::new(x, sample.pairs(), &supports).unwrap();
     let pressure = 1e6;
-    let hull = dem_sim::geometry::Surface::convex_hull(x).unwrap();
+    let surface = dem_sim::geometry::Surface::of_specimen(x, sample.radii()).unwrap();
     let mut f = vec![Vector3::zeros(); x.len()];
-    hull.add_pressure_forces(x, pressure, &mut f);
+    surface.add_pressure_forces(x, pressure, &mut Default::default(), &mut f);
     let mut forces = vec![0.0; DOFS * x.len()];
     for (i, f) in f.iter().enumerate() {
         forces[DOFS * i..DOFS * i + 3].copy_from_slice(f.as_slice());
@@ -108,6 +108,10 @@ fn a_sphere_under_pressure_has_the_calibrated_bulk_modulus() {
         0.98 * e / (3.0 * (1.0 - 2.0 * (nu - 0.01))),
         1.02 * e / (3.0 * (1.0 - 2.0 * (nu + 0.01))),
     ];
+    eprintln!(
+        "sphere: interior K {bulk:.4e} ({:+.2} % of 36.36 GPa)",
+        (bulk / 36.364e9 - 1.0) * 100.0
+    );
     assert!(
         bulk > band[0] && bulk < band[1],
         "K {bulk:.4e} outside [{:.4e}, {:.4e}] (misfit {misfit:.2e})",

@@ -27,7 +27,12 @@ fn law() -> dem_densify::ReferenceLaw {
 fn the_densified_glass_has_the_laws_moduli_through_the_calibration() {
     let law = law();
     let cal = default_moduli_calibration();
-    let (table, clamp) = dem_sim::property_table(&law, &cal.calibration).unwrap();
+    let (table, clamp) = dem_sim::property_table(
+        &law,
+        &cal.calibration,
+        dem_sim::PropertyMapping::CalibratedRange,
+    )
+    .unwrap();
     let clamp = clamp.expect("silica's saturated nu 0.265 is beyond the calibration");
     assert!((clamp.used - cal.calibration.poisson_range().1).abs() < 1e-12);
     let domain = Domain::Box {
@@ -171,18 +176,24 @@ fn a_small_sphere_follows_the_law_through_load_unload_and_reload() {
     while law.respond(eps, &mut s) < 12e9 {
         eps += 1e-5;
     }
-    // Measured 2026-12-17: 7.30 % after the first cycle, 7.42 % after the second;
-    // at 12 GPa on loading 27.7 % against the law's 31.7 %.
-    // - The specimen's permanent change is below the law's: its boundary layer (a
-    //   fifth of the elements at this size) densifies less; within 2 points.
+    // Measured: 8.51 % after the first cycle, 8.51 % after the second (the law's
+    // 8.70 %); at 12 GPa on loading 24.9 % against the law's 31.7 %.
+    // - The permanent change is the law's within 0.5 point (the boundary layer
+    //   densifies as the interior since the skin carries its share).
     assert!(
-        first > expected - 0.02 && first < expected + 0.005,
-        "{first}"
+        (first - expected).abs() < 0.005,
+        "{first} against {expected}"
     );
     // - The reload is elastic but for the elements the first cycle stiffened,
     //   which draw more of the load: within 0.2 point.
     assert!((second - first).abs() < 2e-3, "{first} then {second}");
-    // - On loading the beams stiffen with compression, the law's bulk modulus
-    //   does not: within 5 points at 12 GPa.
-    assert!((loading - eps).abs() < 0.05, "{loading} against {eps}");
+    // - On loading the specimen is stiffer than the law: the beams' forces are
+    //   linear in their stretch, so the network's bulk modulus grows with
+    //   compression (at the onset, 8 GPa, the 20 000-element main job reads 18.3 %
+    //   where the law's constant K gives 22 %), the law's does not. Stiffer, by less
+    //   than 8 points at 12 GPa.
+    assert!(
+        loading < eps && loading > eps - 0.08,
+        "{loading} against {eps}"
+    );
 }

@@ -135,7 +135,9 @@ fn run_case(path: &Path) {
     for f in &c.dirs {
         std::fs::create_dir(d.join(f)).unwrap();
     }
-    let limit = Duration::from_secs(120);
+    // A hang, not a slow case: the 100 000-element case takes 73 s alone on this
+    // machine in a slow phase, more beside the other test binaries.
+    let limit = Duration::from_secs(300);
     for (code, args) in &c.before {
         let o = finish(spawn(d, args), limit, &what);
         assert_eq!(

@@ -647,8 +647,9 @@ fn with_the_shipped_shape_correction_the_specimen_pressure_is_the_imposed_one() 
         stdout(&o)
     );
     assert!(
-        stdout(&o)
-            .contains("data/calibration/shape_correction.toml (interior scope) at 2000 elements"),
+        stdout(&o).contains(
+            "data/calibration/shape_correction.toml (interior scope) at boundary fraction"
+        ),
         "{}",
         stdout(&o)
     );
@@ -878,6 +879,7 @@ fn the_tension_scene_stops_at_equilibrium_with_the_static_moduli() {
         r_tilde: 0.6,
         poisson: 0.3,
         density: 3235.294,
+        skin: dem_sim::SKIN,
     };
     let statics = dem_sim::uniaxial::Uniaxial::new(&sample, &test)
         .unwrap()

@@ -21,7 +21,19 @@ impl CellGrid {
     /// Bins `points` (all inside `[lo, hi]`, up to round-off) into cells of side `cell`.
     pub fn build(points: &[Vector3<f64>], lo: Vector3<f64>, hi: Vector3<f64>, cell: f64) -> Self {
         let span = hi - lo;
-        let dims = [0, 1, 2].map(|a| ((span[a] / cell).floor() as usize).max(1));
+        // At most a few cells per point: a far outlier (a corrupt coordinate) widens
+        // the cells instead of allocating the empty space between (cells wider than
+        // `cell` keep every query a superset).
+        let mut wanted = [0, 1, 2].map(|a| {
+            let w = (span[a] / cell).floor();
+            if w >= 1.0 { w.min(1e9) } else { 1.0 }
+        });
+        let cap = 4.0 * points.len() as f64 + 64.0;
+        while wanted.iter().product::<f64>() > cap {
+            let a = (0..3).fold(0, |m, a| if wanted[a] > wanted[m] { a } else { m });
+            wanted[a] = (wanted[a] / 2.0).floor().max(1.0);
+        }
+        let dims = wanted.map(|w| w as usize);
         // Cells at least `cell` wide: stretch them to fill the box exactly.
         let inv_cell = (0..3)
             .map(|a| dims[a] as f64 / span[a])

@@ -1,105 +1,482 @@
-//! The specimen's outer surface: a triangulation through the outermost element
-//! centres that carries the hydrostatic pressure and measures the volume
-//! (model.md section 5).
+//! The specimen's outer surface: the membrane that carries a hydrostatic pressure
+//! and measures the specimen's volume (model.md section 5).
 //!
-//! For a convex specimen it is the convex hull of the element centres, computed once
-//! (parry's quickhull); its connectivity is then fixed and its areas and normals
-//! follow the elements as they move. Each triangle of current area vector
-//! `A n = (x2 - x1) x (x3 - x1) / 2` (outward) gives `-P A n / 3` to each of its
-//! three vertices. The surface is closed, so the pressure forces sum to zero and
-//! their moments too, exactly for the polyhedron and to round-off in floating
-//! point: both are the integrals of `n` and `x x n` over a closed surface. The same
-//! triangles give the enclosed volume by the divergence theorem,
-//! `V = sum (x1 . (x2 x x3)) / 6`.
+//! **Which elements.** The pressure acts on the outer surface of the continuum the
+//! elements stand for, and every element that surface touches carries its share.
+//! An element is on the surface when, in some direction `n`, no element within
+//! [`REACH`] mean radii rises above its outermost point `x_i + r_i n` by more than
+//! [`TOUCH`] mean radii: it is locally outermost, within a tolerance, seen from
+//! outside. The test is local, so it needs no domain shape; on a packing it picks
+//! the layer that rests against the packing's wall (a packing presses its outer
+//! layer onto the wall: at 20 000 elements 99 % of that layer's gaps to the wall
+//! are below 0.1 mean radii and the next layer starts near 0.7, docs/model.md).
+//! It does not favour small elements, as a hull of centres does (a small element
+//! against a wall has its centre further out than a large one beside it).
+//!
+//! **How they are joined.** The surface elements' contact points (their outermost
+//! points along `n`, on the envelope) are triangulated as the convex hull of the
+//! points each lifted along its `n` by a concave function of its distance from the
+//! specimen's centre, at most a mean radius. On a flat face that is the paraboloid
+//! lifting, whose hull is the face's Delaunay triangulation; it makes every point
+//! extreme, so every surface element is a vertex; across edges and corners the hull
+//! keeps the specimen's convexity. This needs a convex specimen: an element left
+//! inside the hull, or an edge that bridges a gap many radii wide (a concave part),
+//! is refused, naming the elements.
+//!
+//! **The membrane.** The triangulation, fixed from then on, runs through the
+//! elements' outermost points `y_i = x_i + r_i nu_i`, `nu_i` the unit normal of
+//! the triangulation of the centres at `i` (its triangles' area vectors summed):
+//! the specimen's skin, not a surface half an element inside it. The pressure's
+//! forces are the exact gradient of the membrane's volume
+//! `V_m = sum (y_a . (y_b x y_c)) / 6` at the centres, `F = -P dV_m/dx`: each
+//! element receives `-P G_i`, `G_i` a third of its triangles' area vectors (its
+//! share of the membrane), plus the small term from `nu` turning with its
+//! neighbours. So the forces sum to zero and so do their moments (`V_m` is
+//! invariant under rigid motions), they pass through the centres (a fluid exerts
+//! no torque on a sphere), and the pressure's work is `-integral P dV_m` exactly.
+//!
+//! **The volume.** The elements are rigid: an element's outer half moves with its
+//! centre, so the membrane's change leaves out the strain of the material between
+//! the outermost centres and the skin. The specimen's volume is the membrane's at
+//! rest times the relative change of the volume the same triangles enclose through
+//! the centres, which is the material's strain ([`Surface::volume`]).
 
 use nalgebra::{Point3, Vector3};
+use rayon::prelude::*;
 
 use crate::GeometryError;
+use crate::grid::CellGrid;
 
-/// A closed triangulated surface over element centres.
+type V = Vector3<f64>;
+
+/// How far (in mean radii, from an element's centre) the elements it is compared
+/// with reach: past the first ring of neighbours that would cover it.
+pub const REACH: f64 = 4.0;
+
+/// How far below its neighbours' envelope (in mean radii) an element's outermost
+/// point may lie and still be touched by the surface: between the wall layer's gaps
+/// (below 0.1) and the next layer's (from about 0.7).
+pub const TOUCH: f64 = 0.3;
+
+/// The longest edge the surface accepts between elements `a` and `b`, in units of
+/// `r_a + r_b` (or of a mean diameter when larger): edges across a hole in the wall
+/// layer reach about 2.5 (measured on packed spheres, boxes, cylinders, slabs and
+/// rods of 2 000 to 50 000 elements); more means the triangulation bridges a
+/// concave part of the specimen.
+pub const LONGEST_EDGE: f64 = 3.0;
+
+/// A closed triangulated membrane through the outermost points of the surface
+/// elements.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Surface {
     /// Element indices of each triangle, counter-clockwise seen from outside.
     pub triangles: Vec<[u32; 3]>,
     /// The elements on the surface (the triangles' vertices), ascending.
     pub vertices: Vec<u32>,
+    /// Each vertex's offset from its centre to the membrane (its radius, m).
+    offsets: Vec<f64>,
+    /// At rest: the membrane's volume and the volume the same triangles enclose
+    /// through the centres (m^3).
+    rest: (f64, f64),
+    /// The triangles in vertex slots (indices into `vertices`).
+    local: Vec<[u32; 3]>,
+    /// Each slot's triangles (CSR).
+    start: Vec<u32>,
+    incident: Vec<u32>,
+}
+
+/// Working arrays of [`Surface::add_pressure_forces`], kept between calls so that a
+/// step allocates nothing.
+#[derive(Clone, Debug, Default)]
+pub struct Membrane {
+    /// Per slot: the centre, the unit normal `nu`, the norm of the summed area
+    /// vectors it comes from, the membrane point `y`, the share `G`, the offset's
+    /// `h` and its gradient term.
+    x: Vec<V>,
+    nu: Vec<V>,
+    norm: Vec<f64>,
+    y: Vec<V>,
+    share: Vec<V>,
+    turn: Vec<V>,
+    pull: Vec<V>,
+    /// Per triangle: the area vector, first of the centres', then of the membrane.
+    area: Vec<V>,
+}
+
+/// What the surface test found for one element: how far its outermost point lies
+/// below its neighbours' envelope in the best direction, and that direction.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Exposure {
+    /// `min_n max_j (n . x_j + r_j) - (n . x_i + r_i)` over the elements `j` within
+    /// reach (itself included, so `>= 0`): 0 for an element that is outermost in
+    /// some direction (m).
+    pub depth: f64,
+    /// The direction `n` that attains it (unit).
+    pub normal: V,
+}
+
+/// The elements near each element, to compare its outermost point with theirs.
+struct Envelope<'a> {
+    positions: &'a [V],
+    radii: &'a [f64],
+    grid: CellGrid,
+    reach: f64,
+    r_mean: f64,
+}
+
+impl<'a> Envelope<'a> {
+    fn new(positions: &'a [V], radii: &'a [f64]) -> Self {
+        let r_mean = radii.iter().sum::<f64>() / positions.len() as f64;
+        let r_max = radii.iter().cloned().fold(0.0, f64::max);
+        let reach = (REACH * r_mean).max(2.5 * r_max);
+        let (lo, hi) = bounds(positions);
+        Envelope {
+            grid: CellGrid::build(positions, lo, hi, reach),
+            positions,
+            radii,
+            reach,
+            r_mean,
+        }
+    }
+
+    /// The elements within reach of element `i` (itself included), as their
+    /// centre's offset from `i`'s and their radius minus `i`'s.
+    fn near(&self, i: usize) -> Vec<(V, f64)> {
+        let p = self.positions[i];
+        let mut near = Vec::with_capacity(96);
+        self.grid.for_each_within(&p, self.reach, |j| {
+            let d = self.positions[j] - p;
+            if d.norm_squared() < self.reach * self.reach {
+                near.push((d, self.radii[j] - self.radii[i]));
+            }
+        });
+        near
+    }
+
+    /// Element `i`'s [`Exposure`], from the direction away from its neighbours and
+    /// a fixed set of starts, then a pattern search.
+    fn exposure(&self, i: usize, starts: &[V]) -> Exposure {
+        let near = self.near(i);
+        let mut best = (f64::INFINITY, V::z());
+        let mut try_dir = |n: V| {
+            let g = lift(&near, &n);
+            if g < best.0 {
+                best = (g, n);
+            }
+        };
+        let away: V = -near.iter().map(|(d, _)| *d).sum::<V>();
+        if away.norm() > 0.0 {
+            try_dir(away.normalize());
+        }
+        starts.iter().for_each(|s| try_dir(*s));
+        // Deep inside (no start within 3 mean radii): not resolved further. A
+        // surface element has a start within 15 degrees of its normal, which reads
+        // at most about one radius.
+        let mut step: f64 = if best.0 > 3.0 * self.r_mean {
+            0.0
+        } else {
+            0.25
+        };
+        // Pattern search: eight tilts of the best direction, halving.
+        while step > 1e-7 {
+            let n0 = best.1;
+            let (u, v) = across(&n0);
+            let mut moved = false;
+            for k in 0..8 {
+                let a = k as f64 * std::f64::consts::FRAC_PI_4;
+                let t = (u * a.cos() + v * a.sin()) * step.sin() + n0 * step.cos();
+                let g = lift(&near, &t);
+                if g < best.0 {
+                    best = (g, t);
+                    moved = true;
+                }
+            }
+            if !moved {
+                step *= 0.5;
+            }
+        }
+        Exposure {
+            depth: best.0,
+            normal: best.1,
+        }
+    }
+}
+
+/// How far the elements `near` rise above the outermost point (along `n`) of the
+/// element they are relative to: `max_j (n . d_j + dr_j)`, `>= 0`.
+fn lift(near: &[(V, f64)], n: &V) -> f64 {
+    near.iter().map(|(d, r)| d.dot(n) + r).fold(0.0, f64::max)
+}
+
+/// For every element, its [`Exposure`]: the depth of its outermost point below
+/// the envelope of the elements within `REACH` mean radii, in its best direction
+/// (a pattern search over the sphere of directions from a fixed set of starts).
+/// Depths beyond about `REACH - 2` mean radii are not resolved (only compared).
+pub fn exposures(positions: &[V], radii: &[f64]) -> Vec<Exposure> {
+    let env = Envelope::new(positions, radii);
+    let starts = fibonacci(64);
+    (0..positions.len())
+        .into_par_iter()
+        .map(|i| env.exposure(i, &starts))
+        .collect()
+}
+
+/// The surface's normal at each surface element: the normal of the plane fitted to
+/// the outermost points `tops` of the surface elements within `radius` (least
+/// squares), turned like `outward`. On a face it is the face's; at an edge or a
+/// corner, where an element is outermost over a whole range of directions, it is
+/// the middle of that range.
+fn fitted_normals(tops: &[V], outward: &[V], radius: f64) -> Vec<V> {
+    let (lo, hi) = bounds(tops);
+    let grid = CellGrid::build(tops, lo, hi, radius);
+    tops.par_iter()
+        .zip(outward)
+        .map(|(t, out)| {
+            let mut pts = Vec::with_capacity(16);
+            grid.for_each_within(t, radius, |j| {
+                if (tops[j] - t).norm_squared() < radius * radius {
+                    pts.push(tops[j]);
+                }
+            });
+            if pts.len() < 3 {
+                return *out;
+            }
+            let mean = pts.iter().sum::<V>() / pts.len() as f64;
+            let cov = pts
+                .iter()
+                .map(|p| (p - mean) * (p - mean).transpose())
+                .sum::<nalgebra::Matrix3<f64>>();
+            let e = cov.symmetric_eigen();
+            let k = e.eigenvalues.imin();
+            let n: V = e.eigenvectors.column(k).into();
+            if n.dot(out) >= 0.0 { n } else { -n }
+        })
+        .collect()
 }
 
 impl Surface {
-    /// The convex hull of `positions`, oriented outward.
-    pub fn convex_hull(positions: &[Vector3<f64>]) -> Result<Surface, GeometryError> {
-        if positions.len() < 4 {
+    /// The outer surface of the specimen made of spheres at `positions` with
+    /// `radii` (see the module documentation).
+    pub fn of_specimen(positions: &[V], radii: &[f64]) -> Result<Surface, GeometryError> {
+        crate::validate_elements(positions, radii)?;
+        Surface::from_exposures(positions, radii, &exposures(positions, radii))
+    }
+
+    /// [`of_specimen`](Self::of_specimen) from the elements' [`exposures`],
+    /// computed once by the caller (a sample keeps them: they also tell its skin).
+    pub fn from_exposures(
+        positions: &[V],
+        radii: &[f64],
+        found: &[Exposure],
+    ) -> Result<Surface, GeometryError> {
+        let n = positions.len();
+        if n < 4 || found.len() != n || radii.len() != n {
             return Err(GeometryError::Inconsistent(format!(
-                "a closed surface needs at least 4 elements, not {}",
-                positions.len()
+                "a closed surface needs at least 4 elements, each with a radius and an exposure, not {n} ({} radii, {} exposures)",
+                radii.len(),
+                found.len()
             )));
         }
-        let points: Vec<Point3<f64>> = positions.iter().map(|p| Point3::from(*p)).collect();
-        let (hull_points, hull_triangles) = parry3d_f64::transformation::try_convex_hull(&points)
-            .map_err(|e| {
-            GeometryError::Inconsistent(format!(
-                "the convex hull of the element centres failed ({e:?}): are they coplanar?"
-            ))
-        })?;
-        // The hull's vertices are copies of input points: map them back by value.
-        let mut by_bits = std::collections::HashMap::with_capacity(positions.len());
-        for (i, p) in positions.iter().enumerate() {
-            by_bits.entry(p.map(f64::to_bits)).or_insert(i as u32);
+        let env = Envelope::new(positions, radii);
+        let r_mean = env.r_mean;
+        let vertices: Vec<u32> = (0..n as u32)
+            .filter(|&i| found[i as usize].depth <= TOUCH * r_mean)
+            .collect();
+        if vertices.len() < 4 {
+            return Err(GeometryError::Inconsistent(format!(
+                "only {} element(s) on the outer surface: a closed surface needs at least 4",
+                vertices.len()
+            )));
         }
-        let index: Vec<u32> = hull_points
+        // The surface's normal at each (fitted to its neighbours' outermost points),
+        // and the contact point on the envelope along it.
+        let tops: Vec<V> = vertices
             .iter()
-            .map(|p| {
-                by_bits
-                    .get(&p.coords.map(f64::to_bits))
-                    .copied()
-                    .ok_or_else(|| {
-                        GeometryError::Inconsistent(
-                            "a convex hull vertex is not an element centre".into(),
-                        )
-                    })
-            })
-            .collect::<Result<_, _>>()?;
-        let centroid = hull_points
-            .iter()
-            .fold(Vector3::zeros(), |s, p| s + p.coords)
-            / hull_points.len() as f64;
-        let triangles: Vec<[u32; 3]> = hull_triangles
-            .iter()
-            .map(|t| {
-                let [a, b, c] = t.map(|k| index[k as usize]);
-                let (pa, pb, pc) = (
-                    positions[a as usize],
-                    positions[b as usize],
-                    positions[c as usize],
-                );
-                // Outward: the area vector points away from the interior.
-                if (pb - pa).cross(&(pc - pa)).dot(&(pa - centroid)) >= 0.0 {
-                    [a, b, c]
-                } else {
-                    [a, c, b]
-                }
+            .map(|&i| {
+                let (i, e) = (i as usize, &found[i as usize]);
+                positions[i] + e.normal * (radii[i] + e.depth)
             })
             .collect();
-        let mut vertices: Vec<u32> = triangles.iter().flatten().copied().collect();
-        vertices.sort_unstable();
-        vertices.dedup();
-        let surface = Surface {
-            triangles,
-            vertices,
-        };
+        let outward: Vec<V> = vertices.iter().map(|&i| found[i as usize].normal).collect();
+        let fitted = fitted_normals(&tops, &outward, 2.5 * r_mean);
+        // The fitted normal where the element is outermost along it too (an edge,
+        // a corner, a curved face), else its own best direction (a face element
+        // beside an edge, whose fit leans towards the other face).
+        let (normals, contact): (Vec<V>, Vec<V>) = vertices
+            .par_iter()
+            .zip(&fitted)
+            .map(|(&i, fit)| {
+                let (i, e) = (i as usize, &found[i as usize]);
+                let near = env.near(i);
+                let along = lift(&near, fit);
+                let (nu, rise) = if along <= e.depth + 1e-3 * r_mean {
+                    (*fit, along)
+                } else {
+                    (e.normal, e.depth)
+                };
+                (nu, positions[i] + nu * (radii[i] + rise))
+            })
+            .unzip();
+        let centre = positions.iter().sum::<V>() / n as f64;
+        let local = sphere_triangulation(&contact, &normals, 0.0, &centre, &vertices)?;
+        let mut surface = Surface::from_slots(vertices, local, radii);
+        surface.flip_to_delaunay(&contact, &centre);
         surface.check_closed()?;
-        // A flat hull (coplanar centres) encloses nothing and carries no pressure.
-        let extent = hull_points
-            .iter()
-            .map(|p| (p.coords - centroid).norm())
-            .fold(0.0, f64::max);
-        let volume = surface.volume(positions);
-        if volume.is_nan() || volume <= 1e-9 * extent.powi(3) {
+        surface.check_shape(&contact, &centre, radii, r_mean)?;
+        let mut m = Membrane::default();
+        surface.shape(positions, &mut m);
+        let (outer, inner) = (
+            volume_of(&m.y, &surface.local),
+            volume_of(&m.x, &surface.local),
+        );
+        if !(outer > 0.0 && inner > 0.0) {
             return Err(GeometryError::Inconsistent(
-                "the element centres are coplanar: their hull encloses no volume".into(),
+                "the elements' outer surface encloses no volume (are they coplanar?)".into(),
             ));
         }
+        surface.rest = (outer, inner);
         Ok(surface)
+    }
+
+    /// A surface from its triangles in slots of `vertices` (element ids, ascending).
+    fn from_slots(vertices: Vec<u32>, local: Vec<[u32; 3]>, radii: &[f64]) -> Surface {
+        let mut s = Surface {
+            triangles: Vec::new(),
+            offsets: vertices.iter().map(|&i| radii[i as usize]).collect(),
+            rest: (0.0, 0.0),
+            vertices,
+            local,
+            start: Vec::new(),
+            incident: Vec::new(),
+        };
+        s.index();
+        s
+    }
+
+    /// `triangles` and the incidence from `local`.
+    fn index(&mut self) {
+        self.triangles = self
+            .local
+            .iter()
+            .map(|t| t.map(|k| self.vertices[k as usize]))
+            .collect();
+        let mut start = vec![0u32; self.vertices.len() + 1];
+        for t in &self.local {
+            for &k in t {
+                start[k as usize + 1] += 1;
+            }
+        }
+        for k in 0..self.vertices.len() {
+            start[k + 1] += start[k];
+        }
+        let mut fill = start.clone();
+        let mut incident = vec![0u32; 3 * self.local.len()];
+        for (t, tri) in self.local.iter().enumerate() {
+            for &k in tri {
+                incident[fill[k as usize] as usize] = t as u32;
+                fill[k as usize] += 1;
+            }
+        }
+        (self.start, self.incident) = (start, incident);
+    }
+
+    /// The triangles of slot `k`.
+    fn around(&self, k: usize) -> &[u32] {
+        &self.incident[self.start[k] as usize..self.start[k + 1] as usize]
+    }
+
+    /// Lawson's flips to the Delaunay triangulation of `points` (per slot): an edge
+    /// whose two opposite angles sum to more than a half turn is replaced by the
+    /// other diagonal of its quadrilateral, unless either new triangle would face
+    /// the centre or the two would join vertices already joined. The view from the
+    /// centre stretches the triangles where a face is oblique to it (a slab's
+    /// ends); the flips make them the surface's own.
+    fn flip_to_delaunay(&mut self, points: &[V], centre: &V) {
+        use std::collections::{HashMap, HashSet};
+        let angle = |a: &V, b: &V, c: &V| {
+            let (u, v) = (a - b, c - b);
+            u.cross(&v).norm().atan2(u.dot(&v))
+        };
+        let outward = |t: &[u32; 3]| {
+            let [a, b, c] = t.map(|k| points[k as usize]);
+            (b - a).cross(&(c - a)).dot(&((a + b + c) / 3.0 - centre)) > 0.0
+        };
+        let mut tris = self.local.clone();
+        for _ in 0..256 {
+            // Directed edge -> (triangle, opposite vertex).
+            let mut edges: HashMap<(u32, u32), (usize, u32)> = HashMap::new();
+            for (t, &[a, b, c]) in tris.iter().enumerate() {
+                edges.insert((a, b), (t, c));
+                edges.insert((b, c), (t, a));
+                edges.insert((c, a), (t, b));
+            }
+            let mut keys: Vec<(u32, u32)> = edges.keys().copied().filter(|(a, b)| a < b).collect();
+            keys.sort_unstable();
+            let mut touched = vec![false; tris.len()];
+            let mut created = HashSet::new();
+            let mut flipped = false;
+            for (a, c) in keys {
+                let (Some(&(t1, b)), Some(&(t2, d))) = (edges.get(&(a, c)), edges.get(&(c, a)))
+                else {
+                    continue;
+                };
+                let joined = edges.contains_key(&(b, d)) || created.contains(&(b.min(d), b.max(d)));
+                if touched[t1] || touched[t2] || joined {
+                    continue;
+                }
+                let [pa, pb, pc, pd] = [a, b, c, d].map(|k| points[k as usize]);
+                if angle(&pa, &pb, &pc) + angle(&pc, &pd, &pa) <= std::f64::consts::PI + 1e-9 {
+                    continue;
+                }
+                // (a, c, b) and (c, a, d) become (a, d, b) and (d, c, b).
+                let (new1, new2) = ([a, d, b], [d, c, b]);
+                if !(outward(&new1) && outward(&new2)) {
+                    continue;
+                }
+                (tris[t1], tris[t2]) = (new1, new2);
+                (touched[t1], touched[t2]) = (true, true);
+                created.insert((b.min(d), b.max(d)));
+                flipped = true;
+            }
+            if !flipped {
+                break;
+            }
+        }
+        self.local = tris;
+        self.index();
+    }
+
+    /// Every triangle faces away from `centre` and no edge is longer than
+    /// [`LONGEST_EDGE`] times its two radii, on the contact points.
+    fn check_shape(
+        &self,
+        points: &[V],
+        centre: &V,
+        radii: &[f64],
+        r_mean: f64,
+    ) -> Result<(), GeometryError> {
+        for (t, &[a, b, c]) in self.local.iter().enumerate() {
+            let [pa, pb, pc] = [a, b, c].map(|k| points[k as usize]);
+            let mid = (pa + pb + pc) / 3.0 - centre;
+            if (pb - pa).cross(&(pc - pa)).dot(&mid) <= 0.0 {
+                let [i, j, k] = self.triangles[t];
+                return Err(GeometryError::Inconsistent(format!(
+                    "the outer surface folds at elements {i}, {j}, {k}: the pressure needs a specimen star-shaped about its centre"
+                )));
+            }
+            for (u, v) in [(a, b), (b, c), (c, a)] {
+                let (i, j) = (self.vertices[u as usize], self.vertices[v as usize]);
+                let span = (points[u as usize] - points[v as usize]).norm();
+                let reach = (radii[i as usize] + radii[j as usize]).max(2.0 * r_mean);
+                if span > LONGEST_EDGE * reach {
+                    return Err(GeometryError::Inconsistent(format!(
+                        "the outer surface bridges {span:.3e} m between elements {i} and {j} ({:.1} times their radii): the specimen is not convex at the scale of its elements, which the pressure needs",
+                        span / reach
+                    )));
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Every edge is shared by exactly two triangles that run along it in opposite
@@ -125,55 +502,237 @@ impl Surface {
         }
     }
 
-    /// The enclosed volume at the current positions (m^3).
-    pub fn volume(&self, positions: &[Vector3<f64>]) -> f64 {
-        self.triangles
-            .iter()
-            .map(|&[a, b, c]| {
-                let (pa, pb, pc) = (
-                    positions[a as usize],
-                    positions[b as usize],
-                    positions[c as usize],
-                );
-                pa.dot(&pb.cross(&pc))
-            })
-            .sum::<f64>()
-            / 6.0
+    /// Each surface element's offset to the membrane (its radius, m), by slot.
+    pub fn offsets(&self) -> &[f64] {
+        &self.offsets
     }
 
-    /// The surface area at the current positions (m^2).
-    pub fn area(&self, positions: &[Vector3<f64>]) -> f64 {
-        self.triangles
+    /// The membrane at `positions`: `m.x`, `m.nu`, `m.norm`, `m.y` per slot and the
+    /// membrane triangles' area vectors in `m.area`.
+    fn shape(&self, positions: &[V], m: &mut Membrane) {
+        let (nv, nt) = (self.vertices.len(), self.local.len());
+        m.x.clear();
+        m.x.extend(self.vertices.iter().map(|&i| positions[i as usize]));
+        m.area.resize(nt, V::zeros());
+        for (a, t) in m.area.iter_mut().zip(&self.local) {
+            *a = area_vector(&m.x, t);
+        }
+        m.nu.resize(nv, V::zeros());
+        m.norm.resize(nv, 0.0);
+        m.y.resize(nv, V::zeros());
+        for k in 0..nv {
+            let sum: V = self.around(k).iter().map(|&t| m.area[t as usize]).sum();
+            let norm = sum.norm();
+            m.norm[k] = norm;
+            m.nu[k] = sum / norm;
+            m.y[k] = m.x[k] + m.nu[k] * self.offsets[k];
+        }
+        for (a, t) in m.area.iter_mut().zip(&self.local) {
+            *a = area_vector(&m.y, t);
+        }
+    }
+
+    /// The membrane's enclosed volume at the current positions (m^3): what the
+    /// pressure's forces are the gradient of, and its work `-integral P dV`.
+    pub fn membrane_volume(&self, positions: &[V]) -> f64 {
+        let mut m = Membrane::default();
+        self.shape(positions, &mut m);
+        volume_of(&m.y, &self.local)
+    }
+
+    /// The specimen's volume at the current positions (m^3): the membrane's at
+    /// rest times the relative change of the volume the same triangles enclose
+    /// through the centres. The elements are rigid, so the membrane's own change
+    /// leaves out the strain of the material between the outermost centres and
+    /// the skin (an element's outer half moves with its centre): it would read a
+    /// specimen stiffer by about `r / R` (5 % at 5 000 elements). The centres' is
+    /// the material's strain.
+    pub fn volume(&self, positions: &[V]) -> f64 {
+        let x: Vec<V> = self
+            .vertices
             .iter()
-            .map(|&t| area_vector(positions, t).norm())
-            .sum()
+            .map(|&i| positions[i as usize])
+            .collect();
+        self.rest.0 * volume_of(&x, &self.local) / self.rest.1
+    }
+
+    /// The membrane's area at the current positions (m^2).
+    pub fn area(&self, positions: &[V]) -> f64 {
+        let mut m = Membrane::default();
+        self.shape(positions, &mut m);
+        m.area.iter().map(|a| a.norm()).sum()
+    }
+
+    /// Each surface element's share of the membrane at the current positions, by
+    /// slot: a third of its triangles' area vectors (m^2, outward). Their norms sum
+    /// to the membrane's area; `-P` times it is the element's pressure force but
+    /// for the small term of the normals turning.
+    pub fn shares(&self, positions: &[V]) -> Vec<V> {
+        let mut m = Membrane::default();
+        self.shape(positions, &mut m);
+        (0..self.vertices.len())
+            .map(|k| {
+                self.around(k)
+                    .iter()
+                    .map(|&t| m.area[t as usize])
+                    .sum::<V>()
+                    / 3.0
+            })
+            .collect()
     }
 
     /// Adds the forces of a pressure `pressure` (Pa, positive pushes inward) on the
-    /// surface at the current positions to `forces`. Triangle order, so the sums do
-    /// not depend on the thread count.
+    /// membrane at the current positions to `forces`, `-P dV/dx` (module
+    /// documentation), and returns the enclosed volume. `m` is scratch kept between
+    /// calls. Triangle and slot order, so the sums do not depend on the thread count.
     pub fn add_pressure_forces(
         &self,
-        positions: &[Vector3<f64>],
+        positions: &[V],
         pressure: f64,
-        forces: &mut [Vector3<f64>],
-    ) {
+        m: &mut Membrane,
+        forces: &mut [V],
+    ) -> f64 {
+        self.shape(positions, m);
+        let volume = volume_of(&m.y, &self.local);
         if pressure == 0.0 {
-            return;
+            return volume;
         }
-        let third = -pressure / 3.0;
-        for &t in &self.triangles {
-            let f = area_vector(positions, t) * third;
-            for v in t {
-                forces[v as usize] += f;
-            }
+        let nv = self.vertices.len();
+        m.share.resize(nv, V::zeros());
+        m.turn.resize(nv, V::zeros());
+        m.pull.clear();
+        m.pull.resize(nv, V::zeros());
+        // G_k, and h_k = r_k (I - nu nu^T) G_k / |M_k| (M_k the summed area vectors
+        // nu_k comes from): dV/dx = G + the offset's part, sum_k (d nu_k/dx)^T r_k G_k.
+        for k in 0..nv {
+            let g = self
+                .around(k)
+                .iter()
+                .map(|&t| m.area[t as usize])
+                .sum::<V>()
+                / 3.0;
+            let nu = m.nu[k];
+            m.share[k] = g;
+            m.turn[k] = (g - nu * nu.dot(&g)) * (self.offsets[k] / m.norm[k]);
+        }
+        // d(h . A_t)/dx_v = (x_next - x_prev) x h / 2 for each vertex v of a triangle
+        // t of the centres; h summed over t's vertices (each has t in its M).
+        for &[a, b, c] in &self.local {
+            let h = m.turn[a as usize] + m.turn[b as usize] + m.turn[c as usize];
+            let [xa, xb, xc] = [a, b, c].map(|k| m.x[k as usize]);
+            m.pull[a as usize] += (xb - xc).cross(&h) * 0.5;
+            m.pull[b as usize] += (xc - xa).cross(&h) * 0.5;
+            m.pull[c as usize] += (xa - xb).cross(&h) * 0.5;
+        }
+        for k in 0..nv {
+            forces[self.vertices[k] as usize] -= (m.share[k] + m.pull[k]) * pressure;
+        }
+        volume
+    }
+}
+
+/// `sum (y_a . (y_b x y_c)) / 6` over the triangles.
+fn volume_of(y: &[V], local: &[[u32; 3]]) -> f64 {
+    local
+        .iter()
+        .map(|&[a, b, c]| y[a as usize].dot(&y[b as usize].cross(&y[c as usize])))
+        .sum::<f64>()
+        / 6.0
+}
+
+/// The triangulation (in slots) of the contact points `points` with their outward
+/// `normals`: each moved out along its normal by `offset`, seen from `centre`, and
+/// triangulated on the unit sphere of directions (the convex hull of points on a
+/// sphere is their Delaunay triangulation, and every point is one of its
+/// vertices), oriented outward.
+fn sphere_triangulation(
+    points: &[V],
+    normals: &[V],
+    offset: f64,
+    centre: &V,
+    vertices: &[u32],
+) -> Result<Vec<[u32; 3]>, GeometryError> {
+    let dirs: Vec<Point3<f64>> = points
+        .iter()
+        .zip(normals)
+        .map(|(p, n)| Point3::from((p + n * offset - centre).normalize()))
+        .collect();
+    let (hull, triangles) = parry3d_f64::transformation::try_convex_hull(&dirs).map_err(|e| {
+        GeometryError::Inconsistent(format!(
+            "the triangulation of the outer surface failed ({e:?})"
+        ))
+    })?;
+    // The hull's vertices are copies of the directions: map them back by value.
+    let mut by_bits = std::collections::HashMap::with_capacity(dirs.len());
+    for (k, p) in dirs.iter().enumerate() {
+        if by_bits
+            .insert(p.coords.map(f64::to_bits), k as u32)
+            .is_some()
+        {
+            return Err(GeometryError::Inconsistent(format!(
+                "two surface elements (one is {}) are seen in the same direction from the specimen's centre",
+                vertices[k]
+            )));
         }
     }
+    let index: Vec<u32> = hull
+        .iter()
+        .map(|p| by_bits[&p.coords.map(f64::to_bits)])
+        .collect();
+    if hull.len() != dirs.len() {
+        let mut seen = vec![false; dirs.len()];
+        index.iter().for_each(|&k| seen[k as usize] = true);
+        let lost = seen.iter().position(|s| !s).unwrap_or(0);
+        return Err(GeometryError::Inconsistent(format!(
+            "surface element {} is seen through its neighbours from the specimen's centre: the pressure needs a convex specimen",
+            vertices[lost]
+        )));
+    }
+    Ok(triangles
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|k| index[k as usize]);
+            let [pa, pb, pc] = [a, b, c].map(|k| dirs[k as usize].coords);
+            if (pb - pa).cross(&(pc - pa)).dot(&pa) >= 0.0 {
+                [a, b, c]
+            } else {
+                [a, c, b]
+            }
+        })
+        .collect())
 }
 
 /// `(x2 - x1) x (x3 - x1) / 2`: area times outward unit normal.
 #[inline]
-fn area_vector(positions: &[Vector3<f64>], [a, b, c]: [u32; 3]) -> Vector3<f64> {
-    let pa = positions[a as usize];
-    (positions[b as usize] - pa).cross(&(positions[c as usize] - pa)) * 0.5
+fn area_vector(p: &[V], [a, b, c]: &[u32; 3]) -> V {
+    let pa = p[*a as usize];
+    (p[*b as usize] - pa).cross(&(p[*c as usize] - pa)) * 0.5
+}
+
+/// Two unit vectors across the unit vector `n`.
+fn across(n: &V) -> (V, V) {
+    let t = if n.x.abs() < 0.9 { V::x() } else { V::y() };
+    let u = n.cross(&t).normalize();
+    (u, n.cross(&u))
+}
+
+/// `count` directions spread evenly over the sphere (Fibonacci lattice).
+fn fibonacci(count: usize) -> Vec<V> {
+    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    (0..count)
+        .map(|k| {
+            let z = 1.0 - 2.0 * (k as f64 + 0.5) / count as f64;
+            let s = (1.0 - z * z).sqrt();
+            let a = golden * k as f64;
+            V::new(s * a.cos(), s * a.sin(), z)
+        })
+        .collect()
+}
+
+/// The bounding box of `points`.
+fn bounds(points: &[V]) -> (V, V) {
+    points.iter().fold(
+        (V::repeat(f64::INFINITY), V::repeat(f64::NEG_INFINITY)),
+        |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+    )
 }

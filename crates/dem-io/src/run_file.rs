@@ -396,7 +396,7 @@ impl RunFile {
                 &[t.len(), 3],
                 vec![(
                     "description",
-                    Attr::from("element ids, counter-clockwise seen from outside"),
+                    Attr::from("element ids, counter-clockwise seen from outside: the membrane through the surface elements' outermost points, each offset from its centre by its radius along the triangulation's normal there"),
                 )],
             );
             w.attr("surface", "volume0", volume0);

@@ -257,6 +257,16 @@ impl Calibration {
         Some(0.5 * (a + b))
     }
 
+    /// The swept range of `r_tilde`.
+    pub fn r_tilde_range(&self) -> (f64, f64) {
+        self.poisson.range
+    }
+
+    /// `nu_M` at `r_tilde` (within the swept range): the fit `p`.
+    pub fn poisson_at(&self, r_tilde: f64) -> f64 {
+        self.poisson.polynomial.eval(r_tilde)
+    }
+
     /// `g`: `E_mu / E_M` at `r_tilde` (within the swept range).
     pub fn g(&self, r_tilde: f64) -> f64 {
         1.0 / self.young.polynomial.eval(r_tilde)

@@ -46,44 +46,97 @@ pub struct DensificationSettings {
     /// force correction runs at every step whatever this is (its forces are the
     /// step's).
     pub every: u64,
+    /// The run's [`Material::skin`](crate::Material::skin): with evolving
+    /// properties, the bonds of the skin keep this factor on the densified `E_mu`.
+    pub skin: f64,
 }
 
-/// Where the evolving Poisson's ratio leaves the calibrated range and is held at
-/// its end.
+/// How the densified glass's `E(s)` and `nu(s)` (the law's, `s` the densified
+/// fraction) become bond parameters `(r_tilde, E_mu)` through a calibration
+/// (Eq. 7). The paper maps both; on this packing `nu_M` is reached only by thinning
+/// the beams (`nu_M` 0.2455 needs `r_tilde` 0.2), which takes away their bending
+/// and torsion (0.19 of the pristine bending stiffness at saturation), and the
+/// surface elements held up by tangential bonds lose their support: so `nu` is
+/// held from some point on, and the mappings differ in where (docs/densification.md
+/// measures each).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PropertyMapping {
+    /// `E(s)` alone: `nu_M` stays the pristine one, so `r_tilde` does not change and
+    /// `E_mu` follows `E(s)`. Gives up the rise of `nu` (the unloading branch's bulk
+    /// modulus rises by `E`'s gain only).
+    Young,
+    /// `E(s)` and `nu(s)`, `nu` held where `r_tilde` reaches this floor.
+    RTildeFloor(f64),
+    /// `E(s)` and `nu(s)` to the calibrated range's end (`r_tilde` down to the
+    /// sweep's lowest).
+    CalibratedRange,
+}
+
+impl PropertyMapping {
+    /// The name in a scene (`densification.properties`).
+    pub fn name(self) -> &'static str {
+        match self {
+            PropertyMapping::Young => "young",
+            PropertyMapping::RTildeFloor(_) => "r_tilde_floor",
+            PropertyMapping::CalibratedRange => "calibrated_range",
+        }
+    }
+}
+
+/// Where the evolving Poisson's ratio is held.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PoissonClamp {
     /// The law's `nu` at saturation.
     pub asked: f64,
-    /// The largest `nu_M` the calibration covers, used from `from_fraction` on.
+    /// The largest `nu_M` used, from `from_fraction` on.
     pub used: f64,
     /// The densified fraction from which `nu` is held.
     pub from_fraction: f64,
+    /// The mapping that holds it.
+    pub mapping: PropertyMapping,
 }
 
-/// The bond parameters of the law's densified glass through `calibration` (Eq. 7):
-/// `E(s)` and `nu(s)` at 65 fractions. A `nu` beyond the calibrated range is held at
-/// its end (the beam network cannot reach it; the pressure is the law's in the
-/// force correction and the yield's in the rest-length reading, so only the
-/// deviatoric stiffness is affected), and said so.
+/// The bond parameters of the law's densified glass through `calibration` (Eq. 7)
+/// in `mapping`: `E(s)` and `nu(s)` at 65 fractions, `nu` held at the mapping's
+/// cap (the beam network cannot reach the law's without losing its bending; the
+/// pressure is the law's in the force correction and the yield's in the
+/// rest-length reading, so only the deviatoric stiffness is affected), and said so.
 pub fn property_table(
     law: &ReferenceLaw,
     calibration: &Calibration,
+    mapping: PropertyMapping,
 ) -> Result<(PropertyTable, Option<PoissonClamp>), String> {
     let (lo, hi) = calibration.poisson_range();
+    let (nu0, gain) = (law.spec().poisson, law.spec().poisson_gain);
+    let cap = match mapping {
+        PropertyMapping::Young => nu0,
+        PropertyMapping::RTildeFloor(floor) => {
+            let (r_lo, r_hi) = calibration.r_tilde_range();
+            if !(floor >= r_lo && floor <= r_hi) {
+                return Err(format!(
+                    "the r_tilde floor {floor} is outside the calibrated r_tilde {r_lo}..{r_hi}"
+                ));
+            }
+            calibration.poisson_at(floor).max(nu0)
+        }
+        PropertyMapping::CalibratedRange => hi,
+    };
     let table = PropertyTable::new(law, 65, |e, nu| {
         calibration
-            .resolve(e, nu.clamp(lo, hi))
+            .resolve(e, nu.min(cap).clamp(lo, hi))
             .map_err(|e| e.to_string())
     })?;
-    let (nu0, gain) = (law.spec().poisson, law.spec().poisson_gain);
     let asked = nu0 * (1.0 + gain);
-    let clamp = (asked > hi || asked < lo).then(|| {
-        let used = asked.clamp(lo, hi);
-        PoissonClamp {
-            asked,
-            used,
-            from_fraction: ((used / nu0 - 1.0) / gain).clamp(0.0, 1.0),
-        }
+    let used = asked.min(cap).clamp(lo, hi);
+    let clamp = (used != asked).then(|| PoissonClamp {
+        asked,
+        used,
+        mapping,
+        from_fraction: if gain == 0.0 {
+            0.0
+        } else {
+            ((used / nu0 - 1.0) / gain).clamp(0.0, 1.0)
+        },
     });
     Ok((table, clamp))
 }
@@ -112,6 +165,9 @@ pub struct Densification {
     parameters: Vec<(f64, f64)>,
     /// Scratch: the bonds to update at a step.
     listed: Vec<u32>,
+    /// With evolving properties, each bond's modulus over the mean of its ends'
+    /// (the skin's factor).
+    modulus: Vec<f64>,
     stiffening: f64,
     every: u64,
 }
@@ -138,6 +194,7 @@ impl Densification {
         let densifier = Densifier::new(settings.law, settings.reading, mean_length0)
             .with_pressure_ratio(settings.pressure_ratio);
         let stiffening = densifier.stiffening(settings.properties.as_ref());
+        let (properties, skin) = (settings.properties.is_some(), settings.skin);
         let parameters = settings
             .properties
             .as_ref()
@@ -168,6 +225,11 @@ impl Densification {
             factor: vec![1.0; n],
             parameters,
             listed: Vec::new(),
+            modulus: if properties {
+                sample.modulus_factors(skin)
+            } else {
+                Vec::new()
+            },
             every: settings.every.max(1),
             stiffening,
         }
@@ -361,7 +423,7 @@ impl Stage for Densification {
             self.listed.sort_unstable();
             self.listed.dedup();
             let (pairs, l0, radii) = (&self.pairs, &self.rest_length0, &self.radii);
-            let (factor, parameters) = (&self.factor, &self.parameters);
+            let (factor, parameters, modulus) = (&self.factor, &self.parameters, &self.modulus);
             let evolving = self.properties.is_some();
             cx.bonds.update_listed(&self.listed, |b, s| {
                 let [i, j] = pairs[b].map(|e| e as usize);
@@ -372,7 +434,7 @@ impl Stage for Densification {
                 if evolving {
                     let ((ri, ei), (rj, ej)) = (parameters[i], parameters[j]);
                     s.radius = 0.25 * (ri + rj) * (radii[i] + radii[j]);
-                    s.young = 0.5 * (ei + ej);
+                    s.young = 0.5 * (ei + ej) * modulus[b];
                 }
                 s
             });

@@ -3,22 +3,25 @@
 //! per step.
 
 use crate::beams::BeamField;
-use dem_geometry::Surface;
+use dem_geometry::surface::{Membrane, Surface};
 use dem_integrate::{Elements, ForceField};
 use nalgebra::Vector3;
 
 use crate::loading::PressureSchedule;
 use crate::stage::{BondsMut, Stage, StageContext};
 
-/// The pressure on the convex hull of the initial centres, and its work.
+/// The pressure on the specimen's outer surface (the membrane through its surface
+/// elements' outermost points), and its work.
 pub(crate) struct PressureLoad {
     pub schedule: PressureSchedule,
     pub surface: Surface,
-    /// Enclosed volume at the start (m^3).
+    /// The surface's working arrays.
+    pub membrane: Membrane,
+    /// The specimen's volume at the start (m^3).
     pub volume0: f64,
-    /// Pressure and volume at the last evaluation.
+    /// Pressure and membrane volume at the last evaluation.
     pub last: (f64, f64),
-    /// `-integral P dV` (J).
+    /// `-integral P dV_m` (J), `V_m` the membrane's volume.
     pub work: f64,
 }
 
@@ -261,8 +264,9 @@ impl ForceField for Field {
         }
         if let Some(p) = self.pressure.as_mut() {
             let pressure = p.schedule.at(time);
-            p.surface.add_pressure_forces(&el.position, pressure, force);
-            let volume = p.surface.volume(&el.position);
+            let volume =
+                p.surface
+                    .add_pressure_forces(&el.position, pressure, &mut p.membrane, force);
             if stepped {
                 p.work -= 0.5 * (p.last.0 + pressure) * (volume - p.last.1);
             }

@@ -57,13 +57,15 @@ pub mod uniaxial;
 pub use beams::{
     BeamField, SPECTRAL_STEPS, SPECTRAL_TOLERANCE, bond_stiffnesses, spectral_estimate,
 };
-pub use densification::{Densification, DensificationSettings, PoissonClamp, property_table};
+pub use densification::{
+    Densification, DensificationSettings, PoissonClamp, PropertyMapping, property_table,
+};
 pub use energy::{ENERGY_CREATED, Energies};
 pub use loading::{
     Condition, InitialMotion, Loading, PressureSchedule, Probe, ProbeKind, Selector, Share,
     fit_strain, total_force_weights,
 };
-pub use material::{Material, ParameterError, short_number};
+pub use material::{Material, ParameterError, SKIN, short_number};
 pub use runner::{Cadences, Discard, MAX_STEPS, Observer, RunEnd, RunError, run, steps_for};
 pub use sample::{Sample, SampleError};
 pub use simulation::{

@@ -49,7 +49,23 @@ pub struct Material {
     /// Element density (kg/m^3): the continuum's density over the volume fraction,
     /// so that the sample carries the continuum's mass.
     pub density: f64,
+    /// The skin: the modulus factor of the bonds joining two surface elements (the
+    /// layer the specimen's outer surface touches, [`Sample::surface_elements`]).
+    /// A specimen's outer half diameter has no bonds of its own: the elements'
+    /// centres lie a radius inside the skin, so the material there is carried by
+    /// the surface layer's bonds or by nothing. [`SKIN`] by default (measured,
+    /// docs/calibration.md); 1 leaves the skin as packed.
+    ///
+    /// [`Sample::surface_elements`]: crate::Sample::surface_elements
+    pub skin: f64,
 }
+
+/// The default [`Material::skin`]: with it, the nominal `E_M` of packed boxes and
+/// cylinders in tension is their bulk `E_M` within 1.5 % (5 000 to 40 000
+/// elements, `r_tilde` 0.3 to 0.9; it was 5 to 8 % below), and a sphere under
+/// pressure loads its interior with the imposed pressure within 1 % (it was 4 to
+/// 7 % above): docs/calibration.md.
+pub const SKIN: f64 = 1.5;
 
 impl Material {
     /// Silica glass, Table I of Jebahi et al. (2017): `E_mu` 129 GPa and
@@ -60,10 +76,11 @@ impl Material {
         r_tilde: 0.6,
         poisson: 0.3,
         density: 2200.0 / 0.68,
+        skin: SKIN,
     };
 
     /// Checks every parameter: `E_mu > 0`, `0 < r_tilde <= 1`, `-1 < nu_mu < 0.5`,
-    /// density `> 0`, all finite.
+    /// density `> 0`, `0 < skin <= 10`, all finite.
     pub fn validate(&self) -> Result<(), ParameterError> {
         let positive = |name: &'static str, v: f64, allowed| {
             if v.is_finite() && v > 0.0 {
@@ -86,6 +103,13 @@ impl Material {
                 "poisson",
                 self.poisson,
                 "-1 < nu_mu < 0.5",
+            ));
+        }
+        if !(self.skin > 0.0 && self.skin <= 10.0) {
+            return Err(ParameterError::new(
+                "skin",
+                self.skin,
+                "0 < skin <= 10 (the modulus factor of the bonds between surface elements; 1: none)",
             ));
         }
         Ok(())

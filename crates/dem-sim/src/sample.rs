@@ -1,7 +1,8 @@
 //! The initial sample: elements and their bonds, checked where they enter.
 
 use dem_bonds::{BeamBonds, BeamSection, BondError};
-use dem_geometry::{BondParams, PackingParams, Surface, create_bonds, pack_observed};
+use dem_geometry::surface::{Exposure, Surface, TOUCH};
+use dem_geometry::{BondParams, PackingParams, create_bonds, pack_observed};
 use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::material::Material;
@@ -87,7 +88,7 @@ pub enum SampleError {
 
 /// Elements (centres, radii, boundary flags) and bonds (pairs, rest lengths): what
 /// a run starts from, and what its run file stores.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub struct Sample {
     positions: Vec<Vector3<f64>>,
     radii: Vec<f64>,
@@ -95,6 +96,30 @@ pub struct Sample {
     pairs: Vec<[u32; 2]>,
     rest_length: Vec<f64>,
     seed: Option<u64>,
+    /// The elements' exposures (`dem_geometry::surface`), found when first asked:
+    /// the skin and the pressure surface both start from them.
+    exposures: std::sync::OnceLock<Vec<Exposure>>,
+}
+
+impl PartialEq for Sample {
+    /// The same elements, bonds and seed (what is cached does not count).
+    fn eq(&self, other: &Sample) -> bool {
+        (
+            &self.positions,
+            &self.radii,
+            &self.boundary,
+            &self.pairs,
+            &self.rest_length,
+            self.seed,
+        ) == (
+            &other.positions,
+            &other.radii,
+            &other.boundary,
+            &other.pairs,
+            &other.rest_length,
+            other.seed,
+        )
+    }
 }
 
 impl Sample {
@@ -115,6 +140,7 @@ impl Sample {
             pairs,
             rest_length,
             seed: None,
+            exposures: Default::default(),
         })
     }
 
@@ -219,8 +245,9 @@ impl Sample {
     }
 
     /// Listed elements and bonds: rest lengths are the distances of the centres,
-    /// and the boundary is the convex hull's vertices when the centres span a
-    /// volume, else every element.
+    /// and the boundary elements are those whose centre lies within one mean
+    /// diameter of the elements' outer envelope
+    /// ([`boundary_flags`](dem_geometry::surface::boundary_flags)).
     pub fn listed(
         positions: Vec<Vector3<f64>>,
         radii: Vec<f64>,
@@ -236,14 +263,13 @@ impl Sample {
             &pairs,
             &vec![1.0; pairs.len()],
         )?;
-        let boundary = match Surface::convex_hull(&positions) {
-            Ok(s) => {
-                let mut b = vec![false; n];
-                s.vertices.iter().for_each(|&i| b[i as usize] = true);
-                b
-            }
-            Err(_) => vec![true; n],
-        };
+        let exposures = dem_geometry::surface::exposures(&positions, &radii);
+        let r_mean = radii.iter().sum::<f64>() / n as f64;
+        let boundary = exposures
+            .iter()
+            .zip(&radii)
+            .map(|(e, r)| e.depth + r < 2.0 * r_mean)
+            .collect();
         let rest_length: Vec<f64> = pairs
             .iter()
             .map(|&[i, j]| (positions[j as usize] - positions[i as usize]).norm())
@@ -252,7 +278,36 @@ impl Sample {
             let [i, j] = pairs[b];
             return Err(SampleError::Coincident { bond: b, i, j });
         }
-        Sample::new(positions, radii, boundary, pairs, rest_length)
+        let sample = Sample::new(positions, radii, boundary, pairs, rest_length)?;
+        let _ = sample.exposures.set(exposures);
+        Ok(sample)
+    }
+
+    /// Each element's exposure: how far its outermost point lies below the
+    /// envelope of the elements around it, in its best direction
+    /// ([`dem_geometry::surface::exposures`]). Found when first asked (0.3 s at
+    /// 20 000 elements), then kept.
+    pub fn exposures(&self) -> &[Exposure] {
+        self.exposures
+            .get_or_init(|| dem_geometry::surface::exposures(&self.positions, &self.radii))
+    }
+
+    /// Whether each element is on the specimen's outer surface: locally outermost
+    /// within [`TOUCH`] mean radii (the layer that rests against a packing's
+    /// wall). The pressure surface runs through these; bonds joining two of them
+    /// are the skin ([`Material::skin`]).
+    pub fn surface_elements(&self) -> Vec<bool> {
+        let r_mean = self.radii.iter().sum::<f64>() / self.len() as f64;
+        self.exposures()
+            .iter()
+            .map(|e| e.depth <= TOUCH * r_mean)
+            .collect()
+    }
+
+    /// The specimen's outer surface (the pressure's membrane), from the kept
+    /// exposures.
+    pub fn surface(&self) -> Result<Surface, dem_geometry::GeometryError> {
+        Surface::from_exposures(&self.positions, &self.radii, self.exposures())
     }
 
     /// The sample's beams of one material, created with the elements unrotated:
@@ -272,21 +327,49 @@ impl Sample {
     }
 
     /// The section of each bond in material `m` (`r_mu = r_tilde` times the mean
-    /// radius of its ends), in the order of [`pairs`](Self::pairs).
+    /// radius of its ends; `E_mu` times the skin factor for the bonds of the skin,
+    /// [`modulus_factors`](Self::modulus_factors)), in the order of
+    /// [`pairs`](Self::pairs).
     pub fn sections(&self, m: &Material) -> Vec<BeamSection> {
         let r = &self.radii;
+        let factors = self.modulus_factors(m.skin);
         self.pairs
             .iter()
             .zip(&self.rest_length)
-            .map(|(&[i, j], &l)| {
+            .zip(&factors)
+            .map(|((&[i, j], &l), &f)| {
                 BeamSection::new(
                     l,
                     r[i as usize],
                     r[j as usize],
                     m.r_tilde,
-                    m.young,
+                    m.young * f,
                     m.poisson,
                 )
+            })
+            .collect()
+    }
+
+    /// Each bond's modulus over the material's: `skin` for the bonds joining two
+    /// surface elements ([`Material::skin`]), 1 for the others. A sample with no
+    /// interior element (a chain, a lattice of a few elements: a structure, not a
+    /// continuum with a skin) has no skin: all 1.
+    pub fn modulus_factors(&self, skin: f64) -> Vec<f64> {
+        if skin == 1.0 {
+            return vec![1.0; self.pairs.len()];
+        }
+        let s = self.surface_elements();
+        if s.iter().all(|&on| on) {
+            return vec![1.0; self.pairs.len()];
+        }
+        self.pairs
+            .iter()
+            .map(|&[i, j]| {
+                if s[i as usize] && s[j as usize] {
+                    skin
+                } else {
+                    1.0
+                }
             })
             .collect()
     }

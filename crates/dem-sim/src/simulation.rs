@@ -863,7 +863,7 @@ impl Simulation {
         f.stage_work = stage_work;
         if let Some(p) = f.pressure.as_mut() {
             p.work = pressure_work;
-            p.last = (p.schedule.at(time), p.surface.volume(&el.position));
+            p.last = (p.schedule.at(time), p.surface.membrane_volume(&el.position));
         }
         for m in f.imposed.iter_mut() {
             let i = m.element as usize;
@@ -1261,12 +1261,14 @@ fn imposed_elements(conditions: &[IntegratorCondition]) -> Vec<Imposed> {
 }
 
 fn pressure_load(schedule: &PressureSchedule, sample: &Sample) -> Result<PressureLoad, SimError> {
-    let surface =
-        Surface::convex_hull(sample.positions()).map_err(|e| SimError::Surface(e.to_string()))?;
+    let surface = sample
+        .surface()
+        .map_err(|e| SimError::Surface(e.to_string()))?;
     let volume0 = surface.volume(sample.positions());
     Ok(PressureLoad {
         schedule: schedule.clone(),
         surface,
+        membrane: Default::default(),
         volume0,
         last: (0.0, volume0),
         work: 0.0,

@@ -49,6 +49,7 @@ fn build(sample: &Sample, reading: Reading, schedule: Vec<[f64; 2]>) -> Simulati
             pressure_ratio: PressureRatio::none(),
             properties: None,
             every: 1,
+            skin: Material::SILICA.skin,
         },
     );
     Simulation::with_stages(sample.clone(), setup, vec![Box::new(stage)]).unwrap()

@@ -93,6 +93,20 @@ fn a_material_out_of_the_sample_scale_is_refused_by_name() {
             },
             "young",
         ),
+        (
+            Material {
+                skin: f64::NAN,
+                ..Material::SILICA
+            },
+            "skin",
+        ),
+        (
+            Material {
+                skin: 0.0,
+                ..Material::SILICA
+            },
+            "skin",
+        ),
     ] {
         match Simulation::new(sample(), Setup::new(m)) {
             Err(SimError::Parameter(p)) => assert_eq!(p.name, name, "{p}"),

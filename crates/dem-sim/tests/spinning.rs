@@ -4,10 +4,8 @@
 //! exponential map; and an element that turns by more than the bound in one step
 //! stops the run, naming it.
 
-use dem_sim::{
-    Damping, InitialMotion, Material, Sample, Selector, Setup, SimError, Simulation, TimeStep,
-};
-use nalgebra::{UnitQuaternion, Vector3};
+use dem_sim::{Damping, InitialMotion, Material, Sample, Selector, Setup, Simulation, TimeStep};
+use nalgebra::Vector3;
 
 /// Three elements of 1 mm radius in a row along x, bonded 0-1 and 1-2.
 fn chain(r: f64) -> Sample {
@@ -28,7 +26,11 @@ fn chain(r: f64) -> Sample {
 /// tenth of that: the beams bend and twist while the whole turns many times.
 fn spinning(r: f64, spin: f64, own_part: f64, safety: f64) -> Simulation {
     let sample = chain(r);
-    let mut setup = Setup::new(Material::SILICA);
+    // The bare beams (no skin factor): the beam's own energy is the subject.
+    let mut setup = Setup::new(Material {
+        skin: 1.0,
+        ..Material::SILICA
+    });
     let axis = Vector3::new(0.3, 0.5, 0.8).normalize() * spin;
     let mut initial = InitialMotion::rigid(
         &sample,

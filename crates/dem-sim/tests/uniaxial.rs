@@ -49,7 +49,13 @@ fn a_simple_cubic_lattice_has_its_exact_moduli() {
     // E_mu pi r_tilde^2 / 4, and nothing couples the stretch across: nu_M = 0.
     let r = 0.5e-3;
     let (sample, domain) = cubic(4, 9, r);
-    let m = Material::SILICA;
+    // A lattice has no skin to make up for: its outer columns carry their cells
+    // exactly (the skin's factor is for random packings, whose outer half diameter
+    // misses the oblique bonds beyond).
+    let m = Material {
+        skin: 1.0,
+        ..Material::SILICA
+    };
     let test = UniaxialTest::of_domain(&domain, 2).unwrap();
     let got = Uniaxial::new(&sample, &test)
         .unwrap()
@@ -268,4 +274,46 @@ fn the_explicit_damped_run_of_the_test_reaches_the_static_answer() {
     assert!(rel(young, statics.nominal.young) < 1e-6);
     assert!(rel(poisson, statics.nominal.poisson) < 1e-6);
     assert!(rel(core_poisson, statics.bulk.poisson) < 1e-6);
+}
+
+/// The skin: on a random packing, the bonds joining two surface elements take
+/// `Material::skin` times the modulus (and no other bond does), and with the
+/// default 1.5 the nominal reading of a box in tension is its bulk one within 2 %,
+/// where without it the skin carries 5-8 % less (docs/calibration.md).
+#[test]
+fn the_skin_makes_the_nominal_reading_the_bulk_one() {
+    let (sample, domain) = packed_box(4000, 5);
+    let surface = sample.surface_elements();
+    let plain = sample.sections(&Material {
+        skin: 1.0,
+        ..Material::SILICA
+    });
+    let skinned = sample.sections(&Material::SILICA);
+    let mut skin_bonds = 0;
+    for (b, &[i, j]) in sample.pairs().iter().enumerate() {
+        let ratio = skinned[b].young / plain[b].young;
+        if surface[i as usize] && surface[j as usize] {
+            assert_eq!(ratio, dem_sim::SKIN, "bond {b}");
+            skin_bonds += 1;
+        } else {
+            assert_eq!(ratio, 1.0, "bond {b}");
+        }
+        assert_eq!(skinned[b].radius, plain[b].radius);
+    }
+    assert!(skin_bonds > sample.bonds() / 20, "{skin_bonds} skin bonds");
+    let test = Uniaxial::new(&sample, &UniaxialTest::of_domain(&domain, 2).unwrap()).unwrap();
+    let gap = |m: &Material| {
+        let r = test.run(&sample, m).unwrap();
+        r.nominal.young / r.bulk.young - 1.0
+    };
+    let (without, with) = (
+        gap(&Material {
+            skin: 1.0,
+            ..Material::SILICA
+        }),
+        gap(&Material::SILICA),
+    );
+    eprintln!("nominal over bulk: {without:+.4} without the skin, {with:+.4} with it");
+    assert!(without < -0.03, "{without}");
+    assert!(with.abs() < 0.02, "{with}");
 }

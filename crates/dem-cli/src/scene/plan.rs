@@ -149,10 +149,12 @@ pub struct VirialPlan {
     /// The effective volume.
     pub volume: dem_virial::EffectiveVolume,
     /// `c` given in the scene and where; `None`: the shipped calibration of the
-    /// packing's scope at the sample's element count.
+    /// packing's scope at the sample's boundary fraction.
     pub shape_correction: Option<(f64, Origin)>,
     /// The coordination scope of the domain's packing (which shipped table).
     pub scope: dem_geometry::CoordinationScope,
+    /// Where the `[virial]` table is.
+    pub origin: Origin,
 }
 
 /// The densification stage, resolved.
@@ -168,8 +170,10 @@ pub struct DensificationPlan {
     pub local: dem_densify::LocalState,
     /// The rest-length reading's cadence (steps).
     pub every: u64,
-    /// The pressure ratio the law's pressures are read through, and its source.
-    pub pressure_ratio: (dem_densify::PressureRatio, String),
+    /// The pressure ratio the law's pressures are read through, and its source;
+    /// `None`: the interior's, computed for the sample
+    /// ([`crate::build::pressure_ratio`]).
+    pub pressure_ratio: Option<(dem_densify::PressureRatio, String)>,
     /// The densified glass's bond parameters (Eq. 7, 24), and where its Poisson's
     /// ratio leaves the calibrated range; `None`: constant properties.
     pub properties: Option<(dem_densify::PropertyTable, Option<dem_sim::PoissonClamp>)>,

@@ -269,15 +269,13 @@ fn resolve_densification(
         }
     };
     let pressure_ratio = match &t.pressure_ratio {
-        None => (
-            crate::calibration::default_pressure_ratio(),
-            crate::calibration::PRESSURE_RATIO_FILE.to_string(),
-        ),
-        Some(r) if r.get_ref() == "none" => (
+        None => None,
+        Some(r) if r.get_ref() == "interior" => None,
+        Some(r) if r.get_ref() == "none" => Some((
             dem_densify::PressureRatio::none(),
             "none (rho = 1)".to_string(),
-        ),
-        Some(r) => {
+        )),
+        Some(r) => Some({
             let full = cx.relative(r.get_ref());
             let text = read_text(&full).map_err(|e| {
                 CliError::Input(format!(
@@ -295,16 +293,40 @@ fn resolve_densification(
                 })?,
                 name,
             )
-        }
+        }),
     };
-    let evolving = match &t.properties {
-        None => true,
+    use dem_sim::PropertyMapping as M;
+    let floor = match &t.r_tilde_floor {
+        None => R_TILDE_FLOOR,
+        Some(f) => cx.positive(f, "densification.r_tilde_floor", "a floor of r_tilde")?,
+    };
+    let mapping = match &t.properties {
+        None => Some(DEFAULT_MAPPING),
         Some(p) => cx.choice(
             p,
             "densification.properties",
-            &[("evolving", true), ("constant", false)],
+            &[
+                ("evolving", Some(DEFAULT_MAPPING)),
+                ("young", Some(M::Young)),
+                ("r_tilde_floor", Some(M::RTildeFloor(floor))),
+                ("calibrated_range", Some(M::CalibratedRange)),
+                ("constant", None),
+            ],
         )?,
     };
+    let mapping = match mapping {
+        Some(M::RTildeFloor(_)) => Some(M::RTildeFloor(floor)),
+        m => m,
+    };
+    if let (Some(f), false) = (&t.r_tilde_floor, matches!(mapping, Some(M::RTildeFloor(_)))) {
+        return cx.bad(
+            f.span(),
+            "densification.r_tilde_floor",
+            f.get_ref(),
+            "no floor unless `properties = \"r_tilde_floor\"`",
+        );
+    }
+    let evolving = mapping.is_some();
     let spec = law.spec();
     if let Some(c) = calibrated {
         let same = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs();
@@ -327,7 +349,8 @@ fn resolve_densification(
             )));
         }
         (true, Some(c)) => Some(
-            dem_sim::property_table(&law, &c.calibration.calibration).map_err(|m| {
+            dem_sim::property_table(&law, &c.calibration.calibration, mapping.expect("evolving"))
+                .map_err(|m| {
                 CliError::Input(format!(
                     "{here}: the densified glass's bond parameters through {}: {m}",
                     c.name
@@ -353,6 +376,17 @@ fn resolve_densification(
 
 /// The rest-length reading's default cadence (docs/densification.md).
 const DENSIFY_EVERY: u64 = 4;
+
+/// The default mapping of the densified glass's moduli to bond parameters: `E` and
+/// `nu`, `nu` held where `r_tilde` reaches 0.5. Measured on the main job
+/// (docs/densification.md): it keeps the bending support (`calibrated_range`, down
+/// to the sweep's 0.2, spun an element loose in unloading) and gives the law's
+/// unloading bulk modulus within 2 % (`young`, `nu` held pristine: -7 %).
+const DEFAULT_MAPPING: dem_sim::PropertyMapping =
+    dem_sim::PropertyMapping::RTildeFloor(R_TILDE_FLOOR);
+
+/// The default floor of `properties = "r_tilde_floor"`.
+const R_TILDE_FLOOR: f64 = 0.5;
 
 /// The calibration a material's targets went through, and the targets.
 struct Calibrated {
@@ -391,6 +425,7 @@ fn resolve_virial(cx: &Ctx, v: &Spanned<VirialTable>) -> Result<VirialPlan, CliE
         shape_correction,
         // Set from the domain once it is resolved.
         scope: Default::default(),
+        origin: cx.at(v.span()),
     })
 }
 
@@ -1132,6 +1167,21 @@ fn resolve_material(
 ) -> Result<(Material, String, Option<Calibrated>), CliError> {
     let m = table.get_ref();
     let density = cx.positive(&m.density, "material.density", "a density (kg/m^3)")?;
+    let skin = match &m.skin {
+        None => dem_sim::SKIN,
+        Some(v) => {
+            let k = *v.get_ref();
+            if !(k > 0.0 && k <= 10.0) {
+                return cx.bad(
+                    v.span(),
+                    "material.skin",
+                    k,
+                    "0 < skin <= 10 (the modulus factor of the bonds between surface elements; 1: none, default 1.5)",
+                );
+            }
+            k
+        }
+    };
     let micro = m.young.is_some() || m.r_tilde.is_some();
     let macro_ = m.young_macro.is_some() || m.poisson_macro.is_some();
     let here = cx.at(table.span());
@@ -1166,6 +1216,7 @@ fn resolve_material(
             r_tilde: cx.positive(r_tilde, "material.r_tilde", "a beam radius ratio")?,
             poisson,
             density,
+            skin,
         };
         if material.r_tilde > 1.0 {
             return cx.bad(
@@ -1251,6 +1302,7 @@ fn resolve_material(
             r_tilde,
             poisson,
             density,
+            skin,
         },
         source,
         Some(Calibrated {

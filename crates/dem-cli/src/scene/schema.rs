@@ -98,6 +98,9 @@ pub struct MaterialTable {
     pub poisson: Option<Spanned<f64>>,
     /// Element density (kg/m^3).
     pub density: Spanned<f64>,
+    /// The modulus factor of the bonds between two surface elements
+    /// (`dem_sim::Material::skin`); default `dem_sim::SKIN`.
+    pub skin: Option<Spanned<f64>>,
 }
 
 /// `[loading]`.
@@ -250,12 +253,17 @@ pub struct DensificationTable {
     pub local: Option<Spanned<String>>,
     /// The rest-length reading runs at every this many steps (default 4).
     pub every: Option<Spanned<i64>>,
-    /// A pressure ratio file (relative to the scene file), or `"none"`; default
-    /// the shipped one (data/calibration/pressure_ratio.toml).
+    /// A pressure ratio file (relative to the scene file), `"none"`, or
+    /// `"interior"` (default: the interior's, computed for the sample from the
+    /// shape correction study).
     pub pressure_ratio: Option<Spanned<String>>,
     /// `"evolving"` (default: the densified glass's E and nu through the
-    /// calibration, Eq. 7 and 24) or `"constant"`.
+    /// calibration, Eq. 7 and 24, in the default mapping), a mapping by name
+    /// (`"young"`, `"r_tilde_floor"`, `"calibrated_range"`: `dem_sim::PropertyMapping`)
+    /// or `"constant"`.
     pub properties: Option<Spanned<String>>,
+    /// The floor of `r_tilde` with `properties = "r_tilde_floor"`.
+    pub r_tilde_floor: Option<Spanned<f64>>,
 }
 
 /// `[solver]`.
