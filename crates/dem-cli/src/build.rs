@@ -149,7 +149,7 @@ pub fn build_run(plan: &Plan, sample: Sample) -> Result<Simulation, CliError> {
             CliError::Input(format!("{}: `{}.elements`{sep}{message}", c.origin, c.key))
         }
         SimError::Surface(m) => CliError::Input(format!(
-            "{}: `loading.pressure` needs a closed outer surface through the element centres: {m}",
+            "{}: `loading.pressure` needs a closed outer surface around the elements: {m}",
             plan.pressure
                 .as_ref()
                 .map_or(String::new(), |p| p.origin.to_string())

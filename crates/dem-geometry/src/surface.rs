@@ -270,11 +270,16 @@ impl Surface {
         found: &[Exposure],
     ) -> Result<Surface, GeometryError> {
         let n = positions.len();
-        if n < 4 || found.len() != n || radii.len() != n {
+        if found.len() != n || radii.len() != n {
             return Err(GeometryError::Inconsistent(format!(
-                "a closed surface needs at least 4 elements, each with a radius and an exposure, not {n} ({} radii, {} exposures)",
+                "{n} positions, {} radii and {} exposures: one of each per element",
                 radii.len(),
                 found.len()
+            )));
+        }
+        if n < 4 {
+            return Err(GeometryError::Inconsistent(format!(
+                "a closed surface needs at least 4 elements, not {n}"
             )));
         }
         let env = Envelope::new(positions, radii);
@@ -511,25 +516,44 @@ impl Surface {
     /// membrane triangles' area vectors in `m.area`.
     fn shape(&self, positions: &[V], m: &mut Membrane) {
         let (nv, nt) = (self.vertices.len(), self.local.len());
-        m.x.clear();
-        m.x.extend(self.vertices.iter().map(|&i| positions[i as usize]));
+        m.x.resize(nv, V::zeros());
+        m.x.par_chunks_mut(PASS)
+            .zip(self.vertices.par_chunks(PASS))
+            .for_each(|(x, ids)| {
+                for (x, &i) in x.iter_mut().zip(ids) {
+                    *x = positions[i as usize];
+                }
+            });
         m.area.resize(nt, V::zeros());
-        for (a, t) in m.area.iter_mut().zip(&self.local) {
-            *a = area_vector(&m.x, t);
-        }
+        let areas = |area: &mut [V], points: &[V]| {
+            area.par_chunks_mut(PASS)
+                .zip(self.local.par_chunks(PASS))
+                .for_each(|(a, t)| {
+                    for (a, t) in a.iter_mut().zip(t) {
+                        *a = area_vector(points, t);
+                    }
+                });
+        };
+        areas(&mut m.area, &m.x);
         m.nu.resize(nv, V::zeros());
         m.norm.resize(nv, 0.0);
         m.y.resize(nv, V::zeros());
-        for k in 0..nv {
-            let sum: V = self.around(k).iter().map(|&t| m.area[t as usize]).sum();
-            let norm = sum.norm();
-            m.norm[k] = norm;
-            m.nu[k] = sum / norm;
-            m.y[k] = m.x[k] + m.nu[k] * self.offsets[k];
-        }
-        for (a, t) in m.area.iter_mut().zip(&self.local) {
-            *a = area_vector(&m.y, t);
-        }
+        let area = &m.area;
+        let x = &m.x;
+        m.nu.par_chunks_mut(PASS)
+            .zip(m.norm.par_chunks_mut(PASS))
+            .zip(m.y.par_chunks_mut(PASS))
+            .enumerate()
+            .for_each(|(c, ((nu, norm), y))| {
+                for (j, ((nu, norm), y)) in nu.iter_mut().zip(norm).zip(y).enumerate() {
+                    let k = c * PASS + j;
+                    let sum: V = self.around(k).iter().map(|&t| area[t as usize]).sum();
+                    *norm = sum.norm();
+                    *nu = sum / *norm;
+                    *y = x[k] + *nu * self.offsets[k];
+                }
+            });
+        areas(&mut m.area, &m.y);
     }
 
     /// The membrane's enclosed volume at the current positions (m^3): what the
@@ -553,7 +577,8 @@ impl Surface {
             .iter()
             .map(|&i| positions[i as usize])
             .collect();
-        self.rest.0 * volume_of(&x, &self.local) / self.rest.1
+        // The ratio first: at rest it is exactly 1.
+        self.rest.0 * (volume_of(&x, &self.local) / self.rest.1)
     }
 
     /// The membrane's area at the current positions (m^2).
@@ -564,9 +589,10 @@ impl Surface {
     }
 
     /// Each surface element's share of the membrane at the current positions, by
-    /// slot: a third of its triangles' area vectors (m^2, outward). Their norms sum
-    /// to the membrane's area; `-P` times it is the element's pressure force but
-    /// for the small term of the normals turning.
+    /// slot: a third of its triangles' area vectors (m^2, outward). They sum to
+    /// zero (closed), their norms to at most the membrane's area (less where a
+    /// vertex's triangles fold, at edges and corners); `-P` times it is the
+    /// element's pressure force but for the small term of the normals turning.
     pub fn shares(&self, positions: &[V]) -> Vec<V> {
         let mut m = Membrane::default();
         self.shape(positions, &mut m);
@@ -600,30 +626,49 @@ impl Surface {
         let nv = self.vertices.len();
         m.share.resize(nv, V::zeros());
         m.turn.resize(nv, V::zeros());
-        m.pull.clear();
         m.pull.resize(nv, V::zeros());
         // G_k, and h_k = r_k (I - nu nu^T) G_k / |M_k| (M_k the summed area vectors
         // nu_k comes from): dV/dx = G + the offset's part, sum_k (d nu_k/dx)^T r_k G_k.
-        for k in 0..nv {
-            let g = self
-                .around(k)
-                .iter()
-                .map(|&t| m.area[t as usize])
-                .sum::<V>()
-                / 3.0;
-            let nu = m.nu[k];
-            m.share[k] = g;
-            m.turn[k] = (g - nu * nu.dot(&g)) * (self.offsets[k] / m.norm[k]);
-        }
+        let (area, nu, norm) = (&m.area, &m.nu, &m.norm);
+        m.share
+            .par_chunks_mut(PASS)
+            .zip(m.turn.par_chunks_mut(PASS))
+            .enumerate()
+            .for_each(|(c, (share, turn))| {
+                for (j, (g, h)) in share.iter_mut().zip(turn).enumerate() {
+                    let k = c * PASS + j;
+                    *g = self.around(k).iter().map(|&t| area[t as usize]).sum::<V>() / 3.0;
+                    *h = (*g - nu[k] * nu[k].dot(g)) * (self.offsets[k] / norm[k]);
+                }
+            });
         // d(h . A_t)/dx_v = (x_next - x_prev) x h / 2 for each vertex v of a triangle
-        // t of the centres; h summed over t's vertices (each has t in its M).
-        for &[a, b, c] in &self.local {
-            let h = m.turn[a as usize] + m.turn[b as usize] + m.turn[c as usize];
-            let [xa, xb, xc] = [a, b, c].map(|k| m.x[k as usize]);
-            m.pull[a as usize] += (xb - xc).cross(&h) * 0.5;
-            m.pull[b as usize] += (xc - xa).cross(&h) * 0.5;
-            m.pull[c as usize] += (xa - xb).cross(&h) * 0.5;
-        }
+        // t of the centres, h summed over t's vertices (each has t in its M);
+        // gathered per vertex over its triangles, so the sum's order is fixed.
+        let (turn, x) = (&m.turn, &m.x);
+        m.pull
+            .par_chunks_mut(PASS)
+            .enumerate()
+            .for_each(|(c, pull)| {
+                for (j, p) in pull.iter_mut().enumerate() {
+                    let k = (c * PASS + j) as u32;
+                    *p = self
+                        .around(k as usize)
+                        .iter()
+                        .map(|&t| {
+                            let [a, b, c] = self.local[t as usize];
+                            let h = turn[a as usize] + turn[b as usize] + turn[c as usize];
+                            let (next, prev) = if k == a {
+                                (b, c)
+                            } else if k == b {
+                                (c, a)
+                            } else {
+                                (a, b)
+                            };
+                            (x[next as usize] - x[prev as usize]).cross(&h) * 0.5
+                        })
+                        .sum();
+                }
+            });
         for k in 0..nv {
             forces[self.vertices[k] as usize] -= (m.share[k] + m.pull[k]) * pressure;
         }
@@ -632,13 +677,23 @@ impl Surface {
 }
 
 /// `sum (y_a . (y_b x y_c)) / 6` over the triangles.
+/// Summed chunk by chunk of [`PASS`] triangles, then the chunks in order: the same
+/// bits on any thread count.
 fn volume_of(y: &[V], local: &[[u32; 3]]) -> f64 {
-    local
-        .iter()
-        .map(|&[a, b, c]| y[a as usize].dot(&y[b as usize].cross(&y[c as usize])))
-        .sum::<f64>()
-        / 6.0
+    let parts: Vec<f64> = local
+        .par_chunks(PASS)
+        .map(|t| {
+            t.iter()
+                .map(|&[a, b, c]| y[a as usize].dot(&y[b as usize].cross(&y[c as usize])))
+                .sum::<f64>()
+        })
+        .collect();
+    parts.iter().sum::<f64>() / 6.0
 }
+
+/// Vertices or triangles per parallel task of the membrane's passes: fixed, so the
+/// results do not depend on the thread count.
+const PASS: usize = 512;
 
 /// The triangulation (in slots) of the contact points `points` with their outward
 /// `normals`: each moved out along its normal by `offset`, seen from `centre`, and

@@ -60,6 +60,16 @@ fn the_surface_is_the_wall_layer_on_every_packed_shape() {
         let sum: Vector3<f64> = shares.iter().sum();
         // Closed: the share vectors cancel.
         assert!(sum.norm() < 1e-12 * area, "{domain:?}: shares sum to {sum}");
+        // Their norms sum to the area, less what the triangles around a vertex fold
+        // (the norm of a sum of area vectors is their area only where they are
+        // coplanar): measured 0.35 % short on the sphere, 2.5 % on the cylinder and
+        // 4 % on the boxes, whose edge and corner elements share faces at right
+        // angles (up to 1 - 1/sqrt 3 of their share at a corner).
+        let norms: f64 = shares.iter().map(|s| s.norm()).sum();
+        assert!(
+            norms <= area * (1.0 + 1e-12) && norms > 0.95 * area,
+            "{domain:?}: share norms {norms:e} against the area {area:e}"
+        );
         // Across each mid-plane, the shares of one side sum to the domain's
         // section: what a pressure loads that section with. Within 3 %, the
         // membrane's rounded edges and chords.

@@ -115,7 +115,7 @@ pub enum SimError {
         message: String,
     },
     /// A pressure on a sample without a closed outer surface.
-    #[error("the pressure needs a closed outer surface through the element centres: {0}")]
+    #[error("the pressure needs a closed outer surface around the elements: {0}")]
     Surface(String),
     /// A stage that cannot run.
     #[error("stage `{name}`: {message}")]
