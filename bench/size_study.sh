@@ -11,7 +11,7 @@ cd "$(dirname "$0")/.."
 sizes=${1:-"2000 4000 10000"}
 seeds=${2:-"1 2 3"}
 scopes=${3:-"sample interior"}
-cargo build --release -q -p dem-sim --example uniaxial
+cargo build --release -q -p dem-sim --features statics --example uniaxial
 echo "# E_M and nu_M of the static uniaxial test against the element count (docs/calibration.md)."
 echo "# Made on $(date -u +%Y-%m-%d) at commit $(git rev-parse --short HEAD) by"
 echo "#   bench/size_study.sh \"$sizes\" \"$seeds\" \"$scopes\""

@@ -5,15 +5,15 @@
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use dem_bonds::{BeamBonds, BeamLoads, Isa, RotationMeasure};
-use dem_sim::{Material, fixtures};
+use dem_sim::Material;
 use nalgebra::{UnitQuaternion, Vector3};
 
 /// The 100 mm silica sphere of `n` elements, slightly deformed, with its beams.
 fn sample(n: usize) -> (Vec<Vector3<f64>>, Vec<UnitQuaternion<f64>>, BeamBonds) {
-    let s = fixtures::sphere(n, 0.1, 1);
-    let bonds = s.beams(&Material::SILICA).unwrap();
+    let s = dem_fixtures::sphere(n, 0.1, 1);
+    let bonds = s.beams(&Material::TABLE_I).unwrap();
     let (mut x, mut q) = (s.positions().to_vec(), vec![UnitQuaternion::identity(); n]);
-    fixtures::deform(&mut x, &mut q, 2e-7, 2e-3);
+    dem_fixtures::deform(&mut x, &mut q, 2e-7, 2e-3);
     (x, q, bonds)
 }
 

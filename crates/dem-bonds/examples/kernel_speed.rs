@@ -8,17 +8,17 @@
 use std::time::Instant;
 
 use dem_bonds::{BeamLoads, Isa, RotationMeasure};
-use dem_sim::{Material, fixtures};
+use dem_sim::Material;
 use nalgebra::{UnitQuaternion, Vector3};
 
 fn main() {
     let mut args = std::env::args().skip(1);
     let n: usize = args.next().map_or(20_000, |a| a.parse().expect("ELEMENTS"));
     let rounds: usize = args.next().map_or(40, |a| a.parse().expect("ROUNDS"));
-    let s = fixtures::sphere(n, 0.1, 1);
-    let mut bonds = s.beams(&Material::SILICA).expect("beams");
+    let s = dem_fixtures::sphere(n, 0.1, 1);
+    let mut bonds = s.beams(&Material::TABLE_I).expect("beams");
     let (mut x, mut q) = (s.positions().to_vec(), vec![UnitQuaternion::identity(); n]);
-    fixtures::deform(&mut x, &mut q, 2e-7, 2e-3);
+    dem_fixtures::deform(&mut x, &mut q, 2e-7, 2e-3);
     // (name, measure, isa, summed on the elements: None = loads only, Some(fused)).
     let mut variants: Vec<(String, RotationMeasure, Isa, Option<bool>)> =
         [Isa::Portable, Isa::Avx2, Isa::Avx512]

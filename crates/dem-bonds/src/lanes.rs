@@ -30,8 +30,8 @@ use crate::beam::{BeamLoads, BeamStiffness, EndFrames, RotationMeasure, strain_w
 use crate::set::{BeamBonds, EndLoads, locate};
 
 /// Bonds per block: a block's bond data and loads (11 KiB) stay in L1. Blocks of 16,
-/// 64 and 128 measured the same within this machine's noise (session 2,
-/// examples/kernel_speed.rs).
+/// 64 and 128 measured the same within the machine's noise
+/// (examples/kernel_speed.rs).
 const BLOCK: usize = 64;
 
 type V = Vector3<f64>;

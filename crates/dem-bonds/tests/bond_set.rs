@@ -6,13 +6,13 @@
 use dem_bonds::{
     BeamBonds, BeamLoads, BeamSection, EndLoads, Isa, LoadBuffers, RotationMeasure, beam_loads_with,
 };
-use dem_sim::{Material, fixtures};
+use dem_sim::Material;
 use nalgebra::{UnitQuaternion, Vector3};
 
 /// A 10 mm silica sphere of `n` elements, unrotated, with its beams.
 fn sample(n: usize) -> (Vec<Vector3<f64>>, Vec<UnitQuaternion<f64>>, BeamBonds) {
-    let s = fixtures::sphere(n, 0.01, 1);
-    let bonds = s.beams(&Material::SILICA).unwrap();
+    let s = dem_fixtures::sphere(n, 0.01, 1);
+    let bonds = s.beams(&Material::TABLE_I).unwrap();
     (
         s.positions().to_vec(),
         vec![UnitQuaternion::identity(); n],
@@ -22,7 +22,7 @@ fn sample(n: usize) -> (Vec<Vector3<f64>>, Vec<UnitQuaternion<f64>>, BeamBonds) 
 
 /// A deterministic deformation: shifts up to `scale / 2`, turns up to 5 mrad.
 fn deform(x: &mut [Vector3<f64>], q: &mut [UnitQuaternion<f64>], scale: f64) {
-    fixtures::deform(x, q, scale, 0.01);
+    dem_fixtures::deform(x, q, scale, 0.01);
 }
 
 #[test]

@@ -11,10 +11,10 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use dem_geometry::{BondParams, CoordinationScope, Domain, PackingParams};
+use dem_geometry::Domain;
 use dem_sim::calibration::{Calibration, CalibrationPoint, Fit};
 
-use crate::calibration::{CalibratedPacking, ModuliFile, ModuliRecord};
+use crate::calibration::{CalibratedPacking, ModuliFile, ModuliRecord, packing};
 use dem_sim::uniaxial::{Uniaxial, UniaxialTest};
 use dem_sim::{Material, Sample};
 
@@ -40,26 +40,6 @@ pub fn default_r_tilde() -> Vec<f64> {
     (2..=10).map(|k| k as f64 / 10.0).collect()
 }
 
-/// The packing calibrated: the paper's settings (volume fraction 0.68, chi 0.25,
-/// coordination 13.2) in a 10 x 10 x 20 mm box, the coordination met over the
-/// interior (docs/calibration.md: the moduli then do not move with the size).
-pub fn packing(n: usize, seed: u64) -> (PackingParams, BondParams) {
-    let mut p = PackingParams::new(
-        Domain::Box {
-            lengths: [0.01, 0.01, 0.02],
-        },
-        n,
-    );
-    p.seed = seed;
-    (
-        p,
-        BondParams {
-            scope: CoordinationScope::Interior,
-            ..BondParams::default()
-        },
-    )
-}
-
 /// What a calibration made: the fit and the text of its file.
 pub struct CalibrateOutcome {
     /// The fitted relations.
@@ -71,6 +51,7 @@ pub struct CalibrateOutcome {
 }
 
 /// Runs the calibration and writes its file.
+// Long: the calibration in order: memory check, the sweep, the fit, the file, each failure located.
 pub fn calibrate(args: &CalibrateArgs) -> Result<CalibrateOutcome, CliError> {
     if args.seeds.is_empty() {
         return Err(CliError::Input("`--seeds`: at least one seed".into()));
@@ -87,7 +68,7 @@ pub fn calibrate(args: &CalibrateArgs) -> Result<CalibrateOutcome, CliError> {
     }
     let _lock = crate::commands::claim_output(&args.output, &[])?;
     let t0 = Instant::now();
-    let base = Material::SILICA;
+    let base = Material::TABLE_I;
     let mut points = Vec::new();
     let mut proportionality = 0.0f64;
     for &seed in &args.seeds {
@@ -105,7 +86,10 @@ pub fn calibrate(args: &CalibrateArgs) -> Result<CalibrateOutcome, CliError> {
         // Each solve in flight holds its factor (8 bytes an entry) and the matrix.
         let in_flight = rayon::current_num_threads().min(args.r_tilde.len() + 1);
         crate::commands::check_memory(
-            in_flight * 8 * (u.statics().factor_entries() + 200 * u.statics().free_dofs()),
+            in_flight
+                * 8
+                * u.statics()
+                    .map_or(0, |s| s.factor_entries() + 200 * s.free_dofs()),
             "the factorisations of the uniaxial tests",
             "use fewer elements (--n) or fewer threads (--threads)",
         )?;
@@ -134,7 +118,7 @@ pub fn calibrate(args: &CalibrateArgs) -> Result<CalibrateOutcome, CliError> {
             });
         }
     }
-    let calibration = Calibration::fit(points).map_err(CliError::Failure)?;
+    let calibration = Calibration::fit(points).map_err(|e| CliError::Failure(e.0))?;
     let seconds = t0.elapsed().as_secs_f64();
     let (p, b) = packing(args.n, args.seeds[0]);
     let Domain::Box { lengths } = p.domain else {

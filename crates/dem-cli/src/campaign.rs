@@ -13,7 +13,7 @@ use dem_io::h5::{Data, H5Writer};
 
 use crate::error::CliError;
 use crate::run::{RunArgs, run_plan};
-use crate::scene::{self, Plan};
+use crate::scene::{self, Scene};
 
 /// One run of a campaign.
 #[derive(Debug, Clone)]
@@ -44,7 +44,7 @@ pub struct CampaignRow {
 
 /// The scene's plan with its pressure schedule scaled to peak at `max_pressure`
 /// and its run file in `dir`.
-fn scaled(plan: &Plan, max_pressure: f64, dir: &Path) -> Result<Plan, CliError> {
+fn scaled(plan: &Scene, max_pressure: f64, dir: &Path) -> Result<Scene, CliError> {
     let mut p = plan.clone();
     let s = p
         .pressure
@@ -63,15 +63,17 @@ fn scaled(plan: &Plan, max_pressure: f64, dir: &Path) -> Result<Plan, CliError> 
     Ok(p)
 }
 
-/// Runs the campaign; writes `STEM_campaign.csv`, `.h5` and the figure into
-/// `dir`; returns the rows in the order of `max_pressures`.
+/// Runs the campaign; writes `STEM_campaign.csv` and `.h5` into `dir`; returns
+/// the rows in the order of `max_pressures` and the `.h5` (what its figure,
+/// `plot::plot_campaign`, is drawn from).
+// Long: the campaign in order: the scenes, one packing, the runs in parallel, the rows.
 pub fn campaign(
     scene_path: &Path,
     max_pressures: &[f64],
     jobs: Option<usize>,
     dir: &Path,
     stop: &AtomicBool,
-) -> Result<Vec<CampaignRow>, CliError> {
+) -> Result<(Vec<CampaignRow>, PathBuf), CliError> {
     if let Some(bad) = max_pressures.iter().find(|p| !(p.is_finite() && **p > 0.0)) {
         return Err(CliError::Input(format!(
             "flag --max-pressure: {bad} is not allowed: expected pressures > 0 (Pa)"
@@ -104,7 +106,7 @@ pub fn campaign(
         .map(|&p| scaled(&plan, p, dir))
         .collect::<Result<Vec<_>, _>>()?;
     // One packing for every run: they differ only in the load.
-    let sample = crate::build::build_sample(&plan)?;
+    let sample = crate::run::build_sample(&plan)?;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let jobs = jobs.unwrap_or(cores).clamp(1, plans.len().max(1));
     let threads = (cores / jobs).max(1);
@@ -182,8 +184,8 @@ pub fn campaign(
         return Err(e);
     }
     let rows: Vec<CampaignRow> = rows.into_inner().unwrap().into_iter().flatten().collect();
-    write(&plan, dir, &rows)?;
-    Ok(rows)
+    let file = write(&plan, dir, &rows)?;
+    Ok((rows, file))
 }
 
 /// [`CampaignRow::curve_error`] of the run file `file`.
@@ -218,7 +220,7 @@ pub fn curve_error_of(p: &[f64], dv: &[f64], law: &dem_densify::ReferenceLaw) ->
     if n > 0 { (sum / n as f64).sqrt() } else { 0.0 }
 }
 
-fn stem(plan: &Plan) -> String {
+fn stem(plan: &Scene) -> String {
     plan.output
         .file
         .file_stem()
@@ -226,7 +228,7 @@ fn stem(plan: &Plan) -> String {
 }
 
 /// The table (CSV, HDF5) and the figure of a campaign.
-fn write(plan: &Plan, dir: &Path, rows: &[CampaignRow]) -> Result<(), CliError> {
+fn write(plan: &Scene, dir: &Path, rows: &[CampaignRow]) -> Result<PathBuf, CliError> {
     let stem = stem(plan);
     let mut csv = String::from(
         "max_pressure_pa,permanent_volume_change,law_permanent_strain,curve_error,mean_permanent_strain,saturated_fraction,steps,seconds,failure\n",
@@ -290,8 +292,7 @@ fn write(plan: &Plan, dir: &Path, rows: &[CampaignRow]) -> Result<(), CliError> 
     );
     let h5_path = dir.join(format!("{stem}_campaign.h5"));
     w.write(&h5_path).map_err(|e| io(e, &h5_path))?;
-    crate::plot::plot_campaign(rows, &h5_path)?;
-    Ok(())
+    Ok(h5_path)
 }
 
 /// The table `dem campaign` prints.

@@ -6,16 +6,16 @@ use std::time::Instant;
 
 use dem_sim::{Cadences, Simulation};
 
-use crate::build::{build_run, build_sample, total_steps};
+use crate::build::{build_run, total_steps};
 use crate::commands::check_output_path as check_output;
 use crate::error::CliError;
-use crate::run::{cadences, use_threads};
-use crate::scene::{self, Plan};
+use crate::run::{build_sample, use_threads};
+use crate::scene::{self, Scene};
 
 /// What `dem check` reports: the resolved pipeline, before any step.
 pub struct CheckReport {
     /// The scene, resolved.
-    pub plan: Plan,
+    pub plan: Scene,
     /// The simulation built, after the probe steps.
     pub sim: Simulation,
     /// The run's step count.
@@ -32,18 +32,11 @@ pub fn check_scene(scene: &Path, output: Option<&Path>) -> Result<CheckReport, C
     check_output(&plan.output.file)?;
     // What `dem run` would refuse, `dem check` refuses too.
     dem_io::files::not_an_input(&plan.output.file, &plan.inputs())?;
-    if let crate::scene::DomainSource::Packing { params, .. } = &plan.domain {
-        crate::commands::check_memory(
-            params.memory_estimate(),
-            "the scene's packing",
-            "fewer elements (`domain.packing.n`)",
-        )?;
-    }
     use_threads(&plan);
     let sample = build_sample(&plan)?;
     let mut sim = build_run(&plan, sample)?;
     let total = total_steps(&plan, sim.dt())?;
-    let cadences = cadences(&plan, total);
+    let cadences = plan.cadences(total);
     // Time a few steps as a run takes them (inside the pool). Nothing the report
     // shows depends on the state they leave.
     let probe = 20.min(total).max(1);
@@ -64,6 +57,7 @@ impl CheckReport {
     /// The resolved plan as JSON (`dem check --json`), for scripts: the sample,
     /// the material with where it came from, loads, conditions, probes, stop,
     /// virial, time step, step count, outputs and the cost estimates.
+    // Long: the JSON document in the order it is read, one key per line.
     pub fn json(&self) -> serde_json::Value {
         use serde_json::json;
         let (p, r, c) = (&self.plan, &self.sim, &self.cadences);
@@ -177,11 +171,18 @@ impl CheckReport {
 
     /// The text `dem check` prints.
     pub fn text(&self) -> String {
-        use std::fmt::Write;
-        let (p, r, c) = (&self.plan, &self.sim, &self.cadences);
-        let n = r.elements().len();
-        let nb = r.bonds().len();
         let mut s = String::new();
+        self.sample_text(&mut s);
+        self.loads_text(&mut s);
+        self.run_text(&mut s);
+        s
+    }
+
+    /// The sample, the beams, the pressure and the virial stage.
+    fn sample_text(&self, s: &mut String) {
+        use std::fmt::Write;
+        let (p, r) = (&self.plan, &self.sim);
+        let (n, nb) = (r.elements().len(), r.bonds().len());
         let _ = writeln!(s, "scene {}: valid", p.path.display());
         let _ = writeln!(s, "stages:");
         let source = match &p.domain {
@@ -253,6 +254,12 @@ impl CheckReport {
                 let _ = writeln!(s, "  virial       none (no [virial] table)");
             }
         }
+    }
+
+    /// The densification, the conditions and probes, the stop and the solver.
+    fn loads_text(&self, s: &mut String) {
+        use std::fmt::Write;
+        let (p, r) = (&self.plan, &self.sim);
         if let Some(d) = &p.densification {
             let _ = writeln!(
                 s,
@@ -345,6 +352,13 @@ impl CheckReport {
             r.integrator().rotation,
             r.integrator().damping
         );
+    }
+
+    /// The time step, the step count, the outputs and the estimates.
+    fn run_text(&self, s: &mut String) {
+        use std::fmt::Write;
+        let (p, r, c) = (&self.plan, &self.sim, &self.cadences);
+        let (n, nb) = (r.elements().len(), r.bonds().len());
         let _ = writeln!(s, "time step:");
         match r.stable_time_step() {
             Some(st) => {
@@ -401,7 +415,6 @@ impl CheckReport {
             self.seconds_per_step * 1e3,
             20.min(total).max(1)
         );
-        s
     }
 }
 

@@ -265,15 +265,8 @@ pub struct InspectCmd {
     pub json: bool,
 }
 
-/// Raised by Ctrl-C; a run polls it between steps.
-pub static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
-
-/// The most worker threads `--threads` and `solver.threads` accept: each is an
-/// OS thread with its own stack, so a million of them never finish starting.
-pub const MAX_THREADS: usize = 1024;
-
-/// Exit code of a run stopped by Ctrl-C (resumable), as a shell reports SIGINT.
-pub const EXIT_INTERRUPTED: i32 = 130;
+pub use crate::error::{EXIT_INTERRUPTED, STOP};
+pub use dem_scene::MAX_THREADS;
 
 /// Runs the parsed command; returns the exit code (0 success, 1 failed checks,
 /// 130 a run stopped by Ctrl-C).
@@ -310,260 +303,298 @@ pub fn run(cli: Cli) -> Result<i32, CliError> {
     }
     let mut out = std::io::stdout().lock();
     match cli.command {
-        Command::Pack(c) => {
-            let args = PackArgs {
-                config: c.config,
-                output: c.output,
-                progress: !cli.quiet && std::io::stderr().is_terminal(),
-                flags: PackingFlags {
-                    shape: c.shape,
-                    diameter: c.diameter,
-                    lengths: c.lengths,
-                    height: c.height,
-                    n: c.n,
-                    chi: c.chi,
-                    volume_fraction: c.volume_fraction,
-                    coordination: c.coordination,
-                    coordination_scope: c.coordination_scope,
-                    seed: c.seed,
-                    force_tolerance: c.force_tolerance,
-                    max_iterations: c.max_iterations,
-                },
-            };
-            let o = run_pack(&args)?;
-            let failed: Vec<&str> = o
-                .report
-                .checks
-                .iter()
-                .filter(|c| !c.passed)
-                .map(|c| c.name)
-                .collect();
-            if !cli.quiet {
-                let _ = writeln!(
-                    out,
-                    "packed {} elements, {} bonds in {:.2} s ({} iterations{}), total {:.2} s -> {}",
-                    o.report.n,
-                    o.report.n_bonds,
-                    o.seconds_packing,
-                    o.iterations,
-                    if o.converged { "" } else { ", NOT converged" },
-                    o.seconds_total,
-                    args.output.display()
-                );
-                let _ = writeln!(
-                    out,
-                    "volume fraction {:.4}, coordination {:.3}, overlap mean {:.4} max {:.4} mean radii; checks: {} of {} passed",
-                    o.report.volume_fraction,
-                    o.report.coordination_mean,
-                    o.report.overlaps.mean,
-                    o.report.overlaps.max,
-                    o.report.checks.len() - failed.len(),
-                    o.report.checks.len()
-                );
-            }
-            if !failed.is_empty() {
-                eprintln!(
-                    "warning: checks failed: {} (see `dem inspect {}`)",
-                    failed.join(", "),
-                    args.output.display()
-                );
-            }
-            if !o.converged {
-                eprintln!(
-                    "warning: the compaction stopped at max_iterations before reaching force_tolerance"
-                );
-            }
-            Ok(0)
+        Command::Pack(c) => command_pack(c, cli.quiet, &mut out),
+        Command::Run(c) => command_run(c, cli.quiet, &mut out),
+        Command::Plot(c) => command_plot(c, cli.quiet, &mut out),
+        Command::Campaign(c) => command_campaign(c, cli.quiet, &mut out),
+        Command::Study(c) => command_study(c, cli.quiet, &mut out),
+        Command::Law(c) => command_law(c, cli.quiet, &mut out),
+        Command::Export(c) => command_export(c, cli.quiet, &mut out),
+        Command::Calibrate(c) => command_calibrate(c, cli.quiet, &mut out),
+        Command::CalibrateShape(c) => command_calibrate_shape(c, cli.quiet, &mut out),
+        Command::Check(c) => command_check(c, cli.quiet, &mut out),
+        Command::Inspect(c) => command_inspect(c, &mut out),
+    }
+}
+
+/// `dem pack`.
+fn command_pack(c: Box<PackCmd>, quiet: bool, out: &mut dyn Write) -> Result<i32, CliError> {
+    let args = PackArgs {
+        config: c.config,
+        output: c.output,
+        progress: !quiet && std::io::stderr().is_terminal(),
+        flags: PackingFlags {
+            shape: c.shape,
+            diameter: c.diameter,
+            lengths: c.lengths,
+            height: c.height,
+            n: c.n,
+            chi: c.chi,
+            volume_fraction: c.volume_fraction,
+            coordination: c.coordination,
+            coordination_scope: c.coordination_scope,
+            seed: c.seed,
+            force_tolerance: c.force_tolerance,
+            max_iterations: c.max_iterations,
+        },
+    };
+    let o = run_pack(&args)?;
+    let failed: Vec<&str> = o
+        .report
+        .checks
+        .iter()
+        .filter(|c| !c.passed)
+        .map(|c| c.name)
+        .collect();
+    if !quiet {
+        let _ = writeln!(
+            out,
+            "packed {} elements, {} bonds in {:.2} s ({} iterations{}), total {:.2} s -> {}",
+            o.report.n,
+            o.report.n_bonds,
+            o.seconds_packing,
+            o.iterations,
+            if o.converged { "" } else { ", NOT converged" },
+            o.seconds_total,
+            args.output.display()
+        );
+        let _ = writeln!(
+            out,
+            "volume fraction {:.4}, coordination {:.3}, overlap mean {:.4} max {:.4} mean radii; checks: {} of {} passed",
+            o.report.volume_fraction,
+            o.report.coordination_mean,
+            o.report.overlaps.mean,
+            o.report.overlaps.max,
+            o.report.checks.len() - failed.len(),
+            o.report.checks.len()
+        );
+    }
+    if !failed.is_empty() {
+        eprintln!(
+            "warning: checks failed: {} (see `dem inspect {}`)",
+            failed.join(", "),
+            args.output.display()
+        );
+    }
+    if !o.converged {
+        eprintln!(
+            "warning: the compaction stopped at max_iterations before reaching force_tolerance"
+        );
+    }
+    Ok(0)
+}
+
+/// `dem run`.
+fn command_run(c: RunCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, CliError> {
+    let args = crate::run::RunArgs {
+        scene: c.scene,
+        output: c.output,
+        resume: c.resume,
+        stop_after: c.stop_after,
+        xdmf: c.xdmf,
+        progress: !quiet && std::io::stderr().is_terminal(),
+        announce: !quiet,
+    };
+    let o = crate::run::run_scene(&args, &STOP)?;
+    if !quiet {
+        let _ = out.write_all(crate::run::summary(&o).as_bytes());
+    }
+    if o.interrupted && o.last_step < o.total_steps && args.stop_after.is_none() {
+        Ok(EXIT_INTERRUPTED)
+    } else {
+        Ok(0)
+    }
+}
+
+/// `dem plot`.
+fn command_plot(c: PlotCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, CliError> {
+    let dir = c.out_dir.clone().unwrap_or_else(|| {
+        c.file
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .map_or(PathBuf::from("."), |p| p.to_path_buf())
+    });
+    let formats: Vec<crate::plot::Format> = c
+        .format
+        .unwrap_or(vec![ImageFormat::Png, ImageFormat::Svg])
+        .into_iter()
+        .map(|f| match f {
+            ImageFormat::Png => crate::plot::Format::Png,
+            ImageFormat::Svg => crate::plot::Format::Svg,
+        })
+        .collect();
+    let toml = c.file.extension().is_some_and(|e| e == "toml");
+    let csv = c.file.extension().is_some_and(|e| e == "csv");
+    let written = if toml {
+        crate::plot::plot_calibration(&c.file, &dir, &formats)?
+    } else if csv {
+        let study = crate::study::read_csv(&c.file)?;
+        crate::plot::plot_study(&study, &c.file, &dir, &formats)?
+    } else {
+        crate::plot::plot(&c.file, &dir, &formats)?
+    };
+    if !quiet {
+        for p in written {
+            let _ = writeln!(out, "{}", p.display());
         }
-        Command::Run(c) => {
-            let args = crate::run::RunArgs {
-                scene: c.scene,
-                output: c.output,
-                resume: c.resume,
-                stop_after: c.stop_after,
-                xdmf: c.xdmf,
-                progress: !cli.quiet && std::io::stderr().is_terminal(),
-                announce: !cli.quiet,
-            };
-            let o = crate::run::run_scene(&args, &STOP)?;
-            if !cli.quiet {
-                let _ = out.write_all(crate::run::summary(&o).as_bytes());
-            }
-            if o.interrupted && o.last_step < o.total_steps && args.stop_after.is_none() {
-                Ok(EXIT_INTERRUPTED)
-            } else {
-                Ok(0)
-            }
-        }
-        Command::Plot(c) => {
-            let dir = c.out_dir.clone().unwrap_or_else(|| {
-                c.file
-                    .parent()
-                    .filter(|p| !p.as_os_str().is_empty())
-                    .map_or(PathBuf::from("."), |p| p.to_path_buf())
-            });
-            let formats: Vec<crate::plot::Format> = c
-                .format
-                .unwrap_or(vec![ImageFormat::Png, ImageFormat::Svg])
-                .into_iter()
-                .map(|f| match f {
-                    ImageFormat::Png => crate::plot::Format::Png,
-                    ImageFormat::Svg => crate::plot::Format::Svg,
-                })
-                .collect();
-            let toml = c.file.extension().is_some_and(|e| e == "toml");
-            let csv = c.file.extension().is_some_and(|e| e == "csv");
-            let written = if toml {
-                crate::plot::plot_calibration(&c.file, &dir, &formats)?
-            } else if csv {
-                let study = crate::study::read_csv(&c.file)?;
-                crate::plot::plot_study(&study, &c.file, &dir, &formats)?
-            } else {
-                crate::plot::plot(&c.file, &dir, &formats)?
-            };
-            if !cli.quiet {
-                for p in written {
-                    let _ = writeln!(out, "{}", p.display());
-                }
-            }
-            Ok(0)
-        }
-        Command::Campaign(c) => {
-            let dir = c.out_dir.unwrap_or_else(|| PathBuf::from("."));
-            let t0 = std::time::Instant::now();
-            let rows =
-                crate::campaign::campaign(&c.scene, &c.peaks.max_pressure, c.jobs, &dir, &STOP)?;
-            if !cli.quiet {
-                let _ = out.write_all(crate::campaign::table(&rows).as_bytes());
-                let _ = writeln!(
-                    out,
-                    "{} runs in {:.1} s; table and figure in {}",
-                    rows.len(),
-                    t0.elapsed().as_secs_f64(),
-                    dir.display()
-                );
-            }
-            Ok(if rows.iter().any(|r| r.failure.is_some()) {
-                1
-            } else {
-                0
-            })
-        }
-        Command::Study(c) => {
-            let dir = c.out_dir.unwrap_or_else(|| PathBuf::from("."));
-            let t0 = std::time::Instant::now();
-            let study = crate::study::study(&c.spec, &dir, &STOP)?;
-            if !cli.quiet {
-                let _ = out.write_all(crate::study::table(&study).as_bytes());
-                let _ = writeln!(
-                    out,
-                    "{} runs in {:.1} s; table and figures in {}",
-                    study.rows.len(),
-                    t0.elapsed().as_secs_f64(),
-                    dir.display()
-                );
-            }
-            Ok(if study.rows.iter().any(|r| r.failure.is_some()) {
-                1
-            } else {
-                0
-            })
-        }
-        Command::Law(c) => {
-            let law = crate::law::read_law(&c.file)?;
-            if let Some(bad) = c
-                .peaks
-                .max_pressure
-                .iter()
-                .find(|p| !(p.is_finite() && **p >= 0.0))
-            {
-                return Err(CliError::Input(format!(
-                    "flag --max-pressure: {bad} is not allowed: expected pressures >= 0 (Pa)"
-                )));
-            }
-            if !cli.quiet {
-                let _ = out.write_all(
-                    crate::law::describe(&c.file, &law, &c.peaks.max_pressure).as_bytes(),
-                );
-            }
-            Ok(0)
-        }
-        Command::Export(c) => {
-            let (n, nb) = crate::export::export_lammps(&c.file, &c.output, c.density)?;
-            if !cli.quiet {
-                let _ = writeln!(
-                    out,
-                    "{n} atoms, {nb} bonds -> {} (LAMMPS data, atom_style bpm/sphere)",
-                    c.output.display()
-                );
-            }
-            Ok(0)
-        }
-        Command::Calibrate(c) => {
-            let args = crate::calibrate_moduli::CalibrateArgs {
-                output: c.output,
-                n: c.n,
-                seeds: c.seeds,
-                r_tilde: c
-                    .r_tilde
-                    .unwrap_or_else(crate::calibrate_moduli::default_r_tilde),
-                // As typed, with the binary named `dem` wherever it was run from.
-                command: std::iter::once("dem".to_string())
-                    .chain(
-                        std::env::args()
-                            .skip(1)
-                            .map(|a| if a.contains(' ') { format!("'{a}'") } else { a }),
-                    )
-                    .collect::<Vec<_>>()
-                    .join(" "),
-            };
-            let o = crate::calibrate_moduli::calibrate(&args)?;
-            if !cli.quiet {
-                let _ =
-                    out.write_all(crate::calibrate_moduli::summary(&o, &args.output).as_bytes());
-            }
-            Ok(0)
-        }
-        Command::CalibrateShape(c) => {
-            let f = crate::calibrate::calibrate_shape(&c.file)?;
-            if !cli.quiet {
-                let _ = writeln!(
-                    out,
-                    "c = {:.5}  ({} elements{}, boundary fraction {:.4}, interior c {:.5}; {} rows at p >= p_max/2, specimen/imposed {:.5} .. {:.5}; the run used c = {})",
-                    f.c,
-                    f.elements,
-                    f.seed.map_or(String::new(), |s| format!(", seed {s}")),
-                    f.boundary_fraction,
-                    f.c_interior,
-                    f.rows,
-                    f.ratio_range.0,
-                    f.ratio_range.1,
-                    f.c_used
-                );
-            }
-            Ok(0)
-        }
-        Command::Check(c) => {
-            let r = crate::check::check_scene(&c.scene, c.output.as_deref())?;
-            if c.json {
-                let _ = writeln!(out, "{:#}", r.json());
-            } else if !cli.quiet {
-                let _ = out.write_all(r.text().as_bytes());
-            }
-            Ok(0)
-        }
-        Command::Inspect(c) => {
-            let (data, report) = run_inspect(&c.file)?;
-            let _ = out.write_all(inspect_text(&data, &report, c.json).as_bytes());
-            if report.passed() {
-                Ok(0)
-            } else {
-                let failed = report.checks.iter().filter(|c| !c.passed).count();
-                Err(CliError::ChecksFailed {
-                    failed,
-                    total: report.checks.len(),
-                })
-            }
-        }
+    }
+    Ok(0)
+}
+
+/// `dem campaign`.
+fn command_campaign(c: CampaignCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, CliError> {
+    let dir = c.out_dir.unwrap_or_else(|| PathBuf::from("."));
+    let t0 = std::time::Instant::now();
+    let (rows, file) =
+        crate::campaign::campaign(&c.scene, &c.peaks.max_pressure, c.jobs, &dir, &STOP)?;
+    crate::plot::plot_campaign(&rows, &file)?;
+    if !quiet {
+        let _ = out.write_all(crate::campaign::table(&rows).as_bytes());
+        let _ = writeln!(
+            out,
+            "{} runs in {:.1} s; table and figure in {}",
+            rows.len(),
+            t0.elapsed().as_secs_f64(),
+            dir.display()
+        );
+    }
+    Ok(if rows.iter().any(|r| r.failure.is_some()) {
+        1
+    } else {
+        0
+    })
+}
+
+/// `dem study`.
+fn command_study(c: StudyCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, CliError> {
+    let dir = c.out_dir.unwrap_or_else(|| PathBuf::from("."));
+    let t0 = std::time::Instant::now();
+    let (study, csv) = crate::study::study(&c.spec, &dir, &STOP)?;
+    let formats = [crate::plot::Format::Png, crate::plot::Format::Svg];
+    crate::plot::plot_study(&study, &csv, &dir, &formats)?;
+    if !quiet {
+        let _ = out.write_all(crate::study::table(&study).as_bytes());
+        let _ = writeln!(
+            out,
+            "{} runs in {:.1} s; table and figures in {}",
+            study.rows.len(),
+            t0.elapsed().as_secs_f64(),
+            dir.display()
+        );
+    }
+    Ok(if study.rows.iter().any(|r| r.failure.is_some()) {
+        1
+    } else {
+        0
+    })
+}
+
+/// `dem law`.
+fn command_law(c: LawCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, CliError> {
+    let law = crate::law::read_law(&c.file)?;
+    if let Some(bad) = c
+        .peaks
+        .max_pressure
+        .iter()
+        .find(|p| !(p.is_finite() && **p >= 0.0))
+    {
+        return Err(CliError::Input(format!(
+            "flag --max-pressure: {bad} is not allowed: expected pressures >= 0 (Pa)"
+        )));
+    }
+    if !quiet {
+        let _ =
+            out.write_all(crate::law::describe(&c.file, &law, &c.peaks.max_pressure).as_bytes());
+    }
+    Ok(0)
+}
+
+/// `dem export`.
+fn command_export(c: ExportCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, CliError> {
+    let (n, nb) = crate::export::export_lammps(&c.file, &c.output, c.density)?;
+    if !quiet {
+        let _ = writeln!(
+            out,
+            "{n} atoms, {nb} bonds -> {} (LAMMPS data, atom_style bpm/sphere)",
+            c.output.display()
+        );
+    }
+    Ok(0)
+}
+
+/// `dem calibrate`.
+fn command_calibrate(c: CalibrateCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, CliError> {
+    let args = crate::calibrate_moduli::CalibrateArgs {
+        output: c.output,
+        n: c.n,
+        seeds: c.seeds,
+        r_tilde: c
+            .r_tilde
+            .unwrap_or_else(crate::calibrate_moduli::default_r_tilde),
+        // As typed, with the binary named `dem` wherever it was run from.
+        command: std::iter::once("dem".to_string())
+            .chain(
+                std::env::args()
+                    .skip(1)
+                    .map(|a| if a.contains(' ') { format!("'{a}'") } else { a }),
+            )
+            .collect::<Vec<_>>()
+            .join(" "),
+    };
+    let o = crate::calibrate_moduli::calibrate(&args)?;
+    if !quiet {
+        let _ = out.write_all(crate::calibrate_moduli::summary(&o, &args.output).as_bytes());
+    }
+    Ok(0)
+}
+
+/// `dem calibrate-shape`.
+fn command_calibrate_shape(
+    c: CalibrateShapeCmd,
+    quiet: bool,
+    out: &mut dyn Write,
+) -> Result<i32, CliError> {
+    let f = crate::calibrate::calibrate_shape(&c.file)?;
+    if !quiet {
+        let _ = writeln!(
+            out,
+            "c = {:.5}  ({} elements{}, boundary fraction {:.4}, interior c {:.5}; {} rows at p >= p_max/2, specimen/imposed {:.5} .. {:.5}; the run used c = {})",
+            f.c,
+            f.elements,
+            f.seed.map_or(String::new(), |s| format!(", seed {s}")),
+            f.boundary_fraction,
+            f.c_interior,
+            f.rows,
+            f.ratio_range.0,
+            f.ratio_range.1,
+            f.c_used
+        );
+    }
+    Ok(0)
+}
+
+/// `dem check`.
+fn command_check(c: CheckCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, CliError> {
+    let r = crate::check::check_scene(&c.scene, c.output.as_deref())?;
+    if c.json {
+        let _ = writeln!(out, "{:#}", r.json());
+    } else if !quiet {
+        let _ = out.write_all(r.text().as_bytes());
+    }
+    Ok(0)
+}
+
+/// `dem inspect`.
+fn command_inspect(c: InspectCmd, out: &mut dyn Write) -> Result<i32, CliError> {
+    let (data, report) = run_inspect(&c.file)?;
+    let _ = out.write_all(inspect_text(&data, &report, c.json).as_bytes());
+    if report.passed() {
+        Ok(0)
+    } else {
+        let failed = report.checks.iter().filter(|c| !c.passed).count();
+        Err(CliError::ChecksFailed {
+            failed,
+            total: report.checks.len(),
+        })
     }
 }

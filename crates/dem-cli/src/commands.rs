@@ -76,7 +76,7 @@ pub fn run_pack(args: &PackArgs) -> Result<PackOutcome, CliError> {
     )?;
     let t0 = Instant::now();
     let tolerance = params.force_tolerance;
-    let stop = || !crate::cli::STOP.load(std::sync::atomic::Ordering::Relaxed);
+    let stop = || !crate::error::STOP.load(std::sync::atomic::Ordering::Relaxed);
     let packing = pack_observed(
         &params,
         |s| {
@@ -137,63 +137,15 @@ pub fn claim_output(
 }
 
 /// Refuses work whose arrays need more memory than the machine has available
-/// (Linux `MemAvailable`), before allocating any: an allocation beyond it aborts
-/// the process (exit 134) or swaps for hours.
+/// ([`dem_scene::check_memory`]).
 pub fn check_memory(bytes: usize, what: &str, instead: &str) -> Result<(), CliError> {
-    let Some(available) = available_memory() else {
-        return Ok(());
-    };
-    if bytes > available {
-        let gib = |b: usize| b as f64 / (1u64 << 30) as f64;
-        return Err(CliError::Input(format!(
-            "{what} needs about {:.1} GiB of memory and this machine has {:.1} GiB available: ask for {instead}",
-            gib(bytes),
-            gib(available)
-        )));
-    }
-    Ok(())
+    Ok(dem_scene::check_memory(bytes, what, instead)?)
 }
 
-fn available_memory() -> Option<usize> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kb: usize = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb * 1024)
-}
-
-/// Refuses an output path whose directory does not exist, before any work.
+/// Refuses an output path whose directory does not exist, before any work
+/// ([`dem_io::files::writable_output`]).
 pub fn check_output_path(path: &Path) -> Result<(), CliError> {
-    if path.as_os_str().is_empty() {
-        return Err(CliError::Input("the output path is empty".into()));
-    }
-    if path.is_dir() {
-        return Err(CliError::Input(format!(
-            "output {} is a directory; give a file name",
-            path.display()
-        )));
-    }
-    // A device or FIFO would be replaced by the final rename (`-o /dev/null` run
-    // as root would delete the device).
-    if let Ok(m) = std::fs::metadata(path)
-        && !m.is_file()
-    {
-        return Err(CliError::Input(format!(
-            "output {} exists and is not a regular file (a device, FIFO or socket); give a file name",
-            path.display()
-        )));
-    }
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    if !dir.is_dir() {
-        return Err(CliError::Input(format!(
-            "output directory {} does not exist (output {})",
-            dir.display(),
-            path.display()
-        )));
-    }
-    Ok(())
+    Ok(dem_io::files::writable_output(path)?)
 }
 
 fn inspect_data(d: &DomainData) -> Result<QualityReport, CliError> {

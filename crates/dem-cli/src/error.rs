@@ -10,6 +10,12 @@
 
 use std::fmt;
 
+/// Raised by Ctrl-C; a run polls it between steps, a packing between iterations.
+pub static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Exit code of a run stopped by Ctrl-C (resumable), as a shell reports SIGINT.
+pub const EXIT_INTERRUPTED: i32 = 130;
+
 /// A failure the CLI reports to its user.
 #[derive(Debug)]
 pub enum CliError {
@@ -35,7 +41,7 @@ impl CliError {
             CliError::ChecksFailed { .. } => 1,
             CliError::Input(_) => 2,
             CliError::Failure(_) => 3,
-            CliError::Interrupted(_) => crate::cli::EXIT_INTERRUPTED,
+            CliError::Interrupted(_) => EXIT_INTERRUPTED,
         }
     }
 }
@@ -64,6 +70,16 @@ impl From<dem_io::IoError> for CliError {
         match e {
             dem_io::IoError::Input(m) => CliError::Input(m),
             dem_io::IoError::Write(m) => CliError::Failure(m),
+        }
+    }
+}
+
+impl From<dem_scene::SceneError> for CliError {
+    fn from(e: dem_scene::SceneError) -> Self {
+        match e {
+            dem_scene::SceneError::Input(m) => CliError::Input(m),
+            dem_scene::SceneError::Failure(m) => CliError::Failure(m),
+            dem_scene::SceneError::Interrupted(m) => CliError::Interrupted(m),
         }
     }
 }

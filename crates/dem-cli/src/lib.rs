@@ -1,7 +1,10 @@
-//! The `dem` command line as a library: commands, configuration, HDF5 files.
+//! The `dem` command line as a library: argument parsing, commands and printing
+//! over the scene layer.
 //!
-//! A scene is resolved ([`scene`]) into `dem-sim`'s types ([`build`]) and run
-//! with `dem-io`'s run file ([`run`]); the physics crates know no files. A scene
+//! A scene is resolved and built by `dem-scene` (re-exported here as [`scene`],
+//! [`build`], [`calibration`], [`law`]) and run with `dem-io`'s run file ([`run`]);
+//! this crate adds what a terminal needs: flags, progress, reports, figures,
+//! campaigns and studies, XDMF. A Rust driver needs only `dem-scene`. A scene
 //! checked from Rust, as `dem check` does:
 //!
 //! ```
@@ -31,24 +34,23 @@
 
 #![warn(missing_docs)]
 
-pub mod build;
 pub mod calibrate;
 pub mod calibrate_moduli;
-pub mod calibration;
 pub mod campaign;
 pub mod check;
 pub mod cli;
 pub mod commands;
 pub mod error;
 pub mod export;
-pub mod law;
-pub mod origin;
-pub mod packing_config;
 pub mod plot;
 pub mod report;
 pub mod run;
-pub mod scene;
 pub mod study;
 pub mod xdmf;
 
 pub use error::CliError;
+
+// The scene layer, as the commands name it.
+/// Scenes (the `dem-scene` crate).
+pub use dem_scene as scene;
+pub use dem_scene::{build, calibration, law, origin, packing_config};

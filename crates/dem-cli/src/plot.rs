@@ -510,6 +510,7 @@ fn range(v: &[f64]) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+// Long: one figure, drawn in plotters' order (mesh, series, legend), every call's error mapped where it happens.
 fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> Result<(), String>
 where
     DB::ErrorType: 'static,

@@ -5,12 +5,12 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use dem_io::{IoError, RunFile, RunHeader};
-use dem_sim::{Cadences, Observation, Observer, RunError, Simulation};
+use dem_io::{IoError, RunFile};
+use dem_sim::{Observation, Observer, RunError, Simulation};
 
-use crate::build::{build_run, build_sample, total_steps};
+use crate::build::{build_run, total_steps};
 use crate::error::CliError;
-use crate::scene::{self, Plan};
+use crate::scene::{self, Scene};
 use crate::xdmf;
 
 /// What `dem run` is asked to do.
@@ -83,54 +83,17 @@ pub struct RunOutcome {
     pub densification: Option<DensifiedState>,
 }
 
-/// The densification at the end of a run, beside the law.
-#[derive(Debug, Clone, PartialEq)]
-pub struct DensifiedState {
-    /// The elements' mean permanent volumetric strain.
-    pub mean_permanent_strain: f64,
-    /// The fraction of elements at saturation.
-    pub saturated: f64,
-    /// The largest pressure of the schedule (Pa).
-    pub max_pressure: f64,
-    /// The law's permanent strain after a cycle to it.
-    pub law_permanent_strain: f64,
+pub use dem_scene::DensifiedState;
+
+/// The scene's sample, packed or read; a packing stops at Ctrl-C
+/// ([`crate::error::STOP`]).
+pub fn build_sample(plan: &Scene) -> Result<dem_sim::Sample, CliError> {
+    Ok(crate::build::build_sample_until(plan, || {
+        !crate::error::STOP.load(Ordering::Relaxed)
+    })?)
 }
 
-/// The densification state of `sim` under `plan`, if it densifies.
-pub fn densified_state(plan: &Plan, sim: &dem_sim::Simulation) -> Option<DensifiedState> {
-    let d = plan.densification.as_ref()?;
-    let ck = sim.checkpoint();
-    let e = ck
-        .stages
-        .iter()
-        .find(|(n, _)| n == "densification")?
-        .1
-        .get("permanent_strain")?
-        .to_vec();
-    let n = e.len().max(1) as f64;
-    let max = d.law.max_permanent_strain();
-    let max_pressure = plan.pressure.as_ref().map_or(0.0, |p| {
-        p.schedule.points().iter().map(|q| q[1]).fold(0.0, f64::max)
-    });
-    Some(DensifiedState {
-        mean_permanent_strain: e.iter().sum::<f64>() / n,
-        saturated: e.iter().filter(|&&x| x >= max).count() as f64 / n,
-        max_pressure,
-        law_permanent_strain: d.law.permanent_strain_after_cycle(max_pressure),
-    })
-}
-
-/// The cadences of a plan's run of `total` steps.
-pub fn cadences(plan: &Plan, total: u64) -> Cadences {
-    let frame = plan.output.frames.every(total);
-    Cadences {
-        frame,
-        series: plan.output.series.every(total),
-        checkpoint: plan.output.checkpoint.unwrap_or(frame),
-    }
-}
-
-use crate::commands::{check_memory, claim_output};
+use crate::commands::claim_output;
 
 fn io(e: IoError) -> CliError {
     e.into()
@@ -176,7 +139,7 @@ impl Observer for Outputs {
 /// the plan's), or resumed from the file's checkpoint.
 fn open(
     args: &RunArgs,
-    plan: &Plan,
+    plan: &Scene,
     sample: Option<dem_sim::Sample>,
 ) -> Result<(RunFile, Simulation), CliError> {
     let path = &plan.output.file;
@@ -201,25 +164,7 @@ fn open(
         "sample built"
     );
     let sim = build_run(plan, sample)?;
-    let header = RunHeader {
-        scene: Some((plan.text.clone(), plan.path.display().to_string())),
-        total_steps: Some(total_steps(plan, sim.dt())?),
-        fields: plan.output.fields.clone(),
-        // What `dem plot` draws the run beside.
-        attributes: match &plan.densification {
-            Some(d) => vec![
-                (
-                    "densification_law".to_string(),
-                    crate::packing_config::read_text(&d.law_path)?,
-                ),
-                (
-                    "densification_law_file".to_string(),
-                    d.law_path.display().to_string(),
-                ),
-            ],
-            None => Vec::new(),
-        },
-    };
+    let header = plan.run_header(total_steps(plan, sim.dt())?)?;
     Ok((RunFile::create(path, &header, &sim).map_err(io)?, sim))
 }
 
@@ -251,22 +196,13 @@ pub fn run_scene(args: &RunArgs, stop: &AtomicBool) -> Result<RunOutcome, CliErr
 /// current thread pool.
 pub fn run_plan(
     args: &RunArgs,
-    plan: Plan,
+    plan: Scene,
     sample: Option<dem_sim::Sample>,
     stop: &AtomicBool,
 ) -> Result<RunOutcome, CliError> {
     let path = plan.output.file.clone();
     // Held until the run returns: a second run on the same output is refused.
     let _lock = claim_output(&path, &plan.inputs())?;
-    if let scene::DomainSource::Packing { params, .. } = &plan.domain
-        && sample.is_none()
-    {
-        check_memory(
-            params.memory_estimate(),
-            "the scene's packing",
-            "fewer elements (`domain.packing.n`)",
-        )?;
-    }
     if args.xdmf && !plan.output.fields.contains(&scene::Field::Position) {
         return Err(CliError::Input(
             "--xdmf needs the \"position\" field in `output.fields`: ParaView places the elements by it".into(),
@@ -281,7 +217,7 @@ pub fn run_plan(
         );
     }
     let total = total_steps(&plan, sim.dt())?;
-    let cad = cadences(&plan, total);
+    let cad = plan.cadences(total);
     let first = sim.step();
     tracing::info!(
         dt = sim.dt(),
@@ -345,14 +281,14 @@ pub fn run_plan(
         interrupted: ended.interrupted,
         equilibrium: ended.equilibrium,
         frames: out.file.frames().len(),
-        densification: densified_state(&plan, &sim),
+        densification: plan.densified_state(&sim),
     };
     out.file.close().map_err(io)?;
     Ok(outcome)
 }
 
 /// `solver.threads`, unless `--threads` already set the pool (the flag wins).
-pub(crate) fn use_threads(plan: &Plan) {
+pub(crate) fn use_threads(plan: &Scene) {
     if let Some(t) = plan.solver.threads {
         let _ = rayon::ThreadPoolBuilder::new()
             .num_threads(t)
@@ -361,6 +297,7 @@ pub(crate) fn use_threads(plan: &Plan) {
 }
 
 /// The summary table `dem run` prints at the end.
+// Long: the summary table row by row, in the order it prints.
 pub fn summary(o: &RunOutcome) -> String {
     use std::fmt::Write;
     let done = o.last_step - o.first_step;

@@ -241,7 +241,12 @@ fn sanitized(s: &str) -> String {
 
 /// Runs the study of the file `spec_path`, writing the runs, `STEM_study.csv` and
 /// the figures into `dir`.
-pub fn study(spec_path: &Path, dir: &Path, stop: &AtomicBool) -> Result<Study, CliError> {
+// Long: the study in order: the axes, the samples packed once, the runs, the fronts.
+pub fn study(
+    spec_path: &Path,
+    dir: &Path,
+    stop: &AtomicBool,
+) -> Result<(Study, PathBuf), CliError> {
     if !dir.is_dir() {
         return Err(CliError::Input(format!(
             "output directory {} does not exist",
@@ -309,7 +314,7 @@ pub fn study(spec_path: &Path, dir: &Path, stop: &AtomicBool) -> Result<Study, C
     let mut rows = Vec::new();
     for (v, plan, table, domain) in plans {
         if !samples.contains_key(&domain) {
-            samples.insert(domain.clone(), crate::build::build_sample(&plan)?);
+            samples.insert(domain.clone(), crate::run::build_sample(&plan)?);
         }
         let sample = samples[&domain].clone();
         let elements = sample.len();
@@ -345,14 +350,15 @@ pub fn study(spec_path: &Path, dir: &Path, stop: &AtomicBool) -> Result<Study, C
         rows,
         front,
     };
-    write(&study, &dir.join(format!("{stem}_study.csv")))?;
-    Ok(study)
+    let csv = dir.join(format!("{stem}_study.csv"));
+    write(&study, &csv)?;
+    Ok((study, csv))
 }
 
 /// The elastic measure's bulk modulus of the material, `E_M / (3 (1 - 2 nu_M))`
 /// (Pa), from the scene's macroscopic targets; for densification, that the scene
 /// has a law and a pressure.
-fn reference(measure: Measure, t: &toml::Table, plan: &scene::Plan) -> Result<f64, String> {
+fn reference(measure: Measure, t: &toml::Table, plan: &scene::Scene) -> Result<f64, String> {
     match measure {
         Measure::Elastic => {
             let get = |k: &str| {
@@ -380,7 +386,7 @@ fn reference(measure: Measure, t: &toml::Table, plan: &scene::Plan) -> Result<f6
 fn errors(
     measure: Measure,
     t: &toml::Table,
-    plan: &scene::Plan,
+    plan: &scene::Scene,
     file: &Path,
 ) -> Result<[f64; 2], CliError> {
     let r = dem_io::h5::H5Reader::open(file)
@@ -456,9 +462,6 @@ fn write(s: &Study, csv_path: &Path) -> Result<(), CliError> {
     crate::commands::check_output_path(csv_path)?;
     std::fs::write(csv_path, csv)
         .map_err(|e| CliError::Failure(format!("{}: {e}", csv_path.display())))?;
-    let dir = csv_path.parent().unwrap_or(Path::new("."));
-    let formats = [crate::plot::Format::Png, crate::plot::Format::Svg];
-    crate::plot::plot_study(s, csv_path, dir, &formats)?;
     Ok(())
 }
 

@@ -21,7 +21,7 @@ fn calibrated() -> Material {
     Material {
         young,
         r_tilde,
-        ..Material::SILICA
+        ..Material::TABLE_I
     }
 }
 

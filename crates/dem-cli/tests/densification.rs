@@ -48,7 +48,7 @@ fn the_densified_glass_has_the_laws_moduli_through_the_calibration() {
         let material = Material {
             young,
             r_tilde,
-            ..Material::SILICA
+            ..Material::TABLE_I
         };
         uniaxial.run(&sample, &material).unwrap().bulk
     };

@@ -14,6 +14,28 @@
 //!
 //! The pass works on per-element arrays; `dem-sim`'s `Densification` stage composes
 //! it with a run's bonds.
+//!
+//! A law and the permanent change of hydrostatic cycles:
+//!
+//! ```
+//! use dem_densify::{LawSpec, ReferenceLaw};
+//! let law = ReferenceLaw::new(LawSpec {
+//!     young: 72e9,
+//!     poisson: 0.17,
+//!     density: 2200.0,
+//!     onset_pressure: 8e9,
+//!     saturation_pressure: 20e9,
+//!     hardening: vec![[0.0, 8e9], [0.1, 14e9], [0.2, 20e9]],
+//!     young_gain: 0.3,
+//!     poisson_gain: 0.4,
+//! })?;
+//! // Below the onset a cycle leaves nothing; beyond saturation, the saturated change.
+//! assert_eq!(law.permanent_strain_after_cycle(5e9), 0.0);
+//! assert_eq!(law.permanent_strain_after_cycle(25e9), 0.2);
+//! let mid = law.permanent_strain_after_cycle(14e9);
+//! assert!(mid > 0.0 && mid < 0.2, "{mid}");
+//! # Ok::<(), dem_densify::LawError>(())
+//! ```
 #![warn(missing_docs)]
 
 pub mod law;
@@ -21,6 +43,6 @@ pub mod predictive;
 
 pub use law::{LawError, LawSpec, LawState, ReferenceLaw};
 pub use predictive::{
-    BOND_UPDATE, Densifier, LocalState, PRESSURE_FLOOR, PressureRatio, PropertyTable, Reading,
-    rest_length_factor,
+    BOND_UPDATE, Densifier, LocalState, PRESSURE_FLOOR, PressureRatio, PressureRatioError,
+    PropertyTable, Reading, rest_length_factor,
 };

@@ -83,6 +83,17 @@ pub struct PressureRatio {
     points: Vec<[f64; 2]>,
 }
 
+/// A pressure ratio point refused by [`PressureRatio::new`]: which, and what is
+/// allowed.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("pressure ratio point {point} is not allowed: expected {allowed}")]
+pub struct PressureRatioError {
+    /// The index of the point.
+    pub point: usize,
+    /// What is allowed, in words.
+    pub allowed: String,
+}
+
 impl PressureRatio {
     /// No correction: `rho = 1`.
     pub fn none() -> PressureRatio {
@@ -94,24 +105,30 @@ impl PressureRatio {
     /// Checks the points: at least one, the first at pressure 0, pressures strictly
     /// increasing, ratios in `(0, 2)`, and the numerical pressure `rho P`
     /// strictly increasing (so that it can be inverted). The error names the point.
-    pub fn new(points: Vec<[f64; 2]>) -> Result<PressureRatio, (usize, String)> {
+    pub fn new(points: Vec<[f64; 2]>) -> Result<PressureRatio, PressureRatioError> {
+        let refuse = |point: usize, allowed: &str| {
+            Err(PressureRatioError {
+                point,
+                allowed: allowed.into(),
+            })
+        };
         if points.is_empty() {
-            return Err((0, "at least one [pressure, ratio] point".into()));
+            return refuse(0, "at least one [pressure, ratio] point");
         }
         for (k, &[p, r]) in points.iter().enumerate() {
             if !(p.is_finite() && r.is_finite() && r > 0.0 && r < 2.0) {
-                return Err((k, "a finite pressure and a ratio in (0, 2)".into()));
+                return refuse(k, "a finite pressure and a ratio in (0, 2)");
             }
             if k == 0 && p != 0.0 {
-                return Err((k, "a first point at pressure 0".into()));
+                return refuse(k, "a first point at pressure 0");
             }
             if k > 0 {
                 let [q, s] = points[k - 1];
                 if !(p > q && p * r > q * s) {
-                    return Err((
+                    return refuse(
                         k,
-                        "pressures, and pressures times ratios, strictly increasing".into(),
-                    ));
+                        "pressures, and pressures times ratios, strictly increasing",
+                    );
                 }
             }
         }

@@ -254,9 +254,9 @@ fn the_pressure_ratio_inverts_exactly_and_refuses_what_cannot_be_inverted() {
     assert_eq!(
         PressureRatio::new(vec![[0.0, 0.9], [1e10, 0.9], [2e10, 0.4]])
             .unwrap_err()
-            .0,
+            .point,
         2
     );
-    assert_eq!(PressureRatio::new(vec![[1e9, 0.9]]).unwrap_err().0, 0);
+    assert_eq!(PressureRatio::new(vec![[1e9, 0.9]]).unwrap_err().point, 0);
     assert!(PressureRatio::new(vec![[0.0, 0.0]]).is_err());
 }

@@ -261,6 +261,7 @@ impl QualityReport {
 }
 
 /// Computes every measure and check of a domain.
+// Long: one check after another, each with its threshold and message beside it: the report's order.
 pub fn inspect(
     domain: &Domain,
     positions: &[Vector3<f64>],

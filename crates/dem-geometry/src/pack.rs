@@ -203,6 +203,7 @@ pub const OBSERVE_EVERY: usize = 100;
 /// [`OBSERVE_EVERY`] iterations (for progress display; it cannot change the result)
 /// and `go_on` before every iteration: when it answers `false` (a Ctrl-C) the
 /// packing stops with [`GeometryError::Interrupted`] within one iteration.
+// Long: the packing's minimisation loop with its stop tests; split, its state would be passed around in pieces.
 pub fn pack_observed(
     params: &PackingParams,
     mut observe: impl FnMut(&PackingStats),

@@ -99,8 +99,10 @@ pub struct Membrane {
     share: Vec<V>,
     turn: Vec<V>,
     pull: Vec<V>,
-    /// Per triangle: the area vector, first of the centres', then of the membrane.
+    /// Per triangle: the area vector, first of the centres', then of the membrane;
+    /// and each corner's part of the normals' turning term.
     area: Vec<V>,
+    corner: Vec<[V; 3]>,
 }
 
 /// What the surface test found for one element: how far its outermost point lies
@@ -358,8 +360,16 @@ impl Surface {
         s
     }
 
-    /// `triangles` and the incidence from `local`.
+    /// `triangles` and the incidence from `local`, the triangles first put in the
+    /// order of their vertices (each turned to start at its lowest slot, keeping
+    /// its orientation): the slots follow the elements' spatial order, so the
+    /// membrane's gathers then read nearby memory.
     fn index(&mut self) {
+        for t in &mut self.local {
+            let low = (0..3).min_by_key(|&c| t[c]).expect("three corners");
+            t.rotate_left(low);
+        }
+        self.local.sort_unstable();
         self.triangles = self
             .local
             .iter()
@@ -642,9 +652,26 @@ impl Surface {
                 }
             });
         // d(h . A_t)/dx_v = (x_next - x_prev) x h / 2 for each vertex v of a triangle
-        // t of the centres, h summed over t's vertices (each has t in its M);
-        // gathered per vertex over its triangles, so the sum's order is fixed.
+        // t of the centres, h summed over t's vertices (each has t in its M): per
+        // triangle for its three corners, then gathered per vertex over its
+        // triangles, so the sum's order is fixed.
         let (turn, x) = (&m.turn, &m.x);
+        m.corner.resize(self.local.len(), [V::zeros(); 3]);
+        m.corner
+            .par_chunks_mut(PASS)
+            .zip(self.local.par_chunks(PASS))
+            .for_each(|(corner, tris)| {
+                for (g, &[a, b, c]) in corner.iter_mut().zip(tris) {
+                    let (a, b, c) = (a as usize, b as usize, c as usize);
+                    let h = (turn[a] + turn[b] + turn[c]) * 0.5;
+                    *g = [
+                        (x[b] - x[c]).cross(&h),
+                        (x[c] - x[a]).cross(&h),
+                        (x[a] - x[b]).cross(&h),
+                    ];
+                }
+            });
+        let corner = &m.corner;
         m.pull
             .par_chunks_mut(PASS)
             .enumerate()
@@ -655,16 +682,15 @@ impl Surface {
                         .around(k as usize)
                         .iter()
                         .map(|&t| {
-                            let [a, b, c] = self.local[t as usize];
-                            let h = turn[a as usize] + turn[b as usize] + turn[c as usize];
-                            let (next, prev) = if k == a {
-                                (b, c)
-                            } else if k == b {
-                                (c, a)
+                            let tri = &self.local[t as usize];
+                            let at = if k == tri[0] {
+                                0
+                            } else if k == tri[1] {
+                                1
                             } else {
-                                (a, b)
+                                2
                             };
-                            (x[next as usize] - x[prev as usize]).cross(&h) * 0.5
+                            corner[t as usize][at]
                         })
                         .sum();
                 }

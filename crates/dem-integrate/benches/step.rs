@@ -19,7 +19,7 @@ impl ForceField for Held {
         _: &Elements,
         _: &mut [Vector3<f64>],
         _: &mut [Vector3<f64>],
-    ) -> Result<(), String> {
+    ) -> Result<(), dem_integrate::LoadError> {
         Ok(())
     }
 }

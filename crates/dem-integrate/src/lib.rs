@@ -20,7 +20,7 @@
 //! struct Spring(f64);
 //! impl ForceField for Spring {
 //!     fn loads(&mut self, _: u64, _: f64, el: &Elements, f: &mut [Vector3<f64>],
-//!              t: &mut [Vector3<f64>]) -> Result<(), String> {
+//!              t: &mut [Vector3<f64>]) -> Result<(), dem_integrate::LoadError> {
 //!         for i in 0..el.len() {
 //!             f[i] = -self.0 * el.position[i];
 //!             t[i] = Vector3::zeros();
@@ -46,7 +46,8 @@ mod timestep;
 
 pub use conditions::{Condition, ConditionKind, Ramp, RampError, piecewise_linear};
 pub use integrator::{
-    Damping, ForceField, Instability, Integrator, MAX_TURN, RotationScheme, TimeStepRefused,
+    Damping, ForceField, Instability, Integrator, LoadError, MAX_TURN, RotationScheme,
+    TimeStepRefused,
 };
 pub use state::Elements;
 pub use timestep::{

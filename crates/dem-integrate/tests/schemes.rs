@@ -15,7 +15,7 @@ impl ForceField for NoLoad {
         _: &Elements,
         f: &mut [Vector3<f64>],
         t: &mut [Vector3<f64>],
-    ) -> Result<(), String> {
+    ) -> Result<(), dem_integrate::LoadError> {
         f.iter_mut().for_each(|v| *v = Vector3::zeros());
         t.iter_mut().for_each(|v| *v = Vector3::zeros());
         Ok(())
@@ -35,7 +35,7 @@ impl ForceField for Springs {
         el: &Elements,
         f: &mut [Vector3<f64>],
         t: &mut [Vector3<f64>],
-    ) -> Result<(), String> {
+    ) -> Result<(), dem_integrate::LoadError> {
         for i in 0..el.len() {
             f[i] = -self.k * el.position[i];
             t[i] = -self.kappa * el.orientation[i].scaled_axis();
@@ -251,7 +251,7 @@ fn a_non_finite_load_stops_with_a_diagnostic() {
             el: &Elements,
             f: &mut [Vector3<f64>],
             t: &mut [Vector3<f64>],
-        ) -> Result<(), String> {
+        ) -> Result<(), dem_integrate::LoadError> {
             for i in 0..el.len() {
                 f[i] = if i == 2 {
                     Vector3::new(f64::NAN, 0.0, 0.0)

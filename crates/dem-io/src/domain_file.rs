@@ -67,6 +67,7 @@ fn domain_attrs(w: &mut H5Writer, group: &str, d: &Domain) {
 
 /// Writes the domain file atomically. `packing` adds the generation record and
 /// `config` the TOML text the run was configured with.
+// Long: each dataset written with its units in the file's layout order.
 pub fn write_domain(
     path: &Path,
     d: &DomainData,
@@ -180,6 +181,7 @@ pub fn write_domain(
     w.write(path)
 }
 
+// Long: each check's datasets written with their units, in the report's order.
 fn write_checks(w: &mut H5Writer, r: &QualityReport) {
     let k = r.checks.len();
     let g = "checks";
@@ -300,6 +302,7 @@ fn attr_f64(
 }
 
 /// Reads a domain file, checking that it is one and that its arrays agree.
+// Long: each dataset read and checked against the others in the file's layout order.
 pub fn read_domain(path: &Path) -> Result<DomainData, H5Error> {
     let r = H5Reader::open(path)?;
     let shown = path.display();

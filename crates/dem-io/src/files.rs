@@ -178,6 +178,43 @@ impl Drop for OutputLock {
     }
 }
 
+/// Refuses an output path that cannot be written safely, before any work: empty, a
+/// directory, an existing file that is not a regular one, or in a directory that
+/// does not exist.
+pub fn writable_output(path: &Path) -> Result<(), IoError> {
+    if path.as_os_str().is_empty() {
+        return Err(IoError::Input("the output path is empty".into()));
+    }
+    if path.is_dir() {
+        return Err(IoError::Input(format!(
+            "output {} is a directory; give a file name",
+            path.display()
+        )));
+    }
+    // A device or FIFO would be replaced by the final rename (`-o /dev/null` run
+    // as root would delete the device).
+    if let Ok(m) = std::fs::metadata(path)
+        && !m.is_file()
+    {
+        return Err(IoError::Input(format!(
+            "output {} exists and is not a regular file (a device, FIFO or socket); give a file name",
+            path.display()
+        )));
+    }
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    if !dir.is_dir() {
+        return Err(IoError::Input(format!(
+            "output directory {} does not exist (output {})",
+            dir.display(),
+            path.display()
+        )));
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

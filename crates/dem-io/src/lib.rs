@@ -15,7 +15,7 @@
 //! let mut packing = PackingParams::new(Domain::Sphere { diameter: 0.01 }, 300);
 //! packing.force_tolerance = 1e-3;
 //! let sample = Sample::pack(&packing, &BondParams::default())?;
-//! let mut sim = Simulation::new(sample, Setup::new(Material::SILICA))?;
+//! let mut sim = Simulation::new(sample, Setup::new(Material::TABLE_I))?;
 //! let dir = tempfile::tempdir()?;
 //! let path = dir.path().join("run.h5");
 //! let header = RunHeader { fields: vec![FrameField::Position], ..Default::default() };

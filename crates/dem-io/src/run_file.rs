@@ -659,6 +659,7 @@ impl RunFile {
     /// truncation. Nothing is dropped from the file until [`PendingResume::open`],
     /// which a caller calls once the checkpoint is restored: a resume that fails
     /// leaves the file as it was, resumable.
+    // Long: every check a resume makes on the file before anything of it is dropped, in the file's order.
     pub fn prepare_resume(path: &Path, scene: Option<&str>) -> Result<Resumption, IoError> {
         let bad = |m: String| IoError::Input(format!("--resume: {}: {m}", path.display()));
         let h5 = |e: H5Error| bad(e.0);

@@ -5,15 +5,20 @@
 //! between two surface elements (`Material::skin`, the shipped rule) or, with
 //! `--rule either`, of every bond with one surface element.
 //!
-//!     cargo run --release -p dem-sim --example skin_study -- box 5000 1 1.0,1.5,2.0
-//!     cargo run --release -p dem-sim --example skin_study -- cylinder 10000 2 1.5 --rule either
-//!     cargo run --release -p dem-sim --example skin_study -- cube 5000 1 1.0 --carved
+//!     cargo run --release -p dem-sim --features statics --example skin_study -- box 5000 1 1.0,1.5,2.0
+//!     cargo run --release -p dem-sim --features statics --example skin_study -- cylinder 10000 2 1.5 --rule either
+//!     cargo run --release -p dem-sim --features statics --example skin_study -- cube 5000 1 1.0 --carved
 //!
 //! Shapes: `box` (10 x 10 x 20 mm along z), `cube` (15 x 12 x 12 mm along x),
 //! `cylinder` (12 x 24 mm along z). `--carved` packs a domain 1.5 times larger and
 //! keeps the elements inside the prism (no wall to pack against); `--r-tilde R`
 //! tries another radius ratio (the moduli then depart from 72 GPa, the ratio
-//! nominal / bulk is what to read).
+//! nominal / bulk is what to read). `--explicit STOP` runs the same test in time
+//! instead of solving it (strain 1e-7, local damping 0.7, to an unbalanced force
+//! of STOP; no factorisation, so it reaches sizes the static solve's memory does
+//! not: the 100 000-element cylinder) and reads the nominal E_M and nu_M.
+//!
+//!     cargo run --release -p dem-sim --features statics --example skin_study -- cylinder 100000 5 1.5 --explicit 1e-6
 
 use dem_sim::geometry::{BondParams, Domain, PackingParams, pack};
 use dem_sim::uniaxial::{Uniaxial, UniaxialTest};
@@ -25,7 +30,7 @@ const R_TILDE: f64 = 0.6389;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let usage = "skin_study SHAPE N SEED FACTORS [--rule both|either] [--carved] [--r-tilde R]";
+    let usage = "skin_study SHAPE N SEED FACTORS [--rule both|either] [--carved] [--r-tilde R] [--explicit STOP]";
     let [shape, n, seed, factors] = [0, 1, 2, 3].map(|k| args.get(k).cloned());
     let (Some(shape), Some(n), Some(seed), Some(factors)) = (shape, n, seed, factors) else {
         return Err(usage.into());
@@ -46,6 +51,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let r_tilde = match flag("--r-tilde") {
         None => R_TILDE,
         Some(Some(r)) => r.parse()?,
+        Some(None) => return Err(usage.into()),
+    };
+    let explicit: Option<f64> = match flag("--explicit") {
+        None => None,
+        Some(Some(s)) => Some(s.parse()?),
         Some(None) => return Err(usage.into()),
     };
     let carved = args.iter().any(|a| a == "--carved");
@@ -89,7 +99,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Sample::pack(&p, &BondParams::default())?
     };
     let on_surface = sample.surface_elements();
-    let test = Uniaxial::new(&sample, &UniaxialTest::of_domain(&domain, axis)?)?;
+    let mut spec = UniaxialTest::of_domain(&domain, axis)?;
+    if explicit.is_some() {
+        spec.strain = 1e-7;
+    }
+    let test = match explicit {
+        Some(_) => Uniaxial::explicit(&sample, &spec)?,
+        None => Uniaxial::new(&sample, &spec)?,
+    };
     let rule = if either { "either" } else { "both" };
     println!(
         "{shape} {} elements seed {seed}{}, r_tilde {r_tilde}, rule {rule}",
@@ -97,12 +114,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         if carved { " (carved)" } else { "" }
     );
     for skin in factors {
+        if let Some(stop) = explicit {
+            if either {
+                return Err("--explicit runs the shipped rule only (no --rule either)".into());
+            }
+            explicit_run(&sample, &test, skin, r_tilde, stop)?;
+            continue;
+        }
         let beams = if either {
             let mut beams = sample.beams(&Material {
                 young: YOUNG_MICRO,
                 r_tilde,
                 skin: 1.0,
-                ..Material::SILICA
+                ..Material::TABLE_I
             })?;
             for k in 0..beams.len() {
                 let [i, j] = beams.pairs[k].map(|e| e as usize);
@@ -118,7 +142,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 young: YOUNG_MICRO,
                 r_tilde,
                 skin,
-                ..Material::SILICA
+                ..Material::TABLE_I
             })?
         };
         let r = test.run_with(beams.stiffness())?;
@@ -131,5 +155,36 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             (r.nominal.young / r.bulk.young - 1.0) * 100.0
         );
     }
+    Ok(())
+}
+
+/// The test in time: a damped explicit run to equilibrium, read as a test machine
+/// reads it (`Uniaxial::explicit_reading`).
+fn explicit_run(
+    sample: &Sample,
+    test: &Uniaxial,
+    skin: f64,
+    r_tilde: f64,
+    stop: f64,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let t0 = std::time::Instant::now();
+    let material = Material {
+        young: YOUNG_MICRO,
+        r_tilde,
+        skin,
+        ..Material::TABLE_I
+    };
+    let ([young, poisson, core], end) = test.run_explicit(sample, material, stop, 2_000_000)?;
+    println!(
+        "skin {skin} (explicit, {} {} steps, {:.0} s): nominal E_M {:+.2} % nu_M {poisson:.4}; core nu_M {core:.4}",
+        if end.equilibrium {
+            "equilibrium at"
+        } else {
+            "no equilibrium in"
+        },
+        end.step,
+        t0.elapsed().as_secs_f64(),
+        (young / 72e9 - 1.0) * 100.0,
+    );
     Ok(())
 }

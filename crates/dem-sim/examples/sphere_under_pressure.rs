@@ -11,7 +11,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .unwrap_or("sphere_under_pressure.h5".into());
     let packing = PackingParams::new(Domain::Sphere { diameter: 0.1 }, 5000);
     let sample = Sample::pack(&packing, &BondParams::default())?;
-    let mut setup = Setup::new(Material::SILICA);
+    let mut setup = Setup::new(Material::TABLE_I);
     let ramp = vec![[0.0, 0.0], [1e-4, 1e9], [1.5e-4, 1e9]];
     setup.loading.pressure = Some(PressureSchedule::new(ramp)?);
     setup.solver.damping = Damping::LocalNonViscous { coefficient: 0.7 };

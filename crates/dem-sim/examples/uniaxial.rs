@@ -1,7 +1,7 @@
 //! A uniaxial test of a packed box, solved statically: the macroscopic moduli its
 //! beams give, with the cost of each part.
 //!
-//! `cargo run --release -p dem-sim --example uniaxial -- N [SEED] [SCOPE] [E_MU] [R_TILDE] [explicit [STOP]]`
+//! `cargo run --release -p dem-sim --features statics --example uniaxial -- N [SEED] [SCOPE] [E_MU] [R_TILDE] [explicit [STOP]]`
 //! packs a 10 x 10 x 20 mm box of N elements (default settings: volume fraction
 //! 0.68, chi 0.25, coordination 13.2 over SCOPE, `interior` or `sample`) and
 //! stretches it along z; prints the bulk and nominal readings. With `explicit`,
@@ -27,7 +27,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let material = Material {
         young: arg(3, "129e9").parse()?,
         r_tilde: arg(4, "0.6").parse()?,
-        ..Material::SILICA
+        ..Material::TABLE_I
     };
     let domain = Domain::Box {
         lengths: [0.01, 0.01, 0.02],
@@ -63,8 +63,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         r.nominal.poisson,
         r.nominal.elements,
         r.section_balance,
-        test.statics().free_dofs(),
-        test.statics().factor_entries(),
+        test.statics().map_or(0, |s| s.free_dofs()),
+        test.statics().map_or(0, |s| s.factor_entries()),
     );
     if explicit {
         let stop: f64 = arg(6, "1e-7").parse()?;
@@ -82,24 +82,9 @@ fn run_explicit(
     static_seconds: f64,
     stop: f64,
 ) -> Result<(), Box<dyn std::error::Error>> {
-    use dem_sim::{Cadences, Damping, Equilibrium, Setup, Simulation};
     let t0 = Instant::now();
-    let mut setup = Setup::new(*material);
-    setup.solver.damping = Damping::LocalNonViscous { coefficient: 0.7 };
-    setup.loading = test.explicit_loading(2e-6)?;
-    setup.stop = Some(Equilibrium {
-        unbalanced_force: stop,
-    });
-    let mut sim = Simulation::new(sample.clone(), setup)?;
-    let cadences = Cadences {
-        frame: u64::MAX,
-        series: 200,
-        checkpoint: u64::MAX,
-    };
-    let end = dem_sim::run(&mut sim, 200_000, cadences, &mut dem_sim::Discard, |_| true)?;
+    let ([young, poisson, core], end) = test.run_explicit(sample, *material, stop, 200_000)?;
     let seconds = t0.elapsed().as_secs_f64();
-    let row = end.last.ok_or("no series row")?;
-    let [young, poisson, core] = test.explicit_reading(&row.probes);
     let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
     println!(
         "explicit: {} {} steps ({:.2e} s simulated) E_M {young:.6e} ({:.1e} from static) nu_M {poisson:.6} ({:.1e}) core nu_M {core:.6} ({:.1e}) explicit {seconds:.2} s static {static_seconds:.2} s",
@@ -109,7 +94,7 @@ fn run_explicit(
             "no equilibrium in"
         },
         end.step,
-        sim.time(),
+        end.last.as_ref().map_or(0.0, |r| r.time),
         rel(young, statics.nominal.young),
         rel(poisson, statics.nominal.poisson),
         rel(core, statics.bulk.poisson),

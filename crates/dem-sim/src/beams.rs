@@ -86,9 +86,8 @@ impl ForceField for BeamField {
         el: &Elements,
         force: &mut [Vector3<f64>],
         torque: &mut [Vector3<f64>],
-    ) -> Result<(), String> {
-        self.element_loads(el, force, torque)
-            .map_err(|e| e.to_string())
+    ) -> Result<(), dem_integrate::LoadError> {
+        Ok(self.element_loads(el, force, torque)?)
     }
 }
 

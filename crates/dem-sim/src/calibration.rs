@@ -17,10 +17,29 @@
 //! scatter, not the trend. Targets outside the calibrated range are refused, never
 //! extrapolated.
 
+#[cfg(feature = "statics")]
 use faer::Mat;
+#[cfg(feature = "statics")]
 use faer::linalg::solvers::SolveLstsq;
 
 use crate::material::ParameterError;
+
+/// A fit refused: what is wrong with the points, in words.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct FitError(pub String);
+
+impl From<String> for FitError {
+    fn from(m: String) -> Self {
+        FitError(m)
+    }
+}
+
+impl From<&str> for FitError {
+    fn from(m: &str) -> Self {
+        FitError(m.into())
+    }
+}
 
 /// The highest degree tried.
 pub const MAX_DEGREE: usize = 6;
@@ -43,20 +62,18 @@ impl Polynomial {
 
     /// The least-squares polynomial of `degree` through `(x, y)` with weights `w`
     /// (each residual is multiplied by its weight).
-    pub fn fit(x: &[f64], y: &[f64], w: &[f64], degree: usize) -> Result<Polynomial, String> {
+    #[cfg(feature = "statics")]
+    pub fn fit(x: &[f64], y: &[f64], w: &[f64], degree: usize) -> Result<Polynomial, FitError> {
         let m = x.len();
         if y.len() != m || w.len() != m {
-            return Err(format!(
-                "{m} abscissae, {} values, {} weights",
-                y.len(),
-                w.len()
-            ));
+            return Err(format!("{m} abscissae, {} values, {} weights", y.len(), w.len()).into());
         }
         if m < degree + 1 {
             return Err(format!(
                 "a degree-{degree} fit needs at least {} points, got {m}",
                 degree + 1
-            ));
+            )
+            .into());
         }
         if x.iter().chain(y).chain(w).any(|v| !v.is_finite()) {
             return Err("the points must be finite".into());
@@ -132,7 +149,8 @@ pub struct Calibration {
 
 /// Fits each degree 1..=MAX_DEGREE the points allow; keeps the smallest within 10 %
 /// of the best RMS residual.
-fn choose(x: &[f64], y: &[f64], relative: bool) -> Result<Fit, String> {
+#[cfg(feature = "statics")]
+fn choose(x: &[f64], y: &[f64], relative: bool) -> Result<Fit, FitError> {
     let w: Vec<f64> = y
         .iter()
         .map(|v| if relative { 1.0 / v.abs() } else { 1.0 })
@@ -145,9 +163,7 @@ fn choose(x: &[f64], y: &[f64], relative: bool) -> Result<Fit, String> {
     };
     let top = MAX_DEGREE.min(distinct.saturating_sub(1));
     if top == 0 {
-        return Err(format!(
-            "{distinct} distinct abscissa: a fit needs at least two"
-        ));
+        return Err(format!("{distinct} distinct abscissa: a fit needs at least two").into());
     }
     let mut fits = Vec::new();
     for degree in 1..=top {
@@ -185,7 +201,8 @@ fn choose(x: &[f64], y: &[f64], relative: bool) -> Result<Fit, String> {
 impl Calibration {
     /// Fits `h` and `p` to the points; refuses a `p` that is not strictly decreasing
     /// over the swept range (then `f` would not be a function).
-    pub fn fit(points: Vec<CalibrationPoint>) -> Result<Calibration, String> {
+    #[cfg(feature = "statics")]
+    pub fn fit(points: Vec<CalibrationPoint>) -> Result<Calibration, FitError> {
         if let Some(p) = points.iter().find(|p| {
             !(p.r_tilde > 0.0
                 && p.r_tilde <= 1.0
@@ -193,7 +210,7 @@ impl Calibration {
                 && p.young_ratio.is_finite()
                 && p.poisson.is_finite())
         }) {
-            return Err(format!("a point outside the model's range: {p:?}"));
+            return Err(format!("a point outside the model's range: {p:?}").into());
         }
         let r: Vec<f64> = points.iter().map(|p| p.r_tilde).collect();
         let nu: Vec<f64> = points.iter().map(|p| p.poisson).collect();
@@ -214,12 +231,12 @@ impl Calibration {
             if p.eval(b) >= p.eval(a) {
                 return Err(format!(
                     "the fitted nu_M(r_tilde) is not decreasing near r_tilde = {a:.3}: nu_M cannot be inverted (more seeds, or fewer r_tilde values)"
-                ));
+                ).into());
             }
             if c.young.polynomial.eval(a) <= 0.0 {
-                return Err(format!(
-                    "the fitted E_M / E_mu is not positive at r_tilde = {a:.3}"
-                ));
+                return Err(
+                    format!("the fitted E_M / E_mu is not positive at r_tilde = {a:.3}").into(),
+                );
             }
         }
         Ok(c)

@@ -51,6 +51,36 @@ pub struct DensificationSettings {
     pub skin: f64,
 }
 
+impl DensificationSettings {
+    /// The rest-length reading's default cadence, in steps (docs/densification.md:
+    /// the permanent change moves by less than 0.01 points from 1 to 4).
+    pub const EVERY: u64 = 4;
+
+    /// The settings of a run of `material` densifying along `law`, as a scene's
+    /// `[densification]` table with only its law gives them: the default reading
+    /// and local state, every [`EVERY`](Self::EVERY) steps, the densified bond
+    /// parameters through `calibration` in [`PropertyMapping::DEFAULT`], and the
+    /// law's pressures read through `pressure_ratio` (which has no neutral default:
+    /// a scene's is the interior's, computed from the shape correction study).
+    pub fn new(
+        law: ReferenceLaw,
+        calibration: &Calibration,
+        pressure_ratio: PressureRatio,
+        material: &crate::Material,
+    ) -> Result<DensificationSettings, PropertyError> {
+        let (table, _) = property_table(&law, calibration, PropertyMapping::DEFAULT)?;
+        Ok(DensificationSettings {
+            law,
+            reading: Reading::default(),
+            local: LocalState::default(),
+            pressure_ratio,
+            properties: Some(table),
+            every: DensificationSettings::EVERY,
+            skin: material.skin,
+        })
+    }
+}
+
 /// How the densified glass's `E(s)` and `nu(s)` (the law's, `s` the densified
 /// fraction) become bond parameters `(r_tilde, E_mu)` through a calibration
 /// (Eq. 7). The paper maps both; on this packing `nu_M` is reached only by thinning
@@ -73,6 +103,17 @@ pub enum PropertyMapping {
 }
 
 impl PropertyMapping {
+    /// The default: `E` and `nu`, `nu` held where `r_tilde` reaches 0.5. Measured
+    /// on the main job (docs/densification.md): it keeps the bending support
+    /// (`CalibratedRange`, down to the sweep's 0.2, spun an element loose in
+    /// unloading) and gives the law's unloading bulk modulus within 2 % (`Young`,
+    /// `nu` held pristine: -7 %).
+    pub const DEFAULT: PropertyMapping = PropertyMapping::RTildeFloor(Self::DEFAULT_FLOOR);
+
+    /// The floor of [`DEFAULT`](Self::DEFAULT), and of `RTildeFloor` in a scene
+    /// that names the mapping without a floor.
+    pub const DEFAULT_FLOOR: f64 = 0.5;
+
     /// The name in a scene (`densification.properties`).
     pub fn name(self) -> &'static str {
         match self {
@@ -96,6 +137,24 @@ pub struct PoissonClamp {
     pub mapping: PropertyMapping,
 }
 
+/// Why the densified glass has no bond parameters through a calibration.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum PropertyError {
+    /// `PropertyMapping::RTildeFloor`'s floor outside the swept `r_tilde`.
+    #[error("the r_tilde floor {floor} is outside the calibrated r_tilde {lo}..{hi}")]
+    Floor {
+        /// The floor asked for.
+        floor: f64,
+        /// The calibration's lowest `r_tilde`.
+        lo: f64,
+        /// Its highest.
+        hi: f64,
+    },
+    /// A densified state the calibration does not reach (the calibration's refusal).
+    #[error("{0}")]
+    Unreachable(String),
+}
+
 /// The bond parameters of the law's densified glass through `calibration` (Eq. 7)
 /// in `mapping`: `E(s)` and `nu(s)` at 65 fractions, `nu` held at the mapping's
 /// cap (the beam network cannot reach the law's without losing its bending; the
@@ -105,7 +164,7 @@ pub fn property_table(
     law: &ReferenceLaw,
     calibration: &Calibration,
     mapping: PropertyMapping,
-) -> Result<(PropertyTable, Option<PoissonClamp>), String> {
+) -> Result<(PropertyTable, Option<PoissonClamp>), PropertyError> {
     let (lo, hi) = calibration.poisson_range();
     let (nu0, gain) = (law.spec().poisson, law.spec().poisson_gain);
     let cap = match mapping {
@@ -113,9 +172,11 @@ pub fn property_table(
         PropertyMapping::RTildeFloor(floor) => {
             let (r_lo, r_hi) = calibration.r_tilde_range();
             if !(floor >= r_lo && floor <= r_hi) {
-                return Err(format!(
-                    "the r_tilde floor {floor} is outside the calibrated r_tilde {r_lo}..{r_hi}"
-                ));
+                return Err(PropertyError::Floor {
+                    floor,
+                    lo: r_lo,
+                    hi: r_hi,
+                });
             }
             calibration.poisson_at(floor).max(nu0)
         }
@@ -125,7 +186,8 @@ pub fn property_table(
         calibration
             .resolve(e, nu.min(cap).clamp(lo, hi))
             .map_err(|e| e.to_string())
-    })?;
+    })
+    .map_err(PropertyError::Unreachable)?;
     let asked = nu0 * (1.0 + gain);
     let used = asked.min(cap).clamp(lo, hi);
     let clamp = (used != asked).then(|| PoissonClamp {
@@ -363,7 +425,7 @@ impl Stage for Densification {
         self.stiffening
     }
 
-    fn apply(&mut self, mut cx: StageContext<'_>) -> Result<(), String> {
+    fn apply(&mut self, mut cx: StageContext<'_>) -> Result<(), crate::StageError> {
         if self.reading() == Reading::RestLength && !cx.step.is_multiple_of(self.every) {
             return Ok(());
         }
@@ -451,7 +513,7 @@ impl Stage for Densification {
         }
     }
 
-    fn restore(&mut self, state: &StageState) -> Result<(), String> {
+    fn restore(&mut self, state: &StageState) -> Result<(), crate::StageError> {
         let get = |name: &str| {
             state.get(name).ok_or(format!(
                 "the checkpoint has no `{name}` for the densification"

@@ -163,7 +163,7 @@ impl Field {
         el: &Elements,
         force: &mut [Vector3<f64>],
         torque: &mut [Vector3<f64>],
-    ) -> Result<(), String> {
+    ) -> Result<(), dem_integrate::LoadError> {
         let wants_virial = self.stages.iter().any(|s| s.needs().virial);
         if wants_virial {
             self.update_virial(step, &el.position);
@@ -239,13 +239,11 @@ impl ForceField for Field {
         el: &Elements,
         force: &mut [Vector3<f64>],
         torque: &mut [Vector3<f64>],
-    ) -> Result<(), String> {
+    ) -> Result<(), dem_integrate::LoadError> {
         if self.energy_at == Some(step) {
             self.beams.buffers.energy = Some(0.0);
         }
-        self.beams
-            .element_loads(el, force, torque)
-            .map_err(|e| e.to_string())?;
+        self.beams.element_loads(el, force, torque)?;
         self.elastic = self
             .beams
             .buffers

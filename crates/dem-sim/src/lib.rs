@@ -21,7 +21,7 @@
 //! let mut packing = PackingParams::new(Domain::Sphere { diameter: 0.01 }, 500);
 //! packing.force_tolerance = 1e-3;
 //! let sample = Sample::pack(&packing, &BondParams::default())?;
-//! let mut setup = Setup::new(Material::SILICA);
+//! let mut setup = Setup::new(Material::TABLE_I);
 //! setup.loading.pressure = Some(PressureSchedule::new(vec![[0.0, 0.0], [2e-6, 1e8]])?);
 //! let mut sim = Simulation::new(sample, setup)?;
 //! sim.advance(200, |_| true)?;
@@ -44,21 +44,23 @@ pub mod calibration;
 mod densification;
 mod energy;
 mod field;
-pub mod fixtures;
 mod loading;
 mod material;
 mod runner;
 mod sample;
 mod simulation;
 mod stage;
+#[cfg(feature = "statics")]
 pub mod statics;
+#[cfg(feature = "statics")]
 pub mod uniaxial;
 
 pub use beams::{
     BeamField, SPECTRAL_STEPS, SPECTRAL_TOLERANCE, bond_stiffnesses, spectral_estimate,
 };
 pub use densification::{
-    Densification, DensificationSettings, PoissonClamp, PropertyMapping, property_table,
+    Densification, DensificationSettings, PoissonClamp, PropertyError, PropertyMapping,
+    property_table,
 };
 pub use energy::{ENERGY_CREATED, Energies};
 pub use loading::{
@@ -72,7 +74,7 @@ pub use simulation::{
     Checkpoint, Equilibrium, Loads, Observation, PressureState, Setup, Simulation, Solver,
     StepEstimate, StepLimit, TimeStep, VirialSettings,
 };
-pub use stage::{BondsMut, Needs, Stage, StageContext, StageState};
+pub use stage::{BondsMut, Needs, Stage, StageContext, StageError, StageState};
 
 /// The crates a run is made of, for their types.
 pub use dem_bonds as bonds;

@@ -68,10 +68,14 @@ pub struct Material {
 pub const SKIN: f64 = 1.5;
 
 impl Material {
-    /// Silica glass, Table I of Jebahi et al. (2017): `E_mu` 129 GPa and
-    /// `r_tilde` 0.6 (calibrated for volume fraction 0.68, coordination 13.2,
-    /// chi 0.25), `nu_mu` 0.3, element density 2200 / 0.68 kg/m^3.
-    pub const SILICA: Material = Material {
+    /// The bond parameters of Table I of Jebahi et al. (2017): `E_mu` 129 GPa and
+    /// `r_tilde` 0.6 (the paper's calibration, for volume fraction 0.68,
+    /// coordination 13.2, chi 0.25), `nu_mu` 0.3, element density 2200 / 0.68
+    /// kg/m^3. Not what `dem run` gives silica: on this code's packings the same
+    /// targets take other parameters, the shipped calibration's
+    /// (`dem_scene::shipped::silica()`, docs/calibration.md). A reference point
+    /// for tests and studies of the paper's numbers.
+    pub const TABLE_I: Material = Material {
         young: 129e9,
         r_tilde: 0.6,
         poisson: 0.3,

@@ -392,6 +392,11 @@ impl Sample {
     pub fn boundary(&self) -> &[bool] {
         &self.boundary
     }
+    /// The fraction of elements that are [`boundary`](Self::boundary) elements: what
+    /// the shape correction `c` of Eq. 17 follows, whatever the shape.
+    pub fn boundary_fraction(&self) -> f64 {
+        self.boundary.iter().filter(|&&b| b).count() as f64 / self.len().max(1) as f64
+    }
     /// Bonded pairs `[i, j]`.
     pub fn pairs(&self) -> &[[u32; 2]] {
         &self.pairs

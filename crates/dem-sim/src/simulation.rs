@@ -492,6 +492,24 @@ impl Simulation {
         n * per_element + nb * per_bond + deferred
     }
 
+    /// The run's first stage of type `T` (its state, typed: the densification's
+    /// permanent strains), if it has one.
+    ///
+    /// ```
+    /// use nalgebra::Vector3;
+    /// let x = vec![Vector3::zeros(), Vector3::new(1e-3, 0.0, 0.0)];
+    /// let sample = dem_sim::Sample::listed(x, vec![5e-4; 2], vec![[0, 1]])?;
+    /// let sim = dem_sim::Simulation::new(sample, dem_sim::Setup::new(dem_sim::Material::TABLE_I))?;
+    /// assert!(sim.stage::<dem_sim::Densification>().is_none(), "no stage asked for");
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    pub fn stage<T: Stage>(&self) -> Option<&T> {
+        self.field.stages.iter().find_map(|s| {
+            let any: &dyn std::any::Any = &**s;
+            any.downcast_ref::<T>()
+        })
+    }
+
     /// Names of the stages, in order.
     pub fn stage_names(&self) -> Vec<String> {
         self.field

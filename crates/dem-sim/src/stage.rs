@@ -133,9 +133,15 @@ pub struct StageContext<'a> {
     pub torque: &'a mut [Vector3<f64>],
 }
 
+/// What a stage's failure is: any error, boxed so that an implementation returns
+/// its own with `?`; the run stops with it as [`SimError::Stage`](crate::SimError::Stage)
+/// or as an instability naming the stage.
+pub type StageError = Box<dyn std::error::Error + Send + Sync>;
+
 /// A per-step stage: densification, or any model that changes the bonds during
-/// a run. Bond changes made at step `k` act from step `k + 1`'s loads on.
-pub trait Stage: Send {
+/// a run. Bond changes made at step `k` act from step `k + 1`'s loads on. A run's
+/// stage is reached by its type with [`Simulation::stage`](crate::Simulation::stage).
+pub trait Stage: Send + std::any::Any {
     /// A name for errors and files (letters, digits and `_`).
     fn name(&self) -> &str;
     /// What the stage reads; by default nothing.
@@ -150,20 +156,21 @@ pub trait Stage: Send {
         1.0
     }
     /// Runs once at each step.
-    fn apply(&mut self, cx: StageContext<'_>) -> Result<(), String>;
+    fn apply(&mut self, cx: StageContext<'_>) -> Result<(), StageError>;
     /// The stage's own state for a checkpoint; by default none.
     fn save(&self) -> StageState {
         StageState::default()
     }
     /// Takes back a state [`save`](Self::save) gave.
-    fn restore(&mut self, state: &StageState) -> Result<(), String> {
+    fn restore(&mut self, state: &StageState) -> Result<(), StageError> {
         if state.arrays.is_empty() {
             Ok(())
         } else {
             Err(format!(
                 "the stage `{}` keeps no state, but the checkpoint has some",
                 self.name()
-            ))
+            )
+            .into())
         }
     }
 }

@@ -199,6 +199,7 @@ impl Statics {
     /// state), with the degrees of freedom `prescribed` held. Checks the inputs and
     /// that every part of the network is held against its six rigid motions, then
     /// analyses the sparsity of `K_ff` (ordering and symbolic factorisation).
+    // Long: one numerical pass: the free/prescribed split, the pattern of K_ff and its symbolic factorisation, sharing the index maps.
     pub fn new(
         positions: &[Vector3<f64>],
         pairs: &[[u32; 2]],
@@ -422,6 +423,7 @@ impl Statics {
     ///
     /// Takes `&self`: solves of one problem with other values can run on several
     /// threads at once, each with its own factor.
+    // Long: one numerical pass: the numeric factorisation, the solve, the reactions and their balance checks, sharing the factor's buffers.
     pub fn solve(
         &self,
         stiffness: &[BeamStiffness],
@@ -614,6 +616,7 @@ fn norm(v: &[f64]) -> f64 {
 /// Every connected part of the network must have its six rigid motions held: the
 /// prescribed degrees of freedom of the part, applied to the rigid motions
 /// `u = v + omega x (p - c)`, `w = omega`, must have rank six.
+// Long: one numerical check: the rigid modes of each connected part against the prescribed dofs.
 fn check_rigid_modes(
     positions: &[Vector3<f64>],
     pairs: &[[u32; 2]],

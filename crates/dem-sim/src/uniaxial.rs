@@ -196,13 +196,17 @@ pub enum UniaxialError {
     /// The sample does not make the test (too few elements in a layer or the gauge).
     #[error("uniaxial test: {0}")]
     Sample(String),
+    /// The explicit run refused or went unstable.
+    #[error("uniaxial test in time: {0}")]
+    Explicit(String),
 }
 
 /// A uniaxial test that can be repeated with other beams (a sweep of `r_tilde`)
 /// on the same sample: the supports and the symbolic factorisation are kept.
 pub struct Uniaxial {
     test: UniaxialTest,
-    statics: Statics,
+    /// `None` when set up for explicit runs only ([`Uniaxial::explicit`]).
+    statics: Option<Statics>,
     values: Vec<f64>,
     /// Indices in `values` (and reactions) of the second end's axial dofs.
     far_end: Vec<usize>,
@@ -229,6 +233,23 @@ impl Uniaxial {
     /// Sets up `test` on `sample`: picks the end layers, supports and gauge, and
     /// analyses the stiffness pattern.
     pub fn new(sample: &Sample, test: &UniaxialTest) -> Result<Uniaxial, UniaxialError> {
+        Uniaxial::set_up(sample, test, true)
+    }
+
+    /// The same test for explicit runs only ([`explicit_loading`](Self::explicit_loading)):
+    /// no stiffness analysis, so it reaches sizes whose factor does not fit in
+    /// memory (beyond about 60 000 elements the factor's entries overflow its
+    /// 32-bit indices); [`run`](Self::run) then refuses.
+    pub fn explicit(sample: &Sample, test: &UniaxialTest) -> Result<Uniaxial, UniaxialError> {
+        Uniaxial::set_up(sample, test, false)
+    }
+
+    // Long: the test's geometry in order (end layers, gauge, skin, crossings, supports), each step refusing a sample that cannot make it.
+    fn set_up(
+        sample: &Sample,
+        test: &UniaxialTest,
+        statics: bool,
+    ) -> Result<Uniaxial, UniaxialError> {
         test.validate()?;
         let x = sample.positions();
         let a = test.axis;
@@ -339,7 +360,10 @@ impl Uniaxial {
             dofs.push(Dof::translation(e, axis));
         }
         values.extend([0.0; 3]);
-        let statics = Statics::new(x, sample.pairs(), &dofs)?;
+        let statics = match statics {
+            true => Some(Statics::new(x, sample.pairs(), &dofs)?),
+            false => None,
+        };
         Ok(Uniaxial {
             test: test.clone(),
             statics,
@@ -426,9 +450,46 @@ impl Uniaxial {
         ]
     }
 
-    /// The underlying static problem (its size, its factor).
-    pub fn statics(&self) -> &Statics {
-        &self.statics
+    /// The test run in time on `sample` with `material`'s beams: local damping 0.7,
+    /// [`explicit_loading`](Self::explicit_loading) over 2 us, stopped at an
+    /// unbalanced force of `stop` (or after `max_steps`). Returns
+    /// [`explicit_reading`](Self::explicit_reading) of the last row and where the
+    /// run ended (`equilibrium` false if it never got there).
+    pub fn run_explicit(
+        &self,
+        sample: &Sample,
+        material: Material,
+        stop: f64,
+        max_steps: u64,
+    ) -> Result<([f64; 3], crate::RunEnd), UniaxialError> {
+        use crate::{Cadences, Damping, Equilibrium, Setup, Simulation};
+        let mut setup = Setup::new(material);
+        setup.solver.damping = Damping::LocalNonViscous { coefficient: 0.7 };
+        setup.loading = self.explicit_loading(2e-6)?;
+        setup.stop = Some(Equilibrium {
+            unbalanced_force: stop,
+        });
+        let explicit = |e: String| UniaxialError::Explicit(e);
+        let mut sim =
+            Simulation::new(sample.clone(), setup).map_err(|e| explicit(e.to_string()))?;
+        let cadences = Cadences {
+            frame: u64::MAX,
+            series: 200,
+            checkpoint: u64::MAX,
+        };
+        let end = crate::run(&mut sim, max_steps, cadences, &mut crate::Discard, |_| true)
+            .map_err(|e| explicit(e.to_string()))?;
+        let row = end
+            .last
+            .as_ref()
+            .ok_or_else(|| explicit("no series row".into()))?;
+        Ok((self.explicit_reading(&row.probes), end))
+    }
+
+    /// The underlying static problem (its size, its factor); `None` for a test set
+    /// up with [`explicit`](Self::explicit).
+    pub fn statics(&self) -> Option<&Statics> {
+        self.statics.as_ref()
     }
 
     /// Runs the test with the sample's beams of `material`.
@@ -463,9 +524,12 @@ impl Uniaxial {
     /// Runs the test with these beam stiffnesses (one per bond).
     pub fn run_with(&self, stiffness: &[BeamStiffness]) -> Result<UniaxialResult, UniaxialError> {
         let n = self.positions.len();
-        let s = self
-            .statics
-            .solve(stiffness, &self.values, &vec![0.0; DOFS * n])?;
+        let Some(statics) = &self.statics else {
+            return Err(UniaxialError::Sample(
+                "the test was set up for explicit runs only (`Uniaxial::explicit`): no static solve".into(),
+            ));
+        };
+        let s = statics.solve(stiffness, &self.values, &vec![0.0; DOFS * n])?;
         let a = self.test.axis;
         let force: f64 = self.far_end.iter().map(|&k| s.reaction[k]).sum();
         let support = self

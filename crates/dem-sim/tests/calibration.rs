@@ -85,5 +85,10 @@ fn a_poisson_ratio_that_does_not_fall_is_refused() {
     for q in &mut p {
         q.poisson = 0.1 + 0.1 * q.r_tilde;
     }
-    assert!(Calibration::fit(p).unwrap_err().contains("not decreasing"));
+    assert!(
+        Calibration::fit(p)
+            .unwrap_err()
+            .0
+            .contains("not decreasing")
+    );
 }

@@ -8,7 +8,7 @@
 use dem_sim::densify::{LawSpec, LocalState, PressureRatio, Reading, ReferenceLaw};
 use dem_sim::{
     Damping, Densification, DensificationSettings, EffectiveVolume, Material, PressureSchedule,
-    Sample, Setup, Simulation, VirialSettings, fixtures,
+    Sample, Setup, Simulation, VirialSettings,
 };
 
 fn silica() -> ReferenceLaw {
@@ -26,12 +26,12 @@ fn silica() -> ReferenceLaw {
 }
 
 fn sample() -> Sample {
-    fixtures::sphere(1000, 0.02, 3)
+    dem_fixtures::sphere(1000, 0.02, 3)
 }
 
 /// A run of `sample` along `schedule` (`[t, P]` points) densifying in `reading`.
 fn build(sample: &Sample, reading: Reading, schedule: Vec<[f64; 2]>) -> Simulation {
-    let mut setup = Setup::new(Material::SILICA);
+    let mut setup = Setup::new(Material::TABLE_I);
     setup.loading.pressure = Some(PressureSchedule::new(schedule).unwrap());
     setup.solver.damping = Damping::LocalNonViscous { coefficient: 0.7 };
     setup.virial = Some(VirialSettings {
@@ -49,7 +49,7 @@ fn build(sample: &Sample, reading: Reading, schedule: Vec<[f64; 2]>) -> Simulati
             pressure_ratio: PressureRatio::none(),
             properties: None,
             every: 1,
-            skin: Material::SILICA.skin,
+            skin: Material::TABLE_I.skin,
         },
     );
     Simulation::with_stages(sample.clone(), setup, vec![Box::new(stage)]).unwrap()

@@ -18,7 +18,7 @@ fn sphere(n: usize) -> Sample {
 }
 
 fn pressure_ramp(damping: Damping) -> Setup {
-    let mut setup = Setup::new(Material::SILICA);
+    let mut setup = Setup::new(Material::TABLE_I);
     setup.loading.pressure = Some(PressureSchedule::new(vec![[0.0, 0.0], [4e-6, 5e8]]).unwrap());
     setup.solver.damping = damping;
     setup
@@ -66,7 +66,7 @@ fn damping_is_accounted_kick_by_kick() {
 fn imposed_motions_and_applied_loads_do_the_work() {
     use dem_sim::{Condition, ConditionKind, Selector};
     use nalgebra::Vector3;
-    let mut setup = Setup::new(Material::SILICA);
+    let mut setup = Setup::new(Material::TABLE_I);
     let half = |sign: f64| Selector::HalfSpace {
         point: Vector3::new(0.0, 0.0, sign * 3e-3),
         normal: Vector3::new(0.0, 0.0, sign),
@@ -99,7 +99,7 @@ fn ramped_motions_on_some_axes_and_ramped_totals_do_the_work() {
     };
     let ramp = Ramp::new(vec![[0.0, 0.0], [2e-6, 1.0]]).unwrap();
     for damping in [Damping::None, Damping::LocalNonViscous { coefficient: 0.7 }] {
-        let mut setup = Setup::new(Material::SILICA);
+        let mut setup = Setup::new(Material::TABLE_I);
         setup.solver.damping = damping;
         let mut pull = Condition::new(
             half(1.0),

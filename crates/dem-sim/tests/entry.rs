@@ -4,12 +4,12 @@
 use dem_sim::geometry::{BondParams, GeometryError};
 use dem_sim::{
     Cadences, Condition, ConditionKind, InitialMotion, Material, Observation, Observer,
-    PressureSchedule, Sample, Selector, Setup, SimError, Simulation, fixtures, run, steps_for,
+    PressureSchedule, Sample, Selector, Setup, SimError, Simulation, run, steps_for,
 };
 use nalgebra::Vector3;
 
 fn sample() -> Sample {
-    fixtures::sphere(300, 0.01, 1)
+    dem_fixtures::sphere(300, 0.01, 1)
 }
 
 fn condition(elements: Selector, kind: ConditionKind) -> Condition {
@@ -18,7 +18,7 @@ fn condition(elements: Selector, kind: ConditionKind) -> Condition {
 
 #[test]
 fn two_conditions_may_not_impose_the_same_motion() {
-    let mut setup = Setup::new(Material::SILICA);
+    let mut setup = Setup::new(Material::TABLE_I);
     setup.loading.conditions = vec![
         condition(Selector::Ids(vec![3]), ConditionKind::Fixed),
         condition(
@@ -60,7 +60,7 @@ fn two_conditions_may_not_impose_the_same_motion() {
 
 #[test]
 fn an_initial_state_of_infinite_energy_is_refused() {
-    let mut setup = Setup::new(Material::SILICA);
+    let mut setup = Setup::new(Material::TABLE_I);
     setup.loading.initial = vec![InitialMotion {
         elements: Selector::All,
         velocity: Some(Vector3::new(1e300, 0.0, 0.0)),
@@ -70,7 +70,7 @@ fn an_initial_state_of_infinite_energy_is_refused() {
     let e = Simulation::new(sample(), setup).err().unwrap().to_string();
     assert!(e.contains("kinetic energy"), "{e}");
     // A pressure whose loads overflow, likewise.
-    let mut setup = Setup::new(Material::SILICA);
+    let mut setup = Setup::new(Material::TABLE_I);
     setup.loading.pressure = Some(PressureSchedule::new(vec![[0.0, 1e300]]).unwrap());
     let e = Simulation::new(sample(), setup).err().unwrap().to_string();
     assert!(e.contains("an initial state of finite energy"), "{e}");
@@ -82,28 +82,28 @@ fn a_material_out_of_the_sample_scale_is_refused_by_name() {
         (
             Material {
                 density: 1e-300,
-                ..Material::SILICA
+                ..Material::TABLE_I
             },
             "density",
         ),
         (
             Material {
                 young: 1e-320,
-                ..Material::SILICA
+                ..Material::TABLE_I
             },
             "young",
         ),
         (
             Material {
                 skin: f64::NAN,
-                ..Material::SILICA
+                ..Material::TABLE_I
             },
             "skin",
         ),
         (
             Material {
                 skin: 0.0,
-                ..Material::SILICA
+                ..Material::TABLE_I
             },
             "skin",
         ),
@@ -136,7 +136,7 @@ fn step_counts_are_bounded() {
             Ok(())
         }
     }
-    let mut sim = Simulation::new(sample(), Setup::new(Material::SILICA)).unwrap();
+    let mut sim = Simulation::new(sample(), Setup::new(Material::TABLE_I)).unwrap();
     let every = Cadences {
         frame: 10,
         series: 10,
@@ -149,7 +149,11 @@ fn step_counts_are_bounded() {
 #[test]
 fn a_packing_stops_when_asked_and_every_listed_bond_has_a_length() {
     let stop = || false;
-    match Sample::pack_until(&fixtures::packing(300, 0.01), &BondParams::default(), stop) {
+    match Sample::pack_until(
+        &dem_fixtures::packing(300, 0.01),
+        &BondParams::default(),
+        stop,
+    ) {
         Err(dem_sim::SampleError::Packing(GeometryError::Interrupted)) => {}
         other => panic!("{:?}", other.err()),
     }

@@ -16,7 +16,7 @@ fn sphere() -> Sample {
 fn a_rigidly_moving_sample_stays_unstrained_and_conserves_momenta() {
     let sample = sphere();
     let (v, w) = (Vector3::new(3.0, -1.0, 0.5), Vector3::new(0.0, 0.0, 200.0));
-    let mut setup = Setup::new(Material::SILICA);
+    let mut setup = Setup::new(Material::TABLE_I);
     setup.loading.initial =
         InitialMotion::rigid(&sample, &Selector::All, v, w, Vector3::zeros()).unwrap();
     let mut sim = Simulation::new(sample, setup).unwrap();
@@ -61,7 +61,7 @@ fn a_rigidly_moving_sample_stays_unstrained_and_conserves_momenta() {
 
 #[test]
 fn an_initial_orientation_stresses_nothing() {
-    let mut setup = Setup::new(Material::SILICA);
+    let mut setup = Setup::new(Material::TABLE_I);
     setup.loading.initial = vec![InitialMotion {
         elements: Selector::Ids((0..200).collect()),
         velocity: None,

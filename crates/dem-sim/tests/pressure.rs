@@ -18,7 +18,7 @@ fn specimen(domain: Domain, n: usize) -> Sample {
 /// Ramps the pressure to `peak` over 40 wave transits and holds it, damped; returns
 /// the secant bulk modulus `P / (-dV/V)` at the end and the largest imbalance.
 fn load(sample: Sample, peak: f64) -> (f64, f64) {
-    let mut setup = Setup::new(Material::SILICA);
+    let mut setup = Setup::new(Material::TABLE_I);
     setup.solver.damping = Damping::LocalNonViscous { coefficient: 0.7 };
     // About 5 us per wave transit of these 10 mm specimens.
     setup.loading.pressure =

@@ -27,7 +27,7 @@ impl Stage for Soften {
             ..Needs::default()
         }
     }
-    fn apply(&mut self, mut cx: StageContext<'_>) -> Result<(), String> {
+    fn apply(&mut self, mut cx: StageContext<'_>) -> Result<(), dem_sim::StageError> {
         let forces = cx.bond_forces.ok_or("no bond forces")?;
         let k = cx.step as usize % 3;
         let changed = cx.bonds.update_sections(|b, s| {
@@ -53,14 +53,14 @@ impl Stage for Soften {
             arrays: vec![("steps".into(), vec![self.steps])],
         }
     }
-    fn restore(&mut self, s: &StageState) -> Result<(), String> {
+    fn restore(&mut self, s: &StageState) -> Result<(), dem_sim::StageError> {
         self.steps = s.get("steps").ok_or("no `steps`")?[0];
         Ok(())
     }
 }
 
 fn build(sample: &Sample) -> Simulation {
-    let mut setup = Setup::new(Material::SILICA);
+    let mut setup = Setup::new(Material::TABLE_I);
     setup.loading.pressure = Some(PressureSchedule::new(vec![[0.0, 0.0], [2e-6, 5e8]]).unwrap());
     setup.solver.damping = Damping::LocalNonViscous { coefficient: 0.7 };
     Simulation::with_stages(sample.clone(), setup, vec![Box::new(Soften { steps: 0.0 })]).unwrap()
@@ -141,10 +141,10 @@ fn a_resumed_run_with_a_bond_changing_stage_is_bitwise_the_uninterrupted_one() {
 #[test]
 fn preparing_a_resume_leaves_the_file_as_it_was() {
     use dem_sim::Observer;
-    let sample = dem_sim::fixtures::sphere(300, 0.01, 2);
+    let sample = dem_fixtures::sphere(300, 0.01, 2);
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("run.h5");
-    let mut sim = Simulation::new(sample, Setup::new(Material::SILICA)).unwrap();
+    let mut sim = Simulation::new(sample, Setup::new(Material::TABLE_I)).unwrap();
     let header = RunHeader::default();
     let mut file = RunFile::create(&path, &header, &sim).unwrap();
     let every = Cadences {

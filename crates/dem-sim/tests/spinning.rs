@@ -29,7 +29,7 @@ fn spinning(r: f64, spin: f64, own_part: f64, safety: f64) -> Simulation {
     // The bare beams (no skin factor): the beam's own energy is the subject.
     let mut setup = Setup::new(Material {
         skin: 1.0,
-        ..Material::SILICA
+        ..Material::TABLE_I
     });
     let axis = Vector3::new(0.3, 0.5, 0.8).normalize() * spin;
     let mut initial = InitialMotion::rigid(

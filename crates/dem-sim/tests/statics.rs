@@ -2,8 +2,8 @@
 //! solved state, reactions that balance, refused rigid modes.
 
 use dem_bonds::{BeamSection, BeamStiffness, EndFrames, RotationMeasure, beam_loads_with};
+use dem_sim::Material;
 use dem_sim::statics::{DOFS, Dof, StaticError, Statics};
-use dem_sim::{Material, fixtures};
 use nalgebra::{UnitQuaternion, Vector3};
 
 /// A straight chain of `n` elements along x, spacing `l`: a beam of `n - 1` segments.
@@ -77,8 +77,8 @@ fn the_nonlinear_beams_balance_the_loads_at_the_static_answer() {
     // A packed sphere under self-equilibrated forces: the supports react nothing,
     // and the real (nonlinear, exact-angle) beam kernel at the solved displacement
     // balances the applied loads to the linearisation's order, strain ~ 1e-7.
-    let sample = fixtures::sphere(400, 0.01, 3);
-    let m = Material::SILICA;
+    let sample = dem_fixtures::sphere(400, 0.01, 3);
+    let m = Material::TABLE_I;
     let bonds = sample.beams(&m).unwrap();
     let x = sample.positions();
     let n = x.len();
@@ -144,8 +144,8 @@ fn the_nonlinear_beams_balance_the_loads_at_the_static_answer() {
 fn imposed_displacements_give_reactions_in_equilibrium() {
     // Stretch a sphere between two polar caps: the reactions of the caps and the
     // supports sum to zero force and zero moment (no external load).
-    let sample = fixtures::sphere(300, 0.01, 5);
-    let m = Material::SILICA;
+    let sample = dem_fixtures::sphere(300, 0.01, 5);
+    let m = Material::TABLE_I;
     let bonds = sample.beams(&m).unwrap();
     let x = sample.positions();
     let mut dofs = Vec::new();

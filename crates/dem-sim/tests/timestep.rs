@@ -6,14 +6,14 @@ use dem_sim::bonds::linear_stiffness;
 use dem_sim::integrate::{Elements, damped_critical};
 use dem_sim::{
     Damping, InitialMotion, Material, Sample, Selector, Setup, SimError, Simulation, StepEstimate,
-    TimeStep, fixtures, spectral_estimate,
+    TimeStep, spectral_estimate,
 };
 use nalgebra::{DMatrix, Vector3};
 
 /// The largest eigenvalue of `M^-1/2 K M^-1/2`, assembled densely from every
 /// beam's 12 x 12 stiffness.
 fn dense_largest(sample: &Sample, el: &Elements) -> f64 {
-    let bonds = sample.beams(&Material::SILICA).unwrap();
+    let bonds = sample.beams(&Material::TABLE_I).unwrap();
     let n = 6 * sample.len();
     let mut k = DMatrix::<f64>::zeros(n, n);
     for (&[i, j], s) in bonds.pairs.iter().zip(bonds.stiffness()) {
@@ -48,9 +48,13 @@ fn dense_largest(sample: &Sample, el: &Elements) -> f64 {
 #[test]
 fn lanczos_bounds_the_largest_eigenvalue_from_above_within_its_tolerance() {
     for seed in [1, 2, 3] {
-        let sample = fixtures::sphere(150, 0.01, seed);
-        let el = Elements::spheres(sample.positions(), sample.radii(), Material::SILICA.density);
-        let bonds = sample.beams(&Material::SILICA).unwrap();
+        let sample = dem_fixtures::sphere(150, 0.01, seed);
+        let el = Elements::spheres(
+            sample.positions(),
+            sample.radii(),
+            Material::TABLE_I.density,
+        );
+        let bonds = sample.beams(&Material::TABLE_I).unwrap();
         let e = spectral_estimate(&bonds, &el).unwrap();
         let exact = dense_largest(&sample, &el);
         // The Ritz value is a Rayleigh quotient (never above), and the residual
@@ -78,8 +82,8 @@ fn lanczos_bounds_the_largest_eigenvalue_from_above_within_its_tolerance() {
 /// end rotations being read through a bounded measure, and is caught by the
 /// balance, not by the kinematic checks.)
 fn kicked_run(damping: Damping, dt: f64, steps: u64) -> Result<(), SimError> {
-    let sample = fixtures::sphere(300, 0.01, 7);
-    let mut setup = Setup::new(Material::SILICA);
+    let sample = dem_fixtures::sphere(300, 0.01, 7);
+    let mut setup = Setup::new(Material::TABLE_I);
     setup.solver.damping = damping;
     setup.solver.time_step = TimeStep::Forced(dt);
     setup.loading.initial.push(InitialMotion {
@@ -98,8 +102,8 @@ fn kicked_run(damping: Damping, dt: f64, steps: u64) -> Result<(), SimError> {
 
 /// The undamped limit the default estimate gives for the kicked sample.
 fn limit(damping: Damping) -> f64 {
-    let sample = fixtures::sphere(300, 0.01, 7);
-    let mut setup = Setup::new(Material::SILICA);
+    let sample = dem_fixtures::sphere(300, 0.01, 7);
+    let mut setup = Setup::new(Material::TABLE_I);
     setup.solver.damping = damping;
     assert_eq!(setup.solver.estimate, StepEstimate::Lanczos);
     let sim = Simulation::new(sample, setup).unwrap();
@@ -140,8 +144,8 @@ fn a_large_viscous_rate_sets_the_limit_alone() {
     let damping = Damping::Viscous { rate: 1e8 };
     let l = limit(damping);
     assert!(l < 4e-8 && l > 0.99 * 4e-8, "{l:e}");
-    let sample = fixtures::sphere(300, 0.01, 7);
-    let mut setup = Setup::new(Material::SILICA);
+    let sample = dem_fixtures::sphere(300, 0.01, 7);
+    let mut setup = Setup::new(Material::TABLE_I);
     setup.solver.damping = damping;
     setup.loading.initial.push(InitialMotion {
         elements: Selector::Ids(vec![5]),

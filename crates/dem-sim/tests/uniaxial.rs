@@ -54,7 +54,7 @@ fn a_simple_cubic_lattice_has_its_exact_moduli() {
     // misses the oblique bonds beyond).
     let m = Material {
         skin: 1.0,
-        ..Material::SILICA
+        ..Material::TABLE_I
     };
     let test = UniaxialTest::of_domain(&domain, 2).unwrap();
     let got = Uniaxial::new(&sample, &test)
@@ -95,7 +95,7 @@ fn packed_box(n: usize, seed: u64) -> (Sample, Domain) {
 #[test]
 fn the_moduli_scale_with_the_beams_and_are_isotropic() {
     let (sample, domain) = packed_box(1500, 11);
-    let m = Material::SILICA;
+    let m = Material::TABLE_I;
     let mut e = Vec::new();
     let mut nu = Vec::new();
     for axis in 0..3 {
@@ -218,7 +218,7 @@ fn a_sweep_of_r_tilde_is_the_single_runs_and_monotone() {
         .iter()
         .map(|&r_tilde| Material {
             r_tilde,
-            ..Material::SILICA
+            ..Material::TABLE_I
         })
         .collect();
     let sweep = t.sweep(&sample, &materials).unwrap();
@@ -249,7 +249,7 @@ fn the_explicit_damped_run_of_the_test_reaches_the_static_answer() {
     // force; the readings must agree to 1e-6 (measured: 1.9e-8 in E_M, 5e-9 in
     // nu_M, after 5 800 steps).
     let (sample, domain) = packed_box(1000, 5);
-    let m = Material::SILICA;
+    let m = Material::TABLE_I;
     let mut test = UniaxialTest::of_domain(&domain, 2).unwrap();
     test.strain = 1e-7;
     let t = Uniaxial::new(&sample, &test).unwrap();
@@ -286,9 +286,9 @@ fn the_skin_makes_the_nominal_reading_the_bulk_one() {
     let surface = sample.surface_elements();
     let plain = sample.sections(&Material {
         skin: 1.0,
-        ..Material::SILICA
+        ..Material::TABLE_I
     });
-    let skinned = sample.sections(&Material::SILICA);
+    let skinned = sample.sections(&Material::TABLE_I);
     let mut skin_bonds = 0;
     for (b, &[i, j]) in sample.pairs().iter().enumerate() {
         let ratio = skinned[b].young / plain[b].young;
@@ -309,9 +309,9 @@ fn the_skin_makes_the_nominal_reading_the_bulk_one() {
     let (without, with) = (
         gap(&Material {
             skin: 1.0,
-            ..Material::SILICA
+            ..Material::TABLE_I
         }),
-        gap(&Material::SILICA),
+        gap(&Material::TABLE_I),
     );
     eprintln!("nominal over bulk: {without:+.4} without the skin, {with:+.4} with it");
     assert!(without < -0.03, "{without}");

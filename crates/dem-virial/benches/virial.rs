@@ -6,21 +6,21 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use dem_bonds::BeamLoads;
-use dem_sim::{Material, fixtures};
+use dem_sim::Material;
 use dem_virial::{EffectiveVolume, Virial, VirialParams, compute, n_mean};
 use nalgebra::{UnitQuaternion, Vector3};
 
 fn bench(c: &mut Criterion) {
     let n = 20_000;
-    let sample = fixtures::sphere(n, 0.1, 1);
-    let bonds = sample.beams(&Material::SILICA).unwrap();
+    let sample = dem_fixtures::sphere(n, 0.1, 1);
+    let bonds = sample.beams(&Material::TABLE_I).unwrap();
     let q = vec![UnitQuaternion::identity(); n];
     // Compressed by 1e-4 and shaken by 1e-8 m.
     let x: Vec<Vector3<f64>> = sample
         .positions()
         .iter()
         .enumerate()
-        .map(|(k, v)| v * (1.0 - 1e-4) + fixtures::wobble(k) * 1e-8)
+        .map(|(k, v)| v * (1.0 - 1e-4) + dem_fixtures::wobble(k) * 1e-8)
         .collect();
     let mut loads: Vec<BeamLoads> = Vec::new();
     bonds.compute(&x, &q, &mut loads).unwrap();

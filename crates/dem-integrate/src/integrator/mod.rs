@@ -18,6 +18,10 @@ mod sweep;
 use health::loads_finite;
 use sweep::{FactorCache, Factors, Imposed, Sweep};
 
+/// What a force field's failure is: any error (a stage's, a kernel's), boxed so
+/// that an implementation returns its own with `?`.
+pub type LoadError = Box<dyn std::error::Error + Send + Sync>;
+
 /// Computes the net force and torque on every element from the current state
 /// (bonds, pressure, ...) of step `step`, at time `time` (s; `step x dt`, so a
 /// resumed run sees the same times). Both slices are to be overwritten.
@@ -35,7 +39,7 @@ pub trait ForceField {
         elements: &Elements,
         force: &mut [Vector3<f64>],
         torque: &mut [Vector3<f64>],
-    ) -> Result<(), String>;
+    ) -> Result<(), LoadError>;
 }
 
 /// How orientations advance.
@@ -260,9 +264,9 @@ impl Integrator {
         let r = field.loads(self.step, self.time(), el, &mut force, &mut torque);
         el.force = force;
         el.torque = torque;
-        r.map_err(|message| Instability::Loads {
+        r.map_err(|e| Instability::Loads {
             step: self.step,
-            message,
+            message: e.to_string(),
         })?;
         // A non-finite load is caught where it appears, before it spreads. The fast
         // pass only says whether there is one; the slow one finds it.

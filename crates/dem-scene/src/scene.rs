@@ -198,7 +198,7 @@ pub struct OutputPlan {
 
 /// A scene, checked and resolved: everything needed to build and run it.
 #[derive(Debug, Clone)]
-pub struct Plan {
+pub struct Scene {
     /// The scene file.
     pub path: PathBuf,
     /// Its text (stored in the run file).
@@ -231,7 +231,7 @@ pub struct Plan {
     pub output: OutputPlan,
 }
 
-impl Plan {
+impl Scene {
     /// The files the run reads, `(what, path)`: an output may be none of them.
     pub fn inputs(&self) -> Vec<(&'static str, &std::path::Path)> {
         let mut v = vec![("scene file", self.path.as_path())];

@@ -4,26 +4,40 @@
 use dem_sim::{Condition, Loading, Sample, SimError, Simulation, Solver, VirialSettings};
 use nalgebra::Vector3;
 
-use crate::error::CliError;
-use crate::scene::{DomainSource, End, Plan};
+use crate::error::SceneError;
+use crate::{DomainSource, End, Scene};
 
-/// Builds the initial sample the plan describes.
-pub fn build_sample(plan: &Plan) -> Result<Sample, CliError> {
+/// Builds the initial sample the plan describes (a packing refused first if its
+/// arrays need more memory than the machine has available).
+pub fn build_sample(plan: &Scene) -> Result<Sample, SceneError> {
+    build_sample_until(plan, || true)
+}
+
+/// [`build_sample`], with a packing that stops (as [`SceneError::Interrupted`])
+/// when `keep_going` returns false: a Ctrl-C.
+pub fn build_sample_until(
+    plan: &Scene,
+    keep_going: impl Fn() -> bool,
+) -> Result<Sample, SceneError> {
     match &plan.domain {
         DomainSource::Packing {
             params,
             bonds,
             resolved,
-        } => Sample::pack_until(params, bonds, || {
-            !crate::cli::STOP.load(std::sync::atomic::Ordering::Relaxed)
-        })
-        .map_err(|e| match e {
-            dem_sim::SampleError::Packing(g) => resolved.explain(g),
-            other => CliError::Failure(format!("the packing: {other}")),
-        }),
+        } => {
+            crate::check_memory(
+                params.memory_estimate(),
+                "the scene's packing",
+                "fewer elements (`domain.packing.n`)",
+            )?;
+            Sample::pack_until(params, bonds, keep_going).map_err(|e| match e {
+                dem_sim::SampleError::Packing(g) => resolved.explain(g),
+                other => SceneError::Failure(format!("the packing: {other}")),
+            })
+        }
         DomainSource::File(path) => {
             let d = dem_io::read_domain(path)
-                .map_err(|e| CliError::Input(format!("domain.file: {e}")))?;
+                .map_err(|e| SceneError::Input(format!("domain.file: {e}")))?;
             let s = Sample::new(
                 d.positions,
                 d.radii,
@@ -31,7 +45,7 @@ pub fn build_sample(plan: &Plan) -> Result<Sample, CliError> {
                 d.bonds.pairs,
                 d.bonds.rest_length,
             )
-            .map_err(|e| CliError::Input(format!("domain.file {}: {e}", path.display())))?;
+            .map_err(|e| SceneError::Input(format!("domain.file {}: {e}", path.display())))?;
             Ok(match d.seed {
                 Some(seed) => s.with_seed(seed),
                 None => s,
@@ -51,7 +65,7 @@ pub fn build_sample(plan: &Plan) -> Result<Sample, CliError> {
                 dem_sim::SampleError::Coincident { .. } => "domain.bonds",
                 _ => "domain",
             };
-            CliError::Input(format!("{}: `{key}`: {e}", plan.domain_origin))
+            SceneError::Input(format!("{}: `{key}`: {e}", plan.domain_origin))
         }),
     }
 }
@@ -59,23 +73,23 @@ pub fn build_sample(plan: &Plan) -> Result<Sample, CliError> {
 /// The shape correction of the virial stage and where it came from, for
 /// `sample`: the scene's, or the shipped study's at the sample's boundary
 /// fraction (refused outside what it measured).
-pub fn shape_correction(plan: &Plan, sample: &Sample) -> Result<Option<(f64, String)>, CliError> {
+pub fn shape_correction(
+    plan: &Scene,
+    sample: &Sample,
+) -> Result<Option<(f64, String)>, SceneError> {
     let Some(v) = plan.virial.as_ref() else {
         return Ok(None);
     };
     Ok(Some(match &v.shape_correction {
         Some((c, o)) => (*c, o.to_string()),
         None if v.volume != dem_virial::EffectiveVolume::ShapeCorrected => (1.0, String::new()),
-        None => {
-            let f = sample.boundary().iter().filter(|&&b| b).count() as f64 / sample.len() as f64;
-            crate::calibration::shape_correction_for(v.scope, f)
-                .map_err(|m| CliError::Input(format!("{}: `virial`: {m}", v.origin)))?
-        }
+        None => crate::calibration::shape_correction_for(v.scope, sample.boundary_fraction())
+            .map_err(|m| SceneError::Input(format!("{}: `virial`: {m}", v.origin)))?,
     }))
 }
 
 /// The setup of a plan for `sample`.
-pub fn setup(plan: &Plan, sample: &Sample) -> Result<dem_sim::Setup, CliError> {
+pub fn setup(plan: &Scene, sample: &Sample) -> Result<dem_sim::Setup, SceneError> {
     let s = &plan.solver;
     let mut setup = dem_sim::Setup::new(plan.material);
     setup.loading = Loading {
@@ -114,22 +128,22 @@ pub fn setup(plan: &Plan, sample: &Sample) -> Result<dem_sim::Setup, CliError> {
 }
 
 /// Builds the simulation of `plan` on `sample` (at rest, in its initial state).
-pub fn build_run(plan: &Plan, sample: Sample) -> Result<Simulation, CliError> {
+pub fn build_run(plan: &Scene, sample: Sample) -> Result<Simulation, SceneError> {
     let setup = setup(plan, &sample)?;
     let origin = &plan.solver.time_step_origin;
     let stages = stages(plan, &sample)?;
     Simulation::with_stages(sample, setup, stages).map_err(|e| match e {
-        SimError::TimeStep(t) => CliError::Input(format!(
+        SimError::TimeStep(t) => SceneError::Input(format!(
             "{origin}: `solver.dt`: {t} (`solver.force_dt = true`)"
         )),
-        SimError::NoStableTimeStep => CliError::Input(format!("{origin}: {e}: give `solver.dt`")),
+        SimError::NoStableTimeStep => SceneError::Input(format!("{origin}: {e}: give `solver.dt`")),
         SimError::Selection {
             what: "initial motion",
             index,
             message,
         } => {
             let i = &plan.initial[index];
-            CliError::Input(format!("{}: `{}.elements`: {message}", i.origin, i.key))
+            SceneError::Input(format!("{}: `{}.elements`: {message}", i.origin, i.key))
         }
         SimError::Selection {
             what: "probe",
@@ -137,7 +151,7 @@ pub fn build_run(plan: &Plan, sample: Sample) -> Result<Simulation, CliError> {
             message,
         } => {
             let p = &plan.probes[index];
-            CliError::Input(format!("{}: `{}.elements`: {message}", p.origin, p.key))
+            SceneError::Input(format!("{}: `{}.elements`: {message}", p.origin, p.key))
         }
         SimError::Selection { index, message, .. } => {
             let c = &plan.conditions[index];
@@ -146,21 +160,21 @@ pub fn build_run(plan: &Plan, sample: Sample) -> Result<Simulation, CliError> {
             } else {
                 ": "
             };
-            CliError::Input(format!("{}: `{}.elements`{sep}{message}", c.origin, c.key))
+            SceneError::Input(format!("{}: `{}.elements`{sep}{message}", c.origin, c.key))
         }
-        SimError::Surface(m) => CliError::Input(format!(
+        SimError::Surface(m) => SceneError::Input(format!(
             "{}: `loading.pressure` needs a closed outer surface around the elements: {m}",
             plan.pressure
                 .as_ref()
                 .map_or(String::new(), |p| p.origin.to_string())
         )),
-        SimError::Bonds(b) => CliError::Input(format!("the sample's bonds: {b}")),
+        SimError::Bonds(b) => SceneError::Input(format!("the sample's bonds: {b}")),
         SimError::Parameter(p) => match p.name.as_str() {
-            "young" | "density" | "r_tilde" | "poisson" => CliError::Input(format!(
+            "young" | "density" | "r_tilde" | "poisson" => SceneError::Input(format!(
                 "{}: `material.{}` = {} is not allowed: expected {}",
                 plan.material_origin, p.name, p.value, p.allowed
             )),
-            "loading" => CliError::Input(format!(
+            "loading" => SceneError::Input(format!(
                 "{}: the loads and initial motion give {}; expected {}",
                 plan.pressure
                     .as_ref()
@@ -168,12 +182,12 @@ pub fn build_run(plan: &Plan, sample: Sample) -> Result<Simulation, CliError> {
                 p.value,
                 p.allowed
             )),
-            _ => CliError::Input(format!("{}: {p}", plan.path.display())),
+            _ => SceneError::Input(format!("{}: {p}", plan.path.display())),
         },
         SimError::Sample(e @ dem_sim::SampleError::Coincident { .. }) => {
-            CliError::Input(format!("{}: `domain.bonds`: {e}", plan.domain_origin))
+            SceneError::Input(format!("{}: `domain.bonds`: {e}", plan.domain_origin))
         }
-        other => CliError::Failure(format!("initial loads: {other}")),
+        other => SceneError::Failure(format!("initial loads: {other}")),
     })
 }
 
@@ -183,9 +197,9 @@ pub fn build_run(plan: &Plan, sample: Sample) -> Result<Simulation, CliError> {
 /// boundary fraction) over the run's `c`, whatever the pressure
 /// (docs/densification.md).
 pub fn pressure_ratio(
-    plan: &Plan,
+    plan: &Scene,
     sample: &Sample,
-) -> Result<Option<(dem_densify::PressureRatio, String)>, CliError> {
+) -> Result<Option<(dem_densify::PressureRatio, String)>, SceneError> {
     let Some(d) = &plan.densification else {
         return Ok(None);
     };
@@ -194,28 +208,13 @@ pub fn pressure_ratio(
     }
     let (c, _) = shape_correction(plan, sample)?.unwrap_or((1.0, String::new()));
     let scope = plan.virial.as_ref().map_or(Default::default(), |v| v.scope);
-    let t = crate::calibration::shape_correction_table(scope);
-    let f = sample.boundary().iter().filter(|&&b| b).count() as f64 / sample.len() as f64;
-    let interior = t.interior_fit.at(f);
-    let rho = interior / c;
-    let ratio = dem_densify::PressureRatio::new(vec![[0.0, rho]]).map_err(|(_, m)| {
-        CliError::Input(format!(
-            "{}: the interior's pressure ratio {rho}: {m}",
-            d.origin
-        ))
-    })?;
-    Ok(Some((
-        ratio,
-        format!(
-            "the interior's, rho = {rho:.4}: the interior elements' c ({interior:.4} at boundary fraction {f:.4}, {}, {} scope) over the run's ({c:.4})",
-            crate::calibration::SHAPE_CORRECTION_FILE,
-            scope.name()
-        ),
-    )))
+    crate::calibration::interior_pressure_ratio(scope, sample.boundary_fraction(), c)
+        .map(Some)
+        .map_err(|m| SceneError::Input(format!("{}: {m}", d.origin)))
 }
 
 /// The plan's stages on `sample`: what its tables ask for, nothing else.
-pub fn stages(plan: &Plan, sample: &Sample) -> Result<Vec<Box<dyn dem_sim::Stage>>, CliError> {
+pub fn stages(plan: &Scene, sample: &Sample) -> Result<Vec<Box<dyn dem_sim::Stage>>, SceneError> {
     let mut stages: Vec<Box<dyn dem_sim::Stage>> = Vec::new();
     if let Some(d) = &plan.densification {
         let (ratio, _) = pressure_ratio(plan, sample)?.expect("a densification");
@@ -236,18 +235,18 @@ pub fn stages(plan: &Plan, sample: &Sample) -> Result<Vec<Box<dyn dem_sim::Stage
 }
 
 /// The run's step count at time step `dt`, at most [`dem_sim::MAX_STEPS`].
-pub fn total_steps(plan: &Plan, dt: f64) -> Result<u64, CliError> {
+pub fn total_steps(plan: &Scene, dt: f64) -> Result<u64, SceneError> {
     let steps = match plan.solver.end {
         End::Steps(k) => k,
         End::Duration(d) => dem_sim::steps_for(d, dt).map_err(|e| {
-            CliError::Input(format!(
+            SceneError::Input(format!(
                 "{}: `solver.{}` = {} is not allowed: expected {}",
                 plan.solver.end_origin, e.name, e.value, e.allowed
             ))
         })?,
     };
     if steps > dem_sim::MAX_STEPS {
-        return Err(CliError::Input(format!(
+        return Err(SceneError::Input(format!(
             "{}: `solver.steps` = {steps} is not allowed: expected at most {} steps",
             plan.solver.end_origin,
             dem_sim::MAX_STEPS

@@ -1,4 +1,4 @@
-//! From the tables as written to a [`Plan`]: every value checked where the scene
+//! From the tables as written to a [`Scene`]: every value checked where the scene
 //! wrote it (file:line:column, key, what is allowed).
 
 use std::path::{Path, PathBuf};
@@ -7,14 +7,14 @@ use dem_sim::{Damping, PressureSchedule, RotationMeasure, RotationScheme, Select
 use nalgebra::Vector3;
 use toml::Spanned;
 
-use super::plan::*;
+use super::scene::*;
 use super::schema::*;
-use crate::error::CliError;
+use crate::error::SceneError;
 use crate::origin::Origin;
 use crate::packing_config::{PackingFlags, ResolvedPacking, parse_toml, read_text};
 
 /// Reads and resolves a scene file. `output` overrides `output.file`.
-pub fn load(path: &Path, output: Option<&Path>) -> Result<Plan, CliError> {
+pub fn load(path: &Path, output: Option<&Path>) -> Result<Scene, SceneError> {
     let text = read_text(path)?;
     let file: SceneFile = parse_toml(path, &text)?;
     resolve(path, &text, file, output)
@@ -22,7 +22,7 @@ pub fn load(path: &Path, output: Option<&Path>) -> Result<Plan, CliError> {
 
 /// Resolves scene text as if it were the file `path` (its relative paths are taken
 /// from `path`'s directory, and errors name `path`): a study's variants of a scene.
-pub fn load_text(path: &Path, text: &str, output: Option<&Path>) -> Result<Plan, CliError> {
+pub fn load_text(path: &Path, text: &str, output: Option<&Path>) -> Result<Scene, SceneError> {
     let file: SceneFile = parse_toml(path, text)?;
     resolve(path, text, file, output)
 }
@@ -52,15 +52,15 @@ impl Ctx<'_> {
         key: &str,
         value: impl std::fmt::Display,
         allowed: &str,
-    ) -> Result<T, CliError> {
-        Err(CliError::Input(format!(
+    ) -> Result<T, SceneError> {
+        Err(SceneError::Input(format!(
             "{}: `{key}` = {} is not allowed: expected {allowed}",
             self.at(span),
             dem_sim::short_number(value.to_string())
         )))
     }
 
-    fn positive(&self, v: &Spanned<f64>, key: &str, what: &str) -> Result<f64, CliError> {
+    fn positive(&self, v: &Spanned<f64>, key: &str, what: &str) -> Result<f64, SceneError> {
         let x = *v.get_ref();
         if x.is_finite() && x > 0.0 {
             Ok(x)
@@ -69,7 +69,7 @@ impl Ctx<'_> {
         }
     }
 
-    fn count(&self, v: &Spanned<i64>, key: &str, what: &str) -> Result<u64, CliError> {
+    fn count(&self, v: &Spanned<i64>, key: &str, what: &str) -> Result<u64, SceneError> {
         let x = *v.get_ref();
         if x >= 1 {
             Ok(x as u64)
@@ -83,7 +83,7 @@ impl Ctx<'_> {
         v: &Spanned<String>,
         key: &str,
         options: &[(&str, T)],
-    ) -> Result<T, CliError> {
+    ) -> Result<T, SceneError> {
         match options.iter().find(|(name, _)| *name == v.get_ref()) {
             Some((_, t)) => Ok(*t),
             None => {
@@ -99,17 +99,18 @@ impl Ctx<'_> {
     }
 }
 
+// Long: the scene's tables in order, each resolved by its own function and checked against the others.
 fn resolve(
     path: &Path,
     text: &str,
     file: SceneFile,
     output: Option<&Path>,
-) -> Result<Plan, CliError> {
+) -> Result<Scene, SceneError> {
     let cx = Ctx { path, text };
     {
         let name = "calibration";
         if let Some(t) = &file.calibration {
-            return Err(CliError::Input(format!(
+            return Err(SceneError::Input(format!(
                 "{}: the [{name}] stage is not built yet in this version of dem; remove the table (see docs/scenes.md for what a scene can hold today)",
                 cx.at(t.span())
             )));
@@ -142,7 +143,7 @@ fn resolve(
         .collect::<Result<Vec<_>, _>>()?;
     for (k, p) in probes.iter().enumerate() {
         if let Some(first) = probes[..k].iter().find(|q| q.probe.name == p.probe.name) {
-            return Err(CliError::Input(format!(
+            return Err(SceneError::Input(format!(
                 "{}: `{}.name` = {:?} is not allowed: expected a name of its own (`{}` has it); the series columns are named by it",
                 p.origin, p.key, p.probe.name, first.key
             )));
@@ -176,7 +177,7 @@ fn resolve(
         && let Some(f) = output.fields.iter().find(|f| f.needs_virial())
         && let Some(list) = &file.output.fields
     {
-        return Err(CliError::Input(format!(
+        return Err(SceneError::Input(format!(
             "{}: `output.fields` has \"{}\", which the virial stage computes: add a [virial] table",
             cx.at(list.span()),
             f.name()
@@ -191,7 +192,7 @@ fn resolve(
             calibrated.as_ref(),
         )?),
     };
-    Ok(Plan {
+    Ok(Scene {
         path: path.to_path_buf(),
         text: text.to_string(),
         domain,
@@ -213,28 +214,29 @@ fn resolve(
 /// `[densification]`: the law read from its file, the reading, and the evolving
 /// bond parameters through the scene's calibration. The law's pristine moduli must
 /// be the material's targets: the sample is calibrated to them.
+// Long: the [densification] keys in the table's order, each checked where it is read.
 fn resolve_densification(
     cx: &Ctx,
     table: &Spanned<DensificationTable>,
     virial: Option<&VirialPlan>,
     calibrated: Option<&Calibrated>,
-) -> Result<DensificationPlan, CliError> {
+) -> Result<DensificationPlan, SceneError> {
     let t = table.get_ref();
     let here = cx.at(table.span());
     let Some(v) = virial else {
-        return Err(CliError::Input(format!(
+        return Err(SceneError::Input(format!(
             "{here}: [densification] reads each element's virial pressure: add a [virial] table (volume \"shape_corrected\", Eq. 17)"
         )));
     };
     if v.volume == dem_virial::EffectiveVolume::Constant {
-        return Err(CliError::Input(format!(
+        return Err(SceneError::Input(format!(
             "{here}: [densification] needs an effective volume that follows the element (virial.volume \"variable\", \"boundary_corrected\" or \"shape_corrected\"); \"constant\" (Eq. 13) gives pressures of the undeformed volume"
         )));
     }
     let law_path = cx.relative(t.law.get_ref());
     let law = crate::law::read_law(&law_path).map_err(|e| match e {
-        CliError::Input(m) => {
-            CliError::Input(format!("{}: `densification.law`: {m}", cx.at(t.law.span())))
+        SceneError::Input(m) => {
+            SceneError::Input(format!("{}: `densification.law`: {m}", cx.at(t.law.span())))
         }
         other => other,
     })?;
@@ -255,7 +257,7 @@ fn resolve_densification(
         )?,
     };
     let every = match &t.every {
-        None => DENSIFY_EVERY,
+        None => dem_sim::DensificationSettings::EVERY,
         Some(e) => {
             if reading == dem_densify::Reading::ForceCorrection && *e.get_ref() != 1 {
                 return cx.bad(
@@ -278,7 +280,7 @@ fn resolve_densification(
         Some(r) => Some({
             let full = cx.relative(r.get_ref());
             let text = read_text(&full).map_err(|e| {
-                CliError::Input(format!(
+                SceneError::Input(format!(
                     "{}: `densification.pressure_ratio`: {e}",
                     cx.at(r.span())
                 ))
@@ -286,7 +288,7 @@ fn resolve_densification(
             let name = full.display().to_string();
             (
                 crate::calibration::read_pressure_ratio(&text, &name).map_err(|e| {
-                    CliError::Input(format!(
+                    SceneError::Input(format!(
                         "{}: `densification.pressure_ratio`: {e}",
                         cx.at(r.span())
                     ))
@@ -297,16 +299,16 @@ fn resolve_densification(
     };
     use dem_sim::PropertyMapping as M;
     let floor = match &t.r_tilde_floor {
-        None => R_TILDE_FLOOR,
+        None => M::DEFAULT_FLOOR,
         Some(f) => cx.positive(f, "densification.r_tilde_floor", "a floor of r_tilde")?,
     };
     let mapping = match &t.properties {
-        None => Some(DEFAULT_MAPPING),
+        None => Some(M::DEFAULT),
         Some(p) => cx.choice(
             p,
             "densification.properties",
             &[
-                ("evolving", Some(DEFAULT_MAPPING)),
+                ("evolving", Some(M::DEFAULT)),
                 ("young", Some(M::Young)),
                 ("r_tilde_floor", Some(M::RTildeFloor(floor))),
                 ("calibrated_range", Some(M::CalibratedRange)),
@@ -331,7 +333,7 @@ fn resolve_densification(
     if let Some(c) = calibrated {
         let same = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs();
         if !(same(c.young_macro, spec.young) && same(c.poisson_macro, spec.poisson)) {
-            return Err(CliError::Input(format!(
+            return Err(SceneError::Input(format!(
                 "{here}: the law's pristine glass ({}: E = {:e} Pa, nu = {}) is not the material's targets (young_macro = {:e} Pa, poisson_macro = {}): give the law's moduli in [material]",
                 law_path.display(),
                 spec.young,
@@ -344,14 +346,14 @@ fn resolve_densification(
     let properties = match (evolving, calibrated) {
         (false, _) => None,
         (true, None) => {
-            return Err(CliError::Input(format!(
+            return Err(SceneError::Input(format!(
                 "{here}: evolving properties (the default) turn the densified glass's E and nu into bond parameters through a calibration (Eq. 7): give [material] as `young_macro` and `poisson_macro`, or set `densification.properties = \"constant\"`"
             )));
         }
         (true, Some(c)) => Some(
             dem_sim::property_table(&law, &c.calibration.calibration, mapping.expect("evolving"))
                 .map_err(|m| {
-                CliError::Input(format!(
+                SceneError::Input(format!(
                     "{here}: the densified glass's bond parameters through {}: {m}",
                     c.name
                 ))
@@ -374,20 +376,6 @@ fn resolve_densification(
     })
 }
 
-/// The rest-length reading's default cadence (docs/densification.md).
-const DENSIFY_EVERY: u64 = 4;
-
-/// The default mapping of the densified glass's moduli to bond parameters: `E` and
-/// `nu`, `nu` held where `r_tilde` reaches 0.5. Measured on the main job
-/// (docs/densification.md): it keeps the bending support (`calibrated_range`, down
-/// to the sweep's 0.2, spun an element loose in unloading) and gives the law's
-/// unloading bulk modulus within 2 % (`young`, `nu` held pristine: -7 %).
-const DEFAULT_MAPPING: dem_sim::PropertyMapping =
-    dem_sim::PropertyMapping::RTildeFloor(R_TILDE_FLOOR);
-
-/// The default floor of `properties = "r_tilde_floor"`.
-const R_TILDE_FLOOR: f64 = 0.5;
-
 /// The calibration a material's targets went through, and the targets.
 struct Calibrated {
     calibration: crate::calibration::ModuliCalibration,
@@ -396,7 +384,7 @@ struct Calibrated {
     poisson_macro: f64,
 }
 
-fn resolve_virial(cx: &Ctx, v: &Spanned<VirialTable>) -> Result<VirialPlan, CliError> {
+fn resolve_virial(cx: &Ctx, v: &Spanned<VirialTable>) -> Result<VirialPlan, SceneError> {
     use dem_virial::EffectiveVolume as V;
     let t = v.get_ref();
     let volume = match &t.volume {
@@ -429,14 +417,14 @@ fn resolve_virial(cx: &Ctx, v: &Spanned<VirialTable>) -> Result<VirialPlan, CliE
     })
 }
 
-fn resolve_domain(cx: &Ctx, d: &Spanned<DomainTable>) -> Result<DomainSource, CliError> {
+fn resolve_domain(cx: &Ctx, d: &Spanned<DomainTable>) -> Result<DomainSource, SceneError> {
     let t = d.get_ref();
     let given = [t.packing.is_some(), t.file.is_some(), t.elements.is_some()]
         .iter()
         .filter(|&&b| b)
         .count();
     if given != 1 {
-        return Err(CliError::Input(format!(
+        return Err(SceneError::Input(format!(
             "{}: [domain] needs exactly one of `packing` (generate), `file` (a `dem pack` output) or `elements` (listed); it has {given}",
             cx.at(d.span())
         )));
@@ -444,7 +432,7 @@ fn resolve_domain(cx: &Ctx, d: &Spanned<DomainTable>) -> Result<DomainSource, Cl
     if let Some(b) = &t.bonds
         && t.elements.is_none()
     {
-        return Err(CliError::Input(format!(
+        return Err(SceneError::Input(format!(
             "{}: `domain.bonds` lists bonds between listed `domain.elements` only; a packing or file brings its own",
             cx.at(b.span())
         )));
@@ -465,7 +453,7 @@ fn resolve_domain(cx: &Ctx, d: &Spanned<DomainTable>) -> Result<DomainSource, Cl
     if let Some(f) = &t.file {
         let full = cx.relative(f.get_ref());
         if let Err(e) = dem_io::files::regular_input(&full) {
-            return Err(CliError::Input(format!(
+            return Err(SceneError::Input(format!(
                 "{}: `domain.file` = \"{}\": {e} (relative paths are taken from the scene's directory)",
                 cx.at(f.span()),
                 f.get_ref(),
@@ -527,9 +515,9 @@ fn resolve_domain(cx: &Ctx, d: &Spanned<DomainTable>) -> Result<DomainSource, Cl
 
 /// The packing table's errors name `packing.key`; in a scene it is
 /// `domain.packing.key`.
-fn prefix_packing(e: CliError) -> CliError {
+fn prefix_packing(e: SceneError) -> SceneError {
     match e {
-        CliError::Input(m) => CliError::Input(
+        SceneError::Input(m) => SceneError::Input(
             m.replace("`packing.", "`domain.packing.")
                 .replace("needs `packing.", "needs `domain.packing."),
         ),
@@ -537,10 +525,10 @@ fn prefix_packing(e: CliError) -> CliError {
     }
 }
 
-fn resolve_schedule(cx: &Ctx, p: &Spanned<Vec<Exact<f64, 2>>>) -> Result<Schedule, CliError> {
+fn resolve_schedule(cx: &Ctx, p: &Spanned<Vec<Exact<f64, 2>>>) -> Result<Schedule, SceneError> {
     let schedule =
         PressureSchedule::new(p.get_ref().iter().map(|x| x.0).collect()).map_err(|e| {
-            CliError::Input(format!(
+            SceneError::Input(format!(
                 "{}: `loading.{}` = {} is not allowed: expected {}",
                 cx.at(p.span()),
                 e.name,
@@ -555,7 +543,7 @@ fn resolve_schedule(cx: &Ctx, p: &Spanned<Vec<Exact<f64, 2>>>) -> Result<Schedul
 }
 
 /// The finite vector `v` of key `key`.
-fn vec3(cx: &Ctx, v: &Spanned<Exact<f64, 3>>, key: &str) -> Result<Vector3<f64>, CliError> {
+fn vec3(cx: &Ctx, v: &Spanned<Exact<f64, 3>>, key: &str) -> Result<Vector3<f64>, SceneError> {
     let a = v.get_ref().0;
     if a.iter().all(|x| x.is_finite()) {
         Ok(Vector3::from(a))
@@ -564,11 +552,12 @@ fn vec3(cx: &Ctx, v: &Spanned<Exact<f64, 3>>, key: &str) -> Result<Vector3<f64>,
     }
 }
 
+// Long: the condition table's keys in order, each checked where it is read against the kind it sets.
 fn resolve_condition(
     cx: &Ctx,
     k: usize,
     c: &Spanned<ConditionTable>,
-) -> Result<ConditionPlan, CliError> {
+) -> Result<ConditionPlan, SceneError> {
     use dem_integrate::ConditionKind as K;
     let key = format!("loading.conditions[{k}]");
     let t = c.get_ref();
@@ -615,7 +604,7 @@ fn resolve_condition(
         kinds.push(K::Torque(vec3(v, "torque")?));
     }
     if kinds.len() != 1 {
-        return Err(CliError::Input(format!(
+        return Err(SceneError::Input(format!(
             "{}: `{key}` needs exactly one of `fixed = true`, `velocity`, `angular_velocity`, `displacement`, `force`, `total_force`, `torque` ([x, y, z]); it has {}",
             cx.at(c.span()),
             kinds.len()
@@ -660,20 +649,19 @@ fn resolve_condition(
             axes
         }
     };
-    let ramp =
-        match &t.ramp {
-            None => None,
-            Some(r) => {
-                let points: Vec<[f64; 2]> = r.get_ref().iter().map(|p| p.0).collect();
-                Some(dem_integrate::Ramp::new(points).map_err(|e| {
-                    CliError::Input(format!("{}: `{key}.ramp`: {e}", cx.at(r.span())))
-                })?)
-            }
-        };
+    let ramp = match &t.ramp {
+        None => None,
+        Some(r) => {
+            let points: Vec<[f64; 2]> = r.get_ref().iter().map(|p| p.0).collect();
+            Some(dem_integrate::Ramp::new(points).map_err(|e| {
+                SceneError::Input(format!("{}: `{key}.ramp`: {e}", cx.at(r.span())))
+            })?)
+        }
+    };
     if let (K::Displacement(d), None) = (kind, &ramp)
         && d != Vector3::zeros()
     {
-        return Err(CliError::Input(format!(
+        return Err(SceneError::Input(format!(
             "{}: `{key}.displacement` needs a `ramp` ([[time (s), factor], ...] from [0.0, 0.0]): a displacement imposed at once is a shock",
             cx.at(c.span())
         )));
@@ -690,7 +678,7 @@ fn resolve_condition(
     })
 }
 
-fn resolve_probe(cx: &Ctx, k: usize, p: &Spanned<ProbeTable>) -> Result<ProbePlan, CliError> {
+fn resolve_probe(cx: &Ctx, k: usize, p: &Spanned<ProbeTable>) -> Result<ProbePlan, SceneError> {
     let key = format!("loading.probes[{k}]");
     let t = p.get_ref();
     let name = t.name.get_ref();
@@ -727,7 +715,7 @@ fn resolve_probe(cx: &Ctx, k: usize, p: &Spanned<ProbeTable>) -> Result<ProbePla
 }
 
 /// The selector of a set table (`key.elements`): exactly one selector, finite.
-fn resolve_set(cx: &Ctx, key: &str, set: &Spanned<SetTable>) -> Result<Selector, CliError> {
+fn resolve_set(cx: &Ctx, key: &str, set: &Spanned<SetTable>) -> Result<Selector, SceneError> {
     let t = set;
     let s = t.get_ref();
     let span = t.span();
@@ -743,7 +731,7 @@ fn resolve_set(cx: &Ctx, key: &str, set: &Spanned<SetTable>) -> Result<Selector,
     .filter(|&&b| b)
     .count();
     if n_selectors != 1 {
-        return Err(CliError::Input(format!(
+        return Err(SceneError::Input(format!(
             "{}: `{key}.elements` needs exactly one of `ids`, `boundary = true`, `all = true`, `half_space`, `box`, `shell`; it has {n_selectors}",
             cx.at(span)
         )));
@@ -822,7 +810,11 @@ fn resolve_set(cx: &Ctx, key: &str, set: &Spanned<SetTable>) -> Result<Selector,
     Ok(selector)
 }
 
-fn resolve_initial(cx: &Ctx, k: usize, t: &Spanned<InitialTable>) -> Result<InitialPlan, CliError> {
+fn resolve_initial(
+    cx: &Ctx,
+    k: usize,
+    t: &Spanned<InitialTable>,
+) -> Result<InitialPlan, SceneError> {
     let key = format!("loading.initial[{k}]");
     let i = t.get_ref();
     let elements = resolve_set(cx, &key, &i.elements)?;
@@ -853,7 +845,7 @@ fn resolve_initial(cx: &Ctx, k: usize, t: &Spanned<InitialTable>) -> Result<Init
         }
     };
     if velocity.is_none() && angular_velocity.is_none() && orientation.is_none() {
-        return Err(CliError::Input(format!(
+        return Err(SceneError::Input(format!(
             "{}: `{key}` needs at least one of `velocity`, `angular_velocity`, `orientation`",
             cx.at(t.span())
         )));
@@ -870,7 +862,8 @@ fn resolve_initial(cx: &Ctx, k: usize, t: &Spanned<InitialTable>) -> Result<Init
     })
 }
 
-fn resolve_solver(cx: &Ctx, s: &Spanned<SolverTable>) -> Result<SolverPlan, CliError> {
+// Long: the [solver] keys in the table's order, each checked where it is read, with the others it conflicts with.
+fn resolve_solver(cx: &Ctx, s: &Spanned<SolverTable>) -> Result<SolverPlan, SceneError> {
     let t = s.get_ref();
     let end_origin = match (&t.duration, &t.steps) {
         (Some(d), _) => cx.at(d.span()),
@@ -883,7 +876,7 @@ fn resolve_solver(cx: &Ctx, s: &Spanned<SolverTable>) -> Result<SolverPlan, CliE
         }
         (None, Some(n)) => End::Steps(cx.count(n, "solver.steps", "a step count")?),
         _ => {
-            return Err(CliError::Input(format!(
+            return Err(SceneError::Input(format!(
                 "{}: [solver] needs exactly one of `duration` (s) or `steps`",
                 cx.at(s.span())
             )));
@@ -908,7 +901,7 @@ fn resolve_solver(cx: &Ctx, s: &Spanned<SolverTable>) -> Result<SolverPlan, CliE
         }
         (None, None) => (TimeStep::Safety(DEFAULT_SAFETY), Origin::Default),
         (Some(dt), Some(_)) => {
-            return Err(CliError::Input(format!(
+            return Err(SceneError::Input(format!(
                 "{}: give `solver.dt` or `solver.safety`, not both",
                 cx.at(dt.span())
             )));
@@ -999,7 +992,7 @@ fn resolve_solver(cx: &Ctx, s: &Spanned<SolverTable>) -> Result<SolverPlan, CliE
                 );
             }
             let r = t.damping_rate.as_ref().ok_or_else(|| {
-                CliError::Input(format!(
+                SceneError::Input(format!(
                     "{}: `solver.damping` = \"viscous\" needs `solver.damping_rate` (1/s)",
                     cx.at(t.damping.as_ref().expect("named").span())
                 ))
@@ -1048,12 +1041,12 @@ fn resolve_solver(cx: &Ctx, s: &Spanned<SolverTable>) -> Result<SolverPlan, CliE
         None => None,
         Some(n) => {
             let t = cx.count(n, "solver.threads", "a thread count")? as usize;
-            if t > crate::cli::MAX_THREADS {
+            if t > crate::MAX_THREADS {
                 return cx.bad(
                     n.span(),
                     "solver.threads",
                     t,
-                    &format!("1 to {} threads", crate::cli::MAX_THREADS),
+                    &format!("1 to {} threads", crate::MAX_THREADS),
                 );
             }
             Some(t)
@@ -1086,7 +1079,7 @@ fn resolve_output(
     scene: &Path,
     o: &OutputTable,
     flag: Option<&Path>,
-) -> Result<OutputPlan, CliError> {
+) -> Result<OutputPlan, SceneError> {
     let file = match (flag, &o.file) {
         (Some(f), _) => f.to_path_buf(),
         (None, Some(f)) => {
@@ -1107,7 +1100,7 @@ fn resolve_output(
         (None, Some(k)) => Cadence::Every(cx.count(k, "output.frame_every", "a step count")?),
         (None, None) => Cadence::Count(DEFAULT_FRAMES),
         (Some(n), Some(_)) => {
-            return Err(CliError::Input(format!(
+            return Err(SceneError::Input(format!(
                 "{}: give `output.frames` or `output.frame_every`, not both",
                 cx.at(n.span())
             )));
@@ -1129,7 +1122,7 @@ fn resolve_output(
                 let f = Field::ALL.iter().find(|f| f.name() == name).ok_or_else(|| {
                     let names: Vec<String> =
                         Field::ALL.iter().map(|f| format!("\"{}\"", f.name())).collect();
-                    CliError::Input(format!(
+                    SceneError::Input(format!(
                         "{}: `output.fields` has \"{name}\", which is not a field: expected some of {}",
                         cx.at(list.span()),
                         names.join(", ")
@@ -1160,11 +1153,12 @@ fn resolve_output(
 /// `[material]`: the microscopic parameters as given, or macroscopic targets turned
 /// into them through a calibration (Eq. 7). Returns the material and a sentence on
 /// where `young` and `r_tilde` came from.
+// Long: the two forms of [material] (bond parameters or macroscopic targets), each key checked where it is read.
 fn resolve_material(
     cx: &Ctx,
-    table: &Spanned<crate::scene::schema::MaterialTable>,
+    table: &Spanned<crate::schema::MaterialTable>,
     domain: &DomainSource,
-) -> Result<(Material, String, Option<Calibrated>), CliError> {
+) -> Result<(Material, String, Option<Calibrated>), SceneError> {
     let m = table.get_ref();
     let density = cx.positive(&m.density, "material.density", "a density (kg/m^3)")?;
     let skin = match &m.skin {
@@ -1186,12 +1180,12 @@ fn resolve_material(
     let macro_ = m.young_macro.is_some() || m.poisson_macro.is_some();
     let here = cx.at(table.span());
     if micro == macro_ {
-        return Err(CliError::Input(format!(
+        return Err(SceneError::Input(format!(
             "{here}: [material] needs either `young` and `r_tilde` (the bonds' parameters) or `young_macro` and `poisson_macro` (the material's, turned into the bonds' by a calibration), not {}",
             if micro { "both" } else { "neither" }
         )));
     }
-    let poisson_of = |v: &Spanned<f64>| -> Result<f64, CliError> {
+    let poisson_of = |v: &Spanned<f64>| -> Result<f64, SceneError> {
         let nu = *v.get_ref();
         if nu > -1.0 && nu < 0.5 {
             Ok(nu)
@@ -1204,7 +1198,7 @@ fn resolve_material(
             return cx.bad(c.span(), "material.calibration", format!("\"{}\"", c.get_ref()), "no calibration with `young` and `r_tilde` given (it turns `young_macro` and `poisson_macro` into them)");
         }
         let missing = |key: &str| {
-            CliError::Input(format!(
+            SceneError::Input(format!(
                 "{here}: `material.{key}` is missing (with `young` and `r_tilde`, [material] needs young, r_tilde, poisson, density)"
             ))
         };
@@ -1229,7 +1223,7 @@ fn resolve_material(
         return Ok((material, "given".to_string(), None));
     }
     let missing = |key: &str| {
-        CliError::Input(format!(
+        SceneError::Input(format!(
             "{here}: `material.{key}` is missing (macroscopic targets need both young_macro and poisson_macro)"
         ))
     };
@@ -1254,12 +1248,15 @@ fn resolve_material(
         Some(c) => {
             let full = cx.relative(c.get_ref());
             let text = crate::packing_config::read_text(&full).map_err(|e| {
-                CliError::Input(format!("{}: `material.calibration`: {e}", cx.at(c.span())))
+                SceneError::Input(format!("{}: `material.calibration`: {e}", cx.at(c.span())))
             })?;
             let cal =
                 crate::calibration::read_moduli_calibration(&text, &full.display().to_string())
                     .map_err(|e| {
-                        CliError::Input(format!("{}: `material.calibration`: {e}", cx.at(c.span())))
+                        SceneError::Input(format!(
+                            "{}: `material.calibration`: {e}",
+                            cx.at(c.span())
+                        ))
                     })?;
             (cal, full.display().to_string())
         }
@@ -1280,11 +1277,10 @@ fn resolve_material(
             nu
         }
     };
-    let (r_tilde, young) = cal
-        .calibration
-        .resolve(e_macro, *poisson_macro.get_ref())
+    let material = cal
+        .material(e_macro, *poisson_macro.get_ref(), density)
         .map_err(|e| {
-            CliError::Input(format!(
+            SceneError::Input(format!(
                 "{}: `material.{}` = {} is not allowed: expected {} ({name})",
                 cx.at(poisson_macro.span()),
                 e.name,
@@ -1298,11 +1294,9 @@ fn resolve_material(
     );
     Ok((
         Material {
-            young,
-            r_tilde,
             poisson,
-            density,
             skin,
+            ..material
         },
         source,
         Some(Calibrated {
@@ -1318,11 +1312,11 @@ fn resolve_material(
 /// same volume fraction, polydispersity, coordination and coordination scope.
 fn check_calibrated_packing(
     cx: &Ctx,
-    table: &Spanned<crate::scene::schema::MaterialTable>,
+    table: &Spanned<crate::schema::MaterialTable>,
     domain: &DomainSource,
     cal: &crate::calibration::ModuliCalibration,
     name: &str,
-) -> Result<(), CliError> {
+) -> Result<(), SceneError> {
     let c = &cal.packing;
     let (vf, chi, z, scope) = match domain {
         DomainSource::Packing { params, bonds, .. } => (
@@ -1333,7 +1327,7 @@ fn check_calibrated_packing(
         ),
         DomainSource::File(path) => {
             let d = dem_io::domain_file::read_domain(path)
-                .map_err(|e| CliError::Input(e.to_string()))?;
+                .map_err(|e| SceneError::Input(e.to_string()))?;
             (
                 d.targets.volume_fraction,
                 d.targets.chi,
@@ -1342,7 +1336,7 @@ fn check_calibrated_packing(
             )
         }
         DomainSource::Explicit { .. } => {
-            return Err(CliError::Input(format!(
+            return Err(SceneError::Input(format!(
                 "{}: macroscopic targets need a packed domain like the calibration's ({name}); listed elements have no packing: give `young` and `r_tilde`",
                 cx.at(table.span())
             )));
@@ -1354,7 +1348,7 @@ fn check_calibrated_packing(
         && close(z, c.coordination)
         && scope == c.coordination_scope)
     {
-        return Err(CliError::Input(format!(
+        return Err(SceneError::Input(format!(
             "{}: the calibration {name} holds for packings of volume fraction {}, chi {}, coordination {} over the {}; this scene's domain has {vf}, {chi}, {z} over the {scope}: pack it so (`[domain.packing]` keys volume_fraction, chi, coordination, coordination_scope) or calibrate this packing (`dem calibrate`)",
             cx.at(table.span()),
             c.volume_fraction,

@@ -5,7 +5,7 @@ use dem_geometry::{BondParams, Domain, PackingParams};
 use dem_integrate::Elements;
 use nalgebra::{UnitQuaternion, Vector3};
 
-use crate::sample::Sample;
+use dem_sim::Sample;
 
 /// A sphere of `n` elements and this diameter (m), with the default packing
 /// settings but a looser compaction (`force_tolerance` 1e-3, several times

@@ -9,10 +9,10 @@ use dem_densify::{LawSpec, ReferenceLaw};
 use serde::Deserialize;
 use toml::Spanned;
 
-use crate::error::CliError;
+use crate::error::SceneError;
 use crate::origin::Origin;
 use crate::packing_config::{parse_toml, read_text};
-use crate::scene::schema::Exact;
+use crate::schema::Exact;
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -47,12 +47,12 @@ struct Properties {
 }
 
 /// Reads and checks the law of the material file `path`.
-pub fn read_law(path: &Path) -> Result<ReferenceLaw, CliError> {
+pub fn read_law(path: &Path) -> Result<ReferenceLaw, SceneError> {
     parse_law(path, &read_text(path)?)
 }
 
 /// Checks the law of a material file's text (`path` names it in errors).
-pub fn parse_law(path: &Path, text: &str) -> Result<ReferenceLaw, CliError> {
+pub fn parse_law(path: &Path, text: &str) -> Result<ReferenceLaw, SceneError> {
     let text = text.to_string();
     let f: LawFile = parse_toml(path, &text)?;
     let (e, d) = (f.elastic.get_ref(), f.densification.get_ref());
@@ -94,7 +94,7 @@ pub fn parse_law(path: &Path, text: &str) -> Result<ReferenceLaw, CliError> {
         }
     };
     let law = ReferenceLaw::new(spec).map_err(|e| {
-        CliError::Input(format!(
+        SceneError::Input(format!(
             "{}: {e}",
             Origin::in_file(path, &text, span_of(&e.key))
         ))
@@ -102,7 +102,7 @@ pub fn parse_law(path: &Path, text: &str) -> Result<ReferenceLaw, CliError> {
     // The file states the saturated strain twice (for readers): they must agree.
     let given = *d.max_permanent_strain.get_ref();
     if given != law.max_permanent_strain() {
-        return Err(CliError::Input(format!(
+        return Err(SceneError::Input(format!(
             "{}: `densification.max_permanent_strain` = {given} is not allowed: expected the permanent strain of the hardening branch's last point, {}",
             Origin::in_file(path, &text, d.max_permanent_strain.span()),
             law.max_permanent_strain()

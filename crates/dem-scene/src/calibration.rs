@@ -1,7 +1,7 @@
 //! Calibration data shipped with the code (data/calibration/), compiled in so that
 //! the binary carries what it was calibrated with.
 
-use dem_geometry::CoordinationScope;
+use dem_geometry::{BondParams, CoordinationScope, Domain, PackingParams};
 use serde::{Deserialize, Serialize};
 
 /// The shape correction study (`bench/shape_study.sh`, docs/virial.md).
@@ -105,6 +105,43 @@ pub fn shape_correction_for(
     ))
 }
 
+/// The densification's pressure ratio that loads the interior with the imposed
+/// pressure, for a sample packed with `scope` whose elements are boundary elements
+/// in the fraction `boundary_fraction` and whose run reads the virial pressure with
+/// shape correction `c`: the interior elements read the imposed pressure times their
+/// own `c` (the shape correction study's, at that fraction) over `c`, whatever the
+/// pressure (docs/densification.md). Returns the ratio and where it came from.
+///
+/// ```
+/// use dem_scene::calibration::{interior_pressure_ratio, shape_correction_for};
+/// let scope = dem_sim::geometry::CoordinationScope::Interior;
+/// let f = 0.15;
+/// let (c, _) = shape_correction_for(scope, f)?;
+/// let (ratio, _) = interior_pressure_ratio(scope, f, c)?;
+/// // The interior reads less than the whole sample's average, corrected: rho < 1.
+/// assert!(ratio.at(1e9) > 0.8 && ratio.at(1e9) < 1.0);
+/// # Ok::<(), String>(())
+/// ```
+pub fn interior_pressure_ratio(
+    scope: CoordinationScope,
+    boundary_fraction: f64,
+    c: f64,
+) -> Result<(dem_densify::PressureRatio, String), String> {
+    let t = shape_correction_table(scope);
+    let f = boundary_fraction;
+    let interior = t.interior_fit.at(f);
+    let rho = interior / c;
+    let ratio = dem_densify::PressureRatio::new(vec![[0.0, rho]])
+        .map_err(|e| format!("the interior's pressure ratio {rho}: {e}"))?;
+    Ok((
+        ratio,
+        format!(
+            "the interior's, rho = {rho:.4}: the interior elements' c ({interior:.4} at boundary fraction {f:.4}, {SHAPE_CORRECTION_FILE}, {} scope) over the run's ({c:.4})",
+            scope.name()
+        ),
+    ))
+}
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RatioFile {
@@ -118,7 +155,7 @@ struct RatioTable {
     packing: Option<toml::Value>,
     #[allow(dead_code)]
     elements: Option<u64>,
-    points: toml::Spanned<Vec<toml::Spanned<crate::scene::schema::Exact<f64, 2>>>>,
+    points: toml::Spanned<Vec<toml::Spanned<crate::schema::Exact<f64, 2>>>>,
 }
 
 /// Reads a pressure ratio table (`[pressure_ratio] points = [[P, rho], ...]`);
@@ -126,18 +163,38 @@ struct RatioTable {
 pub fn read_pressure_ratio(
     text: &str,
     name: &str,
-) -> Result<dem_densify::PressureRatio, crate::error::CliError> {
+) -> Result<dem_densify::PressureRatio, crate::error::SceneError> {
     let path = std::path::Path::new(name);
     let f: RatioFile = crate::packing_config::parse_toml(path, text)?;
     let points = &f.pressure_ratio.get_ref().points;
     dem_densify::PressureRatio::new(points.get_ref().iter().map(|p| p.get_ref().0).collect())
-        .map_err(|(k, allowed)| {
+        .map_err(|dem_densify::PressureRatioError { point: k, allowed }| {
             let span = points.get_ref().get(k).map_or(points.span(), |p| p.span());
-            crate::error::CliError::Input(format!(
+            crate::error::SceneError::Input(format!(
                 "{}: `pressure_ratio.points[{k}]` is not allowed: expected {allowed}",
                 crate::origin::Origin::in_file(path, text, span)
             ))
         })
+}
+
+/// The packing calibrated: the paper's settings (volume fraction 0.68, chi 0.25,
+/// coordination 13.2) in a 10 x 10 x 20 mm box, the coordination met over the
+/// interior (docs/calibration.md: the moduli then do not move with the size).
+pub fn packing(n: usize, seed: u64) -> (PackingParams, BondParams) {
+    let mut p = PackingParams::new(
+        Domain::Box {
+            lengths: [0.01, 0.01, 0.02],
+        },
+        n,
+    );
+    p.seed = seed;
+    (
+        p,
+        BondParams {
+            scope: CoordinationScope::Interior,
+            ..BondParams::default()
+        },
+    )
 }
 
 /// The shipped moduli calibration (`dem calibrate`, docs/calibration.md).
@@ -157,7 +214,7 @@ mod tests {
     #[test]
     fn the_shipped_moduli_calibration_is_the_fit_of_its_points_on_the_default_packing() {
         let m = default_moduli_calibration();
-        let (p, b) = crate::calibrate_moduli::packing(m.packing.n, m.packing.seeds[0]);
+        let (p, b) = packing(m.packing.n, m.packing.seeds[0]);
         assert_eq!(m.packing.coordination_scope, b.scope.name());
         assert_eq!(m.packing.coordination, b.coordination);
         assert_eq!(m.packing.volume_fraction, p.volume_fraction);
@@ -244,13 +301,20 @@ pub struct CalibratedPacking {
 /// One fitted polynomial as the calibration file holds it.
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub(crate) struct FitRecord {
-    coefficients: Vec<f64>,
-    degree: usize,
-    range: [f64; 2],
-    rms_residual: f64,
-    max_residual: f64,
-    rms_by_degree: Vec<f64>,
+pub struct FitRecord {
+    /// The polynomial's coefficients, constant first.
+    pub coefficients: Vec<f64>,
+    /// Its degree.
+    pub degree: usize,
+    /// The `r_tilde` range it was fitted over.
+    pub range: [f64; 2],
+    /// RMS residual of the fit.
+    pub rms_residual: f64,
+    /// Largest residual.
+    pub max_residual: f64,
+    /// RMS residual of each degree tried (the degree chosen is the first that
+    /// stops improving).
+    pub rms_by_degree: Vec<f64>,
 }
 
 impl From<&dem_sim::calibration::Fit> for FitRecord {
@@ -270,32 +334,41 @@ impl From<&dem_sim::calibration::Fit> for FitRecord {
 /// writes and [`read_moduli_calibration`] reads, one schema for both.
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub(crate) struct ModuliRecord {
-    pub(crate) code_version: String,
-    pub(crate) command: String,
-    pub(crate) test: String,
-    pub(crate) reading: String,
-    pub(crate) young_micro: f64,
-    pub(crate) poisson_micro: f64,
-    pub(crate) packing: CalibratedPacking,
+pub struct ModuliRecord {
+    /// The code version that made it.
+    pub code_version: String,
+    /// The command that made it.
+    pub command: String,
+    /// The test (the uniaxial prism and its reading).
+    pub test: String,
+    /// `bulk` or `nominal`.
+    pub reading: String,
+    /// `E_mu` of the sweep (Pa).
+    pub young_micro: f64,
+    /// `nu_mu` of the sweep.
+    pub poisson_micro: f64,
+    /// The packing it was made on.
+    pub packing: CalibratedPacking,
     /// `E_M / E_mu = h(r_tilde)`; `g = 1 / h`.
-    pub(crate) young_ratio: FitRecord,
+    pub young_ratio: FitRecord,
     /// `nu_M = p(r_tilde)`; `f` is its inverse.
-    pub(crate) poisson: FitRecord,
+    pub poisson: FitRecord,
     /// `[nu_M at r_tilde max, nu_M at r_tilde min]`: the targets it resolves.
-    pub(crate) poisson_range: [f64; 2],
+    pub poisson_range: [f64; 2],
     /// `E_M(2 E_mu) / (2 E_M(E_mu)) - 1`, largest over seeds.
-    pub(crate) proportionality_error: f64,
+    pub proportionality_error: f64,
     /// `[r_tilde, seed, E_M / E_mu, nu_M]`.
-    pub(crate) points: Vec<[f64; 4]>,
-    pub(crate) seconds: f64,
+    pub points: Vec<[f64; 4]>,
+    /// What it cost (s).
+    pub seconds: f64,
 }
 
 /// A moduli calibration file.
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub(crate) struct ModuliFile {
-    pub(crate) calibration: ModuliRecord,
+pub struct ModuliFile {
+    /// Its one table.
+    pub calibration: ModuliRecord,
 }
 
 /// A moduli calibration file (`dem calibrate`), read and checked.
@@ -323,6 +396,31 @@ pub struct ModuliCalibration {
     pub code_version: String,
 }
 
+impl ModuliCalibration {
+    /// The material whose packed specimen has the macroscopic `young_macro` (Pa)
+    /// and `poisson_macro` (Eq. 7 through this calibration): its `E_mu` and
+    /// `r_tilde`, the calibration's own `nu_mu` (its relations hold for no other),
+    /// `density` (kg/m^3, the continuum's over the volume fraction) and the
+    /// default skin ([`dem_sim::SKIN`]). Refused outside the calibrated range.
+    pub fn material(
+        &self,
+        young_macro: f64,
+        poisson_macro: f64,
+        density: f64,
+    ) -> Result<dem_sim::Material, dem_sim::ParameterError> {
+        let (r_tilde, young) = self.calibration.resolve(young_macro, poisson_macro)?;
+        let m = dem_sim::Material {
+            young,
+            r_tilde,
+            poisson: self.poisson_micro,
+            density,
+            skin: dem_sim::SKIN,
+        };
+        m.validate()?;
+        Ok(m)
+    }
+}
+
 /// Reads a calibration file's text (`origin` names it in errors). The relations are
 /// fitted again from the points and must give the file's coefficients: a file whose
 /// points or coefficients were edited, or cut short, is refused as corrupt.
@@ -347,7 +445,7 @@ pub fn read_moduli_calibration(text: &str, origin: &str) -> Result<ModuliCalibra
             },
         )
         .collect();
-    let c = dem_sim::calibration::Calibration::fit(points).map_err(corrupt)?;
+    let c = dem_sim::calibration::Calibration::fit(points).map_err(|e| corrupt(e.0))?;
     for (name, stored, fitted) in [
         ("young_ratio", &r.young_ratio, &c.young),
         ("poisson", &r.poisson, &c.poisson),

@@ -22,7 +22,7 @@ use dem_geometry::{BondParams, CoordinationScope, Domain, GeometryError, Packing
 use serde::Deserialize;
 use toml::Spanned;
 
-use crate::error::CliError;
+use crate::error::SceneError;
 use crate::origin::{Origin, Sourced};
 
 /// The default domain: the paper's silica sphere, 100 mm, 20 000 elements.
@@ -128,7 +128,10 @@ pub struct ResolvedPacking {
 
 /// Parses TOML text into `T`, turning syntax and schema errors into messages with
 /// the file, line and column.
-pub fn parse_toml<T: serde::de::DeserializeOwned>(path: &Path, text: &str) -> Result<T, CliError> {
+pub fn parse_toml<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    text: &str,
+) -> Result<T, SceneError> {
     toml::from_str(text).map_err(|e| {
         let (place, key) = match e.span() {
             Some(span) => (
@@ -141,14 +144,14 @@ pub fn parse_toml<T: serde::de::DeserializeOwned>(path: &Path, text: &str) -> Re
         match key {
             // The parser's own words for a number out of range name no key.
             Some(key) if message.contains("overflowed") || message.contains("out of range") => {
-                CliError::Input(format!(
+                SceneError::Input(format!(
                     "{place}: `{key}`: the number is out of range: expected a float within +-1.8e308 or an integer within +-9.2e18"
                 ))
             }
             Some(key) if !message.contains('`') => {
-                CliError::Input(format!("{place}: `{key}`: {message}"))
+                SceneError::Input(format!("{place}: `{key}`: {message}"))
             }
-            _ => CliError::Input(format!("{place}: {message}")),
+            _ => SceneError::Input(format!("{place}: {message}")),
         }
     })
 }
@@ -179,10 +182,10 @@ fn key_at(text: &str, offset: usize) -> Option<String> {
 
 /// Reads a configuration file, with a clear message when it cannot be read (a
 /// directory, a FIFO that would block, not UTF-8).
-pub fn read_text(path: &Path) -> Result<String, CliError> {
+pub fn read_text(path: &Path) -> Result<String, SceneError> {
     dem_io::files::regular_input(path)?;
     std::fs::read_to_string(path)
-        .map_err(|e| CliError::Input(format!("cannot read {}: {e}", path.display())))
+        .map_err(|e| SceneError::Input(format!("cannot read {}: {e}", path.display())))
 }
 
 fn pick<T: Clone>(
@@ -283,9 +286,10 @@ impl ResolvedPacking {
 
     /// The domain, packing and bond parameters, validated; an error names the key,
     /// where it was set and what is allowed.
-    pub fn to_params(&self) -> Result<(PackingParams, BondParams), CliError> {
+    // Long: the packing keys in the table's order, each checked where it is read.
+    pub fn to_params(&self) -> Result<(PackingParams, BondParams), SceneError> {
         let bad = |key: &str, origin: &Origin, value: &dyn std::fmt::Display, allowed: &str| {
-            CliError::Input(format!(
+            SceneError::Input(format!(
                 "{origin}: `packing.{key}` = {value} is not allowed: expected {allowed}"
             ))
         };
@@ -300,7 +304,7 @@ impl ResolvedPacking {
         };
         let need = |key: &str, s: &Option<Sourced<f64>>| {
             s.as_ref().map(|v| v.value).ok_or_else(|| {
-                CliError::Input(format!(
+                SceneError::Input(format!(
                     "{}: shape = \"{}\" needs `packing.{key}` (m), which is missing",
                     self.shape.origin, self.shape.value
                 ))
@@ -339,7 +343,7 @@ impl ResolvedPacking {
                 unused("diameter", &self.diameter)?;
                 unused("height", &self.height)?;
                 let l = self.lengths.as_ref().ok_or_else(|| {
-                    CliError::Input(format!("{}: shape = \"box\" needs `packing.lengths` = [x, y, z] (m), which is missing", self.shape.origin))
+                    SceneError::Input(format!("{}: shape = \"box\" needs `packing.lengths` = [x, y, z] (m), which is missing", self.shape.origin))
                 })?;
                 let lengths: [f64; 3] = l.value.clone().try_into().map_err(|_| {
                     bad(
@@ -405,7 +409,7 @@ impl ResolvedPacking {
     }
 
     /// Turns a library error into one that says where the key was set.
-    pub fn explain(&self, e: GeometryError) -> CliError {
+    pub fn explain(&self, e: GeometryError) -> SceneError {
         match e {
             GeometryError::Invalid {
                 key,
@@ -428,14 +432,14 @@ impl ResolvedPacking {
                     _ => None,
                 }
                 .unwrap_or(Origin::Default);
-                CliError::Input(format!(
+                SceneError::Input(format!(
                     "{origin}: `packing.{key}` = {value} is not allowed: expected {allowed}"
                 ))
             }
-            GeometryError::Interrupted => CliError::Interrupted(
+            GeometryError::Interrupted => SceneError::Interrupted(
                 "the packing was stopped by Ctrl-C; nothing was written".into(),
             ),
-            other => CliError::Input(other.to_string()),
+            other => SceneError::Input(other.to_string()),
         }
     }
 }
