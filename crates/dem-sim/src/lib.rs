@@ -12,6 +12,13 @@
 //!   checkpoints and restores bit for bit.
 //! - [`run`]: the loop with outputs at [`Cadences`], handed to an [`Observer`]
 //!   (`dem-io`'s run file is one), stopping on an energy imbalance.
+//! - With the `statics` feature (faer): `statics`, the linear static equilibrium
+//!   of the beam network; `uniaxial`, the calibration's uniaxial test; and the
+//!   fits of [`calibration`]. A run needs none of them.
+//!
+//! Silica as `dem run` gives it, the shipped law and calibrations, and scene files
+//! are `dem-scene`'s (`dem_scene::shipped::silica()`); [`Material::TABLE_I`] is the
+//! paper's own bond parameters.
 //!
 //! ```
 //! use dem_sim::{Material, PressureSchedule, Sample, Setup, Simulation};
