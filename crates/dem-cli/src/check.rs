@@ -6,7 +6,6 @@ use std::time::Instant;
 
 use dem_sim::{Cadences, Simulation};
 
-use crate::build::{build_run, total_steps};
 use crate::commands::check_output_path as check_output;
 use crate::error::CliError;
 use crate::run::{build_sample, use_threads};
@@ -34,9 +33,8 @@ pub fn check_scene(scene: &Path, output: Option<&Path>) -> Result<CheckReport, C
     dem_io::files::not_an_input(&plan.output.file, &plan.inputs())?;
     use_threads(&plan);
     let sample = build_sample(&plan)?;
-    let mut sim = build_run(&plan, sample)?;
-    let total = total_steps(&plan, sim.dt())?;
-    let cadences = plan.cadences(total);
+    let run = plan.build_on(sample)?;
+    let (mut sim, total, cadences) = (run.simulation, run.total_steps, run.cadences);
     // Time a few steps as a run takes them (inside the pool). Nothing the report
     // shows depends on the state they leave.
     let probe = 20.min(total).max(1);

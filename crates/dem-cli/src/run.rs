@@ -8,7 +8,6 @@ use std::time::Instant;
 use dem_io::{IoError, RunFile};
 use dem_sim::{Observation, Observer, RunError, Simulation};
 
-use crate::build::{build_run, total_steps};
 use crate::error::CliError;
 use crate::scene::{self, Scene};
 use crate::xdmf;
@@ -135,24 +134,25 @@ impl Observer for Outputs {
     }
 }
 
-/// The run file and the simulation of `plan`: new (on `sample` when given, else
-/// the plan's), or resumed from the file's checkpoint.
+/// The run file and the run of `plan`: new (on `sample` when given, else the
+/// plan's), or resumed from the file's checkpoint.
 fn open(
     args: &RunArgs,
     plan: &Scene,
     sample: Option<dem_sim::Sample>,
-) -> Result<(RunFile, Simulation), CliError> {
+) -> Result<(RunFile, scene::Run), CliError> {
     let path = &plan.output.file;
     if args.resume {
         // Nothing of the file is dropped before the checkpoint is restored: a
         // resume that fails leaves it as it was.
         let r = RunFile::prepare_resume(path, Some(&plan.text)).map_err(io)?;
-        let mut sim = build_run(plan, r.sample)?;
-        sim.restore(r.checkpoint)
+        let mut run = plan.build_on(r.sample)?;
+        run.simulation
+            .restore(r.checkpoint)
             .map_err(|e| CliError::Input(format!("--resume: {}: {e}", path.display())))?;
         let file = r.pending.open().map_err(io)?;
-        tracing::info!(step = sim.step(), "resuming from the checkpoint");
-        return Ok((file, sim));
+        tracing::info!(step = run.simulation.step(), "resuming from the checkpoint");
+        return Ok((file, run));
     }
     let sample = match sample {
         Some(s) => s,
@@ -163,9 +163,9 @@ fn open(
         bonds = sample.bonds(),
         "sample built"
     );
-    let sim = build_run(plan, sample)?;
-    let header = plan.run_header(total_steps(plan, sim.dt())?)?;
-    Ok((RunFile::create(path, &header, &sim).map_err(io)?, sim))
+    let run = plan.build_on(sample)?;
+    let file = RunFile::create(path, &run.header, &run.simulation).map_err(io)?;
+    Ok((file, run))
 }
 
 /// A progress bar on standard error (hidden unless `shown`).
@@ -208,7 +208,8 @@ pub fn run_plan(
             "--xdmf needs the \"position\" field in `output.fields`: ParaView places the elements by it".into(),
         ));
     }
-    let (file, mut sim) = open(args, &plan, sample)?;
+    let (file, run) = open(args, &plan, sample)?;
+    let (mut sim, total, cad) = (run.simulation, run.total_steps, run.cadences);
     if sim.forced() && args.announce {
         eprintln!(
             "warning: dt {:.4e} s is above the stable estimate {:.4e} s and runs only because solver.force_dt = true: the run may go unstable (the file records forced_time_step = 1)",
@@ -216,8 +217,6 @@ pub fn run_plan(
             sim.stable_time_step().map_or(f64::NAN, |s| s.critical)
         );
     }
-    let total = total_steps(&plan, sim.dt())?;
-    let cad = plan.cadences(total);
     let first = sim.step();
     tracing::info!(
         dt = sim.dt(),

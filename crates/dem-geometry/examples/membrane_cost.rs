@@ -1,6 +1,7 @@
 //! The cost of the pressure membrane per step (`Surface::add_pressure_forces`:
 //! the membrane's shape, its volume and the exact gradient), on a packed sphere,
-//! against the thread count of the pool it runs in.
+//! against the thread count of the pool it runs in; and the membrane's one-off
+//! construction (`Surface::of_specimen`) on the default pool.
 //!
 //!     cargo run --release -p dem-geometry --example membrane_cost -- 10000 2000
 use std::time::Instant;
@@ -13,11 +14,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let n: usize = args.first().map_or(Ok(10_000), |s| s.parse())?;
     let calls: usize = args.get(1).map_or(Ok(2000), |s| s.parse())?;
     let p = pack(&PackingParams::new(Domain::Sphere { diameter: 0.1 }, n))?;
+    let t0 = Instant::now();
     let surface = Surface::of_specimen(&p.positions, &p.radii)?;
     println!(
-        "{n} elements, {} on the membrane, {} triangles",
+        "{n} elements, {} on the membrane, {} triangles, built in {:.1} ms",
         surface.vertices.len(),
-        surface.triangles.len()
+        surface.triangles.len(),
+        1e3 * t0.elapsed().as_secs_f64()
     );
     for threads in [1, 2] {
         let pool = rayon::ThreadPoolBuilder::new()

@@ -45,6 +45,7 @@ pub mod bonds;
 pub mod checks;
 pub mod domain;
 mod grid;
+mod hull;
 mod morton;
 pub mod pack;
 pub mod radii;
@@ -77,6 +78,156 @@ pub enum GeometryError {
     /// The caller asked the packing to stop (its `go_on` answered `false`).
     #[error("the packing was interrupted")]
     Interrupted,
+}
+
+/// What is wrong with the parts of a bonded sample (elements and bonds) given
+/// from outside: [`check_sample_parts`].
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PartsError {
+    #[error("the sample has {0} element(s): at least 2 are needed")]
+    /// Fewer than two elements.
+    TooFew(usize),
+    #[error("`{what}` has {got} entries for {expected} {of}")]
+    /// An array of the wrong length.
+    Length {
+        /// Which array.
+        what: &'static str,
+        /// Its length.
+        got: usize,
+        /// The length it must have.
+        expected: usize,
+        /// One entry per what.
+        of: &'static str,
+    },
+    #[error("element {element}: position {position:?} is not finite")]
+    /// A centre that is not finite.
+    Position {
+        /// Which element.
+        element: usize,
+        /// Its centre.
+        position: [f64; 3],
+    },
+    #[error("element {element}: radius {radius} is not allowed: expected a finite radius > 0 (m)")]
+    /// A radius that is not finite and positive.
+    Radius {
+        /// Which element.
+        element: usize,
+        /// Its radius.
+        radius: f64,
+    },
+    #[error("bond {bond}: [{i}, {j}] is not allowed: expected two different element ids in 0..{n}")]
+    /// A pair that is not two different elements of the sample.
+    Pair {
+        /// Which bond.
+        bond: usize,
+        /// Its end 1.
+        i: u32,
+        /// Its end 2.
+        j: u32,
+        /// The element count.
+        n: usize,
+    },
+    #[error("bond {bond}: the pair [{i}, {j}] is bonded twice")]
+    /// A pair bonded twice.
+    Duplicate {
+        /// The later of the two bonds.
+        bond: usize,
+        /// The smaller element id.
+        i: u32,
+        /// The larger element id.
+        j: u32,
+    },
+    #[error("bond {bond}: rest length {length} is not allowed: expected a finite length > 0 (m)")]
+    /// A rest length that is not finite and positive.
+    RestLength {
+        /// Which bond.
+        bond: usize,
+        /// Its rest length.
+        length: f64,
+    },
+}
+
+/// Checks the parts of a bonded sample: at least two elements, one radius and one
+/// boundary flag per element and one rest length per bond, finite centres, radii
+/// and rest lengths `> 0`, each pair two different elements, bonded once. The first
+/// fault is named.
+pub fn check_sample_parts(
+    positions: &[Vector3<f64>],
+    radii: &[f64],
+    boundary: &[bool],
+    pairs: &[[u32; 2]],
+    rest_length: &[f64],
+) -> Result<(), PartsError> {
+    let n = positions.len();
+    if n < 2 {
+        return Err(PartsError::TooFew(n));
+    }
+    let length = |what, got, expected, of| {
+        (got != expected).then_some(PartsError::Length {
+            what,
+            got,
+            expected,
+            of,
+        })
+    };
+    if let Some(e) = length("radii", radii.len(), n, "elements")
+        .or(length("boundary", boundary.len(), n, "elements"))
+        .or(length(
+            "rest_length",
+            rest_length.len(),
+            pairs.len(),
+            "bonds",
+        ))
+    {
+        return Err(e);
+    }
+    if let Some(k) = positions
+        .iter()
+        .position(|p| !p.iter().all(|v| v.is_finite()))
+    {
+        let p = positions[k];
+        return Err(PartsError::Position {
+            element: k,
+            position: [p.x, p.y, p.z],
+        });
+    }
+    if let Some(k) = radii.iter().position(|r| !(r.is_finite() && *r > 0.0)) {
+        return Err(PartsError::Radius {
+            element: k,
+            radius: radii[k],
+        });
+    }
+    if let Some(b) = pairs
+        .iter()
+        .position(|&[i, j]| i == j || i as usize >= n || j as usize >= n)
+    {
+        let [i, j] = pairs[b];
+        return Err(PartsError::Pair { bond: b, i, j, n });
+    }
+    let mut sorted: Vec<([u32; 2], usize)> = pairs
+        .iter()
+        .enumerate()
+        .map(|(b, &[i, j])| ([i.min(j), i.max(j)], b))
+        .collect();
+    sorted.sort_unstable();
+    if let Some(w) = sorted.windows(2).find(|w| w[0].0 == w[1].0) {
+        let [i, j] = w[0].0;
+        return Err(PartsError::Duplicate {
+            bond: w[0].1.max(w[1].1),
+            i,
+            j,
+        });
+    }
+    if let Some(b) = rest_length
+        .iter()
+        .position(|l| !(l.is_finite() && *l > 0.0))
+    {
+        return Err(PartsError::RestLength {
+            bond: b,
+            length: rest_length[b],
+        });
+    }
+    Ok(())
 }
 
 /// Checks elements given from outside (a file, a caller): centres and radii within

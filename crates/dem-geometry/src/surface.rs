@@ -41,11 +41,12 @@
 //! rest times the relative change of the volume the same triangles enclose through
 //! the centres, which is the material's strain ([`Surface::volume`]).
 
-use nalgebra::{Point3, Vector3};
+use nalgebra::Vector3;
 use rayon::prelude::*;
 
 use crate::GeometryError;
 use crate::grid::CellGrid;
+use crate::hull::{HullError, convex_hull};
 
 type V = Vector3<f64>;
 
@@ -733,54 +734,30 @@ fn sphere_triangulation(
     centre: &V,
     vertices: &[u32],
 ) -> Result<Vec<[u32; 3]>, GeometryError> {
-    let dirs: Vec<Point3<f64>> = points
+    let dirs: Vec<V> = points
         .iter()
         .zip(normals)
-        .map(|(p, n)| Point3::from((p + n * offset - centre).normalize()))
+        .map(|(p, n)| (p + n * offset - centre).normalize())
         .collect();
-    let (hull, triangles) = parry3d_f64::transformation::try_convex_hull(&dirs).map_err(|e| {
-        GeometryError::Inconsistent(format!(
-            "the triangulation of the outer surface failed ({e:?})"
-        ))
-    })?;
-    // The hull's vertices are copies of the directions: map them back by value.
-    let mut by_bits = std::collections::HashMap::with_capacity(dirs.len());
+    let mut by_bits = std::collections::HashSet::with_capacity(dirs.len());
     for (k, p) in dirs.iter().enumerate() {
-        if by_bits
-            .insert(p.coords.map(f64::to_bits), k as u32)
-            .is_some()
-        {
+        if !by_bits.insert(p.map(f64::to_bits)) {
             return Err(GeometryError::Inconsistent(format!(
                 "two surface elements (one is {}) are seen in the same direction from the specimen's centre",
                 vertices[k]
             )));
         }
     }
-    let index: Vec<u32> = hull
-        .iter()
-        .map(|p| by_bits[&p.coords.map(f64::to_bits)])
-        .collect();
-    if hull.len() != dirs.len() {
-        let mut seen = vec![false; dirs.len()];
-        index.iter().for_each(|&k| seen[k as usize] = true);
-        let lost = seen.iter().position(|s| !s).unwrap_or(0);
-        return Err(GeometryError::Inconsistent(format!(
+    let triangles = convex_hull(&dirs).map_err(|e| match e {
+        HullError::Inside(k) => GeometryError::Inconsistent(format!(
             "surface element {} is seen through its neighbours from the specimen's centre: the pressure needs a convex specimen",
-            vertices[lost]
-        )));
-    }
-    Ok(triangles
-        .iter()
-        .map(|t| {
-            let [a, b, c] = t.map(|k| index[k as usize]);
-            let [pa, pb, pc] = [a, b, c].map(|k| dirs[k as usize].coords);
-            if (pb - pa).cross(&(pc - pa)).dot(&pa) >= 0.0 {
-                [a, b, c]
-            } else {
-                [a, c, b]
-            }
-        })
-        .collect())
+            vertices[k]
+        )),
+        HullError::Flat => GeometryError::Inconsistent(
+            "the triangulation of the outer surface failed: its elements are seen in one plane from the specimen's centre".into(),
+        ),
+    })?;
+    Ok(triangles)
 }
 
 /// `(x2 - x1) x (x3 - x1) / 2`: area times outward unit normal.

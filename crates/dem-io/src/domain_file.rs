@@ -399,7 +399,7 @@ pub fn read_domain(path: &Path) -> Result<DomainData, H5Error> {
     domain
         .validate()
         .map_err(|e| invalid(format!("/domain: {e}")))?;
-    dem_sim::Sample::check(
+    dem_geometry::check_sample_parts(
         &positions,
         &radii,
         &boundary,

@@ -5,7 +5,9 @@
 //! (pure Rust: a fresh machine needs no libhdf5).
 //!
 //! A Rust driver of `dem-sim` writes the same run file as `dem run` by handing a
-//! [`RunFile`] to `dem_sim::run` as its observer:
+//! `RunFile` to `dem_sim::run` as its observer (feature `run`, on by default: it
+//! is the only part that needs the run loop; without it the crate depends on
+//! `dem-geometry` alone, for tools that read and write domain files):
 //!
 //! ```
 //! use dem_io::{FrameField, RunFile, RunHeader};
@@ -31,9 +33,11 @@
 pub mod domain_file;
 pub mod files;
 pub mod h5;
+#[cfg(feature = "run")]
 pub mod run_file;
 
 pub use domain_file::{DomainData, read_domain, write_domain};
+#[cfg(feature = "run")]
 pub use run_file::{FLUSH, FrameField, PendingResume, Resumption, RunFile, RunHeader};
 
 /// What reading or writing a file can fail with.

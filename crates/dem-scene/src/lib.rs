@@ -98,7 +98,7 @@ impl Scene {
                 .map(|(what, p)| (what, p.to_path_buf()))
                 .collect(),
             cadences: self.cadences(total_steps),
-            header: self.run_header(total_steps)?,
+            header: self.run_header(total_steps),
             total_steps,
             simulation,
         })
@@ -119,17 +119,14 @@ impl Scene {
     /// The run file's header for a run of `total` steps: the scene's text, the
     /// fields, and the densification law's material file (what `dem plot` draws the
     /// run beside).
-    pub fn run_header(&self, total: u64) -> Result<RunHeader, SceneError> {
-        Ok(RunHeader {
+    pub fn run_header(&self, total: u64) -> RunHeader {
+        RunHeader {
             scene: Some((self.text.clone(), self.path.display().to_string())),
             total_steps: Some(total),
             fields: self.output.fields.clone(),
             attributes: match &self.densification {
                 Some(d) => vec![
-                    (
-                        "densification_law".to_string(),
-                        packing_config::read_text(&d.law_path)?,
-                    ),
+                    ("densification_law".to_string(), d.law_text.clone()),
                     (
                         "densification_law_file".to_string(),
                         d.law_path.display().to_string(),
@@ -137,7 +134,7 @@ impl Scene {
                 ],
                 None => Vec::new(),
             },
-        })
+        }
     }
 
     /// The densification of `sim` (a run of this scene) beside the law, if the

@@ -234,12 +234,14 @@ fn resolve_densification(
         )));
     }
     let law_path = cx.relative(t.law.get_ref());
-    let law = crate::law::read_law(&law_path).map_err(|e| match e {
-        SceneError::Input(m) => {
-            SceneError::Input(format!("{}: `densification.law`: {m}", cx.at(t.law.span())))
-        }
-        other => other,
-    })?;
+    let (law, law_text) = crate::packing_config::read_text(&law_path)
+        .and_then(|text| Ok((crate::law::parse_law(&law_path, &text)?, text)))
+        .map_err(|e| match e {
+            SceneError::Input(m) => {
+                SceneError::Input(format!("{}: `densification.law`: {m}", cx.at(t.law.span())))
+            }
+            other => other,
+        })?;
     let reading = match &t.reading {
         None => dem_densify::Reading::default(),
         Some(r) => cx.choice(
@@ -363,6 +365,7 @@ fn resolve_densification(
     Ok(DensificationPlan {
         law,
         law_path,
+        law_text,
         reading,
         local,
         every: if reading == dem_densify::Reading::ForceCorrection {

@@ -164,6 +164,8 @@ pub struct DensificationPlan {
     pub law: dem_densify::ReferenceLaw,
     /// Its material file.
     pub law_path: PathBuf,
+    /// That file's text as read (the run file keeps it).
+    pub law_text: String,
     /// How its answer is returned into the bonds.
     pub reading: dem_densify::Reading,
     /// Which pressure and strain of an element the law reads.

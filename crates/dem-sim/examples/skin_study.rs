@@ -28,6 +28,7 @@ use dem_sim::{Material, Sample};
 const YOUNG_MICRO: f64 = 1.0758e11;
 const R_TILDE: f64 = 0.6389;
 
+// Long: a study script top to bottom: arguments, the specimen, each factor's test, the table.
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let usage = "skin_study SHAPE N SEED FACTORS [--rule both|either] [--carved] [--r-tilde R] [--explicit STOP]";

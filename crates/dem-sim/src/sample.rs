@@ -10,67 +10,9 @@ use crate::material::Material;
 /// What is wrong with a sample given to the library.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SampleError {
-    #[error("the sample has {0} element(s): at least 2 are needed")]
-    /// Fewer than two elements.
-    TooFew(usize),
-    #[error("`{what}` has {got} entries for {expected} {of}")]
-    /// An array of the wrong length.
-    Length {
-        /// Which array.
-        what: &'static str,
-        /// Its length.
-        got: usize,
-        /// The length it must have.
-        expected: usize,
-        /// One entry per what.
-        of: &'static str,
-    },
-    #[error("element {element}: position {position:?} is not finite")]
-    /// A centre that is not finite.
-    Position {
-        /// Which element.
-        element: usize,
-        /// Its centre.
-        position: [f64; 3],
-    },
-    #[error("element {element}: radius {radius} is not allowed: expected a finite radius > 0 (m)")]
-    /// A radius that is not finite and positive.
-    Radius {
-        /// Which element.
-        element: usize,
-        /// Its radius.
-        radius: f64,
-    },
-    #[error("bond {bond}: [{i}, {j}] is not allowed: expected two different element ids in 0..{n}")]
-    /// A pair that is not two different elements of the sample.
-    Pair {
-        /// Which bond.
-        bond: usize,
-        /// Its end 1.
-        i: u32,
-        /// Its end 2.
-        j: u32,
-        /// The element count.
-        n: usize,
-    },
-    #[error("bond {bond}: the pair [{i}, {j}] is bonded twice")]
-    /// A pair bonded twice.
-    Duplicate {
-        /// The later of the two bonds.
-        bond: usize,
-        /// The smaller element id.
-        i: u32,
-        /// The larger element id.
-        j: u32,
-    },
-    #[error("bond {bond}: rest length {length} is not allowed: expected a finite length > 0 (m)")]
-    /// A rest length that is not finite and positive.
-    RestLength {
-        /// Which bond.
-        bond: usize,
-        /// Its rest length.
-        length: f64,
-    },
+    /// Parts that do not make a sample (`dem_geometry::check_sample_parts`).
+    #[error(transparent)]
+    Parts(#[from] dem_geometry::PartsError),
     #[error("bond {bond}: elements {i} and {j} have the same centre, so the bond has no length")]
     /// A listed bond between two elements at the same centre.
     Coincident {
@@ -144,8 +86,8 @@ impl Sample {
         })
     }
 
-    /// The checks of [`new`](Self::new) without building the sample (for readers
-    /// of files that keep the parts, such as `dem-io`).
+    /// The checks of [`new`](Self::new) without building the sample
+    /// (`dem_geometry::check_sample_parts`, for readers of files that keep the parts).
     pub fn check(
         positions: &[Vector3<f64>],
         radii: &[f64],
@@ -153,76 +95,13 @@ impl Sample {
         pairs: &[[u32; 2]],
         rest_length: &[f64],
     ) -> Result<(), SampleError> {
-        let n = positions.len();
-        if n < 2 {
-            return Err(SampleError::TooFew(n));
-        }
-        let length = |what, got, expected, of| {
-            (got != expected).then_some(SampleError::Length {
-                what,
-                got,
-                expected,
-                of,
-            })
-        };
-        if let Some(e) = length("radii", radii.len(), n, "elements")
-            .or(length("boundary", boundary.len(), n, "elements"))
-            .or(length(
-                "rest_length",
-                rest_length.len(),
-                pairs.len(),
-                "bonds",
-            ))
-        {
-            return Err(e);
-        }
-        if let Some(k) = positions
-            .iter()
-            .position(|p| !p.iter().all(|v| v.is_finite()))
-        {
-            let p = positions[k];
-            return Err(SampleError::Position {
-                element: k,
-                position: [p.x, p.y, p.z],
-            });
-        }
-        if let Some(k) = radii.iter().position(|r| !(r.is_finite() && *r > 0.0)) {
-            return Err(SampleError::Radius {
-                element: k,
-                radius: radii[k],
-            });
-        }
-        if let Some(b) = pairs
-            .iter()
-            .position(|&[i, j]| i == j || i as usize >= n || j as usize >= n)
-        {
-            let [i, j] = pairs[b];
-            return Err(SampleError::Pair { bond: b, i, j, n });
-        }
-        let mut sorted: Vec<([u32; 2], usize)> = pairs
-            .iter()
-            .enumerate()
-            .map(|(b, &[i, j])| ([i.min(j), i.max(j)], b))
-            .collect();
-        sorted.sort_unstable();
-        if let Some(w) = sorted.windows(2).find(|w| w[0].0 == w[1].0) {
-            let [i, j] = w[0].0;
-            return Err(SampleError::Duplicate {
-                bond: w[0].1.max(w[1].1),
-                i,
-                j,
-            });
-        }
-        if let Some(b) = rest_length
-            .iter()
-            .position(|l| !(l.is_finite() && *l > 0.0))
-        {
-            return Err(SampleError::RestLength {
-                bond: b,
-                length: rest_length[b],
-            });
-        }
-        Ok(())
+        Ok(dem_geometry::check_sample_parts(
+            positions,
+            radii,
+            boundary,
+            pairs,
+            rest_length,
+        )?)
     }
 
     /// Packs a domain and bonds it (`dem-geometry`): what `dem pack` makes.
