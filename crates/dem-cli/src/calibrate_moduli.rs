@@ -52,7 +52,12 @@ pub struct CalibrateOutcome {
 
 /// Runs the calibration and writes its file.
 // Long: the calibration in order: memory check, the sweep, the fit, the file, each failure located.
-pub fn calibrate(args: &CalibrateArgs) -> Result<CalibrateOutcome, CliError> {
+/// `stop` (Ctrl-C) is polled by the packing and between the uniaxial sweeps: the
+/// command then stops with nothing written.
+pub fn calibrate(
+    args: &CalibrateArgs,
+    stop: &std::sync::atomic::AtomicBool,
+) -> Result<CalibrateOutcome, CliError> {
     if args.seeds.is_empty() {
         return Err(CliError::Input("`--seeds`: at least one seed".into()));
     }
@@ -78,8 +83,19 @@ pub fn calibrate(args: &CalibrateArgs) -> Result<CalibrateOutcome, CliError> {
             "packing the calibration sample",
             "use fewer elements (--n)",
         )?;
-        let sample = Sample::pack(&p, &b)
-            .map_err(|e| CliError::Input(format!("packing seed {seed}: {e}")))?;
+        let stopped = || {
+            CliError::Interrupted(format!(
+                "stopped by Ctrl-C (seed {seed}): nothing written, {} unchanged",
+                args.output.display()
+            ))
+        };
+        let go_on = || !stop.load(std::sync::atomic::Ordering::Relaxed);
+        let sample = Sample::pack_until(&p, &b, go_on).map_err(|e| match e {
+            dem_sim::SampleError::Packing(dem_sim::geometry::GeometryError::Interrupted) => {
+                stopped()
+            }
+            e => CliError::Input(format!("packing seed {seed}: {e}")),
+        })?;
         let test =
             UniaxialTest::of_domain(&p.domain, 2).map_err(|e| CliError::Input(e.to_string()))?;
         let u = Uniaxial::new(&sample, &test).map_err(|e| CliError::Input(e.to_string()))?;
@@ -106,6 +122,9 @@ pub fn calibrate(args: &CalibrateArgs) -> Result<CalibrateOutcome, CliError> {
         let results = u
             .sweep(&sample, &materials)
             .map_err(|e| CliError::Failure(format!("uniaxial test, seed {seed}: {e}")))?;
+        if !go_on() {
+            return Err(stopped());
+        }
         let k = args.r_tilde.len() / 2;
         let twice = results[args.r_tilde.len()].bulk.young;
         proportionality = proportionality.max((twice / (2.0 * results[k].bulk.young) - 1.0).abs());

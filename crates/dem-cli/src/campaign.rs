@@ -101,10 +101,41 @@ pub fn campaign(
             plan.path.display()
         )));
     }
+    let end = plan
+        .pressure
+        .as_ref()
+        .and_then(|p| p.schedule.points().last().map(|q| q[1]))
+        .unwrap_or(0.0);
+    if end != 0.0 {
+        return Err(CliError::Input(format!(
+            "{}: `loading.pressure` ends at {end:e} Pa: a campaign reads the permanent volume change after the cycle, so the schedule must end unloaded (its last pressure 0)",
+            plan.path.display()
+        )));
+    }
+    // Held to the end: a second campaign of this scene into `dir` is refused
+    // instead of replacing this one's runs and table.
+    let _table = crate::commands::claim_output(
+        &dir.join(format!("{}_campaign.h5", stem(&plan))),
+        &plan.inputs(),
+    )?;
     let plans = max_pressures
         .iter()
         .map(|&p| scaled(&plan, p, dir))
         .collect::<Result<Vec<_>, _>>()?;
+    // Each run has its own file: two peaks with one label would share it.
+    for (k, p) in plans.iter().enumerate() {
+        if let Some(j) = plans[..k]
+            .iter()
+            .position(|q| q.output.file == p.output.file)
+        {
+            return Err(CliError::Input(format!(
+                "flag --max-pressure: {:e} and {:e} Pa would both write {}: give peaks at least 0.1 GPa apart",
+                max_pressures[j],
+                max_pressures[k],
+                p.output.file.display()
+            )));
+        }
+    }
     // One packing for every run: they differ only in the load.
     let sample = crate::run::build_sample(&plan)?;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -143,6 +174,12 @@ pub fn campaign(
                     let row = match outcome {
                         Ok(o) => {
                             let dens = o.densification.clone();
+                            let curve = curve_error(&o.file, &law);
+                            let failure = match (&curve, o.interrupted) {
+                                (_, true) => Some("interrupted".to_string()),
+                                (Err(e), false) => Some(format!("its loading curve: {e}")),
+                                (Ok(_), false) => None,
+                            };
                             CampaignRow {
                                 max_pressure,
                                 file: o.file.clone(),
@@ -152,10 +189,10 @@ pub fn campaign(
                                     .as_ref()
                                     .map_or(f64::NAN, |d| d.mean_permanent_strain),
                                 saturated: dens.as_ref().map_or(f64::NAN, |d| d.saturated),
-                                curve_error: curve_error(&o.file, &law).unwrap_or(f64::NAN),
+                                curve_error: curve.unwrap_or(f64::NAN),
                                 steps: o.last_step,
                                 seconds: o.seconds,
-                                failure: o.interrupted.then(|| "interrupted".to_string()),
+                                failure,
                             }
                         }
                         Err(CliError::Failure(m)) => CampaignRow {
@@ -227,35 +264,58 @@ fn stem(plan: &Scene) -> String {
         .map_or("run".into(), |s| s.to_string_lossy().to_string())
 }
 
-/// The table (CSV, HDF5) and the figure of a campaign.
+/// A CSV cell of `x` in `format`; empty when `x` is not a number (a run that
+/// stopped has no permanent change).
+fn cell(x: f64, format: impl Fn(f64) -> String) -> String {
+    if x.is_finite() {
+        format(x)
+    } else {
+        String::new()
+    }
+}
+
+/// The table of a campaign: CSV (a row per peak, the cells of a run that stopped
+/// empty) and HDF5 (`campaign/` the runs that ran to the end, every value
+/// measured; `campaign/stopped/` the others and why). No non-finite number is
+/// written.
 fn write(plan: &Scene, dir: &Path, rows: &[CampaignRow]) -> Result<PathBuf, CliError> {
     let stem = stem(plan);
     let mut csv = String::from(
         "max_pressure_pa,permanent_volume_change,law_permanent_strain,curve_error,mean_permanent_strain,saturated_fraction,steps,seconds,failure\n",
     );
+    let f6 = |x: f64| format!("{x:.6}");
     for r in rows {
         csv.push_str(&format!(
-            "{:e},{:.6},{:.6},{:.6},{:.6},{:.4},{},{:.2},{}\n",
+            "{:e},{},{},{},{},{},{},{},{}\n",
             r.max_pressure,
-            r.permanent,
-            r.law,
-            r.curve_error,
-            r.mean_permanent_strain,
-            r.saturated,
+            cell(r.permanent, f6),
+            cell(r.law, f6),
+            cell(r.curve_error, f6),
+            cell(r.mean_permanent_strain, f6),
+            cell(r.saturated, |x| format!("{x:.4}")),
             r.steps,
-            r.seconds,
+            cell(r.seconds, |x| format!("{x:.2}")),
             r.failure.as_deref().unwrap_or("").replace([',', '\n'], ";")
         ));
     }
     let io = |e: std::io::Error, p: &Path| CliError::Failure(format!("{}: {e}", p.display()));
     let csv_path = dir.join(format!("{stem}_campaign.csv"));
     std::fs::write(&csv_path, csv).map_err(|e| io(e, &csv_path))?;
-    let col = |f: &dyn Fn(&CampaignRow) -> f64| Data::F64(rows.iter().map(f).collect());
+    let (done, stopped): (Vec<&CampaignRow>, Vec<&CampaignRow>) =
+        rows.iter().partition(|r| r.failure.is_none());
+    let col = |f: &dyn Fn(&CampaignRow) -> f64| {
+        Data::F64(
+            done.iter()
+                .map(|r| f(r))
+                .map(|x| if x.is_finite() { x } else { 0.0 })
+                .collect(),
+        )
+    };
     let mut w = H5Writer::new();
     w.attr("", "format", "dem-campaign")
         .attr("", "scene", plan.text.as_str())
         .attr("", "scene_file", plan.path.display().to_string().as_str());
-    let n = rows.len();
+    let n = done.len();
     for (name, data, units) in [
         ("max_pressure", col(&|r| r.max_pressure), "Pa"),
         (
@@ -279,15 +339,24 @@ fn write(plan: &Scene, dir: &Path, rows: &[CampaignRow]) -> Result<PathBuf, CliE
     ] {
         w.dataset("campaign", name, data, &[n], vec![("units", units.into())]);
     }
+    let m = stopped.len();
     w.dataset(
-        "campaign",
+        "campaign/stopped",
+        "max_pressure",
+        Data::F64(stopped.iter().map(|r| r.max_pressure).collect()),
+        &[m],
+        vec![("units", "Pa".into())],
+    );
+    w.dataset(
+        "campaign/stopped",
         "failure",
         Data::Strings(
-            rows.iter()
+            stopped
+                .iter()
                 .map(|r| r.failure.clone().unwrap_or_default())
                 .collect(),
         ),
-        &[n],
+        &[m],
         vec![],
     );
     let h5_path = dir.join(format!("{stem}_campaign.h5"));

@@ -297,7 +297,11 @@ pub fn run(cli: Cli) -> Result<i32, CliError> {
     // Ctrl-C raises STOP: a packing stops within an iteration, a run checkpoints.
     if matches!(
         cli.command,
-        Command::Pack(_) | Command::Run(_) | Command::Campaign(_) | Command::Study(_)
+        Command::Pack(_)
+            | Command::Run(_)
+            | Command::Campaign(_)
+            | Command::Study(_)
+            | Command::Calibrate(_)
     ) {
         let _ = ctrlc::set_handler(|| STOP.store(true, std::sync::atomic::Ordering::Relaxed));
     }
@@ -458,8 +462,14 @@ fn command_campaign(c: CampaignCmd, quiet: bool, out: &mut dyn Write) -> Result<
             dir.display()
         );
     }
-    Ok(if rows.iter().any(|r| r.failure.is_some()) {
-        1
+    // A table is written either way; the code says whether every run ended.
+    let interrupted = rows
+        .iter()
+        .any(|r| r.failure.as_deref() == Some("interrupted"));
+    Ok(if interrupted {
+        crate::error::EXIT_INTERRUPTED
+    } else if rows.iter().any(|r| r.failure.is_some()) {
+        3
     } else {
         0
     })
@@ -482,8 +492,9 @@ fn command_study(c: StudyCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, C
             dir.display()
         );
     }
+    // A run that went unstable is a row of the table, and the work failed.
     Ok(if study.rows.iter().any(|r| r.failure.is_some()) {
-        1
+        3
     } else {
         0
     })
@@ -541,7 +552,7 @@ fn command_calibrate(c: CalibrateCmd, quiet: bool, out: &mut dyn Write) -> Resul
             .collect::<Vec<_>>()
             .join(" "),
     };
-    let o = crate::calibrate_moduli::calibrate(&args)?;
+    let o = crate::calibrate_moduli::calibrate(&args, &STOP)?;
     if !quiet {
         let _ = out.write_all(crate::calibrate_moduli::summary(&o, &args.output).as_bytes());
     }

@@ -275,6 +275,15 @@ pub fn study(
     let stem = spec_path
         .file_stem()
         .map_or("study".into(), |s| s.to_string_lossy().into_owned());
+    // Held to the end: a second study of this file into `dir` is refused instead
+    // of replacing this one's runs and table.
+    let _table = crate::commands::claim_output(
+        &dir.join(format!("{stem}_study.csv")),
+        &[
+            ("study file", spec_path),
+            ("scene file", scene_path.as_path()),
+        ],
+    )?;
     // Every variant resolves before anything runs: a bad value stops the study
     // at once, naming the axis and the value.
     let mut plans = Vec::new();
@@ -299,7 +308,7 @@ pub fn study(
         let name = format!(
             "{}[{} = {}].toml",
             scene_path.with_extension("").display(),
-            v.axis,
+            v.axis.replace(['/', '\\'], "_"),
             v.label.replace(['/', '\\'], "_")
         );
         let file = dir.join(format!("{stem}_{k:02}_{}.h5", sanitized(&v.axis)));
@@ -319,7 +328,14 @@ pub fn study(
         let sample = samples[&domain].clone();
         let elements = sample.len();
         let row = match run_plan(&args, plan.clone(), Some(sample), stop) {
-            Ok(o) if o.interrupted => return Err(CliError::Failure("interrupted".into())),
+            Ok(o) if o.interrupted => {
+                return Err(CliError::Interrupted(format!(
+                    "stopped by Ctrl-C in the run of axis \"{}\" = {}: the study's table is not written ({} keeps that run, resumable)",
+                    v.axis,
+                    v.label,
+                    o.file.display()
+                )));
+            }
             Ok(o) => StudyRow {
                 axis: v.axis,
                 label: v.label,

@@ -11,9 +11,10 @@
 //! | `# exit: N` | its exit code (default 2) |
 //! | `# error: TEXT` | text its standard error must contain |
 //! | `# before: N ARGS` | a command run first, which must exit with N |
-//! | `# domain: DATASET INDEX VALUE [as f64]` | rewrites one value (`all`: every value) of `domain.h5` first |
+//! | `# domain: DATASET INDEX VALUE [as f64|u32]` | rewrites one value (`all`: every value) of `domain.h5` first |
 //! | `# fifo: NAME`, `# dir: NAME` | creates a FIFO or a directory first |
 //! | `# background: ARGS` | a `dem` command started first and kept running (until its output's lock exists) |
+//! | `# locks: FILE` | the output whose lock the background command takes (default: its `-o FILE`) |
 //! | `# interrupt: SECONDS` | sends Ctrl-C (SIGINT) to the command after that long |
 //! | `# unchanged: FILE` | FILE has the same bytes after the commands as before |
 //! | `# absent: FILE` | FILE does not exist afterwards |
@@ -38,6 +39,7 @@ struct Case {
     fifo: Vec<String>,
     dirs: Vec<String>,
     background: Option<Vec<String>>,
+    locks: Option<String>,
     interrupt: Option<f64>,
     unchanged: Vec<String>,
     absent: Vec<String>,
@@ -75,6 +77,7 @@ fn parse(path: &Path) -> Case {
             "fifo" => c.fifo.push(value.to_string()),
             "dir" => c.dirs.push(value.to_string()),
             "background" => c.background = Some(words(value)),
+            "locks" => c.locks = Some(value.to_string()),
             "interrupt" => c.interrupt = Some(value.parse().unwrap()),
             "unchanged" => c.unchanged.push(value.to_string()),
             "absent" => c.absent.push(value.to_string()),
@@ -155,7 +158,10 @@ fn run_case(path: &Path) {
         .collect();
     let background = c.background.as_ref().map(|args| {
         let child = spawn(d, args);
-        let lock = lock_of(d, args);
+        let lock = match &c.locks {
+            Some(f) => lock_of(d, &["-o".to_string(), f.clone()]),
+            None => lock_of(d, args),
+        };
         let t0 = Instant::now();
         while !lock.exists() {
             assert!(

@@ -369,12 +369,12 @@ pub fn read_domain(path: &Path) -> Result<DomainData, H5Error> {
     expect("elements/position", &pshape, &[n, 3])?;
     expect("elements/radius", &r.shape("elements/radius")?, &[n])?;
     expect("elements/boundary", &r.shape("elements/boundary")?, &[n])?;
-    let flat = r.f64s("elements/position")?;
+    let flat = r.floats("elements/position")?;
     let positions: Vec<Vector3<f64>> = flat
         .chunks_exact(3)
         .map(|c| Vector3::new(c[0], c[1], c[2]))
         .collect();
-    let radii = r.f64s("elements/radius")?;
+    let radii = r.floats("elements/radius")?;
     let boundary: Vec<bool> = r
         .u8s("elements/boundary")?
         .into_iter()
@@ -392,7 +392,7 @@ pub fn read_domain(path: &Path) -> Result<DomainData, H5Error> {
     let ba = r.attrs("bonds")?;
     let bonds = Bonds {
         pairs,
-        rest_length: r.f64s("bonds/rest_length")?,
+        rest_length: r.floats("bonds/rest_length")?,
         cutoff_gap: attr_f64(&ba, "bonds", "cutoff_gap", path)?,
     };
     let invalid = |e: String| H5Error(format!("{shown}: {e}"));

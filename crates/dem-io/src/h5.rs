@@ -365,6 +365,24 @@ impl H5Reader {
             .map_err(|e| self.err(&format!("reading /{path}"), e))
     }
 
+    /// [`f64s`](Self::f64s) of a dataset that must hold floating-point numbers
+    /// (coordinates, lengths): integers there are a file made wrongly, not values
+    /// to convert.
+    pub fn floats(&self, path: &str) -> Result<Vec<f64>, H5Error> {
+        use hdf5_pure::DType;
+        let dt = self
+            .dataset(path)?
+            .dtype()
+            .map_err(|e| self.err(&format!("reading /{path}"), e))?;
+        if !matches!(dt, DType::F32 | DType::F64) {
+            return Err(H5Error(format!(
+                "{}: /{path} holds {dt:?} values: expected floating-point numbers (f64)",
+                self.path.display()
+            )));
+        }
+        self.f64s(path)
+    }
+
     /// Refuses a dataset of counts or ids that is not stored as integers in
     /// `0..=max`: the library's readers would turn -1 into 0 and 1.5 into 1.
     fn check_unsigned(&self, path: &str, max: u64) -> Result<(), H5Error> {

@@ -850,14 +850,14 @@ fn read_sample(
     let pairs = r.u32s("bonds/pairs").map_err(h5)?;
     let sample = Sample::new(
         read3(r, "elements/position").map_err(h5)?,
-        r.f64s("elements/radius").map_err(h5)?,
+        r.floats("elements/radius").map_err(h5)?,
         r.u8s("elements/boundary")
             .map_err(h5)?
             .into_iter()
             .map(|b| b != 0)
             .collect(),
         pairs.chunks_exact(2).map(|c| [c[0], c[1]]).collect(),
-        r.f64s("bonds/rest_length").map_err(h5)?,
+        r.floats("bonds/rest_length").map_err(h5)?,
     )
     .map_err(|e| IoError::Input(format!("its initial sample: {e}")))?;
     Ok(match root.get("seed").and_then(|v| v.as_u64()) {

@@ -230,6 +230,58 @@ mod tests {
         );
     }
 
+    /// The corruptions the refit cannot see are refused, each naming its key.
+    #[test]
+    fn a_calibration_with_a_number_out_of_range_is_refused() {
+        let cases = [
+            (
+                "coefficients = [-0.022027059768800705,",
+                "coefficients = [inf,",
+                "young_ratio.coefficients[0]` = inf",
+            ),
+            (
+                "poisson_range = [0.06862083627118698,",
+                "poisson_range = [nan,",
+                "poisson_range[0]` = NaN",
+            ),
+            (
+                "poisson_range = [0.06862083627118698, 0.2454874180117918]",
+                "poisson_range = [0.06862083627118698, 0.2454874180117918, 0.3]",
+                "`poisson_range` has 3 values: expected 2",
+            ),
+            (
+                "young_micro = 129000000000.0",
+                "young_micro = -129000000000.0",
+                "young_micro` = -129000000000",
+            ),
+            (
+                "[[0.2, 1.0, 0.05019238163765108,",
+                "[[0.2, 1.5, 0.05019238163765108,",
+                "points[0][1] (seed)` = 1.5",
+            ),
+            (
+                "[[0.2, 1.0, 0.05019238163765108,",
+                "[[0.2, 4.0, 0.05019238163765108,",
+                "one of the packing's seeds [1, 2, 3]",
+            ),
+            ("chi = 0.25", "chi = nan", "packing.chi` = NaN"),
+            (
+                "[0.3, 1.0, 0.11810697932499452, 0.23471907193446345]",
+                "[0.3, 1.0, 0.11810697932499452, 0.23471907193446345, 7.0]",
+                "`points[1]` has 5 values: expected 4",
+            ),
+        ];
+        for (from, to, expected) in cases {
+            assert!(MODULI_TOML.contains(from), "{from}");
+            let text = MODULI_TOML.replacen(from, to, 1);
+            let e = read_moduli_calibration(&text, "edited.toml").unwrap_err();
+            assert!(
+                e.contains(expected) && e.starts_with("edited.toml: "),
+                "{to}: {e}"
+            );
+        }
+    }
+
     #[test]
     fn the_shipped_shape_correction_is_the_line_through_its_runs() {
         for scope in [CoordinationScope::Sample, CoordinationScope::Interior] {
@@ -421,9 +473,140 @@ impl ModuliCalibration {
     }
 }
 
+/// The fixed-length arrays of a calibration file at their lengths (serde reads
+/// the first elements of a longer TOML array and drops the rest).
+fn check_lengths(text: &str) -> Result<(), String> {
+    let t: toml::Table = toml::from_str(text).map_err(|e| e.message().to_string())?;
+    let c = t.get("calibration");
+    let get = |path: &[&str]| {
+        path.iter()
+            .try_fold(c?, |v, k| v.get(k))
+            .and_then(|v| v.as_array())
+    };
+    let fixed = [
+        (&["poisson_range"][..], 2, "poisson_range"),
+        (&["packing", "lengths"][..], 3, "packing.lengths"),
+        (&["young_ratio", "range"][..], 2, "young_ratio.range"),
+        (&["poisson", "range"][..], 2, "poisson.range"),
+    ];
+    for (path, n, key) in fixed {
+        if let Some(a) = get(path).filter(|a| a.len() != n) {
+            return Err(format!("`{key}` has {} values: expected {n}", a.len()));
+        }
+    }
+    for (k, p) in get(&["points"]).into_iter().flatten().enumerate() {
+        if let Some(a) = p.as_array().filter(|a| a.len() != 4) {
+            return Err(format!(
+                "`points[{k}]` has {} values: expected 4 ([r_tilde, seed, E_M / E_mu, nu_M])",
+                a.len()
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Every number of a calibration file finite and in its range, every point a
+/// sample of the packing: what the refit below cannot see (an infinite
+/// coefficient compares equal to itself within any relative tolerance, a NaN bound
+/// is never out of range).
+fn check_record(r: &ModuliRecord) -> Result<(), String> {
+    let bad = |key: &str, v: f64, allowed: &str| {
+        Err(format!("`{key}` = {v} is not allowed: expected {allowed}"))
+    };
+    let positive = |key: &str, v: f64| {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            bad(key, v, "a finite number > 0")
+        }
+    };
+    let at_least_0 = |key: &str, v: f64| {
+        if v.is_finite() && v >= 0.0 {
+            Ok(())
+        } else {
+            bad(key, v, "a finite number >= 0")
+        }
+    };
+    let ratio = |key: &str, v: f64| {
+        if v.is_finite() && v > -1.0 && v < 0.5 {
+            Ok(())
+        } else {
+            bad(key, v, "a Poisson's ratio in (-1, 0.5)")
+        }
+    };
+    positive("young_micro", r.young_micro)?;
+    ratio("poisson_micro", r.poisson_micro)?;
+    let p = &r.packing;
+    if p.shape != "box" {
+        return Err(format!(
+            "`packing.shape` = {:?} is not allowed: expected \"box\" (the uniaxial test's prism)",
+            p.shape
+        ));
+    }
+    for (k, &l) in p.lengths.iter().enumerate() {
+        positive(&format!("packing.lengths[{k}]"), l)?;
+    }
+    if p.n < 2 {
+        return Err(format!(
+            "`packing.n` = {} is not allowed: expected at least 2 elements",
+            p.n
+        ));
+    }
+    at_least_0("packing.chi", p.chi)?;
+    positive("packing.volume_fraction", p.volume_fraction)?;
+    positive("packing.coordination", p.coordination)?;
+    positive("packing.force_tolerance", p.force_tolerance)?;
+    if dem_geometry::CoordinationScope::from_name(&p.coordination_scope).is_none() {
+        return Err(format!(
+            "`packing.coordination_scope` = {:?} is not allowed: expected one of {:?}",
+            p.coordination_scope,
+            dem_geometry::CoordinationScope::NAMES
+        ));
+    }
+    if p.seeds.is_empty() {
+        return Err("`packing.seeds` is empty: expected the seed of each sample".into());
+    }
+    for (name, fit) in [("young_ratio", &r.young_ratio), ("poisson", &r.poisson)] {
+        for (k, &c) in fit.coefficients.iter().enumerate() {
+            if !c.is_finite() {
+                return bad(&format!("{name}.coefficients[{k}]"), c, "a finite number");
+            }
+        }
+        for (k, &x) in fit.range.iter().enumerate() {
+            positive(&format!("{name}.range[{k}]"), x)?;
+        }
+        at_least_0(&format!("{name}.rms_residual"), fit.rms_residual)?;
+        at_least_0(&format!("{name}.max_residual"), fit.max_residual)?;
+        for (k, &x) in fit.rms_by_degree.iter().enumerate() {
+            at_least_0(&format!("{name}.rms_by_degree[{k}]"), x)?;
+        }
+    }
+    for (k, &x) in r.poisson_range.iter().enumerate() {
+        ratio(&format!("poisson_range[{k}]"), x)?;
+    }
+    at_least_0("proportionality_error", r.proportionality_error)?;
+    at_least_0("seconds", r.seconds)?;
+    for (k, &[r_tilde, seed, young_ratio, poisson]) in r.points.iter().enumerate() {
+        positive(&format!("points[{k}][0] (r_tilde)"), r_tilde)?;
+        let integral = seed.fract() == 0.0 && (0.0..=9.007_199_254_740_992e15).contains(&seed);
+        if !(integral && p.seeds.contains(&(seed as u64))) {
+            return bad(
+                &format!("points[{k}][1] (seed)"),
+                seed,
+                &format!("one of the packing's seeds {:?}", p.seeds),
+            );
+        }
+        positive(&format!("points[{k}][2] (E_M / E_mu)"), young_ratio)?;
+        ratio(&format!("points[{k}][3] (nu_M)"), poisson)?;
+    }
+    Ok(())
+}
+
 /// Reads a calibration file's text (`origin` names it in errors). The relations are
 /// fitted again from the points and must give the file's coefficients: a file whose
 /// points or coefficients were edited, or cut short, is refused as corrupt.
+/// Every number must be finite and in its range, every point's seed one of the
+/// packing's.
 pub fn read_moduli_calibration(text: &str, origin: &str) -> Result<ModuliCalibration, String> {
     let f: ModuliFile = toml::from_str(text).map_err(|e| {
         format!(
@@ -433,6 +616,8 @@ pub fn read_moduli_calibration(text: &str, origin: &str) -> Result<ModuliCalibra
     })?;
     let r = f.calibration;
     let corrupt = |why: String| format!("{origin}: corrupt calibration: {why}");
+    check_lengths(text).map_err(corrupt)?;
+    check_record(&r).map_err(corrupt)?;
     let points: Vec<dem_sim::calibration::CalibrationPoint> = r
         .points
         .iter()

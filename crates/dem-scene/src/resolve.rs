@@ -200,6 +200,7 @@ fn resolve(
         material,
         material_origin: cx.at(file.material.span()),
         material_source,
+        calibration_file: calibrated.as_ref().and_then(|c| c.file.clone()),
         pressure,
         conditions,
         probes,
@@ -272,14 +273,17 @@ fn resolve_densification(
             cx.count(e, "densification.every", "a step count")?
         }
     };
-    let pressure_ratio = match &t.pressure_ratio {
-        None => None,
-        Some(r) if r.get_ref() == "interior" => None,
-        Some(r) if r.get_ref() == "none" => Some((
-            dem_densify::PressureRatio::none(),
-            "none (rho = 1)".to_string(),
-        )),
-        Some(r) => Some({
+    let (pressure_ratio, pressure_ratio_file) = match &t.pressure_ratio {
+        None => (None, None),
+        Some(r) if r.get_ref() == "interior" => (None, None),
+        Some(r) if r.get_ref() == "none" => (
+            Some((
+                dem_densify::PressureRatio::none(),
+                "none (rho = 1)".to_string(),
+            )),
+            None,
+        ),
+        Some(r) => {
             let full = cx.relative(r.get_ref());
             let text = read_text(&full).map_err(|e| {
                 SceneError::Input(format!(
@@ -288,16 +292,14 @@ fn resolve_densification(
                 ))
             })?;
             let name = full.display().to_string();
-            (
-                crate::calibration::read_pressure_ratio(&text, &name).map_err(|e| {
-                    SceneError::Input(format!(
-                        "{}: `densification.pressure_ratio`: {e}",
-                        cx.at(r.span())
-                    ))
-                })?,
-                name,
-            )
-        }),
+            let ratio = crate::calibration::read_pressure_ratio(&text, &name).map_err(|e| {
+                SceneError::Input(format!(
+                    "{}: `densification.pressure_ratio`: {e}",
+                    cx.at(r.span())
+                ))
+            })?;
+            (Some((ratio, name)), Some(full))
+        }
     };
     use dem_sim::PropertyMapping as M;
     let floor = match &t.r_tilde_floor {
@@ -374,6 +376,7 @@ fn resolve_densification(
             every
         },
         pressure_ratio,
+        pressure_ratio_file,
         properties,
         origin: here,
     })
@@ -383,6 +386,8 @@ fn resolve_densification(
 struct Calibrated {
     calibration: crate::calibration::ModuliCalibration,
     name: String,
+    /// The user's calibration file (`None`: the shipped one).
+    file: Option<PathBuf>,
     young_macro: f64,
     poisson_macro: f64,
 }
@@ -667,6 +672,18 @@ fn resolve_condition(
         return Err(SceneError::Input(format!(
             "{}: `{key}.displacement` needs a `ramp` ([[time (s), factor], ...] from [0.0, 0.0]): a displacement imposed at once is a shock",
             cx.at(c.span())
+        )));
+    }
+    // A displacement is the ramp's factor times `displacement` from the start:
+    // a factor other than 0 at the first point is a jump of the set at step 0.
+    if let (K::Displacement(_), Some(r)) = (kind, &t.ramp)
+        && let Some(first) = r.get_ref().first()
+        && first.0[1] != 0.0
+    {
+        return Err(SceneError::Input(format!(
+            "{}: `{key}.ramp` starts at factor {}: a displacement ramp must start at factor 0 (the set's place at step 0), e.g. [[0.0, 0.0], [1.0e-5, 1.0]]",
+            cx.at(r.span()),
+            first.0[1]
         )));
     }
     let selector = resolve_set(cx, &key, &t.elements)?;
@@ -1243,10 +1260,11 @@ fn resolve_material(
         "material.young_macro",
         "a Young's modulus E_M (Pa)",
     )?;
-    let (cal, name) = match &m.calibration {
+    let (cal, name, file) = match &m.calibration {
         None => (
             crate::calibration::default_moduli_calibration(),
             crate::calibration::MODULI_FILE.to_string(),
+            None,
         ),
         Some(c) => {
             let full = cx.relative(c.get_ref());
@@ -1261,7 +1279,7 @@ fn resolve_material(
                             cx.at(c.span())
                         ))
                     })?;
-            (cal, full.display().to_string())
+            (cal, full.display().to_string(), Some(full))
         }
     };
     check_calibrated_packing(cx, table, domain, &cal, &name)?;
@@ -1307,6 +1325,7 @@ fn resolve_material(
             young_macro: e_macro,
             calibration: cal,
             name,
+            file,
         }),
     ))
 }

@@ -176,6 +176,8 @@ pub struct DensificationPlan {
     /// `None`: the interior's, computed for the sample
     /// ([`crate::build::pressure_ratio`]).
     pub pressure_ratio: Option<(dem_densify::PressureRatio, String)>,
+    /// The pressure ratio's file, when the scene names one.
+    pub pressure_ratio_file: Option<PathBuf>,
     /// The densified glass's bond parameters (Eq. 7, 24), and where its Poisson's
     /// ratio leaves the calibrated range; `None`: constant properties.
     pub properties: Option<(dem_densify::PropertyTable, Option<dem_sim::PoissonClamp>)>,
@@ -215,6 +217,8 @@ pub struct Scene {
     pub material_origin: Origin,
     /// Where `young` and `r_tilde` came from: "given", or the calibration and targets.
     pub material_source: String,
+    /// The calibration file the targets went through, when the scene names one.
+    pub calibration_file: Option<PathBuf>,
     /// The pressure schedule.
     pub pressure: Option<Schedule>,
     /// The conditions, in order.
@@ -240,8 +244,14 @@ impl Scene {
         if let DomainSource::File(f) = &self.domain {
             v.push(("domain file", f.as_path()));
         }
+        if let Some(f) = &self.calibration_file {
+            v.push(("calibration file", f.as_path()));
+        }
         if let Some(d) = &self.densification {
             v.push(("law file", d.law_path.as_path()));
+            if let Some(f) = &d.pressure_ratio_file {
+                v.push(("pressure ratio file", f.as_path()));
+            }
         }
         v
     }

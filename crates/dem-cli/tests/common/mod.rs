@@ -77,11 +77,13 @@ pub fn domain() -> &'static Path {
     p
 }
 
-/// `DATASET INDEX VALUE [as f64]`: one value (or all) of a dataset rewritten.
+/// `DATASET INDEX VALUE [as f64|u32]`: one value (or all) of a dataset rewritten,
+/// stored as f64 or u32 when asked.
 pub fn mutate(file: &Path, spec: &str) {
     let w: Vec<&str> = spec.split_whitespace().collect();
     let (name, index, value) = (w[0], w[1], w[2].parse::<f64>().unwrap());
     let as_f64 = w.get(3..) == Some(&["as", "f64"][..]);
+    let as_u32 = w.get(3..) == Some(&["as", "u32"][..]);
     let r = H5Reader::open(file).unwrap();
     let shape = r.shape(name).unwrap();
     let mut v = r.f64s(name).unwrap();
@@ -92,6 +94,7 @@ pub fn mutate(file: &Path, spec: &str) {
     }
     let data = match name {
         _ if as_f64 => Data::F64(v),
+        _ if as_u32 => Data::U32(v.iter().map(|&x| x as u32).collect()),
         "bonds/pairs" => Data::U32(v.iter().map(|&x| x as u32).collect()),
         "elements/boundary" => Data::U8(v.iter().map(|&x| x as u8).collect()),
         _ => Data::F64(v),
