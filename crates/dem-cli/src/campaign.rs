@@ -79,12 +79,7 @@ pub fn campaign(
             "flag --max-pressure: {bad} is not allowed: expected pressures > 0 (Pa)"
         )));
     }
-    if !dir.is_dir() {
-        return Err(CliError::Input(format!(
-            "output directory {} does not exist",
-            dir.display()
-        )));
-    }
+    crate::commands::check_output_dir(dir)?;
     let plan = scene::load(scene_path, None)?;
     let Some(d) = &plan.densification else {
         return Err(CliError::Input(format!(

@@ -136,6 +136,22 @@ pub fn claim_output(
     Ok(dem_io::files::OutputLock::acquire(path)?)
 }
 
+/// Refuses an output directory (`-o DIR` of `dem campaign`, `dem study`) that is
+/// not one: absent, or another kind of file.
+pub fn check_output_dir(dir: &Path) -> Result<(), CliError> {
+    match std::fs::metadata(dir) {
+        Ok(m) if m.is_dir() => Ok(()),
+        Ok(_) => Err(CliError::Input(format!(
+            "output directory {} is not a directory: give a directory for the runs and the table",
+            dir.display()
+        ))),
+        Err(_) => Err(CliError::Input(format!(
+            "output directory {} does not exist",
+            dir.display()
+        ))),
+    }
+}
+
 /// Refuses work whose arrays need more memory than the machine has available
 /// ([`dem_scene::check_memory`]).
 pub fn check_memory(bytes: usize, what: &str, instead: &str) -> Result<(), CliError> {

@@ -247,12 +247,7 @@ pub fn study(
     dir: &Path,
     stop: &AtomicBool,
 ) -> Result<(Study, PathBuf), CliError> {
-    if !dir.is_dir() {
-        return Err(CliError::Input(format!(
-            "output directory {} does not exist",
-            dir.display()
-        )));
-    }
+    crate::commands::check_output_dir(dir)?;
     let text = read_text(spec_path)?;
     let spec: SpecFile = parse_toml(spec_path, &text)?;
     let at = |span: std::ops::Range<usize>| crate::origin::Origin::in_file(spec_path, &text, span);
@@ -388,6 +383,16 @@ fn reference(measure: Measure, t: &toml::Table, plan: &scene::Scene) -> Result<f
             if plan.virial.is_none() || plan.pressure.is_none() {
                 return Err("the elastic measure compares the specimen (virial) pressure with the imposed one: the scene needs `loading.pressure` and a [virial] table".into());
             }
+            let end = plan
+                .pressure
+                .as_ref()
+                .and_then(|p| p.schedule.points().last().map(|q| q[1]))
+                .unwrap_or(0.0);
+            if end <= 0.0 {
+                return Err(format!(
+                    "the elastic measure reads the secant bulk modulus over the run's last tenth, under load: the scene's `loading.pressure` ends at {end:e} Pa; end it loaded (held at its pressure)"
+                ));
+            }
             Ok(e / (3.0 * (1.0 - 2.0 * nu)))
         }
         Measure::Densification => {
@@ -459,17 +464,20 @@ fn write(s: &Study, csv_path: &Path) -> Result<(), CliError> {
     let [e0, e1] = s.measure.errors();
     let mut csv =
         format!("axis,value,elements,dt_s,steps,seconds,{e0},{e1},front_{e0},front_{e1},failure\n");
+    // A run that stopped has no time step, wall time or errors: empty cells.
+    let cell = |x: f64, f: &dyn Fn(f64) -> String| if x.is_finite() { f(x) } else { String::new() };
+    let exact = |x: f64| x.to_string();
     for (k, r) in s.rows.iter().enumerate() {
         csv.push_str(&format!(
-            "{},{},{},{:e},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{}\n",
             r.axis.replace(',', ";"),
             r.label.replace(',', ";"),
             r.elements,
-            r.dt,
+            cell(r.dt, &|x| format!("{x:e}")),
             r.steps,
-            r.seconds,
-            r.errors[0],
-            r.errors[1],
+            cell(r.seconds, &exact),
+            cell(r.errors[0], &exact),
+            cell(r.errors[1], &exact),
             s.front[0][k] as u8,
             s.front[1][k] as u8,
             r.failure.as_deref().unwrap_or("").replace([',', '\n'], ";")
@@ -505,6 +513,10 @@ pub fn read_csv(path: &Path) -> Result<Study, CliError> {
             return Err(bad(k + 2, "expected 11 columns"));
         }
         let num = |i: usize| {
+            if f[i].is_empty() && !f[10].is_empty() {
+                // A run that stopped: its cell was left empty.
+                return Ok(f64::NAN);
+            }
             f[i].parse::<f64>().map_err(|_| {
                 bad(
                     k + 2,
