@@ -67,11 +67,17 @@ fn scaled(plan: &Scene, max_pressure: f64, dir: &Path) -> Result<Scene, CliError
 /// the rows in the order of `max_pressures` and the `.h5` (what its figure,
 /// `plot::plot_campaign`, is drawn from).
 // Long: the campaign in order: the scenes, one packing, the runs in parallel, the rows.
+///
+/// The table is rewritten (whole, atomically) as each run ends, so a campaign
+/// stopped in any way leaves the table of the runs that ended. With `resume`, a
+/// run whose file exists resumes from its last checkpoint (one that ended is read
+/// back as it is); the others run.
 pub fn campaign(
     scene_path: &Path,
     max_pressures: &[f64],
     jobs: Option<usize>,
     dir: &Path,
+    resume: bool,
     stop: &AtomicBool,
 ) -> Result<(Vec<CampaignRow>, PathBuf), CliError> {
     if let Some(bad) = max_pressures.iter().find(|p| !(p.is_finite() && **p > 0.0)) {
@@ -164,6 +170,10 @@ pub fn campaign(
                     let Some(p) = plans.get(k) else { break };
                     let max_pressure = max_pressures[k];
                     let t0 = Instant::now();
+                    let args = RunArgs {
+                        resume: resume && p.output.file.exists(),
+                        ..args.clone()
+                    };
                     let outcome =
                         pool.install(|| run_plan(&args, p.clone(), Some(sample.clone()), stop));
                     let row = match outcome {
@@ -207,7 +217,13 @@ pub fn campaign(
                             break;
                         }
                     };
-                    rows.lock().unwrap()[k] = Some(row);
+                    let mut table = rows.lock().unwrap();
+                    table[k] = Some(row);
+                    let ended: Vec<CampaignRow> = table.iter().flatten().cloned().collect();
+                    if let Err(e) = write(&plan, dir, &ended) {
+                        errors.lock().unwrap().push(e);
+                        break;
+                    }
                 }
             });
         }
@@ -295,7 +311,8 @@ fn write(plan: &Scene, dir: &Path, rows: &[CampaignRow]) -> Result<PathBuf, CliE
     }
     let io = |e: std::io::Error, p: &Path| CliError::Failure(format!("{}: {e}", p.display()));
     let csv_path = dir.join(format!("{stem}_campaign.csv"));
-    std::fs::write(&csv_path, csv).map_err(|e| io(e, &csv_path))?;
+    dem_io::files::write_atomically(&csv_path, |tmp| std::fs::write(tmp, &csv))
+        .map_err(|e| io(e, &csv_path))?;
     let (done, stopped): (Vec<&CampaignRow>, Vec<&CampaignRow>) =
         rows.iter().partition(|r| r.failure.is_none());
     let col = |f: &dyn Fn(&CampaignRow) -> f64| {

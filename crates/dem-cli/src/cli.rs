@@ -104,6 +104,10 @@ pub struct CampaignCmd {
     /// Directory for the runs, the table and the figure (default: the current one).
     #[arg(short, long, value_name = "DIR")]
     pub out_dir: Option<PathBuf>,
+    /// Continue a campaign stopped early: each run whose file is in DIR resumes
+    /// from its last checkpoint (a finished one is read back); the others run.
+    #[arg(long)]
+    pub resume: bool,
 }
 
 #[derive(Debug, Args)]
@@ -449,8 +453,14 @@ fn command_plot(c: PlotCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, Cli
 fn command_campaign(c: CampaignCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, CliError> {
     let dir = c.out_dir.unwrap_or_else(|| PathBuf::from("."));
     let t0 = std::time::Instant::now();
-    let (rows, file) =
-        crate::campaign::campaign(&c.scene, &c.peaks.max_pressure, c.jobs, &dir, &STOP)?;
+    let (rows, file) = crate::campaign::campaign(
+        &c.scene,
+        &c.peaks.max_pressure,
+        c.jobs,
+        &dir,
+        c.resume,
+        &STOP,
+    )?;
     crate::plot::plot_campaign(&rows, &file)?;
     if !quiet {
         let _ = out.write_all(crate::campaign::table(&rows).as_bytes());

@@ -196,4 +196,34 @@ fn a_small_sphere_follows_the_law_through_load_unload_and_reload() {
         loading < eps && loading > eps - 0.08,
         "{loading} against {eps}"
     );
+    // `--resume` reads the ended runs back from their checkpoints: the same
+    // table, bit for bit (a resumed run is the bits of an unbroken one).
+    let again = Command::new(env!("CARGO_BIN_EXE_dem"))
+        .current_dir(dir.path())
+        .args([
+            "campaign",
+            "cycle.toml",
+            "--max-pressure",
+            "5e9,14e9",
+            "-o",
+            ".",
+            "--resume",
+            "-q",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        again.status.success(),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
+    let r = H5Reader::open(&dir.path().join("cycle_campaign.h5")).unwrap();
+    for (name, before) in [
+        ("permanent_volume_change", &permanent),
+        ("mean_permanent_strain", &mean),
+    ] {
+        let after = r.f64s(&format!("campaign/{name}")).unwrap();
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&after), bits(before), "{name}");
+    }
 }
