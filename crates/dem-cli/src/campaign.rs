@@ -296,16 +296,25 @@ fn write(plan: &Scene, dir: &Path, rows: &[CampaignRow]) -> Result<PathBuf, CliE
     );
     let f6 = |x: f64| format!("{x:.6}");
     for r in rows {
+        // A run that stopped (unstable, interrupted) measured nothing permanent:
+        // its measured cells are empty (the law and the wall time still apply).
+        let cell = |x: f64, f: fn(f64) -> String| {
+            if r.failure.is_none() {
+                cell(x, f)
+            } else {
+                String::new()
+            }
+        };
         csv.push_str(&format!(
             "{:e},{},{},{},{},{},{},{},{}\n",
             r.max_pressure,
             cell(r.permanent, f6),
-            cell(r.law, f6),
+            self::cell(r.law, f6),
             cell(r.curve_error, f6),
             cell(r.mean_permanent_strain, f6),
             cell(r.saturated, |x| format!("{x:.4}")),
             r.steps,
-            cell(r.seconds, |x| format!("{x:.2}")),
+            self::cell(r.seconds, |x| format!("{x:.2}")),
             r.failure.as_deref().unwrap_or("").replace([',', '\n'], ";")
         ));
     }
