@@ -71,6 +71,10 @@ pub struct StudyCmd {
     /// Directory for the runs, the table and the figures (default: the current one).
     #[arg(short, long, value_name = "DIR")]
     pub out_dir: Option<PathBuf>,
+    /// Continue a study stopped early: each run whose file is in DIR resumes from
+    /// its last checkpoint (a finished one is read back); the others run.
+    #[arg(long)]
+    pub resume: bool,
 }
 
 /// The peak pressures of `dem law` and `dem campaign` by default (Pa): the
@@ -489,7 +493,7 @@ fn command_campaign(c: CampaignCmd, quiet: bool, out: &mut dyn Write) -> Result<
 fn command_study(c: StudyCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, CliError> {
     let dir = c.out_dir.unwrap_or_else(|| PathBuf::from("."));
     let t0 = std::time::Instant::now();
-    let (study, csv) = crate::study::study(&c.spec, &dir, &STOP)?;
+    let (study, csv) = crate::study::study(&c.spec, &dir, c.resume, &STOP)?;
     let formats = [crate::plot::Format::Png, crate::plot::Format::Svg];
     crate::plot::plot_study(&study, &csv, &dir, &formats)?;
     if !quiet {

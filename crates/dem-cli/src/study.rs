@@ -242,9 +242,15 @@ fn sanitized(s: &str) -> String {
 /// Runs the study of the file `spec_path`, writing the runs, `STEM_study.csv` and
 /// the figures into `dir`.
 // Long: the study in order: the axes, the samples packed once, the runs, the fronts.
+///
+/// The table is rewritten (whole, atomically) as each run ends, so a study stopped
+/// in any way leaves the table of the runs that ended. With `resume`, a run whose
+/// file exists resumes from its last checkpoint (an ended one is read back); the
+/// others run.
 pub fn study(
     spec_path: &Path,
     dir: &Path,
+    resume: bool,
     stop: &AtomicBool,
 ) -> Result<(Study, PathBuf), CliError> {
     crate::commands::check_output_dir(dir)?;
@@ -314,6 +320,7 @@ pub fn study(
         plans.push((v, plan, t, domain));
     }
     let args = RunArgs::quiet(scene_path.clone());
+    let csv = dir.join(format!("{stem}_study.csv"));
     let mut samples: HashMap<String, dem_sim::Sample> = HashMap::new();
     let mut rows = Vec::new();
     for (v, plan, table, domain) in plans {
@@ -322,10 +329,14 @@ pub fn study(
         }
         let sample = samples[&domain].clone();
         let elements = sample.len();
+        let args = RunArgs {
+            resume: resume && plan.output.file.exists(),
+            ..args.clone()
+        };
         let row = match run_plan(&args, plan.clone(), Some(sample), stop) {
             Ok(o) if o.interrupted => {
                 return Err(CliError::Interrupted(format!(
-                    "stopped by Ctrl-C in the run of axis \"{}\" = {}: the study's table is not written ({} keeps that run, resumable)",
+                    "stopped by Ctrl-C in the run of axis \"{}\" = {}: the table holds the runs before it, {} keeps this one (`dem study --resume` goes on)",
                     v.axis,
                     v.label,
                     o.file.display()
@@ -354,6 +365,14 @@ pub fn study(
             Err(e) => return Err(e),
         };
         rows.push(row);
+        let front = [0, 1].map(|k| pareto(&rows, k));
+        let study = Study {
+            measure,
+            rows,
+            front,
+        };
+        write(&study, &csv)?;
+        rows = study.rows;
     }
     let front = [0, 1].map(|k| pareto(&rows, k));
     let study = Study {
@@ -361,7 +380,6 @@ pub fn study(
         rows,
         front,
     };
-    let csv = dir.join(format!("{stem}_study.csv"));
     write(&study, &csv)?;
     Ok((study, csv))
 }
@@ -484,7 +502,7 @@ fn write(s: &Study, csv_path: &Path) -> Result<(), CliError> {
         ));
     }
     crate::commands::check_output_path(csv_path)?;
-    std::fs::write(csv_path, csv)
+    dem_io::files::write_atomically(csv_path, |tmp| std::fs::write(tmp, &csv))
         .map_err(|e| CliError::Failure(format!("{}: {e}", csv_path.display())))?;
     Ok(())
 }

@@ -115,6 +115,16 @@ fn a_study_runs_every_variant_and_marks_the_front() {
             );
         }
     }
+    // `--resume` reads the ended runs back from their checkpoints: the same
+    // errors, bit for bit.
+    let o = run(dem()
+        .current_dir(d)
+        .args(["study", "spec.toml", "--resume", "-q"]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let again = std::fs::read_to_string(d.join("spec_study.csv")).unwrap();
+    for name in ["pressure_error", "bulk_modulus_error", "dt_s", "steps"] {
+        assert_eq!(column(&again, name), column(&csv, name), "{name}");
+    }
     // The figures are redrawn from the table alone.
     let o = run(dem()
         .current_dir(d)
