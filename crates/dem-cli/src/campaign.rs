@@ -66,12 +66,12 @@ fn scaled(plan: &Scene, max_pressure: f64, dir: &Path) -> Result<Scene, CliError
 /// Runs the campaign; writes `STEM_campaign.csv` and `.h5` into `dir`; returns
 /// the rows in the order of `max_pressures` and the `.h5` (what its figure,
 /// `plot::plot_campaign`, is drawn from).
-// Long: the campaign in order: the scenes, one packing, the runs in parallel, the rows.
 ///
 /// The table is rewritten (whole, atomically) as each run ends, so a campaign
 /// stopped in any way leaves the table of the runs that ended. With `resume`, a
 /// run whose file exists resumes from its last checkpoint (one that ended is read
 /// back as it is); the others run.
+// Long: the campaign in order: the scenes, one packing, the runs in parallel, the rows.
 pub fn campaign(
     scene_path: &Path,
     max_pressures: &[f64],

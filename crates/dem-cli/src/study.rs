@@ -241,12 +241,12 @@ fn sanitized(s: &str) -> String {
 
 /// Runs the study of the file `spec_path`, writing the runs, `STEM_study.csv` and
 /// the figures into `dir`.
-// Long: the study in order: the axes, the samples packed once, the runs, the fronts.
 ///
 /// The table is rewritten (whole, atomically) as each run ends, so a study stopped
 /// in any way leaves the table of the runs that ended. With `resume`, a run whose
 /// file exists resumes from its last checkpoint (an ended one is read back); the
 /// others run.
+// Long: the study in order: the axes, the samples packed once, the runs, the fronts.
 pub fn study(
     spec_path: &Path,
     dir: &Path,
