@@ -115,10 +115,7 @@ pub fn campaign(
     }
     // Held to the end: a second campaign of this scene into `dir` is refused
     // instead of replacing this one's runs and table.
-    let _table = crate::commands::claim_output(
-        &dir.join(format!("{}_campaign.h5", stem(&plan))),
-        &plan.inputs(),
-    )?;
+    let _table = crate::commands::claim_output(&table_file(&plan, dir), &plan.inputs())?;
     let plans = max_pressures
         .iter()
         .map(|&p| scaled(&plan, p, dir))
@@ -275,9 +272,14 @@ fn stem(plan: &Scene) -> String {
         .map_or("run".into(), |s| s.to_string_lossy().to_string())
 }
 
+/// The campaign's HDF5 table in `dir` (the CSV beside it).
+fn table_file(plan: &Scene, dir: &Path) -> PathBuf {
+    dir.join(format!("{}_campaign.h5", stem(plan)))
+}
+
 /// A CSV cell of `x` in `format`; empty when `x` is not a number (a run that
-/// stopped has no permanent change).
-fn cell(x: f64, format: impl Fn(f64) -> String) -> String {
+/// stopped has no permanent change). The study's table uses it too.
+pub(crate) fn cell(x: f64, format: impl Fn(f64) -> String) -> String {
     if x.is_finite() {
         format(x)
     } else {
@@ -380,7 +382,7 @@ fn write(plan: &Scene, dir: &Path, rows: &[CampaignRow]) -> Result<PathBuf, CliE
         &[m],
         vec![],
     );
-    let h5_path = dir.join(format!("{stem}_campaign.h5"));
+    let h5_path = table_file(plan, dir);
     w.write(&h5_path).map_err(|e| io(e, &h5_path))?;
     Ok(h5_path)
 }

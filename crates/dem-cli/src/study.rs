@@ -365,23 +365,11 @@ pub fn study(
             Err(e) => return Err(e),
         };
         rows.push(row);
-        let front = [0, 1].map(|k| pareto(&rows, k));
-        let study = Study {
-            measure,
-            rows,
-            front,
-        };
+        let study = Study::of(measure, rows);
         write(&study, &csv)?;
         rows = study.rows;
     }
-    let front = [0, 1].map(|k| pareto(&rows, k));
-    let study = Study {
-        measure,
-        rows,
-        front,
-    };
-    write(&study, &csv)?;
-    Ok((study, csv))
+    Ok((Study::of(measure, rows), csv))
 }
 
 /// The elastic measure's bulk modulus of the material, `E_M / (3 (1 - 2 nu_M))`
@@ -458,6 +446,18 @@ fn errors(
     }
 }
 
+impl Study {
+    /// The study of `rows`, with the Pareto fronts they give.
+    fn of(measure: Measure, rows: Vec<StudyRow>) -> Study {
+        let front = [0, 1].map(|k| pareto(&rows, k));
+        Study {
+            measure,
+            rows,
+            front,
+        }
+    }
+}
+
 /// Whether each row is on the Pareto front of error `k` against wall time: no
 /// other completed row is at least as fast and strictly more accurate, or faster
 /// and as accurate.
@@ -483,7 +483,7 @@ fn write(s: &Study, csv_path: &Path) -> Result<(), CliError> {
     let mut csv =
         format!("axis,value,elements,dt_s,steps,seconds,{e0},{e1},front_{e0},front_{e1},failure\n");
     // A run that stopped has no time step, wall time or errors: empty cells.
-    let cell = |x: f64, f: &dyn Fn(f64) -> String| if x.is_finite() { f(x) } else { String::new() };
+    use crate::campaign::cell;
     let exact = |x: f64| x.to_string();
     for (k, r) in s.rows.iter().enumerate() {
         csv.push_str(&format!(
@@ -491,11 +491,11 @@ fn write(s: &Study, csv_path: &Path) -> Result<(), CliError> {
             r.axis.replace(',', ";"),
             r.label.replace(',', ";"),
             r.elements,
-            cell(r.dt, &|x| format!("{x:e}")),
+            cell(r.dt, |x| format!("{x:e}")),
             r.steps,
-            cell(r.seconds, &exact),
-            cell(r.errors[0], &exact),
-            cell(r.errors[1], &exact),
+            cell(r.seconds, exact),
+            cell(r.errors[0], exact),
+            cell(r.errors[1], exact),
             s.front[0][k] as u8,
             s.front[1][k] as u8,
             r.failure.as_deref().unwrap_or("").replace([',', '\n'], ";")

@@ -132,18 +132,22 @@ fn a_small_sphere_follows_the_law_through_load_unload_and_reload() {
         SCENE.replace("LAW", &law_path.display().to_string()),
     )
     .unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_dem"))
-        .current_dir(dir.path())
-        .args([
-            "campaign",
-            "cycle.toml",
-            "--max-pressure",
-            "5e9,14e9",
-            "-o",
-            ".",
-        ])
-        .output()
-        .unwrap();
+    let campaign = |extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_dem"))
+            .current_dir(dir.path())
+            .args([
+                "campaign",
+                "cycle.toml",
+                "--max-pressure",
+                "5e9,14e9",
+                "-o",
+                ".",
+            ])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = campaign(&[]);
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
         o.status.success(),
@@ -198,20 +202,7 @@ fn a_small_sphere_follows_the_law_through_load_unload_and_reload() {
     );
     // `--resume` reads the ended runs back from their checkpoints: the same
     // table, bit for bit (a resumed run is the bits of an unbroken one).
-    let again = Command::new(env!("CARGO_BIN_EXE_dem"))
-        .current_dir(dir.path())
-        .args([
-            "campaign",
-            "cycle.toml",
-            "--max-pressure",
-            "5e9,14e9",
-            "-o",
-            ".",
-            "--resume",
-            "-q",
-        ])
-        .output()
-        .unwrap();
+    let again = campaign(&["--resume", "-q"]);
     assert!(
         again.status.success(),
         "{}",
