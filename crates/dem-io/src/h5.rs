@@ -104,12 +104,10 @@ struct DatasetSpec {
     data: Data,
     shape: Vec<u64>,
     attrs: Vec<(String, Attr)>,
-    /// Rank 1, chunked and unlimited, so that [`H5Editor::append`] can grow it.
-    extendable: bool,
+    /// The chunk length of a rank-1, unlimited dataset that [`H5Editor::append`]
+    /// can grow.
+    extendable: Option<u64>,
 }
-
-/// Chunk length of extendable (time series) datasets.
-const SERIES_CHUNK: u64 = 1024;
 
 #[derive(Default)]
 struct GroupSpec {
@@ -177,7 +175,7 @@ impl H5Writer {
             data,
             shape: shape.iter().map(|&s| s as u64).collect(),
             attrs: attrs.into_iter().map(|(k, v)| (k.to_string(), v)).collect(),
-            extendable: false,
+            extendable: None,
         };
         self.group_mut(group)
             .datasets
@@ -185,19 +183,21 @@ impl H5Writer {
         self
     }
 
-    /// Adds a rank-1 dataset that [`H5Editor::append`] can grow (a time series).
+    /// Adds a rank-1 dataset that [`H5Editor::append`] can grow (a time series),
+    /// stored in chunks of `chunk` values.
     pub fn series(
         &mut self,
         group: &str,
         name: &str,
         data: Data,
+        chunk: u64,
         attrs: Vec<(&str, Attr)>,
     ) -> &mut Self {
         let spec = DatasetSpec {
             shape: vec![data.len() as u64],
             data,
             attrs: attrs.into_iter().map(|(k, v)| (k.to_string(), v)).collect(),
-            extendable: true,
+            extendable: Some(chunk),
         };
         self.group_mut(group)
             .datasets
@@ -272,9 +272,9 @@ fn fill_dataset(db: &mut DatasetBuilder, ds: &DatasetSpec) -> std::io::Result<()
         }
     };
     db.with_shape(&ds.shape);
-    if ds.extendable {
+    if let Some(chunk) = ds.extendable {
         db.with_maxshape(&[hdf5_pure::MaxExtent::Unlimited])
-            .with_chunks(&[SERIES_CHUNK]);
+            .with_chunks(&[chunk.max(1)]);
     }
     for (k, v) in &ds.attrs {
         db.set_attr(k, v.to_hdf5());
@@ -467,6 +467,16 @@ impl H5Reader {
             .map_err(|e| self.err(&format!("attributes of /{path}"), e))
     }
 
+    /// The chunk length of the rank-1 chunked dataset at `path` (`None` when it is
+    /// stored whole).
+    pub fn chunk_len(&self, path: &str) -> Result<Option<u64>, H5Error> {
+        let shape = self
+            .dataset(path)?
+            .chunk_shape()
+            .map_err(|e| self.err(&format!("layout of /{path}"), e))?;
+        Ok(shape.and_then(|s| s.first().copied()))
+    }
+
     /// Names of the datasets in the group `path`, sorted.
     pub fn datasets(&self, path: &str) -> Result<Vec<String>, H5Error> {
         let mut names = self
@@ -534,27 +544,34 @@ impl H5Editor {
         shape: &[usize],
         attrs: Vec<(&str, Attr)>,
     ) -> Result<(), H5Error> {
-        self.create(path, data, Some(shape), attrs)
+        let shape = shape.iter().map(|&d| d as u64).collect();
+        self.create(path, data, shape, None, attrs)
     }
 
-    /// Stages a new extendable (rank-1, unlimited) dataset `path`.
-    pub fn series(&self, path: &str, data: Data, attrs: Vec<(&str, Attr)>) -> Result<(), H5Error> {
-        self.create(path, data, None, attrs)
+    /// Stages a new extendable (rank-1, unlimited) dataset `path`, stored in
+    /// chunks of `chunk` values.
+    pub fn series(
+        &self,
+        path: &str,
+        data: Data,
+        chunk: u64,
+        attrs: Vec<(&str, Attr)>,
+    ) -> Result<(), H5Error> {
+        let shape = vec![data.len() as u64];
+        self.create(path, data, shape, Some(chunk), attrs)
     }
 
     fn create(
         &self,
         path: &str,
         data: Data,
-        shape: Option<&[usize]>,
+        shape: Vec<u64>,
+        extendable: Option<u64>,
         attrs: Vec<(&str, Attr)>,
     ) -> Result<(), H5Error> {
         let spec = DatasetSpec {
-            shape: match shape {
-                Some(s) => s.iter().map(|&d| d as u64).collect(),
-                None => vec![data.len() as u64],
-            },
-            extendable: shape.is_none(),
+            shape,
+            extendable,
             data,
             attrs: attrs.into_iter().map(|(k, v)| (k.to_string(), v)).collect(),
         };

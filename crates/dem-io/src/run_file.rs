@@ -4,8 +4,9 @@
 //! Written as the run goes: the header (scene, code version, seed, the initial
 //! sample and bonds) first, atomically; then every frame and checkpoint is a
 //! commit, and series rows are committed with them and at least once every
-//! [`FLUSH`], so a run killed at any moment leaves a file that opens, with
-//! everything committed before the kill.
+//! [`FLUSH`] (longer only when commits are slow, see [`COMMIT_SHARE`]), so a run
+//! killed at any moment leaves a file that opens, with everything committed
+//! before the kill.
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -23,8 +24,30 @@ pub const FORMAT: &str = "dem-run";
 /// bond sections and the stages' state.
 pub const FORMAT_VERSION: u64 = 2;
 
-/// Longest wall time between two commits of series rows.
+/// Longest wall time between two commits of series rows, while a commit takes
+/// less than [`COMMIT_SHARE`] of it.
 pub const FLUSH: Duration = Duration::from_secs(1);
+
+/// The largest share of the run's wall time that commits of series rows alone
+/// may take: after a commit that took `d`, the next waits at least `d /
+/// COMMIT_SHARE`. A commit's cost grows with the number of columns times the
+/// number of links in the `series` group (the HDF5 layer resolves each
+/// column's path by scanning the group), so with hundreds of probes a commit
+/// every [`FLUSH`] would take most of a run.
+pub const COMMIT_SHARE: f64 = 0.05;
+
+/// Chunk length of the series datasets when the row count is not known, and
+/// the longest: 8 kB of `f64`.
+const SERIES_CHUNK: u64 = 1024;
+
+/// The series' chunk length for a run of `rows` rows: a power of two that
+/// holds them all, from 16 to [`SERIES_CHUNK`], so that a short run with many
+/// columns does not store a mostly empty 8 kB chunk per column.
+pub fn series_chunk(rows: Option<u64>) -> u64 {
+    rows.map_or(SERIES_CHUNK, |r| {
+        r.clamp(16, SERIES_CHUNK).next_power_of_two()
+    })
+}
 
 /// A stress in Voigt order (xx, yy, zz, yz, xz, xy, `dem-virial`'s) as the upper
 /// triangle by rows (xx, xy, xz, yy, yz, zz), the frames' order.
@@ -128,6 +151,9 @@ pub struct RunHeader {
     pub scene: Option<(String, String)>,
     /// The run's total step count, when known.
     pub total_steps: Option<u64>,
+    /// How many series rows the run writes, when known: it sizes the series'
+    /// chunks ([`series_chunk`]).
+    pub series_rows: Option<u64>,
     /// The per-element fields of each frame.
     pub fields: Vec<FrameField>,
     /// Further root attributes, `(name, text)`: what a reader needs to compare the
@@ -233,9 +259,10 @@ fn run_columns(sim: &Simulation) -> Vec<(String, String)> {
     c
 }
 
-/// A row's value in column `name`; `probes` names the row's probe values.
-fn value_of(name: &str, r: &Observation, probes: &[String]) -> f64 {
-    match probes.iter().position(|p| p == name) {
+/// A row's value in column `name`, which is the row's probe value `probe` when
+/// there is one.
+fn value_of(name: &str, probe: Option<usize>, r: &Observation) -> f64 {
+    match probe {
         Some(k) => r.probes[k],
         None => value(name, r),
     }
@@ -257,8 +284,11 @@ pub struct RunFile {
     path: PathBuf,
     fields: Vec<FrameField>,
     columns: Vec<(String, String)>,
-    /// The names of the rows' probe values, in order.
-    probe_names: Option<Vec<String>>,
+    /// For each column, the index of its value among a row's probe values
+    /// (`None` for the other columns); set by the first row.
+    probe_of: Option<Vec<Option<usize>>>,
+    /// How long the last commit took.
+    last_commit_cost: Duration,
     /// Series rows not yet staged: they go in at the next commit, one append per
     /// column.
     rows: Vec<Observation>,
@@ -406,9 +436,10 @@ impl RunFile {
             .map(|(n, u)| (n.to_string(), u.to_string()))
             .collect();
         columns.extend(run_columns(sim));
-        w.series("series", "step", Data::U64(vec![]), vec![]);
+        let chunk = series_chunk(h.series_rows);
+        w.series("series", "step", Data::U64(vec![]), chunk, vec![]);
         for (name, u) in &columns {
-            w.series("series", name, Data::F64(vec![]), units(u));
+            w.series("series", name, Data::F64(vec![]), chunk, units(u));
         }
         w.attr(
             "frames",
@@ -422,7 +453,8 @@ impl RunFile {
             path: path.to_path_buf(),
             fields: h.fields.clone(),
             columns,
-            probe_names: None,
+            probe_of: None,
+            last_commit_cost: Duration::ZERO,
             rows: Vec::new(),
             last_commit: Instant::now(),
             frames: Vec::new(),
@@ -455,14 +487,10 @@ impl RunFile {
             &Data::U64(self.rows.iter().map(|r| r.step).collect()),
         )
         .map_err(f)?;
-        let probes = self.probe_names.as_deref().unwrap_or(&[]);
-        for (name, _) in &self.columns {
-            let col = Data::F64(
-                self.rows
-                    .iter()
-                    .map(|r| value_of(name, r, probes))
-                    .collect(),
-            );
+        let probe_of = self.probe_of.as_deref().unwrap_or(&[]);
+        for (k, (name, _)) in self.columns.iter().enumerate() {
+            let probe = probe_of.get(k).copied().flatten();
+            let col = Data::F64(self.rows.iter().map(|r| value_of(name, probe, r)).collect());
             e.append(&format!("series/{name}"), &col).map_err(f)?;
         }
         self.rows.clear();
@@ -627,9 +655,11 @@ impl RunFile {
 
     /// Makes everything staged, and the waiting series rows, durable, atomically.
     pub fn commit(&mut self) -> Result<(), IoError> {
+        let start = Instant::now();
         self.stage_rows()?;
         self.editor.commit().map_err(|e| fail(&self.path, e))?;
         self.last_commit = Instant::now();
+        self.last_commit_cost = self.last_commit - start;
         Ok(())
     }
 
@@ -750,6 +780,11 @@ impl RunFile {
             .split(',')
             .filter_map(FrameField::named)
             .collect();
+        // The truncated series are written again in the chunks they had.
+        let chunk = r
+            .chunk_len("series/step")
+            .map_err(h5)?
+            .unwrap_or(SERIES_CHUNK);
         drop(r);
         Ok(Resumption {
             sample,
@@ -761,6 +796,7 @@ impl RunFile {
                 frames,
                 fields,
                 columns,
+                chunk,
             },
         })
     }
@@ -786,6 +822,7 @@ pub struct PendingResume {
     frames: Vec<(u64, f64)>,
     fields: Vec<FrameField>,
     columns: Vec<(String, String)>,
+    chunk: u64,
 }
 
 impl PendingResume {
@@ -799,6 +836,7 @@ impl PendingResume {
             frames,
             fields,
             columns,
+            chunk,
         } = self;
         let path = path.as_path();
         let editor = H5Editor::open(path)
@@ -816,6 +854,7 @@ impl PendingResume {
                     .series(
                         &format!("series/{name}"),
                         data,
+                        chunk,
                         if u.is_empty() { vec![] } else { units(&u) },
                     )
                     .map_err(f)?;
@@ -827,7 +866,8 @@ impl PendingResume {
             path: path.to_path_buf(),
             fields,
             columns,
-            probe_names: None,
+            probe_of: None,
+            last_commit_cost: Duration::ZERO,
             rows: Vec::new(),
             last_commit: Instant::now(),
             frames,
@@ -949,7 +989,7 @@ impl Observer for RunFile {
     type Error = IoError;
 
     fn series(&mut self, sim: &mut Simulation, row: &Observation) -> Result<(), IoError> {
-        if self.probe_names.is_none() {
+        if self.probe_of.is_none() {
             let probes: Vec<String> = run_columns(sim)
                 .into_iter()
                 .map(|c| c.0)
@@ -972,7 +1012,12 @@ impl Observer for RunFile {
                     self.path.display()
                 )));
             }
-            self.probe_names = Some(probes);
+            let probe_of = self
+                .columns
+                .iter()
+                .map(|(name, _)| probes.iter().position(|p| p == name))
+                .collect();
+            self.probe_of = Some(probe_of);
         }
         self.rows.push(row.clone());
         Ok(())
@@ -987,9 +1032,11 @@ impl Observer for RunFile {
     }
 
     /// Commits frames and checkpoints at once, series rows at least every
-    /// [`FLUSH`]: a kill loses at most that much of the series.
+    /// [`FLUSH`] (or every last commit's cost over [`COMMIT_SHARE`], when that is
+    /// longer): a kill loses at most that much of the series.
     fn commit(&mut self, _step: u64, durable: bool) -> Result<(), IoError> {
-        if durable || (!self.rows.is_empty() && self.last_commit.elapsed() >= FLUSH) {
+        let wait = FLUSH.max(self.last_commit_cost.div_f64(COMMIT_SHARE));
+        if durable || (!self.rows.is_empty() && self.last_commit.elapsed() >= wait) {
             self.commit()?;
         }
         Ok(())

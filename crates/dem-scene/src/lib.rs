@@ -123,6 +123,7 @@ impl Scene {
         RunHeader {
             scene: Some((self.text.clone(), self.path.display().to_string())),
             total_steps: Some(total),
+            series_rows: Some(total / self.output.series.every(total).max(1) + 1),
             fields: self.output.fields.clone(),
             attributes: match &self.densification {
                 Some(d) => vec![

@@ -77,11 +77,12 @@ fn a_resumed_run_with_a_bond_changing_stage_is_bitwise_the_uninterrupted_one() {
         series: 10,
         checkpoint: 40,
     };
+    let end = 200;
     let header = RunHeader {
         fields: vec![FrameField::Position, FrameField::Velocity],
+        series_rows: Some(end / every.series + 1),
         ..Default::default()
     };
-    let end = 200;
 
     let mut whole = build(&sample);
     let path = dir.path().join("whole.h5");
@@ -106,6 +107,28 @@ fn a_resumed_run_with_a_bond_changing_stage_is_bitwise_the_uninterrupted_one() {
     run(&mut resumed, end, every, &mut file, |_| true).unwrap();
     file.close().unwrap();
 
+    // The series read back the same, in the chunks the run was created with (21
+    // rows: 32 values, not 1 024).
+    let (hw, hc) = (
+        dem_io::h5::H5Reader::open(&dir.path().join("whole.h5")).unwrap(),
+        dem_io::h5::H5Reader::open(&path).unwrap(),
+    );
+    for name in ["series/step", "series/time", "series/kinetic_energy"] {
+        assert_eq!(hw.chunk_len(name).unwrap(), Some(32), "{name}");
+        assert_eq!(hc.chunk_len(name).unwrap(), Some(32), "{name}");
+    }
+    assert_eq!(
+        hw.u64s("series/step").unwrap(),
+        hc.u64s("series/step").unwrap()
+    );
+    let bits = |h: &dem_io::h5::H5Reader, n: &str| -> Vec<u64> {
+        h.f64s(n).unwrap().iter().map(|x| x.to_bits()).collect()
+    };
+    assert_eq!(
+        bits(&hw, "series/elastic_energy"),
+        bits(&hc, "series/elastic_energy")
+    );
+    assert_eq!(hw.u64s("series/step").unwrap().len(), 21);
     let (a, b) = (whole.elements(), resumed.elements());
     assert_eq!(a.position, b.position);
     assert_eq!(a.velocity, b.velocity);
@@ -145,7 +168,10 @@ fn preparing_a_resume_leaves_the_file_as_it_was() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("run.h5");
     let mut sim = Simulation::new(sample, Setup::new(Material::TABLE_I)).unwrap();
-    let header = RunHeader::default();
+    let header = RunHeader {
+        series_rows: Some(5),
+        ..Default::default()
+    };
     let mut file = RunFile::create(&path, &header, &sim).unwrap();
     let every = Cadences {
         frame: 40,
@@ -169,4 +195,7 @@ fn preparing_a_resume_leaves_the_file_as_it_was() {
     r.pending.open().unwrap().close().unwrap();
     let h = dem_io::h5::H5Reader::open(&path).unwrap();
     assert_eq!(h.u64s("series/step").unwrap(), vec![0, 10, 20, 30, 40]);
+    // Rewritten without the late row, in the chunks they had (5 rows: 16 values).
+    assert_eq!(h.chunk_len("series/step").unwrap(), Some(16));
+    assert_eq!(h.chunk_len("series/time").unwrap(), Some(16));
 }
