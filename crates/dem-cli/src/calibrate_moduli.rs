@@ -50,10 +50,18 @@ pub struct CalibrateOutcome {
     pub proportionality_error: f64,
 }
 
+/// The first value of `v` that appears earlier in it.
+fn repeated<T: PartialEq + Copy>(v: &[T]) -> Option<T> {
+    v.iter()
+        .enumerate()
+        .find(|(k, x)| v[..*k].contains(x))
+        .map(|(_, &x)| x)
+}
+
 /// Runs the calibration and writes its file.
-// Long: the calibration in order: memory check, the sweep, the fit, the file, each failure located.
 /// `stop` (Ctrl-C) is polled by the packing and between the uniaxial sweeps: the
 /// command then stops with nothing written.
+// Long: the calibration in order: memory check, the sweep, the fit, the file, each failure located.
 pub fn calibrate(
     args: &CalibrateArgs,
     stop: &std::sync::atomic::AtomicBool,
@@ -64,6 +72,16 @@ pub fn calibrate(
     if let Some(r) = args.r_tilde.iter().find(|r| !(**r > 0.0 && **r <= 1.0)) {
         return Err(CliError::Input(format!(
             "`--r-tilde` = {r} is not allowed: expected values in (0, 1]"
+        )));
+    }
+    if let Some(s) = repeated(&args.seeds) {
+        return Err(CliError::Input(format!(
+            "`--seeds`: {s} is given twice: expected distinct seeds (each is one sample; a repeat weighs it twice in the fits)"
+        )));
+    }
+    if let Some(r) = repeated(&args.r_tilde) {
+        return Err(CliError::Input(format!(
+            "`--r-tilde`: {r} is given twice: expected distinct values (a repeat weighs that point twice in the fits)"
         )));
     }
     if args.r_tilde.len() < 3 {

@@ -80,6 +80,11 @@ pub fn campaign(
     resume: bool,
     stop: &AtomicBool,
 ) -> Result<(Vec<CampaignRow>, PathBuf), CliError> {
+    if jobs == Some(0) {
+        return Err(CliError::Input(
+            "flag --jobs: 0 is not allowed: expected the number of runs at once, at least 1".into(),
+        ));
+    }
     if let Some(bad) = max_pressures.iter().find(|p| !(p.is_finite() && **p > 0.0)) {
         return Err(CliError::Input(format!(
             "flag --max-pressure: {bad} is not allowed: expected pressures > 0 (Pa)"
@@ -168,7 +173,7 @@ pub fn campaign(
                     let max_pressure = max_pressures[k];
                     let t0 = Instant::now();
                     let args = RunArgs {
-                        resume: resume && p.output.file.exists(),
+                        resume: resume && crate::run::resumable(&p.output.file),
                         ..args.clone()
                     };
                     let outcome =

@@ -1,7 +1,7 @@
 //! `dem run`: a scene mapped onto `dem-sim`, stepped by its run loop, written by
 //! `dem-io` (with the XDMF sidecar) as it goes.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
@@ -83,6 +83,13 @@ pub struct RunOutcome {
 }
 
 pub use dem_scene::DensifiedState;
+
+/// Whether the run file at `path` can be resumed: it exists and holds a
+/// checkpoint. A run killed before its first checkpoint leaves a file with
+/// nothing to resume from, which a campaign or study resumed runs again.
+pub fn resumable(path: &Path) -> bool {
+    path.exists() && dem_io::h5::H5Reader::open(path).is_ok_and(|r| r.exists("checkpoint"))
+}
 
 /// The scene's sample, packed or read; a packing stops at Ctrl-C
 /// ([`crate::error::STOP`]).

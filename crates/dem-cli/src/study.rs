@@ -182,6 +182,27 @@ fn variants(path: &Path, text: &str, spec: &SpecFile) -> Result<Vec<Variant>, Cl
                 at(axis.name.span())
             )));
         }
+        if let Some(b) = spec.axis[..a]
+            .iter()
+            .position(|b| b.name.get_ref().trim() == name)
+        {
+            return Err(CliError::Input(format!(
+                "{}: `axis[{a}].name` = \"{name}\" is the name of `axis[{b}]` too: expected distinct names (the table's rows are named by axis and label)",
+                at(axis.name.span())
+            )));
+        }
+        let output_key = axis
+            .set
+            .get_ref()
+            .keys()
+            .chain(&axis.unset)
+            .find(|k| *k == "output" || k.starts_with("output.file"));
+        if let Some(key) = output_key {
+            return Err(CliError::Input(format!(
+                "{}: `axis[{a}]` changes `{key}`, which is not allowed: the study names each run's file itself (STEM_NN_AXIS.h5 in the output directory)",
+                at(axis.set.span())
+            )));
+        }
         let mut len = None;
         let mut keys = Vec::new();
         for (key, values) in axis.set.get_ref() {
@@ -216,8 +237,17 @@ fn variants(path: &Path, text: &str, spec: &SpecFile) -> Result<Vec<Variant>, Cl
                 )));
             }
             Some(l) => l.get_ref().clone(),
-            None => (0..len).map(|k| keys[0].1[k].to_string()).collect(),
+            None => (0..len)
+                .map(|k| dem_sim::short_number(keys[0].1[k].to_string()))
+                .collect(),
         };
+        if let Some(k) = (1..labels.len()).find(|&k| labels[..k].contains(&labels[k])) {
+            return Err(CliError::Input(format!(
+                "{}: `axis[{a}]`: the label \"{}\" of value {k} is that of an earlier value: expected distinct labels (or distinct values, which label themselves)",
+                at(axis.labels.as_ref().map_or(axis.set.span(), |l| l.span())),
+                labels[k]
+            )));
+        }
         for (k, label) in labels.into_iter().enumerate() {
             out.push(Variant {
                 axis: name.to_string(),
@@ -321,16 +351,22 @@ pub fn study(
     }
     let args = RunArgs::quiet(scene_path.clone());
     let csv = dir.join(format!("{stem}_study.csv"));
+    // Each variant is built on its sample before anything runs, so that what
+    // depends on the sample (the time step and the step count, the shape
+    // correction's range) stops the study at once too, not after the runs before it.
     let mut samples: HashMap<String, dem_sim::Sample> = HashMap::new();
+    for (_, plan, _, domain) in &plans {
+        if !samples.contains_key(domain) {
+            samples.insert(domain.clone(), crate::run::build_sample(plan)?);
+        }
+        plan.build_on(samples[domain].clone())?;
+    }
     let mut rows = Vec::new();
     for (v, plan, table, domain) in plans {
-        if !samples.contains_key(&domain) {
-            samples.insert(domain.clone(), crate::run::build_sample(&plan)?);
-        }
         let sample = samples[&domain].clone();
         let elements = sample.len();
         let args = RunArgs {
-            resume: resume && plan.output.file.exists(),
+            resume: resume && crate::run::resumable(&plan.output.file),
             ..args.clone()
         };
         let row = match run_plan(&args, plan.clone(), Some(sample), stop) {

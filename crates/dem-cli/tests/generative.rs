@@ -1,15 +1,20 @@
-//! Random and mutated scenes and domain files thrown at `dem check`, `dem run` and
-//! `dem inspect`: whatever they are given, the commands end (no hang: each has a
-//! limit of 60 s), do not panic, exit only with a documented code (0, 1, 2, 3,
-//! 130), and write no non-finite number into any file or JSON report.
+//! Random and mutated inputs thrown at the commands: scenes and domain files at
+//! `dem check`, `dem run` and `dem inspect`; calibration files and pressure-ratio
+//! files through the scenes that read them (and `dem plot` of a calibration);
+//! study files at `dem study`; scenes, peaks and job counts at `dem campaign`;
+//! arguments at `dem calibrate`. Whatever they are given, the commands end (no
+//! hang: each has a limit of 60 s), do not panic, exit only with a documented code
+//! (0, 1, 2, 3, 130), write no non-finite number into any file, table or JSON
+//! report, and leave no output behind a refusal (exit 2) where that is promised.
 //!
 //! The mutations are those of a hostile or careless user: a number replaced by an
 //! extreme (0, -1, 1e-300, 1e300, 1e400, nan, inf, a huge integer, 1.5), one more
 //! number in an array, a line deleted, duplicated or swapped, the text cut short
 //! or a stray character inserted; in a domain file, one stored value replaced by
-//! such an extreme. `DEM_GENERATIVE_CASES` sets the number of cases of each
-//! property (default 96, about 10 s), `DEM_GENERATIVE_SEED` the generator's seed (fixed by
-//! default, so that a failure in CI reproduces).
+//! such an extreme. `DEM_GENERATIVE_CASES` sets the number of cases of the scene
+//! and domain properties (default 96, about 10 s; the others run a quarter as
+//! many, each case being a few runs), `DEM_GENERATIVE_SEED` the generator's seed
+//! (fixed by default, so that a failure in CI reproduces).
 
 use std::path::Path;
 use std::process::Output;
@@ -19,6 +24,14 @@ use proptest::prelude::*;
 
 mod common;
 use common::{assert_finite, domain, finish, mutate, spawn, stderr, stdout};
+
+/// The workspace's file `rel`, as text.
+fn workspace_text(rel: &str) -> String {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .join(rel);
+    std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
 
 /// Valid scenes the mutations start from: a domain file under pressure, sets
 /// with conditions and initial motion, listed elements, a packing, the virial.
@@ -210,6 +223,9 @@ fn numbers(text: &str) -> Vec<(usize, usize)> {
 
 fn apply(text: &str, e: &Edit) -> String {
     let lines: Vec<&str> = text.lines().collect();
+    if lines.len() < 2 && matches!(e, Edit::Delete(_) | Edit::Duplicate(_) | Edit::Swap(_)) {
+        return text.to_string();
+    }
     let at = |f: f64| {
         let mut k = (f * text.len() as f64) as usize;
         while !text.is_char_boundary(k) {
@@ -333,6 +349,251 @@ fn throw_domain(dataset: &str, index: usize, value: &str) {
     }
 }
 
+/// Every number in a text output (a CSV table, a calibration file) is finite.
+fn assert_finite_text(file: &Path, what: &str) {
+    let text = std::fs::read_to_string(file).unwrap_or_default();
+    let bad = text
+        .split(|c: char| c == ',' || c == '[' || c == ']' || c == '=' || c.is_whitespace())
+        .find(|w| w.parse::<f64>().is_ok_and(|x| !x.is_finite()));
+    assert!(
+        bad.is_none(),
+        "{what}: {} holds {:?}",
+        file.display(),
+        bad.unwrap_or("")
+    );
+}
+
+/// Every HDF5 and CSV file in `dir` holds finite numbers only.
+fn assert_dir_finite(dir: &Path, what: &str) {
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        match p.extension().and_then(|e| e.to_str()) {
+            Some("h5") => assert_finite(&p, what),
+            Some("csv") => assert_finite_text(&p, what),
+            _ => {}
+        }
+    }
+}
+
+/// A scene that reads the calibration file `cal.toml` (a packing like the
+/// calibration's, so that the file is used, not refused for its packing).
+const CALIBRATED: &str = r#"[domain.packing]
+shape = "box"
+lengths = [0.01, 0.01, 0.02]
+n = 400
+chi = 0.25
+volume_fraction = 0.68
+coordination = 13.2
+coordination_scope = "interior"
+seed = 3
+[material]
+young_macro = 72.0e9
+poisson_macro = 0.17
+density = 3235.294
+calibration = "cal.toml"
+[loading]
+pressure = [[0.0, 0.0], [1.0e-5, 1.0e8]]
+[solver]
+steps = 30
+[output]
+file = "run.h5"
+series_every = 3
+"#;
+
+/// A densifying scene on the domain file: the one the pressure-ratio files are
+/// read through, and the campaigns' base.
+const DENSIFYING: &str = r#"[domain]
+file = "domain.h5"
+[material]
+young_macro = 72.0e9
+poisson_macro = 0.17
+density = 3235.294
+[loading]
+pressure = [[0.0, 0.0], [2.0e-5, 1.0e10], [4.0e-5, 0.0]]
+[solver]
+duration = 4.0e-5
+damping = "local_non_viscous"
+[virial]
+volume = "shape_corrected"
+shape_correction = 1.393
+[densification]
+law = "silica.toml"
+pressure_ratio = "ratio.data"
+[output]
+file = "run.h5"
+series_every = 20
+frames = 2
+"#;
+
+const RATIO: &str =
+    "[pressure_ratio]\nelements = 300\npoints = [[0.0, 1.10], [10.0e9, 1.08], [30.0e9, 1.05]]\n";
+
+/// The base scene of the mutated studies, and the study.
+const STUDY_BASE: &str = r#"[domain]
+file = "domain.h5"
+[material]
+young_macro = 72.0e9
+poisson_macro = 0.17
+density = 3235.294
+[loading]
+pressure = [[0.0, 0.0], [1.0e-5, 1.0e8], [2.0e-5, 1.0e8]]
+[solver]
+duration = 2.0e-5
+damping = "local_non_viscous"
+[virial]
+volume = "shape_corrected"
+shape_correction = 1.393
+[output]
+file = "base.h5"
+series_every = 5
+frames = 2
+"#;
+
+const STUDY: &str = r#"scene = "base.toml"
+measure = "elastic"
+[[axis]]
+name = "safety"
+set = { "solver.safety" = [0.5, 0.9] }
+[[axis]]
+name = "damping"
+labels = ["weak", "strong"]
+set = { "solver.damping_coefficient" = [0.3, 0.7] }
+"#;
+
+/// A directory holding the domain file, the silica law and `files` (name, text).
+fn case_dir(files: &[(&str, &str)]) -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::copy(domain(), d.join("domain.h5")).unwrap();
+    std::fs::write(
+        d.join("silica.toml"),
+        workspace_text("data/materials/silica.toml"),
+    )
+    .unwrap();
+    for (name, text) in files {
+        std::fs::write(d.join(name), text).unwrap();
+    }
+    dir
+}
+
+/// `dem check`, a short `dem run` and `dem plot` through a scene reading the
+/// calibration file `cal`.
+fn throw_calibration(cal: &str) {
+    let dir = case_dir(&[("cal.toml", cal), ("case.toml", CALIBRATED)]);
+    let d = dir.path();
+    let what = format!("calibration file:\n{cal}\n");
+    dem_in(d, &["check", "case.toml"], &what);
+    let o = dem_in(d, &["run", "-q", "case.toml"], &what);
+    if d.join("run.h5").exists() {
+        assert_finite(&d.join("run.h5"), &what);
+    }
+    if o.status.code() == Some(2) {
+        assert!(
+            !d.join("run.h5").exists(),
+            "{what}: refused input, yet a run file"
+        );
+    }
+    std::fs::create_dir(d.join("figures")).unwrap();
+    let o = dem_in(
+        d,
+        &["plot", "cal.toml", "-o", "figures", "--format", "svg"],
+        &what,
+    );
+    if o.status.code() == Some(2) {
+        let left = std::fs::read_dir(d.join("figures")).unwrap().count();
+        assert_eq!(left, 0, "{what}: refused input, yet figures");
+    }
+}
+
+/// `dem check` and `dem run` of the densifying scene reading the pressure-ratio
+/// file `ratio`.
+fn throw_ratio(ratio: &str) {
+    let dir = case_dir(&[("ratio.data", ratio), ("case.toml", DENSIFYING)]);
+    let d = dir.path();
+    let what = format!("pressure-ratio file:\n{ratio}\n");
+    dem_in(d, &["check", "case.toml"], &what);
+    let o = dem_in(d, &["run", "-q", "case.toml"], &what);
+    if d.join("run.h5").exists() {
+        assert_finite(&d.join("run.h5"), &what);
+    }
+    if o.status.code() == Some(2) {
+        assert!(
+            !d.join("run.h5").exists(),
+            "{what}: refused input, yet a run file"
+        );
+    }
+}
+
+/// `dem study` of the study file `study` over the small elastic base scene.
+fn throw_study(study: &str) {
+    let dir = case_dir(&[("base.toml", STUDY_BASE), ("case.toml", study)]);
+    let d = dir.path();
+    let what = format!("study file:\n{study}\n");
+    let o = dem_in(d, &["study", "-q", "case.toml"], &what);
+    assert_dir_finite(d, &what);
+    if o.status.code() == Some(2) {
+        assert!(
+            !d.join("case_study.csv").exists(),
+            "{what}: refused input, yet a table"
+        );
+    }
+}
+
+/// `dem campaign` of the scene `scene` with the peaks and job count given.
+fn throw_campaign(scene: &str, peaks: &str, jobs: Option<&str>) {
+    let dir = case_dir(&[("ratio.data", RATIO), ("case.toml", scene)]);
+    let d = dir.path();
+    let what = format!("campaign --max-pressure {peaks} --jobs {jobs:?} of:\n{scene}\n");
+    let mut args = vec!["campaign", "-q", "case.toml", "--max-pressure", peaks];
+    if let Some(j) = jobs {
+        args.extend(["--jobs", j]);
+    }
+    let o = dem_in(d, &args, &what);
+    assert_dir_finite(d, &what);
+    if o.status.code() == Some(2) {
+        assert!(
+            !d.join("run_campaign.h5").exists(),
+            "{what}: refused input, yet a table"
+        );
+    }
+}
+
+/// `dem calibrate` with the arguments given, then `dem plot` of its file.
+fn throw_calibrate(n: &str, seeds: &str, r_tilde: Option<&str>) {
+    let dir = case_dir(&[]);
+    let d = dir.path();
+    let what = format!("calibrate --n {n} --seeds {seeds} --r-tilde {r_tilde:?}");
+    let mut args = vec![
+        "calibrate",
+        "-q",
+        "--n",
+        n,
+        "--seeds",
+        seeds,
+        "-o",
+        "cal.toml",
+    ];
+    if let Some(r) = r_tilde {
+        args.extend(["--r-tilde", r]);
+    }
+    let o = dem_in(d, &args, &what);
+    let cal = d.join("cal.toml");
+    if o.status.code() == Some(2) {
+        assert!(
+            !cal.exists(),
+            "{what}: refused input, yet a calibration file"
+        );
+    }
+    if cal.exists() {
+        assert_finite_text(&cal, &what);
+        dem_in(d, &["plot", "cal.toml", "--format", "svg"], &what);
+    }
+}
+
+fn few_cases() -> u32 {
+    (cases() / 4).max(1)
+}
+
 /// The generator's seed: fixed (so that CI runs the same cases every time and a
 /// failure reproduces), `DEM_GENERATIVE_SEED` to explore others.
 fn seed() -> proptest::test_runner::RngSeed {
@@ -381,6 +642,97 @@ proptest! {
     ) {
         throw_domain(dataset, index, value);
     }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: few_cases(),
+        max_shrink_iters: 32,
+        failure_persistence: None,
+        rng_seed: seed(),
+        ..ProptestConfig::default()
+    })]
+
+    #[test]
+    fn mutated_calibration_files_keep_the_promises(edits in prop::collection::vec(edit(), 1..3)) {
+        let base = workspace_text("data/calibration/default.toml");
+        throw_calibration(&edits.iter().fold(base, |t, e| apply(&t, e)));
+    }
+
+    #[test]
+    fn mutated_pressure_ratio_files_keep_the_promises(edits in prop::collection::vec(edit(), 1..3)) {
+        throw_ratio(&edits.iter().fold(RATIO.to_string(), |t, e| apply(&t, e)));
+    }
+
+    #[test]
+    fn mutated_study_files_keep_the_promises(edits in prop::collection::vec(edit(), 1..3)) {
+        throw_study(&edits.iter().fold(STUDY.to_string(), |t, e| apply(&t, e)));
+    }
+
+    #[test]
+    fn mutated_campaigns_keep_the_promises(
+        edits in prop::collection::vec(edit(), 0..3),
+        peaks in prop::sample::select(vec![
+            "10e9,20e9", "10e9", "10e9,10e9", "0", "-5e9", "1e15", "nan", "inf",
+            "1e-300", "10e9,", "x", "10.01e9,10.02e9", "5e9,30e9,12e9",
+        ]),
+        jobs in prop::sample::select(vec![None, Some("0"), Some("1"), Some("2"), Some("1000"), Some("-1")]),
+    ) {
+        let scene = edits.iter().fold(DENSIFYING.to_string(), |t, e| apply(&t, e));
+        throw_campaign(&scene, peaks, jobs);
+    }
+
+    #[test]
+    fn mutated_calibrate_arguments_keep_the_promises(
+        n in prop::sample::select(vec!["0", "1", "-1", "150", "320", "1e9", "x", "18446744073709551616"]),
+        seeds in prop::sample::select(vec!["1", "1,2", "1,1", "0", "-1", "1.5", "", "18446744073709551615"]),
+        r_tilde in prop::sample::select(vec![
+            None, Some("0.3,0.6,0.9"), Some("0.5,0.5,0.9"), Some("0,0.5,1"), Some("nan,0.5,0.9"),
+            Some("1e-300,0.5,1"), Some("0.4,0.6"), Some("0.3,0.6,0.9,inf"),
+        ]),
+    ) {
+        throw_calibrate(n, seeds, r_tilde);
+    }
+}
+
+/// The inputs the mutations start from run to the end: a mutation's refusal is the
+/// mutation's, not the base's.
+#[test]
+fn the_unmutated_inputs_run() {
+    let ok = |d: &Path, args: &[&str], what: &str| {
+        let o = dem_in(d, args, what);
+        assert_eq!(o.status.code(), Some(0), "{what}: {}", stderr(&o));
+    };
+    let cal = workspace_text("data/calibration/default.toml");
+    let dir = case_dir(&[("cal.toml", &cal), ("case.toml", CALIBRATED)]);
+    ok(dir.path(), &["run", "-q", "case.toml"], "calibrated scene");
+    let dir = case_dir(&[("ratio.data", RATIO), ("case.toml", DENSIFYING)]);
+    ok(
+        dir.path(),
+        &["run", "-q", "case.toml"],
+        "scene with a pressure ratio",
+    );
+    ok(
+        dir.path(),
+        &["campaign", "-q", "case.toml", "--max-pressure", "10e9,20e9"],
+        "campaign",
+    );
+    let dir = case_dir(&[("base.toml", STUDY_BASE), ("case.toml", STUDY)]);
+    ok(dir.path(), &["study", "-q", "case.toml"], "study");
+    assert_dir_finite(dir.path(), "study");
+    let dir = case_dir(&[]);
+    let args = [
+        "calibrate",
+        "-q",
+        "--n",
+        "320",
+        "--seeds",
+        "1,2",
+        "-o",
+        "cal.toml",
+    ];
+    ok(dir.path(), &args, "calibrate");
+    assert_finite_text(&dir.path().join("cal.toml"), "calibrate");
 }
 
 #[test]

@@ -83,24 +83,31 @@ impl ReferenceLaw {
     /// 1`, and gains that keep `E > 0` and `0 < nu < 0.5` over the range.
     pub fn new(spec: LawSpec) -> Result<ReferenceLaw, LawError> {
         let finite = |x: f64| x.is_finite();
-        if !(finite(spec.young) && spec.young > 0.0) {
+        // Subnormal numbers are below any physical modulus, density or pressure,
+        // and lose their precision in the law's products.
+        let positive = |x: f64| x.is_normal() && x > 0.0;
+        if !positive(spec.young) {
             return refuse(
                 "elastic.young_modulus",
                 format!("{:e}", spec.young),
-                "a modulus > 0 (Pa)",
+                "a modulus > 0 (Pa), a normal number",
             );
         }
         if !(spec.poisson > 0.0 && spec.poisson < 0.5) {
             return refuse("elastic.poisson_ratio", spec.poisson, "0 < nu < 0.5");
         }
-        if !(finite(spec.density) && spec.density > 0.0) {
-            return refuse("elastic.density", spec.density, "a density > 0 (kg/m^3)");
+        if !positive(spec.density) {
+            return refuse(
+                "elastic.density",
+                spec.density,
+                "a density > 0 (kg/m^3), a normal number",
+            );
         }
-        if !(finite(spec.onset_pressure) && spec.onset_pressure > 0.0) {
+        if !positive(spec.onset_pressure) {
             return refuse(
                 "densification.onset_pressure",
                 format!("{:e}", spec.onset_pressure),
-                "a pressure > 0 (Pa)",
+                "a pressure > 0 (Pa), a normal number",
             );
         }
         if !(finite(spec.saturation_pressure) && spec.saturation_pressure > spec.onset_pressure) {

@@ -203,6 +203,14 @@ pub fn pressure_ratio(
     let Some(d) = &plan.densification else {
         return Ok(None);
     };
+    if let Some((n, at)) = &d.pressure_ratio_elements
+        && *n != sample.len() as u64
+    {
+        return Err(SceneError::Input(format!(
+            "{at}: `pressure_ratio.elements` = {n}: the ratio was measured on a sample of {n} elements, and this scene's has {}: expected the ratio of this sample (or no `elements`)",
+            sample.len()
+        )));
+    }
     if let Some(r) = &d.pressure_ratio {
         return Ok(Some(r.clone()));
     }

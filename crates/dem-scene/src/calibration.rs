@@ -151,23 +151,35 @@ struct RatioFile {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RatioTable {
-    #[allow(dead_code)]
-    packing: Option<toml::Value>,
-    #[allow(dead_code)]
-    elements: Option<u64>,
+    elements: Option<toml::Spanned<u64>>,
     points: toml::Spanned<Vec<toml::Spanned<crate::schema::Exact<f64, 2>>>>,
 }
 
-/// Reads a pressure ratio table (`[pressure_ratio] points = [[P, rho], ...]`);
-/// errors name the file, line and point.
-pub fn read_pressure_ratio(
-    text: &str,
-    name: &str,
-) -> Result<dem_densify::PressureRatio, crate::error::SceneError> {
+/// A pressure ratio read from a file, and the element count of the sample it
+/// was measured on, when the file gives it.
+pub struct RatioRead {
+    /// The ratio.
+    pub ratio: dem_densify::PressureRatio,
+    /// `elements`, where the file says it: the sample the ratio is for.
+    pub elements: Option<(u64, crate::origin::Origin)>,
+}
+
+/// Reads a pressure ratio table (`[pressure_ratio] points = [[P, rho], ...]`,
+/// optionally `elements = N`, the sample it was measured on); errors name the
+/// file, line and point.
+pub fn read_pressure_ratio(text: &str, name: &str) -> Result<RatioRead, crate::error::SceneError> {
     let path = std::path::Path::new(name);
     let f: RatioFile = crate::packing_config::parse_toml(path, text)?;
-    let points = &f.pressure_ratio.get_ref().points;
+    let table = f.pressure_ratio.get_ref();
+    let elements = table.elements.as_ref().map(|e| {
+        (
+            *e.get_ref(),
+            crate::origin::Origin::in_file(path, text, e.span()),
+        )
+    });
+    let points = &table.points;
     dem_densify::PressureRatio::new(points.get_ref().iter().map(|p| p.get_ref().0).collect())
+        .map(|ratio| RatioRead { ratio, elements })
         .map_err(|dem_densify::PressureRatioError { point: k, allowed }| {
             let span = points.get_ref().get(k).map_or(points.span(), |p| p.span());
             crate::error::SceneError::Input(format!(

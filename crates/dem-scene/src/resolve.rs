@@ -298,7 +298,7 @@ fn resolve_densification(
                     cx.at(r.span())
                 ))
             })?;
-            (Some((ratio, name)), Some(full))
+            (Some((ratio.ratio, name)), Some((full, ratio.elements)))
         }
     };
     use dem_sim::PropertyMapping as M;
@@ -376,7 +376,8 @@ fn resolve_densification(
             every
         },
         pressure_ratio,
-        pressure_ratio_file,
+        pressure_ratio_elements: pressure_ratio_file.as_ref().and_then(|f| f.1.clone()),
+        pressure_ratio_file: pressure_ratio_file.map(|f| f.0),
         properties,
         origin: here,
     })
@@ -666,6 +667,14 @@ fn resolve_condition(
             })?)
         }
     };
+    if let (K::Fixed, Some(r)) = (kind, &t.ramp) {
+        return cx.bad(
+            r.span(),
+            &format!("{key}.ramp"),
+            "a ramp",
+            "no `ramp` with `fixed` (a held set has nothing to scale); to move the set, use `displacement` or `velocity` with a ramp",
+        );
+    }
     if let (K::Displacement(d), None) = (kind, &ramp)
         && d != Vector3::zeros()
     {

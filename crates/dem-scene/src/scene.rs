@@ -178,6 +178,9 @@ pub struct DensificationPlan {
     pub pressure_ratio: Option<(dem_densify::PressureRatio, String)>,
     /// The pressure ratio's file, when the scene names one.
     pub pressure_ratio_file: Option<PathBuf>,
+    /// The element count the pressure ratio's file says it was measured on, and
+    /// where: the sample must have as many.
+    pub pressure_ratio_elements: Option<(u64, Origin)>,
     /// The densified glass's bond parameters (Eq. 7, 24), and where its Poisson's
     /// ratio leaves the calibrated range; `None`: constant properties.
     pub properties: Option<(dem_densify::PropertyTable, Option<dem_sim::PoissonClamp>)>,

@@ -15,14 +15,15 @@ pub struct PressureSchedule {
 }
 
 impl PressureSchedule {
-    /// Checks the points: at least one, finite, times `>= 0` and non-decreasing.
+    /// Checks the points: at least one, finite, times `>= 0` and increasing (two
+    /// points at one time would be a jump of the pressure: a shock).
     pub fn new(points: Vec<[f64; 2]>) -> Result<Self, ParameterError> {
-        const ALLOWED: &str = "[[time (s), pressure (Pa)], ...]: at least one point, finite values, times >= 0 and non-decreasing";
+        const ALLOWED: &str = "[[time (s), pressure (Pa)], ...]: at least one point, finite values, times >= 0 and increasing (a jump is a shock: give it a rise time)";
         if points.is_empty() {
             return Err(ParameterError::new("pressure", "[]", ALLOWED));
         }
         for (k, &[t, p]) in points.iter().enumerate() {
-            let backwards = k > 0 && t < points[k - 1][0];
+            let backwards = k > 0 && t <= points[k - 1][0];
             if !t.is_finite() || !p.is_finite() || t < 0.0 || backwards {
                 return Err(ParameterError::new(
                     format!("pressure[{k}]"),
