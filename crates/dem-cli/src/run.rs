@@ -194,7 +194,11 @@ fn progress_bar(shown: bool, total: u64, first: u64) -> indicatif::ProgressBar {
 /// Runs a scene. `stop` is raised by Ctrl-C: the run then checkpoints, closes
 /// its file and returns as interrupted.
 pub fn run_scene(args: &RunArgs, stop: &AtomicBool) -> Result<RunOutcome, CliError> {
-    let plan = scene::load(&args.scene, args.output.as_deref())?;
+    let plan = if args.resume {
+        scene::load_resuming(&args.scene, args.output.as_deref())?
+    } else {
+        scene::load(&args.scene, args.output.as_deref())?
+    };
     use_threads(&plan);
     run_plan(args, plan, None, stop)
 }

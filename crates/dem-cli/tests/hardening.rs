@@ -11,6 +11,7 @@
 //! | `# exit: N` | its exit code (default 2) |
 //! | `# error: TEXT` | text its standard error must contain |
 //! | `# before: N ARGS` | a command run first, which must exit with N |
+//! | `# remove: FILE` | FILE is deleted after the `before` commands |
 //! | `# domain: DATASET INDEX VALUE [as f64|u32]` | rewrites one value (`all`: every value) of `domain.h5` first |
 //! | `# fifo: NAME`, `# dir: NAME` | creates a FIFO or a directory first |
 //! | `# background: ARGS` | a `dem` command started first and kept running (until its output's lock exists) |
@@ -46,6 +47,7 @@ struct Case {
     finite: Vec<String>,
     stdout: Vec<String>,
     copy: Vec<String>,
+    remove: Vec<String>,
 }
 
 fn words(s: &str) -> Vec<String> {
@@ -84,6 +86,7 @@ fn parse(path: &Path) -> Case {
             "finite" => c.finite.push(value.to_string()),
             "stdout" => c.stdout.push(value.to_string()),
             "copy" => c.copy.push(value.to_string()),
+            "remove" => c.remove.push(value.to_string()),
             _ => {}
         }
     }
@@ -150,6 +153,9 @@ fn run_case(path: &Path) {
             args.join(" "),
             stderr(&o)
         );
+    }
+    for f in &c.remove {
+        std::fs::remove_file(d.join(f)).unwrap_or_else(|e| panic!("{what}: remove {f}: {e}"));
     }
     let before: Vec<Vec<u8>> = c
         .unchanged

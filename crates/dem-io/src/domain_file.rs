@@ -144,20 +144,7 @@ pub fn write_domain(
         m(),
     );
     w.attr("bonds", "cutoff_gap", d.bonds.cutoff_gap);
-    w.attr("bonds", "target_coordination", d.targets.coordination);
-    w.attr(
-        "bonds",
-        "coordination_scope",
-        d.targets.coordination_scope.name(),
-    );
-
-    w.attr("packing", "r_mean", d.targets.r_mean)
-        .attr("packing", "chi", d.targets.chi)
-        .attr(
-            "packing",
-            "target_volume_fraction",
-            d.targets.volume_fraction,
-        );
+    write_targets(&mut w, &d.targets);
     if let Some(seed) = d.seed {
         w.attr("packing", "seed", seed);
     }
@@ -301,6 +288,65 @@ fn attr_f64(
     })
 }
 
+/// The packing's targets (`/packing@r_mean`, `chi`, `target_volume_fraction`,
+/// `/bonds@target_coordination`, `coordination_scope`) of a domain file, or of a
+/// run file of a sample read from one (it keeps them), reading nothing else.
+pub fn read_targets(path: &Path) -> Result<Targets, H5Error> {
+    targets_of(&H5Reader::open(path)?, path)
+}
+
+/// Writes the packing's targets where [`read_targets`] reads them.
+pub fn write_targets(w: &mut H5Writer, t: &Targets) {
+    w.attr("bonds", "target_coordination", t.coordination);
+    w.attr("bonds", "coordination_scope", t.coordination_scope.name());
+    w.attr("packing", "r_mean", t.r_mean)
+        .attr("packing", "chi", t.chi)
+        .attr("packing", "target_volume_fraction", t.volume_fraction);
+}
+
+fn targets_of(r: &H5Reader, path: &Path) -> Result<Targets, H5Error> {
+    let invalid = |e: String| H5Error(format!("{}: {e}", path.display()));
+    let pa = r.attrs("packing")?;
+    let ba = r.attrs("bonds")?;
+    let targets = Targets {
+        r_mean: attr_f64(&pa, "packing", "r_mean", path)?,
+        chi: attr_f64(&pa, "packing", "chi", path)?,
+        volume_fraction: attr_f64(&pa, "packing", "target_volume_fraction", path)?,
+        coordination: attr_f64(&ba, "bonds", "target_coordination", path)?,
+        // Files written before the scope existed met the target over the sample.
+        coordination_scope: match ba.get("coordination_scope") {
+            None => CoordinationScope::Sample,
+            Some(v) => v
+                .as_str()
+                .and_then(CoordinationScope::from_name)
+                .ok_or_else(|| {
+                    invalid(format!(
+                        "/bonds@coordination_scope = {v:?}: expected one of {:?}",
+                        CoordinationScope::NAMES
+                    ))
+                })?,
+        },
+    };
+    for (name, v) in [
+        ("/packing@r_mean", targets.r_mean),
+        ("/packing@target_volume_fraction", targets.volume_fraction),
+        ("/bonds@target_coordination", targets.coordination),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(invalid(format!(
+                "{name} = {v}: expected a finite number > 0"
+            )));
+        }
+    }
+    if !(targets.chi.is_finite() && (0.0..1.0).contains(&targets.chi)) {
+        return Err(invalid(format!(
+            "/packing@chi = {}: expected 0 <= chi < 1",
+            targets.chi
+        )));
+    }
+    Ok(targets)
+}
+
 /// Reads a domain file, checking that it is one and that its arrays agree.
 // Long: each dataset read and checked against the others in the file's layout order.
 pub fn read_domain(path: &Path) -> Result<DomainData, H5Error> {
@@ -409,43 +455,8 @@ pub fn read_domain(path: &Path) -> Result<DomainData, H5Error> {
     .map_err(|e| invalid(e.to_string()))?;
     dem_geometry::validate_elements(&positions, &radii).map_err(|e| invalid(e.to_string()))?;
     bonds.validate(n).map_err(|e| invalid(e.to_string()))?;
+    let targets = targets_of(&r, path)?;
     let pa = r.attrs("packing")?;
-    let targets = Targets {
-        r_mean: attr_f64(&pa, "packing", "r_mean", path)?,
-        chi: attr_f64(&pa, "packing", "chi", path)?,
-        volume_fraction: attr_f64(&pa, "packing", "target_volume_fraction", path)?,
-        coordination: attr_f64(&ba, "bonds", "target_coordination", path)?,
-        // Files written before the scope existed met the target over the sample.
-        coordination_scope: match ba.get("coordination_scope") {
-            None => CoordinationScope::Sample,
-            Some(v) => v
-                .as_str()
-                .and_then(CoordinationScope::from_name)
-                .ok_or_else(|| {
-                    invalid(format!(
-                        "/bonds@coordination_scope = {v:?}: expected one of {:?}",
-                        CoordinationScope::NAMES
-                    ))
-                })?,
-        },
-    };
-    for (name, v) in [
-        ("/packing@r_mean", targets.r_mean),
-        ("/packing@target_volume_fraction", targets.volume_fraction),
-        ("/bonds@target_coordination", targets.coordination),
-    ] {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(invalid(format!(
-                "{name} = {v}: expected a finite number > 0"
-            )));
-        }
-    }
-    if !(targets.chi.is_finite() && (0.0..1.0).contains(&targets.chi)) {
-        return Err(invalid(format!(
-            "/packing@chi = {}: expected 0 <= chi < 1",
-            targets.chi
-        )));
-    }
     Ok(DomainData {
         domain,
         positions,

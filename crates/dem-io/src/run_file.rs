@@ -154,6 +154,10 @@ pub struct RunHeader {
     /// How many series rows the run writes, when known: it sizes the series'
     /// chunks ([`series_chunk`]).
     pub series_rows: Option<u64>,
+    /// The packing's targets of the sample, when it was read from a domain file:
+    /// kept as that file keeps them (`/packing`, `/bonds` attributes,
+    /// [`crate::domain_file::read_targets`]), so a resume does not need the file.
+    pub targets: Option<dem_geometry::checks::Targets>,
     /// The per-element fields of each frame.
     pub fields: Vec<FrameField>,
     /// Further root attributes, `(name, text)`: what a reader needs to compare the
@@ -430,6 +434,9 @@ impl RunFile {
                 )],
             );
             w.attr("surface", "volume0", volume0);
+        }
+        if let Some(t) = &h.targets {
+            crate::domain_file::write_targets(&mut w, t);
         }
         let mut columns: Vec<(String, String)> = columns(has(sim))
             .into_iter()

@@ -68,7 +68,7 @@ use dem_io::{IoError, RunFile, RunHeader};
 use dem_sim::{Cadences, Observer, RunEnd, RunError, Sample, Simulation};
 
 pub use error::SceneError;
-pub use resolve::{DEFAULT_FRAMES, DEFAULT_SAFETY, DEFAULT_SERIES, load, load_text};
+pub use resolve::{DEFAULT_FRAMES, DEFAULT_SAFETY, DEFAULT_SERIES, load, load_resuming, load_text};
 pub use scene::*;
 
 /// The most worker threads `--threads` and `solver.threads` accept: each is an
@@ -124,6 +124,7 @@ impl Scene {
             scene: Some((self.text.clone(), self.path.display().to_string())),
             total_steps: Some(total),
             series_rows: Some(total / self.output.series.every(total).max(1) + 1),
+            targets: self.domain_targets,
             fields: self.output.fields.clone(),
             attributes: match &self.densification {
                 Some(d) => vec![

@@ -17,14 +17,23 @@ use crate::packing_config::{PackingFlags, ResolvedPacking, parse_toml, read_text
 pub fn load(path: &Path, output: Option<&Path>) -> Result<Scene, SceneError> {
     let text = read_text(path)?;
     let file: SceneFile = parse_toml(path, &text)?;
-    resolve(path, &text, file, output)
+    resolve(path, &text, file, output, false)
+}
+
+/// [`load`] for a resume of the run file the scene writes: the run file holds the
+/// sample and the domain file's targets, so a `domain.file` that is gone is read
+/// from the run file instead.
+pub fn load_resuming(path: &Path, output: Option<&Path>) -> Result<Scene, SceneError> {
+    let text = read_text(path)?;
+    let file: SceneFile = parse_toml(path, &text)?;
+    resolve(path, &text, file, output, true)
 }
 
 /// Resolves scene text as if it were the file `path` (its relative paths are taken
 /// from `path`'s directory, and errors name `path`): a study's variants of a scene.
 pub fn load_text(path: &Path, text: &str, output: Option<&Path>) -> Result<Scene, SceneError> {
     let file: SceneFile = parse_toml(path, text)?;
-    resolve(path, text, file, output)
+    resolve(path, text, file, output, false)
 }
 
 struct Ctx<'a> {
@@ -105,6 +114,7 @@ fn resolve(
     text: &str,
     file: SceneFile,
     output: Option<&Path>,
+    resuming: bool,
 ) -> Result<Scene, SceneError> {
     let cx = Ctx { path, text };
     {
@@ -116,13 +126,30 @@ fn resolve(
             )));
         }
     }
-    let domain = resolve_domain(&cx, &file.domain)?;
+    let domain = resolve_domain(&cx, &file.domain, resuming)?;
+    // The packing's targets of a domain file: the file's, or, resuming without
+    // it, the run file's copy.
+    let domain_targets = match &domain {
+        DomainSource::File(f) => {
+            let from = if f.exists() {
+                f.clone()
+            } else {
+                resolve_output(&cx, path, &file.output, output)?.file
+            };
+            Some(
+                dem_io::domain_file::read_targets(&from)
+                    .map_err(|e| SceneError::Input(e.to_string()))?,
+            )
+        }
+        _ => None,
+    };
     // Where the library's complaints about listed elements and bonds point.
     let domain_origin = cx.at(match &file.domain.get_ref().bonds {
         Some(b) => b.span(),
         None => file.domain.span(),
     });
-    let (material, material_source, calibrated) = resolve_material(&cx, &file.material, &domain)?;
+    let (material, material_source, calibrated) =
+        resolve_material(&cx, &file.material, &domain, domain_targets.as_ref())?;
     let pressure = match &file.loading.pressure {
         None => None,
         Some(p) => Some(resolve_schedule(&cx, p)?),
@@ -166,8 +193,9 @@ fn resolve(
     if let Some(vp) = virial.as_mut() {
         vp.scope = match &domain {
             DomainSource::Packing { bonds, .. } => bonds.scope,
-            DomainSource::File(path) => dem_io::domain_file::read_domain(path)
-                .map(|d| d.targets.coordination_scope)
+            DomainSource::File(_) => domain_targets
+                .as_ref()
+                .map(|t| t.coordination_scope)
                 .unwrap_or_default(),
             DomainSource::Explicit { .. } => dem_geometry::CoordinationScope::Sample,
         };
@@ -197,6 +225,7 @@ fn resolve(
         text: text.to_string(),
         domain,
         domain_origin,
+        domain_targets,
         material,
         material_origin: cx.at(file.material.span()),
         material_source,
@@ -426,7 +455,11 @@ fn resolve_virial(cx: &Ctx, v: &Spanned<VirialTable>) -> Result<VirialPlan, Scen
     })
 }
 
-fn resolve_domain(cx: &Ctx, d: &Spanned<DomainTable>) -> Result<DomainSource, SceneError> {
+fn resolve_domain(
+    cx: &Ctx,
+    d: &Spanned<DomainTable>,
+    resuming: bool,
+) -> Result<DomainSource, SceneError> {
     let t = d.get_ref();
     let given = [t.packing.is_some(), t.file.is_some(), t.elements.is_some()]
         .iter()
@@ -461,7 +494,10 @@ fn resolve_domain(cx: &Ctx, d: &Spanned<DomainTable>) -> Result<DomainSource, Sc
     }
     if let Some(f) = &t.file {
         let full = cx.relative(f.get_ref());
-        if let Err(e) = dem_io::files::regular_input(&full) {
+        let gone = resuming && !full.exists();
+        if let Err(e) = dem_io::files::regular_input(&full)
+            && !gone
+        {
             return Err(SceneError::Input(format!(
                 "{}: `domain.file` = \"{}\": {e} (relative paths are taken from the scene's directory)",
                 cx.at(f.span()),
@@ -1187,6 +1223,7 @@ fn resolve_material(
     cx: &Ctx,
     table: &Spanned<crate::schema::MaterialTable>,
     domain: &DomainSource,
+    targets: Option<&dem_geometry::checks::Targets>,
 ) -> Result<(Material, String, Option<Calibrated>), SceneError> {
     let m = table.get_ref();
     let density = cx.positive(&m.density, "material.density", "a density (kg/m^3)")?;
@@ -1291,7 +1328,7 @@ fn resolve_material(
             (cal, full.display().to_string(), Some(full))
         }
     };
-    check_calibrated_packing(cx, table, domain, &cal, &name)?;
+    check_calibrated_packing(cx, table, domain, targets, &cal, &name)?;
     let poisson = match &m.poisson {
         None => cal.poisson_micro,
         Some(v) => {
@@ -1345,6 +1382,7 @@ fn check_calibrated_packing(
     cx: &Ctx,
     table: &Spanned<crate::schema::MaterialTable>,
     domain: &DomainSource,
+    targets: Option<&dem_geometry::checks::Targets>,
     cal: &crate::calibration::ModuliCalibration,
     name: &str,
 ) -> Result<(), SceneError> {
@@ -1356,14 +1394,18 @@ fn check_calibrated_packing(
             bonds.coordination,
             bonds.scope.name().to_string(),
         ),
-        DomainSource::File(path) => {
-            let d = dem_io::domain_file::read_domain(path)
-                .map_err(|e| SceneError::Input(e.to_string()))?;
+        DomainSource::File(f) => {
+            let Some(t) = targets else {
+                return Err(SceneError::Failure(format!(
+                    "{}: the targets of the domain file were not read",
+                    f.display()
+                )));
+            };
             (
-                d.targets.volume_fraction,
-                d.targets.chi,
-                d.targets.coordination,
-                d.targets.coordination_scope.name().to_string(),
+                t.volume_fraction,
+                t.chi,
+                t.coordination,
+                t.coordination_scope.name().to_string(),
             )
         }
         DomainSource::Explicit { .. } => {

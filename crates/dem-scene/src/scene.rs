@@ -214,6 +214,10 @@ pub struct Scene {
     pub domain: DomainSource,
     /// Where listed elements' bonds (or the `[domain]` table) were written.
     pub domain_origin: Origin,
+    /// The packing's targets of a domain file (volume fraction, polydispersity,
+    /// coordination and its scope): kept in the run file, so that a resume reads
+    /// them there when the domain file is gone.
+    pub domain_targets: Option<dem_geometry::checks::Targets>,
     /// The material.
     pub material: Material,
     /// Where the `[material]` table was written.
