@@ -74,16 +74,13 @@ pub fn write(h5: &Path, fields: &[Field], n: usize, frames: &[(u64, f64)]) -> Re
             item(&n.to_string(), "Float", 8, "/elements/radius")
         );
         for f in fields.iter().filter(|f| **f != Field::Position) {
-            let kind = match f.width() {
-                1 => "Scalar",
-                3 => "Vector",
-                6 => "Tensor6",
-                _ => "Matrix",
-            };
-            let dims = if f.width() == 1 {
-                n.to_string()
-            } else {
-                format!("{n} {}", f.width())
+            // The stress as the nine entries: ParaView's readers disagree on the
+            // order of `Tensor6`'s six (docs/output.md).
+            let (kind, dims) = match f.width() {
+                1 => ("Scalar", n.to_string()),
+                3 => ("Vector", format!("{n} 3")),
+                9 => ("Tensor", format!("{n} 3 3")),
+                w => ("Matrix", format!("{n} {w}")),
             };
             let _ = writeln!(
                 s,

@@ -104,6 +104,7 @@ law = "LAW"
 file = "cycle.h5"
 frames = 2
 series_every = 10
+fields = ["position", "volume", "density", "permanent_strain"]
 "#;
 
 /// The series `name` of a run file at time `t` (the row nearest it).
@@ -199,6 +200,44 @@ fn a_small_sphere_follows_the_law_through_load_unload_and_reload() {
     assert!(
         loading < eps && loading > eps - 0.08,
         "{loading} against {eps}"
+    );
+    // The frames' fields: the permanent strain is the stage's (0 at the start, the
+    // checkpoint's at the end, bit for bit; its mean the table's), the density the
+    // mass over the effective volume, and the effective volumes together shrink as
+    // the specimen does (they follow the elements; measured on a 300-element cycle
+    // to 25 GPa: 4e-6 apart).
+    let h = H5Reader::open(&run).unwrap();
+    let frames = h.groups("frames").unwrap();
+    let (first_frame, last) = (&frames[0], frames.last().unwrap());
+    let field = |g: &str, name: &str| h.f64s(&format!("frames/{g}/{name}")).unwrap();
+    assert!(
+        field(first_frame, "permanent_strain")
+            .iter()
+            .all(|&e| e == 0.0)
+    );
+    let eps_p = field(last, "permanent_strain");
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    let kept = h
+        .f64s("checkpoint/stages/densification/permanent_strain")
+        .unwrap();
+    assert_eq!(bits(&eps_p), bits(&kept));
+    let mean_eps = eps_p.iter().sum::<f64>() / eps_p.len() as f64;
+    assert!(
+        (mean_eps - mean[1]).abs() <= 1e-12,
+        "{mean_eps} against {}",
+        mean[1]
+    );
+    let mass = h.f64s("elements/mass").unwrap();
+    let (v0, v1) = (field(first_frame, "volume"), field(last, "volume"));
+    let rho = field(last, "density");
+    for k in 0..mass.len() {
+        assert_eq!(rho[k].to_bits(), (mass[k] / v1[k]).to_bits(), "element {k}");
+    }
+    let shrink = v1.iter().sum::<f64>() / v0.iter().sum::<f64>();
+    let specimen = 1.0 + at(&run, "volume_change", 5.0e-4);
+    assert!(
+        (shrink / specimen - 1.0).abs() < 2e-3,
+        "effective volumes {shrink}, specimen {specimen}"
     );
     // `--resume` reads the ended runs back from their checkpoints: the same
     // table, bit for bit (a resumed run is the bits of an unbroken one).

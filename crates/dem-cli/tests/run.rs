@@ -678,10 +678,17 @@ fn with_the_shipped_shape_correction_the_specimen_pressure_is_the_imposed_one() 
     for g in frames(&h) {
         let st = h.f64s(&format!("frames/{g}/stress")).unwrap();
         let pr = h.f64s(&format!("frames/{g}/pressure")).unwrap();
-        assert_eq!(st.len(), 6 * pr.len());
-        for (k, s6) in st.chunks_exact(6).enumerate() {
-            // xx, xy, xz, yy, yz, zz: the diagonal is 0, 3, 5.
-            let expected = -(s6[0] + s6[3] + s6[5]) / 3.0;
+        assert_eq!(
+            h.shape(&format!("frames/{g}/stress")).unwrap(),
+            [pr.len(), 3, 3]
+        );
+        for (k, m) in st.chunks_exact(9).enumerate() {
+            // Row-major and symmetric: the diagonal is 0, 4, 8.
+            assert!(
+                m[1] == m[3] && m[2] == m[6] && m[5] == m[7],
+                "element {k}: {m:?}"
+            );
+            let expected = -(m[0] + m[4] + m[8]) / 3.0;
             assert!((pr[k] - expected).abs() <= 1e-12 * expected.abs().max(1.0));
         }
         let step: u64 = g.parse().unwrap();

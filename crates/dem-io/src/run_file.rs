@@ -21,8 +21,9 @@ use crate::h5::{Attr, Data, H5Editor, H5Error, H5Reader, H5Writer};
 /// Value of the root attribute `format` of a run file.
 pub const FORMAT: &str = "dem-run";
 /// 2: checkpoints hold the loads, the energy accumulators and, with stages, the
-/// bond sections and the stages' state.
-pub const FORMAT_VERSION: u64 = 2;
+/// bond sections and the stages' state. 3: the frames' stress is the full
+/// symmetric tensor, (N, 3, 3).
+pub const FORMAT_VERSION: u64 = 3;
 
 /// Longest wall time between two commits of series rows, while a commit takes
 /// less than [`COMMIT_SHARE`] of it.
@@ -49,11 +50,14 @@ pub fn series_chunk(rows: Option<u64>) -> u64 {
     })
 }
 
-/// A stress in Voigt order (xx, yy, zz, yz, xz, xy, `dem-virial`'s) as the upper
-/// triangle by rows (xx, xy, xz, yy, yz, zz), the frames' order.
-pub fn upper_triangle(voigt: &[f64; 6]) -> [f64; 6] {
+/// A stress in Voigt order (xx, yy, zz, yz, xz, xy, `dem-virial`'s) as the full
+/// symmetric tensor, row-major: the frames' (N, 3, 3). ParaView's XDMF readers
+/// disagree on the order of six components (the legacy reader expands `Tensor6`
+/// as the upper triangle by rows, the Xdmf3 readers pass it on as VTK's xx, yy,
+/// zz, xy, yz, xz), so only the nine are read alike by all three.
+pub fn full_tensor(voigt: &[f64; 6]) -> [f64; 9] {
     let [xx, yy, zz, yz, xz, xy] = *voigt;
-    [xx, xy, xz, yy, yz, zz]
+    [xx, xy, xz, xy, yy, yz, xz, yz, zz]
 }
 
 /// Per-element fields a frame can hold.
@@ -71,17 +75,23 @@ pub enum FrameField {
     Force,
     /// Net torques (N m).
     Torque,
-    /// Virial stress (needs the virial stage), as the upper triangle row by row:
-    /// xx, xy, xz, yy, yz, zz, the order of XDMF's `Tensor6`, which ParaView reads
-    /// into the full symmetric tensor (checked with ParaView in CI).
+    /// Virial stress (needs the virial stage), the full symmetric tensor (N, 3,
+    /// 3), row-major ([`full_tensor`]).
     Stress,
     /// Virial pressure `-tr(sigma)/3` (needs the virial stage).
     Pressure,
+    /// Effective volume of each element, the virial's (needs the virial stage).
+    Volume,
+    /// Mass over the effective volume (needs the virial stage).
+    Density,
+    /// Permanent volumetric strain, compaction positive (needs the densification
+    /// stage).
+    PermanentStrain,
 }
 
 impl FrameField {
     /// Every field, in file order.
-    pub const ALL: [FrameField; 8] = [
+    pub const ALL: [FrameField; 11] = [
         FrameField::Position,
         FrameField::Orientation,
         FrameField::Velocity,
@@ -90,6 +100,9 @@ impl FrameField {
         FrameField::Torque,
         FrameField::Stress,
         FrameField::Pressure,
+        FrameField::Volume,
+        FrameField::Density,
+        FrameField::PermanentStrain,
     ];
 
     /// The dataset name, also the scene's.
@@ -103,6 +116,9 @@ impl FrameField {
             FrameField::Torque => "torque",
             FrameField::Stress => "stress",
             FrameField::Pressure => "pressure",
+            FrameField::Volume => "volume",
+            FrameField::Density => "density",
+            FrameField::PermanentStrain => "permanent_strain",
         }
     }
 
@@ -113,7 +129,15 @@ impl FrameField {
 
     /// Whether the field comes from the virial stage.
     pub fn needs_virial(self) -> bool {
-        matches!(self, FrameField::Stress | FrameField::Pressure)
+        matches!(
+            self,
+            FrameField::Stress | FrameField::Pressure | FrameField::Volume | FrameField::Density
+        )
+    }
+
+    /// Whether the field comes from the densification stage.
+    pub fn needs_densification(self) -> bool {
+        self == FrameField::PermanentStrain
     }
 
     /// The units attribute of the field's dataset.
@@ -125,10 +149,11 @@ impl FrameField {
             FrameField::AngularVelocity => "rad/s",
             FrameField::Force => "N",
             FrameField::Torque => "N m",
-            FrameField::Stress => {
-                "Pa (xx, xy, xz, yy, yz, zz: the upper triangle by rows, XDMF's Tensor6)"
-            }
+            FrameField::Stress => "Pa (the symmetric tensor, row-major)",
             FrameField::Pressure => "Pa (positive in compression)",
+            FrameField::Volume => "m^3 (the virial's effective volume)",
+            FrameField::Density => "kg/m^3 (mass over the effective volume)",
+            FrameField::PermanentStrain => "1 (permanent volumetric strain, compaction positive)",
         }
     }
 
@@ -136,8 +161,11 @@ impl FrameField {
     pub fn width(self) -> usize {
         match self {
             FrameField::Orientation => 4,
-            FrameField::Stress => 6,
-            FrameField::Pressure => 1,
+            FrameField::Stress => 9,
+            FrameField::Pressure
+            | FrameField::Volume
+            | FrameField::Density
+            | FrameField::PermanentStrain => 1,
             _ => 3,
         }
     }
@@ -514,7 +542,17 @@ impl RunFile {
         let mut staged = Vec::with_capacity(self.fields.len());
         for field in self.fields.clone() {
             let data = match field {
-                FrameField::Stress | FrameField::Pressure => {
+                FrameField::PermanentStrain => {
+                    let d = sim.stage::<dem_sim::Densification>().ok_or_else(|| {
+                        IoError::Input(
+                            "the frame field \"permanent_strain\" needs the densification stage"
+                                .into(),
+                        )
+                    })?;
+                    Data::F64(d.permanent_strain())
+                }
+                f if f.needs_virial() => {
+                    let mass = sim.elements().mass.clone();
                     let v = sim
                         .virial()
                         .map_err(|e| IoError::Write(e.to_string()))?
@@ -524,11 +562,12 @@ impl RunFile {
                                 field.name()
                             ))
                         })?;
-                    if field == FrameField::Stress {
-                        Data::F64(v.stress.iter().flat_map(upper_triangle).collect())
-                    } else {
-                        Data::F64(v.pressure.clone())
-                    }
+                    Data::F64(match field {
+                        FrameField::Stress => v.stress.iter().flat_map(full_tensor).collect(),
+                        FrameField::Pressure => v.pressure.clone(),
+                        FrameField::Volume => v.volume.clone(),
+                        _ => mass.iter().zip(&v.volume).map(|(m, v)| m / v).collect(),
+                    })
                 }
                 other => {
                     let el = sim.elements();
@@ -558,10 +597,10 @@ impl RunFile {
         self.editor.attr(&g, "step", step).map_err(f)?;
         self.editor.attr(&g, "time", time).map_err(f)?;
         for (field, data) in staged {
-            let shape = if field.width() == 1 {
-                vec![n]
-            } else {
-                vec![n, field.width()]
+            let shape = match field.width() {
+                1 => vec![n],
+                9 => vec![n, 3, 3],
+                w => vec![n, w],
             };
             self.editor
                 .dataset(
@@ -1052,12 +1091,13 @@ impl Observer for RunFile {
 
 #[cfg(test)]
 mod tests {
-    use super::upper_triangle;
+    use super::full_tensor;
     use nalgebra::Matrix3;
 
-    /// The frames' order is the symmetric matrix's upper triangle by rows.
+    /// The frames' stress is the symmetric matrix itself, row-major, from the
+    /// Voigt order (xx, yy, zz, yz, xz, xy) of `dem-virial`.
     #[test]
-    fn stress_goes_out_as_the_upper_triangle_by_rows() {
+    fn stress_goes_out_as_the_whole_tensor_row_major() {
         let m = Matrix3::new(1.0, 6.0, 5.0, 6.0, 2.0, 4.0, 5.0, 4.0, 3.0);
         let voigt = [
             m[(0, 0)],
@@ -1067,14 +1107,9 @@ mod tests {
             m[(0, 2)],
             m[(0, 1)],
         ];
-        let upper = [
-            m[(0, 0)],
-            m[(0, 1)],
-            m[(0, 2)],
-            m[(1, 1)],
-            m[(1, 2)],
-            m[(2, 2)],
-        ];
-        assert_eq!(upper_triangle(&voigt), upper);
+        let rows: Vec<f64> = (0..3)
+            .flat_map(|i| (0..3).map(move |j| m[(i, j)]))
+            .collect();
+        assert_eq!(full_tensor(&voigt).to_vec(), rows);
     }
 }

@@ -211,6 +211,16 @@ fn resolve(
             f.name()
         )));
     }
+    if file.densification.is_none()
+        && let Some(f) = output.fields.iter().find(|f| f.needs_densification())
+        && let Some(list) = &file.output.fields
+    {
+        return Err(SceneError::Input(format!(
+            "{}: `output.fields` has \"{}\", which the densification stage computes: add a [densification] table",
+            cx.at(list.span()),
+            f.name()
+        )));
+    }
     let densification = match &file.densification {
         None => None,
         Some(d) => Some(resolve_densification(
