@@ -3,10 +3,10 @@
 //!
 //! Written as the run goes: the header (scene, code version, seed, the initial
 //! sample and bonds) first, atomically; then every frame and checkpoint is a
-//! commit, and series rows are committed with them and at least once every
-//! [`FLUSH`] (longer only when commits are slow, see [`COMMIT_SHARE`]), so a run
-//! killed at any moment leaves a file that opens, with everything committed
-//! before the kill.
+//! commit, and series rows are committed at least once every [`FLUSH`] (longer
+//! only when commits are slow, see [`COMMIT_SHARE`]); a checkpoint keeps the rows
+//! still waiting, so a resume has every row before it. A run killed at any moment
+//! leaves a file that opens, with everything committed before the kill.
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -321,6 +321,8 @@ pub struct RunFile {
     probe_of: Option<Vec<Option<usize>>>,
     /// How long the last commit took.
     last_commit_cost: Duration,
+    /// A checkpoint is staged and not yet committed.
+    checkpoint_staged: bool,
     /// Series rows not yet staged: they go in at the next commit, one append per
     /// column.
     rows: Vec<Observation>,
@@ -490,6 +492,7 @@ impl RunFile {
             columns,
             probe_of: None,
             last_commit_cost: Duration::ZERO,
+            checkpoint_staged: false,
             rows: Vec::new(),
             last_commit: Instant::now(),
             frames: Vec::new(),
@@ -509,6 +512,59 @@ impl RunFile {
     /// The fields of each frame.
     pub fn fields(&self) -> &[FrameField] {
         &self.fields
+    }
+
+    /// The waiting rows' values, row by row in column order.
+    fn waiting_values(&self) -> Vec<f64> {
+        let probe_of = self.probe_of.as_deref().unwrap_or(&[]);
+        let mut v = Vec::with_capacity(self.rows.len() * self.columns.len());
+        for r in &self.rows {
+            for (k, (name, _)) in self.columns.iter().enumerate() {
+                v.push(value_of(name, probe_of.get(k).copied().flatten(), r));
+            }
+        }
+        v
+    }
+
+    /// Stages the rows still waiting into the checkpoint just staged (one dataset,
+    /// not one per column): a resume appends them, so the checkpoint's commit need
+    /// not carry them to the series (that commit costs the columns times the
+    /// links).
+    fn stage_waiting_rows(&self) -> Result<(), IoError> {
+        let f = |err| fail(&self.path, err);
+        let steps: Vec<u64> = self.rows.iter().map(|r| r.step).collect();
+        let names: Vec<&str> = self.columns.iter().map(|c| c.0.as_str()).collect();
+        self.editor
+            .dataset(
+                "checkpoint/waiting_step",
+                Data::U64(steps),
+                &[self.rows.len()],
+                vec![],
+            )
+            .map_err(f)?;
+        self.editor
+            .dataset(
+                "checkpoint/waiting_rows",
+                Data::F64(self.waiting_values()),
+                &[self.rows.len(), self.columns.len()],
+                vec![("columns", Attr::from(names.join(",")))],
+            )
+            .map_err(f)
+    }
+
+    /// Stages every waiting row into the series, and drops the committed
+    /// checkpoint's copy of waiting rows, which are then all in the series (so a
+    /// closed file does not depend on when its rows were committed).
+    fn stage_all_rows(&mut self) -> Result<(), IoError> {
+        self.stage_rows()?;
+        if !self.checkpoint_staged {
+            for d in ["checkpoint/waiting_step", "checkpoint/waiting_rows"] {
+                if self.editor.exists(d) {
+                    self.editor.delete(d).map_err(|e| fail(&self.path, e))?;
+                }
+            }
+        }
+        Ok(())
     }
 
     fn stage_rows(&mut self) -> Result<(), IoError> {
@@ -702,8 +758,9 @@ impl RunFile {
     /// Makes everything staged, and the waiting series rows, durable, atomically.
     pub fn commit(&mut self) -> Result<(), IoError> {
         let start = Instant::now();
-        self.stage_rows()?;
+        self.stage_all_rows()?;
         self.editor.commit().map_err(|e| fail(&self.path, e))?;
+        self.checkpoint_staged = false;
         self.last_commit = Instant::now();
         self.last_commit_cost = self.last_commit - start;
         Ok(())
@@ -711,7 +768,7 @@ impl RunFile {
 
     /// Writes the waiting rows and closes the file.
     pub fn close(mut self) -> Result<(), IoError> {
-        self.stage_rows()?;
+        self.stage_all_rows()?;
         let path = self.path.clone();
         self.editor.close().map_err(|e| fail(&path, e))
     }
@@ -790,16 +847,55 @@ impl RunFile {
                 .to_string();
             columns.push((name, u));
         }
+        // The rows that waited at the checkpoint and did not reach the series.
+        let last = steps[..keep].last().copied();
+        let (waiting_steps, waiting) = if r.exists("checkpoint/waiting_step") {
+            let s = r.u64s("checkpoint/waiting_step").map_err(h5)?;
+            let v = r.f64s("checkpoint/waiting_rows").map_err(h5)?;
+            let names: Vec<String> = r
+                .dataset_attrs("checkpoint/waiting_rows")
+                .map_err(h5)?
+                .get("columns")
+                .and_then(|v| v.as_str())
+                .unwrap_or("")
+                .split(',')
+                .map(String::from)
+                .collect();
+            if v.len() != s.len() * names.len() {
+                return Err(bad(
+                    "the checkpoint's waiting rows do not match their steps".into(),
+                ));
+            }
+            let from = s
+                .iter()
+                .take_while(|&&x| last.is_some_and(|l| x <= l))
+                .count();
+            (s[from..].to_vec(), Some((names, v, from)))
+        } else {
+            (Vec::new(), None)
+        };
         let mut truncated = Vec::new();
-        if keep < steps.len() {
-            truncated.push((
-                "step".to_string(),
-                Data::U64(steps[..keep].to_vec()),
-                String::new(),
-            ));
+        if keep < steps.len() || !waiting_steps.is_empty() {
+            let mut all = steps[..keep].to_vec();
+            all.extend(&waiting_steps);
+            truncated.push(("step".to_string(), Data::U64(all), String::new()));
             for (name, u) in &columns {
-                let v = r.f64s(&format!("series/{name}")).map_err(h5)?;
-                truncated.push((name.clone(), Data::F64(v[..keep].to_vec()), u.clone()));
+                let mut v = r.f64s(&format!("series/{name}")).map_err(h5)?;
+                v.truncate(keep);
+                if let Some((names, values, from)) = &waiting
+                    && !waiting_steps.is_empty()
+                {
+                    let c = names.iter().position(|n| n == name).ok_or_else(|| {
+                        bad(format!(
+                            "the checkpoint's waiting rows have no column `{name}`"
+                        ))
+                    })?;
+                    let width = names.len();
+                    v.extend(
+                        (*from..*from + waiting_steps.len()).map(|row| values[row * width + c]),
+                    );
+                }
+                truncated.push((name.clone(), Data::F64(v), u.clone()));
             }
         }
         let mut frames = Vec::new();
@@ -914,6 +1010,7 @@ impl PendingResume {
             columns,
             probe_of: None,
             last_commit_cost: Duration::ZERO,
+            checkpoint_staged: false,
             rows: Vec::new(),
             last_commit: Instant::now(),
             frames,
@@ -1074,7 +1171,9 @@ impl Observer for RunFile {
     }
 
     fn checkpoint(&mut self, sim: &mut Simulation) -> Result<(), IoError> {
-        self.write_checkpoint(&sim.checkpoint(), sim.time())
+        self.write_checkpoint(&sim.checkpoint(), sim.time())?;
+        self.checkpoint_staged = true;
+        Ok(())
     }
 
     /// Commits frames and checkpoints at once, series rows at least every
@@ -1082,8 +1181,15 @@ impl Observer for RunFile {
     /// longer): a kill loses at most that much of the series.
     fn commit(&mut self, _step: u64, durable: bool) -> Result<(), IoError> {
         let wait = FLUSH.max(self.last_commit_cost.div_f64(COMMIT_SHARE));
-        if durable || (!self.rows.is_empty() && self.last_commit.elapsed() >= wait) {
+        if !self.rows.is_empty() && self.last_commit.elapsed() >= wait {
             self.commit()?;
+        } else if durable {
+            // The frame or checkpoint alone; the waiting rows go in the checkpoint.
+            if self.checkpoint_staged && !self.rows.is_empty() {
+                self.stage_waiting_rows()?;
+            }
+            self.editor.commit().map_err(|e| fail(&self.path, e))?;
+            self.checkpoint_staged = false;
         }
         Ok(())
     }

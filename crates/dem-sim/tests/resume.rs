@@ -158,6 +158,72 @@ fn a_resumed_run_with_a_bond_changing_stage_is_bitwise_the_uninterrupted_one() {
     assert!(e.relative_imbalance().abs() < 1e-3, "{e:?}");
 }
 
+/// A run killed after a checkpoint whose rows were not yet committed to the
+/// series (the checkpoint's commit does not carry them: they wait in the
+/// checkpoint) resumes to the series of an unbroken run, bit for bit.
+#[test]
+fn rows_waiting_at_a_checkpoint_are_in_the_resumed_series() {
+    let sample = dem_fixtures::sphere(300, 0.01, 2);
+    let dir = tempfile::tempdir().unwrap();
+    let every = Cadences {
+        frame: 40,
+        series: 10,
+        checkpoint: 40,
+    };
+    let build = || Simulation::new(sample.clone(), Setup::new(Material::TABLE_I)).unwrap();
+    let header = RunHeader::default();
+    let mut whole = build();
+    let path = dir.path().join("whole.h5");
+    let mut file = RunFile::create(&path, &header, &whole).unwrap();
+    run(&mut whole, 120, every, &mut file, |_| true).unwrap();
+    file.close().unwrap();
+
+    // Stopped at step 93 (a checkpoint there), then dropped without closing, as a
+    // kill leaves it: no row commit came before (the run takes well under a
+    // second, the rows' first commit waits a second), so every row waits in the
+    // checkpoint.
+    let mut first = build();
+    let cut = dir.path().join("cut.h5");
+    let mut file = RunFile::create(&cut, &header, &first).unwrap();
+    run(&mut first, 120, every, &mut file, |s| s < 93).unwrap();
+    drop(file);
+    let h = dem_io::h5::H5Reader::open(&cut).unwrap();
+    assert!(
+        h.u64s("series/step").unwrap().is_empty(),
+        "rows went in: not the case tested"
+    );
+    assert_eq!(
+        h.u64s("checkpoint/waiting_step").unwrap(),
+        vec![0, 10, 20, 30, 40, 50, 60, 70, 80, 90]
+    );
+    drop(h);
+    let (mut file, back, ck) = RunFile::resume(&cut, None).unwrap();
+    let mut resumed = Simulation::new(back, Setup::new(Material::TABLE_I)).unwrap();
+    resumed.restore(ck).unwrap();
+    run(&mut resumed, 120, every, &mut file, |_| true).unwrap();
+    file.close().unwrap();
+    let (a, b) = (
+        dem_io::h5::H5Reader::open(&path).unwrap(),
+        dem_io::h5::H5Reader::open(&cut).unwrap(),
+    );
+    assert_eq!(
+        a.u64s("series/step").unwrap(),
+        b.u64s("series/step").unwrap()
+    );
+    for name in a
+        .datasets("series")
+        .unwrap()
+        .iter()
+        .filter(|n| *n != "step")
+    {
+        let bits = |r: &dem_io::h5::H5Reader| -> Vec<u64> {
+            let v = r.f64s(&format!("series/{name}")).unwrap();
+            v.iter().map(|x| x.to_bits()).collect()
+        };
+        assert_eq!(bits(&a), bits(&b), "series/{name}");
+    }
+}
+
 /// Reading a run file for a resume changes nothing; only opening it for the
 /// resumed run drops the rows past the checkpoint (so a resume that fails to
 /// restore leaves the file resumable).
