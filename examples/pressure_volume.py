@@ -4,8 +4,10 @@
     python3 examples/pressure_volume.py run.h5 [--plot figure.png] [--bulk-modulus K]
 
 Reads the run file with h5py (layout: docs/output.md, "Run files"), checks that its
-series are consistent, prints the secant bulk modulus -p / (dV/V0) at the end and the
-least-squares slope over the loading branch, and with --plot draws the imposed
+series are consistent, prints the secant bulk modulus -p / (dV/V0) at the peak
+pressure, the least-squares slope over the first half of the loading branch (the
+elastic part, below any densification onset) and, for a run that unloaded, the
+permanent volume change; with --plot it draws the imposed
 pressure against the volume change (matplotlib), beside the line of the continuum's
 bulk modulus when --bulk-modulus is given (Pa; silica: 36.4e9). Exits non-zero if
 the file is not a consistent run file with a pressure load.
@@ -53,18 +55,25 @@ def main():
     if not frames:
         sys.exit(f"{a.file}: no frames")
 
-    loading = np.r_[True, np.diff(p) > 0] & (p > 0)
-    k_end = -p[-1] / dv[-1] if dv[-1] != 0 else float("nan")
+    peak = len(p) - 1 - int(np.argmax(p[::-1]))  # the last row at the peak (after a hold)
+    k_peak = -p[peak] / dv[peak] if dv[peak] != 0 else float("nan")
+    # The loading branch up to half the peak: elastic for an elastic run, and below
+    # the onset for a densifying one (silica: 8 GPa of a 14-25 GPa cycle).
+    loading = np.r_[True, np.diff(p) > 0] & (p > 0) & (p <= 0.5 * p[peak])
+    loading[peak + 1:] = False
     inside = f"{len(scene.splitlines())}-line scene inside" if scene else "no scene (a Rust driver)"
     print(f"{a.file}: {n} elements, {len(step)} series rows, {len(frames)} frames, {inside}")
-    print(f"final: t = {t[-1]:.4e} s, p = {p[-1]:.4e} Pa, dV/V0 = {dv[-1]:.4e}, "
-          f"secant bulk modulus {k_end:.4e} Pa")
+    print(f"peak: t = {t[peak]:.4e} s, p = {p[peak]:.4e} Pa, dV/V0 = {dv[peak]:.4e}, "
+          f"secant bulk modulus {k_peak:.4e} Pa")
     if loading.sum() >= 3:
         slope = np.polyfit(dv[loading], p[loading], 1)[0]
-        print(f"loading branch: {loading.sum()} rows, fitted bulk modulus {-slope:.4e} Pa")
+        print(f"loading to half the peak: {loading.sum()} rows, fitted bulk modulus {-slope:.4e} Pa")
+    if peak < len(p) - 1 and p[-1] < 0.01 * p[peak]:
+        print(f"unloaded: t = {t[-1]:.4e} s, p = {p[-1]:.4e} Pa, "
+              f"permanent volume change dV/V0 = {dv[-1]:.4e}")
     if a.bulk_modulus:
-        print(f"against the continuum's {a.bulk_modulus:.4e} Pa: "
-              f"{(k_end / a.bulk_modulus - 1) * 100:+.1f} %")
+        print(f"secant at the peak against the continuum's {a.bulk_modulus:.4e} Pa: "
+              f"{(k_peak / a.bulk_modulus - 1) * 100:+.1f} %")
 
     if a.plot:
         import matplotlib

@@ -164,6 +164,17 @@ pub enum RotationMeasure {
 }
 
 impl RotationMeasure {
+    /// Every measure, in the order a scene lists them.
+    pub const ALL: [RotationMeasure; 2] = [RotationMeasure::HalfAngleSine, RotationMeasure::Exact];
+
+    /// The name in a scene and in a run file's `measure` attribute.
+    pub fn name(self) -> &'static str {
+        match self {
+            RotationMeasure::Exact => "exact",
+            RotationMeasure::HalfAngleSine => "half_angle_sine",
+        }
+    }
+
     /// The measured angle of a rotation given by its sine `s >= 0` and cosine `c`.
     #[inline]
     fn angle(self, s: f64, c: f64) -> f64 {

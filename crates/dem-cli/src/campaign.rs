@@ -220,6 +220,18 @@ pub fn campaign(
                         }
                     };
                     let mut table = rows.lock().unwrap();
+                    if crate::error::PROGRESS.load(std::sync::atomic::Ordering::Relaxed) {
+                        eprintln!(
+                            "campaign: {} of {} runs ended; {:.1} GPa {} in {:.1} s",
+                            table.iter().flatten().count() + 1,
+                            plans.len(),
+                            max_pressure / 1e9,
+                            row.failure
+                                .as_deref()
+                                .map_or("ran".to_string(), |f| format!("stopped ({f})")),
+                            row.seconds
+                        );
+                    }
                     table[k] = Some(row);
                     let ended: Vec<CampaignRow> = table.iter().flatten().cloned().collect();
                     if let Err(e) = write(&plan, dir, &ended) {
@@ -340,32 +352,67 @@ fn write(plan: &Scene, dir: &Path, rows: &[CampaignRow]) -> Result<PathBuf, CliE
         )
     };
     let mut w = H5Writer::new();
-    w.attr("", "format", "dem-campaign")
-        .attr("", "scene", plan.text.as_str())
-        .attr("", "scene_file", plan.path.display().to_string().as_str());
+    dem_io::write_provenance(&mut w, "dem-campaign", CAMPAIGN_FORMAT_VERSION);
+    w.attr("", "scene", plan.text.as_str()).attr(
+        "",
+        "scene_file",
+        plan.path.display().to_string().as_str(),
+    );
+    // The law, as a run file keeps it: `dem plot` draws it as the law.
+    if let Some(d) = &plan.densification {
+        w.attr("", "densification_law", d.law_text.as_str()).attr(
+            "",
+            "densification_law_file",
+            d.law_path.display().to_string().as_str(),
+        );
+    }
     let n = done.len();
-    for (name, data, units) in [
-        ("max_pressure", col(&|r| r.max_pressure), "Pa"),
+    for (name, data, units, description) in [
+        (
+            "max_pressure",
+            col(&|r| r.max_pressure),
+            "Pa",
+            "the cycle's largest pressure",
+        ),
         (
             "permanent_volume_change",
             col(&|r| r.permanent),
-            "1 (-(V - V0)/V0 after unloading)",
+            "1",
+            "-(V - V0)/V0 after unloading",
         ),
-        ("law_permanent_strain", col(&|r| r.law), "1"),
+        (
+            "law_permanent_strain",
+            col(&|r| r.law),
+            "1",
+            "the law's permanent strain after the same cycle",
+        ),
         (
             "curve_error",
             col(&|r| r.curve_error),
-            "1 (rms of the loading curve's volume change less the law's, onset to peak)",
+            "1",
+            "rms of the loading curve's volume change less the law's, onset to peak",
         ),
         (
             "mean_permanent_strain",
             col(&|r| r.mean_permanent_strain),
-            "1 (elements' mean)",
+            "1",
+            "the elements' mean permanent volumetric strain",
         ),
-        ("saturated_fraction", col(&|r| r.saturated), "1"),
-        ("seconds", col(&|r| r.seconds), "s (wall time)"),
+        (
+            "saturated_fraction",
+            col(&|r| r.saturated),
+            "1",
+            "fraction of elements at the law's saturation",
+        ),
+        ("seconds", col(&|r| r.seconds), "s", "wall time of the run"),
     ] {
-        w.dataset("campaign", name, data, &[n], vec![("units", units.into())]);
+        w.dataset(
+            "campaign",
+            name,
+            data,
+            &[n],
+            vec![("units", units.into()), ("description", description.into())],
+        );
     }
     let m = stopped.len();
     w.dataset(
@@ -391,6 +438,15 @@ fn write(plan: &Scene, dir: &Path, rows: &[CampaignRow]) -> Result<PathBuf, CliE
     w.write(&h5_path).map_err(|e| io(e, &h5_path))?;
     Ok(h5_path)
 }
+
+/// Whether `file` is a campaign's CSV table (by its header).
+pub fn is_campaign_csv(file: &Path) -> bool {
+    std::fs::read_to_string(file)
+        .is_ok_and(|t| t.starts_with("max_pressure_pa,permanent_volume_change,"))
+}
+
+/// The layout version of a campaign's HDF5 table (`format` = "dem-campaign").
+pub const CAMPAIGN_FORMAT_VERSION: u64 = 1;
 
 /// The table `dem campaign` prints.
 pub fn table(rows: &[CampaignRow]) -> String {

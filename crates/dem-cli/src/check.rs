@@ -4,7 +4,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use dem_sim::{Cadences, Simulation};
+use dem_sim::{Cadences, Damping, Simulation};
 
 use crate::commands::check_output_path as check_output;
 use crate::error::CliError;
@@ -100,11 +100,7 @@ impl CheckReport {
                     .iter()
                     .map(|c| format!("{}_{c}", q.probe.name))
                     .collect();
-                let quantity = match q.probe.kind {
-                    dem_sim::ProbeKind::Reaction => "reaction",
-                    dem_sim::ProbeKind::Strain => "strain",
-                };
-                json!({ "name": q.probe.name, "quantity": quantity, "columns": columns })
+                json!({ "name": q.probe.name, "quantity": q.probe.kind.name(), "columns": columns })
             })
             .collect();
         let virial = r.virial_params().map(|v| {
@@ -141,8 +137,17 @@ impl CheckReport {
                 "stiffening": r.stiffening(),
             })),
             "integrator": {
-                "rotation": format!("{:?}", r.integrator().rotation),
-                "damping": format!("{:?}", r.integrator().damping),
+                "rotation": r.integrator().rotation.name(),
+                "measure": r.bonds().measure.name(),
+                "damping": r.integrator().damping.name(),
+                "damping_coefficient": match r.integrator().damping {
+                    Damping::LocalNonViscous { coefficient } => Some(coefficient),
+                    _ => None,
+                },
+                "damping_rate": match r.integrator().damping {
+                    Damping::Viscous { rate } => Some(rate),
+                    _ => None,
+                },
             },
             "dt": r.dt(),
             "stable_dt": r.stable_time_step().map(|s| s.critical),
@@ -193,11 +198,11 @@ impl CheckReport {
         let _ = writeln!(s, "  sample       {n} elements, {nb} bonds, {source}");
         let _ = writeln!(
             s,
-            "  beams        E_mu {:.4e} Pa, r_tilde {:.4}, nu_mu {}, rotation measure {:?} ({})",
+            "  beams        E_mu {:.4e} Pa, r_tilde {:.4}, nu_mu {}, rotation measure {} ({})",
             p.material.young,
             p.material.r_tilde,
             p.material.poisson,
-            r.bonds().measure,
+            r.bonds().measure.name(),
             p.material_source
         );
         match (r.pressure_surface(), &p.pressure) {
@@ -326,9 +331,9 @@ impl CheckReport {
         for p in &p.probes {
             let _ = writeln!(
                 s,
-                "  probe        {} ({:?}): series columns {}",
+                "  probe        {} ({}): series columns {}",
                 p.probe.name,
-                p.probe.kind,
+                p.probe.kind.name(),
                 p.probe
                     .columns()
                     .iter()
@@ -346,9 +351,13 @@ impl CheckReport {
         }
         let _ = writeln!(
             s,
-            "  integrator   velocity Verlet, rotation {:?}, damping {:?}",
-            r.integrator().rotation,
-            r.integrator().damping
+            "  integrator   velocity Verlet, rotation {}, damping {}{}",
+            r.integrator().rotation.name(),
+            r.integrator().damping.name(),
+            r.integrator()
+                .damping
+                .parameter()
+                .map_or(String::new(), |(k, v)| format!(" ({k} {v})"))
         );
     }
 

@@ -1,7 +1,7 @@
 //! Command-line arguments (clap) and dispatch.
 
 use std::io::{IsTerminal, Write};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::{Args, Parser, Subcommand};
 
@@ -50,7 +50,9 @@ pub enum Command {
     /// the virial stage (volume "boundary_corrected"): specimen / imposed pressure.
     CalibrateShape(CalibrateShapeCmd),
     /// Write a domain file as a LAMMPS data file (BPM package, atom style
-    /// bpm/sphere), so that the same bonded sample runs in LAMMPS.
+    /// bpm/sphere), so that the same bonded sample runs in LAMMPS; or a run file's
+    /// trajectory as an H5MD file (MDAnalysis, VMD) or as the XDMF sidecar
+    /// ParaView opens.
     Export(ExportCmd),
     /// Check a densification law (a material file, `data/materials/*.toml`) and
     /// print it with the permanent volume change of hydrostatic cycles.
@@ -127,14 +129,47 @@ pub struct LawCmd {
 #[derive(Debug, Args)]
 /// `dem export`.
 pub struct ExportCmd {
-    /// Domain file written by `dem pack`.
+    /// A domain file written by `dem pack` (`--format lammps`), or a run file
+    /// written by `dem run` (`h5md`, `xdmf`).
     pub file: PathBuf,
-    /// Output LAMMPS data file.
+    /// What to write.
+    #[arg(long, value_enum, default_value_t = ExportFormat::Lammps)]
+    pub format: ExportFormat,
+    /// The output file: needed for `lammps`; `h5md` writes FILE with the extension
+    /// `.h5md` without it; `xdmf` always writes its sidecar beside the run file
+    /// (it names the run file's datasets by the file's name).
     #[arg(short, long, value_name = "FILE")]
-    pub output: PathBuf,
-    /// Element density (kg/m^3); silica at volume fraction 0.68: 2200 / 0.68.
+    pub output: Option<PathBuf>,
+    /// Element density (kg/m^3) of the LAMMPS atoms; silica at volume fraction
+    /// 0.68: 2200 / 0.68.
     #[arg(long, default_value_t = 3235.294, allow_negative_numbers = true)]
     pub density: f64,
+    /// The H5MD file's author (`/h5md/author@name`).
+    #[arg(long, default_value = "unknown")]
+    pub author: String,
+    /// The H5MD positions' unit: `m` keeps the run file's values; `nm` (times
+    /// 1e9) is for MDAnalysis, whose H5MD reader knows no metre.
+    #[arg(long, value_enum, default_value_t = PositionUnitArg::M)]
+    pub position_unit: PositionUnitArg,
+}
+
+/// `--position-unit`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[allow(missing_docs)]
+pub enum PositionUnitArg {
+    M,
+    Nm,
+}
+
+/// What `dem export` writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ExportFormat {
+    /// A LAMMPS data file of a domain file's sample.
+    Lammps,
+    /// A run's frames and series as an H5MD 1.1 file.
+    H5md,
+    /// A run's XDMF sidecar (`RUN.xdmf`), for ParaView.
+    Xdmf,
 }
 
 #[derive(Debug, Args)]
@@ -201,6 +236,9 @@ pub struct RunCmd {
     /// Also write FILE.xdmf so that ParaView opens the frames.
     #[arg(long)]
     pub xdmf: bool,
+    /// Print the summary as one JSON object (also under `-q`).
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -268,7 +306,8 @@ pub struct PackCmd {
 pub struct InspectCmd {
     /// Domain file written by `dem pack`.
     pub file: PathBuf,
-    /// Print JSON instead of a table.
+    /// Print JSON instead of a table (also under `-q`, which otherwise prints
+    /// nothing: the exit code says whether every check passed).
     #[arg(long)]
     pub json: bool,
 }
@@ -289,7 +328,14 @@ pub fn run(cli: Cli) -> Result<i32, CliError> {
         .with_max_level(level)
         .with_writer(std::io::stderr)
         .with_target(false)
+        // Colour codes only for a terminal: a pipe or a log file gets plain text
+        // (and NO_COLOR turns them off there too).
+        .with_ansi(std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none())
         .try_init();
+    crate::error::PROGRESS.store(
+        !cli.quiet && std::io::stderr().is_terminal(),
+        std::sync::atomic::Ordering::Relaxed,
+    );
     if let Some(t) = cli.threads {
         if !(1..=MAX_THREADS).contains(&t) {
             return Err(CliError::Input(format!(
@@ -325,7 +371,7 @@ pub fn run(cli: Cli) -> Result<i32, CliError> {
         Command::Calibrate(c) => command_calibrate(c, cli.quiet, &mut out),
         Command::CalibrateShape(c) => command_calibrate_shape(c, cli.quiet, &mut out),
         Command::Check(c) => command_check(c, cli.quiet, &mut out),
-        Command::Inspect(c) => command_inspect(c, &mut out),
+        Command::Inspect(c) => command_inspect(c, cli.quiet, &mut out),
     }
 }
 
@@ -408,7 +454,9 @@ fn command_run(c: RunCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, CliEr
         announce: !quiet,
     };
     let o = crate::run::run_scene(&args, &STOP)?;
-    if !quiet {
+    if c.json {
+        let _ = writeln!(out, "{:#}", crate::run::summary_json(&o));
+    } else if !quiet {
         let _ = out.write_all(crate::run::summary(&o).as_bytes());
     }
     if o.interrupted && o.last_step < o.total_steps && args.stop_after.is_none() {
@@ -439,9 +487,23 @@ fn command_plot(c: PlotCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, Cli
     let csv = c.file.extension().is_some_and(|e| e == "csv");
     let written = if toml {
         crate::plot::plot_calibration(&c.file, &dir, &formats)?
+    } else if csv && crate::campaign::is_campaign_csv(&c.file) {
+        // The CSV is the spreadsheet's copy; the figure is drawn from the HDF5
+        // table beside it, which keeps the law.
+        let table = c.file.with_extension("h5");
+        if !table.is_file() {
+            return Err(CliError::Input(format!(
+                "{}: a campaign's CSV table: `dem plot` draws the campaign from its HDF5 table, {}, which is not there",
+                c.file.display(),
+                table.display()
+            )));
+        }
+        crate::plot::plot_campaign(&table, &dir, &formats)?
     } else if csv {
         let study = crate::study::read_csv(&c.file)?;
         crate::plot::plot_study(&study, &c.file, &dir, &formats)?
+    } else if crate::plot::is_campaign_table(&c.file) {
+        crate::plot::plot_campaign(&c.file, &dir, &formats)?
     } else {
         crate::plot::plot(&c.file, &dir, &formats)?
     };
@@ -465,7 +527,12 @@ fn command_campaign(c: CampaignCmd, quiet: bool, out: &mut dyn Write) -> Result<
         c.resume,
         &STOP,
     )?;
-    crate::plot::plot_campaign(&rows, &file)?;
+    let figure_dir = file.parent().unwrap_or(Path::new("."));
+    crate::plot::plot_campaign(
+        &file,
+        figure_dir,
+        &[crate::plot::Format::Png, crate::plot::Format::Svg],
+    )?;
     if !quiet {
         let _ = out.write_all(crate::campaign::table(&rows).as_bytes());
         let _ = writeln!(
@@ -536,15 +603,62 @@ fn command_law(c: LawCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, CliEr
 
 /// `dem export`.
 fn command_export(c: ExportCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, CliError> {
-    let (n, nb) = crate::export::export_lammps(&c.file, &c.output, c.density)?;
-    if !quiet {
-        let _ = writeln!(
-            out,
-            "{n} atoms, {nb} bonds -> {} (LAMMPS data, atom_style bpm/sphere)",
-            c.output.display()
-        );
+    let told = |text: String, out: &mut dyn Write| {
+        if !quiet {
+            let _ = writeln!(out, "{text}");
+        }
+        Ok(0)
+    };
+    match c.format {
+        ExportFormat::Lammps => {
+            let Some(output) = c.output else {
+                return Err(CliError::Input(
+                    "dem export --format lammps: give the data file to write with -o FILE".into(),
+                ));
+            };
+            let (n, nb) = crate::export::export_lammps(&c.file, &output, c.density)?;
+            told(
+                format!(
+                    "{n} atoms, {nb} bonds -> {} (LAMMPS data, atom_style bpm/sphere)",
+                    output.display()
+                ),
+                out,
+            )
+        }
+        ExportFormat::H5md => {
+            let output = c.output.unwrap_or_else(|| c.file.with_extension("h5md"));
+            let unit = match c.position_unit {
+                PositionUnitArg::M => dem_io::h5md::PositionUnit::Metre,
+                PositionUnitArg::Nm => dem_io::h5md::PositionUnit::Nanometre,
+            };
+            let s = crate::export::export_h5md(&c.file, &output, &c.author, unit)?;
+            told(
+                format!(
+                    "{} frames of {} elements ({}), {} series columns -> {} (H5MD 1.1)",
+                    s.frames,
+                    s.elements,
+                    s.fields.join(", "),
+                    s.observables,
+                    output.display()
+                ),
+                out,
+            )
+        }
+        ExportFormat::Xdmf => {
+            if let Some(o) = c.output {
+                return Err(CliError::Input(format!(
+                    "dem export --format xdmf: -o {} is not allowed: the sidecar is written beside the run file, as {} (it names the run file's datasets by the file's name)",
+                    o.display(),
+                    crate::xdmf::sidecar(&c.file).display()
+                )));
+            }
+            let (frames, path) = crate::export::export_xdmf(&c.file)?;
+            told(
+                format!("{frames} frames -> {} (XDMF, for ParaView)", path.display()),
+                out,
+            )
+        }
     }
-    Ok(0)
 }
 
 /// `dem calibrate`.
@@ -610,9 +724,12 @@ fn command_check(c: CheckCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, C
 }
 
 /// `dem inspect`.
-fn command_inspect(c: InspectCmd, out: &mut dyn Write) -> Result<i32, CliError> {
+fn command_inspect(c: InspectCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, CliError> {
     let (data, report) = run_inspect(&c.file)?;
-    let _ = out.write_all(inspect_text(&data, &report, c.json).as_bytes());
+    // `-q`: the exit code alone; what `--json` asks for is printed all the same.
+    if c.json || !quiet {
+        let _ = out.write_all(inspect_text(&data, &report, c.json).as_bytes());
+    }
     if report.passed() {
         Ok(0)
     } else {

@@ -13,6 +13,11 @@ use std::fmt;
 /// Raised by Ctrl-C; a run polls it between steps, a packing between iterations.
 pub static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
+/// Set when standard error is a terminal and `-q` was not given: the long phases
+/// without a progress bar of their own (a scene's packing, a campaign's or study's
+/// runs) then say how far they are.
+pub static PROGRESS: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
 /// Exit code of a run stopped by Ctrl-C (resumable), as a shell reports SIGINT.
 pub const EXIT_INTERRUPTED: i32 = 130;
 

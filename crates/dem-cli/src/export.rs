@@ -1,4 +1,5 @@
-//! `dem export`: a domain file as a LAMMPS data file, so that the same bonded
+//! `dem export`: a run file's trajectory as H5MD or its XDMF sidecar, and a
+//! domain file as a LAMMPS data file, so that the same bonded
 //! sample runs in LAMMPS's BPM package (atom style `bpm/sphere`, one atom type, one
 //! bond type; bond_style bpm/rotational reads its reference state from these
 //! positions at the first run, as our beams do from the domain file).
@@ -69,4 +70,66 @@ pub fn export_lammps(domain: &Path, out: &Path, density: f64) -> Result<(usize, 
     dem_io::files::write_atomically(out, |tmp| std::fs::write(tmp, s))
         .map_err(|e| CliError::Failure(format!("cannot write {}: {e}", out.display())))?;
     Ok((n, nb))
+}
+
+/// Writes the trajectory and series of the run file `run` as the H5MD file `out`
+/// (`dem_io::h5md`), after checking that its frames fit in the memory there is.
+pub fn export_h5md(
+    run: &Path,
+    out: &Path,
+    author: &str,
+    position_unit: dem_io::h5md::PositionUnit,
+) -> Result<dem_io::h5md::H5mdSummary, CliError> {
+    let _lock = crate::commands::claim_output(out, &[("run file", run)])?;
+    dem_io::files::regular_input(run)?;
+    let bytes = dem_io::h5md::h5md_bytes(run)?;
+    crate::scene::check_memory(
+        bytes,
+        &format!("the H5MD trajectory of {}", run.display()),
+        "fewer frames or fields in the run (`output.frames`, `output.fields`)",
+    )?;
+    Ok(dem_io::h5md::write_h5md(run, out, author, position_unit)?)
+}
+
+/// Writes the XDMF sidecar of the run file `run` (`RUN.xdmf`, beside it) for its
+/// frames: what `dem run --xdmf` writes as it goes, for a run made without it.
+/// Returns the frame count and the sidecar's path.
+pub fn export_xdmf(run: &Path) -> Result<(usize, std::path::PathBuf), CliError> {
+    use crate::scene::Field;
+    let sidecar = crate::xdmf::sidecar(run);
+    let _lock = crate::commands::claim_output(&sidecar, &[("run file", run)])?;
+    dem_io::files::regular_input(run)?;
+    let r = dem_io::h5::H5Reader::open(run).map_err(|e| CliError::Input(e.0))?;
+    let root = r.attrs("").map_err(|e| CliError::Input(e.0))?;
+    if root.get("format").and_then(|v| v.as_str()) != Some("dem-run") {
+        return Err(CliError::Input(format!(
+            "{}: not a run file (its `format` is not \"dem-run\"): `--format xdmf` writes the sidecar of what `dem run` wrote",
+            run.display()
+        )));
+    }
+    let fields: Vec<Field> = root
+        .get("fields")
+        .and_then(|v| v.as_str())
+        .unwrap_or("")
+        .split(',')
+        .filter_map(Field::named)
+        .collect();
+    if !fields.contains(&Field::Position) {
+        return Err(CliError::Input(format!(
+            "{}: the frames have no `position`: ParaView places the elements by it (add \"position\" to `output.fields`)",
+            run.display()
+        )));
+    }
+    let rows = |path: &str| -> Result<usize, CliError> {
+        Ok(r.shape(path)
+            .map_err(|e| CliError::Input(e.0))?
+            .first()
+            .copied()
+            .unwrap_or(0))
+    };
+    let (n, nb) = (rows("elements/radius")?, rows("bonds/rest_length")?);
+    drop(r);
+    let frames = crate::xdmf::frames_in(run, u64::MAX)?;
+    crate::xdmf::write(run, &fields, n, nb, &frames)?;
+    Ok((frames.len(), sidecar))
 }

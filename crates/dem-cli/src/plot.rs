@@ -2,7 +2,13 @@
 //!
 //! - `pressure_volume`: imposed pressure against the volume change, when the run
 //!   is loaded by a pressure;
-//! - one figure per scalar series against time.
+//! - one figure per scalar series against time, titled by the column's
+//!   description, in the units a reader takes in at a glance (time in us or ms,
+//!   pressures in GPa, the volume change in %: `value_unit`).
+//!
+//! Of a campaign's HDF5 table (or its CSV, through the table beside it): the
+//! permanent volume change at each peak beside the law's own curve. Of a study's
+//! CSV table: each error against wall time, the Pareto front in black rings.
 //!
 //! And of the calibration data files (docs/calibration.md): a `dem calibrate` file
 //! gives `young_ratio` (`E_M / E_mu` against `r_tilde`, the points and the fit) and
@@ -10,7 +16,7 @@
 //! (`data/calibration/size_study.toml`) gives `young` (`E_M` against the element
 //! count, by coordination scope and reading).
 //!
-//! Text is drawn with the DejaVu Sans Mono font compiled in (assets/, Bitstream Vera
+//! Text is drawn with the DejaVu Sans font compiled in (assets/, Bitstream Vera
 //! licence), so a machine without fonts draws the same figures.
 
 use std::path::{Path, PathBuf};
@@ -22,7 +28,10 @@ use crate::error::CliError;
 use dem_io::h5::H5Reader;
 use dem_io::run_file::FORMAT;
 
-static FONT: &[u8] = include_bytes!("../assets/DejaVuSansMono.ttf");
+static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+
+/// The label of a study's Pareto front: drawn in black, as rings joined by a line.
+const PARETO: &str = "Pareto front";
 
 /// Image formats `dem plot` writes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -109,6 +118,8 @@ pub fn plot(file: &Path, dir: &Path, formats: &[Format]) -> Result<Vec<PathBuf>,
         )));
     }
     let time = r.f64s("series/time")?;
+    let (t_factor, t_unit) = time_unit(&time);
+    let t_shown: Vec<f64> = time.iter().map(|t| t * t_factor).collect();
     let mut figures = Vec::new();
     let names = r.datasets("series")?;
     if names.iter().any(|n| n == "pressure") {
@@ -116,95 +127,215 @@ pub fn plot(file: &Path, dir: &Path, formats: &[Format]) -> Result<Vec<PathBuf>,
         let dv = r.f64s("series/volume_change")?;
         let mut f = Figure::line(
             "pressure_volume".into(),
-            "imposed pressure against volume change".into(),
+            "Imposed pressure against volume change".into(),
             "volume change -(V - V0)/V0 (%)".into(),
-            "pressure (GPa)".into(),
+            "imposed pressure (GPa)".into(),
             dv.iter().map(|v| -100.0 * v).collect(),
             p.iter().map(|v| v / 1e9).collect(),
         );
         // A densifying run: the reference law's cycle to the run's largest pressure.
-        if let Some(text) = root.get("densification_law").and_then(|v| v.as_str()) {
-            let name = root
-                .get("densification_law_file")
-                .and_then(|v| v.as_str())
-                .unwrap_or("the run's law");
-            let law = crate::law::parse_law(Path::new(name), text)?;
-            let name = Path::new(name)
-                .file_name()
-                .map_or(name.into(), |f| f.to_string_lossy());
-            let (x, y) = law_cycle(&law, p.iter().copied().fold(0.0, f64::max));
+        if let Some(law) = law_of(&root)? {
+            let (x, y) = law_cycle(&law.0, p.iter().copied().fold(0.0, f64::max));
             f.series[0].label = "specimen".into();
             f.series.push(Series {
-                label: format!("reference law ({name})"),
+                label: format!("reference law ({})", law.1),
                 x,
                 y,
                 points: false,
             });
-            f.title = "imposed pressure against volume change, beside the law".into();
+            f.title = "Imposed pressure against volume change, beside the law".into();
         }
         figures.push(f);
     }
     for name in names.iter().filter(|n| *n != "time" && *n != "step") {
-        let units = r
-            .dataset_attrs(&format!("series/{name}"))?
-            .get("units")
-            .and_then(|v| v.as_str().map(str::to_string))
-            .unwrap_or_default();
+        let a = r.dataset_attrs(&format!("series/{name}"))?;
+        let text = |k: &str| a.get(k).and_then(|v| v.as_str().map(str::to_string));
+        let units = text("units").unwrap_or_default();
+        let values = r.f64s(&format!("series/{name}"))?;
+        let (factor, unit) = value_unit(name, &units, &values);
+        let words = name.replace('_', " ");
+        // The description up to its first comma or colon: what it is, in words.
+        let what = text("description")
+            .map(|d| d.split([',', ':']).next().unwrap_or("").trim().to_string())
+            .filter(|d| !d.is_empty())
+            .unwrap_or_else(|| words.clone());
         figures.push(Figure::line(
             name.clone(),
-            format!("{name} against time"),
-            "time (s)".into(),
-            format!("{name} ({units})"),
-            time.clone(),
-            r.f64s(&format!("series/{name}"))?,
+            format!("{} against time", capitalised(&what)),
+            format!("time ({t_unit})"),
+            if unit.is_empty() {
+                words
+            } else {
+                format!("{words} ({unit})")
+            },
+            t_shown.clone(),
+            values.iter().map(|v| v * factor).collect(),
         ));
     }
     draw_all(file, dir, formats, &figures)
 }
 
-/// The figure of a campaign: the specimen's permanent volume change against the
-/// cycle's largest pressure, beside the law's prediction, as
-/// `STEM_permanent.png` and `.svg` beside the campaign's table `STEM.h5`.
-pub fn plot_campaign(
-    rows: &[crate::campaign::CampaignRow],
-    table: &Path,
-) -> Result<Vec<PathBuf>, CliError> {
-    let done: Vec<&crate::campaign::CampaignRow> =
-        rows.iter().filter(|r| r.failure.is_none()).collect();
-    let mut law_x: Vec<f64> = rows.iter().map(|r| r.max_pressure / 1e9).collect();
-    law_x.sort_by(f64::total_cmp);
-    let law_y = law_x
+/// The densification law a run or campaign file keeps (`densification_law`, its
+/// text, and `densification_law_file`), parsed, with the file's name.
+fn law_of(
+    attrs: &std::collections::HashMap<String, hdf5_pure::AttrValue>,
+) -> Result<Option<(dem_densify::ReferenceLaw, String)>, CliError> {
+    let Some(text) = attrs.get("densification_law").and_then(|v| v.as_str()) else {
+        return Ok(None);
+    };
+    let name = attrs
+        .get("densification_law_file")
+        .and_then(|v| v.as_str())
+        .unwrap_or("the run's law");
+    let law = crate::law::parse_law(Path::new(name), text)?;
+    let shown = Path::new(name)
+        .file_name()
+        .map_or(name.into(), |f| f.to_string_lossy().into_owned());
+    Ok(Some((law, shown)))
+}
+
+/// `s` with its first letter upper case.
+fn capitalised(s: &str) -> String {
+    let mut c = s.chars();
+    c.next()
+        .map_or(String::new(), |f| f.to_uppercase().chain(c).collect())
+}
+
+/// The unit a time axis reads best in, from the run's duration: its factor from
+/// seconds and its name.
+fn time_unit(t: &[f64]) -> (f64, &'static str) {
+    let end = t
         .iter()
-        .map(|&p| {
-            rows.iter()
-                .find(|r| r.max_pressure / 1e9 == p)
-                .map_or(f64::NAN, |r| 100.0 * r.law)
-        })
-        .collect();
+        .copied()
+        .filter(|x| x.is_finite())
+        .fold(0.0, f64::max);
+    if end < 1e-3 {
+        (1e6, "\u{b5}s")
+    } else if end < 1.0 {
+        (1e3, "ms")
+    } else {
+        (1.0, "s")
+    }
+}
+
+/// The unit a series column reads best in: its factor from the file's unit and its
+/// name. Pressures, forces and energies take the SI prefix that puts their
+/// largest magnitude in 1..1000; a volume change is in %; volumes in cm^3 below
+/// a cubic metre; other ratios stay ratios (no unit).
+fn value_unit(name: &str, units: &str, v: &[f64]) -> (f64, String) {
+    let max = v
+        .iter()
+        .copied()
+        .filter(|x| x.is_finite())
+        .fold(0.0_f64, |m, x| m.max(x.abs()));
+    match units {
+        "1" | "" if name == "volume_change" => (100.0, "%".into()),
+        "1" | "" => (1.0, String::new()),
+        "m^3" if max < 1.0 => (1e6, "cm\u{b3}".into()),
+        "m^3" => (1.0, "m\u{b3}".into()),
+        "Pa" | "N" | "J" => {
+            // (smallest magnitude, factor, prefix)
+            let prefixes = [
+                (1e-9, 1e9, "n"),
+                (1e-6, 1e6, "\u{b5}"),
+                (1e-3, 1e3, "m"),
+                (1.0, 1.0, ""),
+                (1e3, 1e-3, "k"),
+                (1e6, 1e-6, "M"),
+                (1e9, 1e-9, "G"),
+                (1e12, 1e-12, "T"),
+            ];
+            let (_, factor, prefix) = prefixes
+                .iter()
+                .rev()
+                .find(|(p, _, _)| max >= *p)
+                .copied()
+                .unwrap_or((1.0, 1.0, ""));
+            (factor, format!("{prefix}{units}"))
+        }
+        other => (1.0, other.to_string()),
+    }
+}
+
+/// Whether `file` is a campaign's HDF5 table (`format` = "dem-campaign").
+pub fn is_campaign_table(file: &Path) -> bool {
+    H5Reader::open(file)
+        .and_then(|r| r.attrs(""))
+        .is_ok_and(|a| a.get("format").and_then(|v| v.as_str()) == Some("dem-campaign"))
+}
+
+/// The figure of a campaign, from its HDF5 table `table` (`STEM_campaign.h5`):
+/// the specimen's permanent volume change against the cycle's largest pressure,
+/// the runs that ran to the end as markers, beside the law's own curve (the law
+/// the table keeps, evaluated from 0 to the largest peak), as
+/// `STEM_campaign_permanent.png` and `.svg` in `dir`.
+pub fn plot_campaign(
+    table: &Path,
+    dir: &Path,
+    formats: &[Format],
+) -> Result<Vec<PathBuf>, CliError> {
+    let r = H5Reader::open(table)?;
+    let root = r.attrs("")?;
+    if root.get("format").and_then(|v| v.as_str()) != Some("dem-campaign") {
+        return Err(CliError::Input(format!(
+            "{} is not a campaign table (format = \"dem-campaign\")",
+            table.display()
+        )));
+    }
+    let peaks = r.f64s("campaign/max_pressure")?;
+    let permanent = r.f64s("campaign/permanent_volume_change")?;
+    let stopped = if r.exists("campaign/stopped/max_pressure") {
+        r.f64s("campaign/stopped/max_pressure")?
+    } else {
+        Vec::new()
+    };
+    let top = peaks.iter().chain(&stopped).copied().fold(0.0, f64::max);
+    let mut series = Vec::new();
+    if let Some((law, name)) = law_of(&root)? {
+        let (x, y): (Vec<f64>, Vec<f64>) = (0..=200)
+            .map(|k| {
+                let p = top * 1.05 * k as f64 / 200.0;
+                (p / 1e9, 100.0 * law.permanent_strain_after_cycle(p))
+            })
+            .unzip();
+        series.push(Series {
+            label: format!("reference law ({name})"),
+            x,
+            y,
+            points: false,
+        });
+    } else {
+        // A table written before it kept the law: the law at each peak.
+        let law = r.f64s("campaign/law_permanent_strain")?;
+        let mut pts: Vec<(f64, f64)> = peaks
+            .iter()
+            .map(|p| p / 1e9)
+            .zip(law.iter().map(|l| 100.0 * l))
+            .collect();
+        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        series.push(Series {
+            label: "reference law, at the peaks".into(),
+            x: pts.iter().map(|p| p.0).collect(),
+            y: pts.iter().map(|p| p.1).collect(),
+            points: true,
+        });
+    }
+    series.push(Series {
+        label: format!("specimen ({} runs)", peaks.len()),
+        x: peaks.iter().map(|p| p / 1e9).collect(),
+        y: permanent.iter().map(|v| 100.0 * v).collect(),
+        points: true,
+    });
     let f = Figure {
         name: "permanent".into(),
-        title: "permanent volume change after a hydrostatic cycle".into(),
+        title: "Permanent volume change after a hydrostatic cycle".into(),
         x_label: "largest pressure of the cycle (GPa)".into(),
         y_label: "permanent volume change (%)".into(),
-        series: vec![
-            Series {
-                label: "reference law".into(),
-                x: law_x,
-                y: law_y,
-                points: false,
-            },
-            Series {
-                label: "specimen".into(),
-                x: done.iter().map(|r| r.max_pressure / 1e9).collect(),
-                y: done.iter().map(|r| 100.0 * r.permanent).collect(),
-                points: true,
-            },
-        ],
+        series,
         log_x: false,
         log_y: false,
     };
-    let dir = table.parent().unwrap_or(Path::new("."));
-    draw_all(table, dir, &[Format::Png, Format::Svg], &[f])
+    draw_all(table, dir, formats, &[f])
 }
 
 /// A study's figures: each error (%) against wall time (s), log-log, one marker
@@ -234,12 +365,7 @@ pub fn plot_study(
                 .map(|(r, _)| (r.seconds, 100.0 * r.errors[k]))
                 .collect();
             front.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let mut series = vec![Series {
-                label: "Pareto front".into(),
-                x: front.iter().map(|p| p.0).collect(),
-                y: front.iter().map(|p| p.1).collect(),
-                points: false,
-            }];
+            let mut series = Vec::new();
             for a in &axes {
                 let rows: Vec<_> = s.rows.iter().filter(ok).filter(|r| r.axis == *a).collect();
                 series.push(Series {
@@ -249,9 +375,16 @@ pub fn plot_study(
                     points: true,
                 });
             }
+            // Last, so that it is drawn over the markers (in black: `draw`).
+            series.push(Series {
+                label: PARETO.into(),
+                x: front.iter().map(|p| p.0).collect(),
+                y: front.iter().map(|p| p.1).collect(),
+                points: false,
+            });
             Figure {
                 name: name.into(),
-                title: format!("{} against run time", name.replace('_', " ")),
+                title: format!("{} against run time", capitalised(&name.replace('_', " "))),
                 x_label: "wall time of the run (s)".into(),
                 y_label: format!("{} (%)", name.replace('_', " ")),
                 series,
@@ -337,7 +470,7 @@ fn calibration_figures(c: &dem_sim::calibration::Calibration) -> Vec<Figure> {
             Figure {
                 name: name.into(),
                 title: title.into(),
-                x_label: "r_tilde".into(),
+                x_label: "beam radius over the elements' mean radius, r_tilde".into(),
                 y_label: y_label.into(),
                 series: vec![
                     Series {
@@ -364,14 +497,14 @@ fn calibration_figures(c: &dem_sim::calibration::Calibration) -> Vec<Figure> {
     vec![
         figure(
             "young_ratio",
-            "E_M / E_mu against r_tilde (Eq. 7)",
+            "Macroscopic over beam Young's modulus (Eq. 7)",
             "E_M / E_mu",
             c.points.iter().map(|p| p.young_ratio).collect(),
             &c.young,
         ),
         figure(
             "poisson",
-            "nu_M against r_tilde (Eq. 7)",
+            "Macroscopic Poisson's ratio (Eq. 7)",
             "nu_M",
             c.points.iter().map(|p| p.poisson).collect(),
             &c.poisson,
@@ -437,7 +570,7 @@ fn size_figures(text: &str, shown: &str) -> Result<Vec<Figure>, CliError> {
     }
     Ok(vec![Figure {
         name: "young".into(),
-        title: "E_M against the element count (Table I beams)".into(),
+        title: "Macroscopic Young's modulus against the element count (Table I beams)".into(),
         x_label: "elements".into(),
         y_label: "E_M (GPa)".into(),
         series,
@@ -483,10 +616,13 @@ fn draw_all(
     Ok(written)
 }
 
-/// A tick label: plain within 1e-3..1e4, else in exponent form.
-fn tick(v: &f64) -> String {
+/// A tick label: plain within 1e-3..1e4, else in exponent form; a value within
+/// 1e-9 of the axis' span of zero is the zero that rounding missed, drawn as 0.
+fn tick(v: f64, span: f64) -> String {
     let a = v.abs();
-    if a == 0.0 || (1e-3..1e4).contains(&a) {
+    if a <= 1e-9 * span {
+        "0".into()
+    } else if (1e-3..1e4).contains(&a) {
         let s = format!("{v:.4}");
         s.trim_end_matches('0').trim_end_matches('.').to_string()
     } else {
@@ -520,6 +656,12 @@ where
     let xs: Vec<f64> = f.series.iter().flat_map(|s| s.x.iter().copied()).collect();
     let ys: Vec<f64> = f.series.iter().flat_map(|s| s.y.iter().copied()).collect();
     let (y0, y1) = range(&ys);
+    let (x_span, y_span) = {
+        let (a, b) = range(&xs);
+        (b - a, y1 - y0)
+    };
+    let x_tick = move |v: &f64| tick(*v, x_span);
+    let y_tick = move |v: &f64| tick(*v, y_span);
     let mut builder = ChartBuilder::on(&root);
     builder
         .caption(&f.title, ("sans-serif", 24))
@@ -532,7 +674,8 @@ where
         GREEN,
         MAGENTA,
         CYAN,
-        BLACK,
+        // Not black: a study's Pareto front is.
+        RGBColor(200, 0, 120),
         RGBColor(230, 140, 0),
         RGBColor(120, 60, 170),
         RGBColor(140, 90, 40),
@@ -549,16 +692,33 @@ where
                 .x_desc(f.x_label.as_str())
                 .y_desc(f.y_label.as_str())
                 .label_style(("sans-serif", 15))
-                .x_label_formatter(&tick)
-                .y_label_formatter(&tick)
+                .x_label_formatter(&x_tick)
+                .y_label_formatter(&y_tick)
                 .draw()
                 .map_err(e)?;
             for (k, s) in f.series.iter().enumerate() {
-                let colour = colours[k % colours.len()];
+                // A study's Pareto front in black over its coloured markers.
+                let front = s.label == PARETO;
+                let colour = if front {
+                    BLACK
+                } else {
+                    colours[k % colours.len()]
+                };
                 let data = s.x.iter().copied().zip(s.y.iter().copied());
                 let drawn = if s.points {
                     chart
                         .draw_series(data.map(|p| Circle::new(p, 4, colour.filled())))
+                        .map_err(e)?
+                } else if front {
+                    // Rings as well as the line: a front of one point is visible.
+                    chart
+                        .draw_series(
+                            data.clone()
+                                .map(|p| Circle::new(p, 8, colour.stroke_width(2))),
+                        )
+                        .map_err(e)?;
+                    chart
+                        .draw_series(LineSeries::new(data, colour.stroke_width(2)))
                         .map_err(e)?
                 } else {
                     chart
@@ -566,8 +726,23 @@ where
                         .map_err(e)?
                 };
                 if legend {
+                    // The legend shows a marker for markers, a line for a line.
+                    let points = s.points;
                     drawn.label(s.label.as_str()).legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
+                        let marker = if front {
+                            Circle::new((x + 10, y), 6, colour.stroke_width(2))
+                        } else {
+                            Circle::new((x + 10, y), if points { 4 } else { 0 }, colour.filled())
+                        };
+                        let line = PathElement::new(
+                            if points {
+                                vec![]
+                            } else {
+                                vec![(x, y), (x + 20, y)]
+                            },
+                            colour.stroke_width(3),
+                        );
+                        EmptyElement::at((0, 0)) + marker + line
                     });
                 }
             }
@@ -645,4 +820,46 @@ where
     }
     root.present().map_err(e)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{tick, time_unit, value_unit};
+
+    #[test]
+    fn axes_read_in_units_a_reader_takes_in() {
+        // A tick that rounding left at 1e-20 of a 25-unit axis is zero.
+        assert_eq!(tick(1.36e-20, 25.0), "0");
+        assert_eq!(tick(2.5, 25.0), "2.5");
+        assert_eq!(tick(2.5e-7, 1e-6), "2.50e-7");
+        assert_eq!(time_unit(&[0.0, 6e-4]), (1e6, "\u{b5}s"));
+        assert_eq!(time_unit(&[0.0, 0.2]), (1e3, "ms"));
+        assert_eq!(time_unit(&[0.0, 3.0]), (1.0, "s"));
+        assert_eq!(
+            value_unit("pressure", "Pa", &[0.0, 2.5e10]),
+            (1e-9, "GPa".into())
+        );
+        assert_eq!(value_unit("pressure", "Pa", &[-3e5]), (1e-3, "kPa".into()));
+        assert_eq!(
+            value_unit("kinetic_energy", "J", &[1.5e-3]),
+            (1e3, "mJ".into())
+        );
+        assert_eq!(
+            value_unit("volume_change", "1", &[-0.17]),
+            (100.0, "%".into())
+        );
+        assert_eq!(
+            value_unit("energy_balance", "1", &[1e-8]),
+            (1.0, String::new())
+        );
+        assert_eq!(
+            value_unit("volume", "m^3", &[5.2e-4]),
+            (1e6, "cm\u{b3}".into())
+        );
+        // Nothing finite to scale by: the file's unit as it is.
+        assert_eq!(
+            value_unit("pressure", "Pa", &[f64::NAN]),
+            (1.0, "Pa".into())
+        );
+    }
 }

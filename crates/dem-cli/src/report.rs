@@ -107,6 +107,16 @@ pub fn table(d: &DomainData, r: &QualityReport) -> String {
     s
 }
 
+/// A check's limit as numbers: `{"min": a}`, `{"max": b}` or both.
+fn limit(l: dem_geometry::checks::Limit) -> serde_json::Value {
+    use dem_geometry::checks::Limit;
+    match l {
+        Limit::AtLeast(a) => json!({ "min": a }),
+        Limit::AtMost(b) => json!({ "max": b }),
+        Limit::Between(a, b) => json!({ "min": a, "max": b }),
+    }
+}
+
 /// The report as one JSON object. Every number in it is finite (a domain file is
 /// validated on read); a measure that does not apply to the domain (the bulk
 /// volume fraction of a non-spherical one) is left out rather than null.
@@ -118,7 +128,7 @@ pub fn json(d: &DomainData, r: &QualityReport) -> serde_json::Value {
             json!({
                 "name": c.name,
                 "value": c.value,
-                "limit": c.limit.to_string(),
+                "limit": limit(c.limit),
                 "passed": c.passed,
                 "description": c.description,
             })

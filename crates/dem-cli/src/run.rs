@@ -50,6 +50,8 @@ impl RunArgs {
 /// What a run did.
 #[derive(Debug, Clone)]
 pub struct RunOutcome {
+    /// The scene file.
+    pub scene: PathBuf,
     /// The run file.
     pub file: PathBuf,
     /// Element count.
@@ -92,11 +94,31 @@ pub fn resumable(path: &Path) -> bool {
 }
 
 /// The scene's sample, packed or read; a packing stops at Ctrl-C
-/// ([`crate::error::STOP`]).
+/// ([`crate::error::STOP`]) and, on a terminal ([`crate::error::PROGRESS`]), shows
+/// its iterations on one line of standard error.
 pub fn build_sample(plan: &Scene) -> Result<dem_sim::Sample, CliError> {
-    Ok(crate::build::build_sample_until(plan, || {
-        !crate::error::STOP.load(Ordering::Relaxed)
-    })?)
+    let shown = crate::error::PROGRESS.load(Ordering::Relaxed);
+    let t0 = Instant::now();
+    let mut drawn = false;
+    let sample = crate::build::build_sample_observed(
+        plan,
+        |s| {
+            if shown {
+                drawn = true;
+                eprint!(
+                    "\rpacking the sample: iteration {:>7}, RMS force {:.2e}, {:.0} s ",
+                    s.iterations,
+                    s.residual_force,
+                    t0.elapsed().as_secs_f64()
+                );
+            }
+        },
+        || !crate::error::STOP.load(Ordering::Relaxed),
+    );
+    if drawn {
+        eprint!("\r{:78}\r", "");
+    }
+    Ok(sample?)
 }
 
 use crate::commands::claim_output;
@@ -111,6 +133,7 @@ struct Outputs {
     xdmf: bool,
     framed: bool,
     elements: usize,
+    bonds: usize,
 }
 
 impl Observer for Outputs {
@@ -133,6 +156,7 @@ impl Observer for Outputs {
                 self.file.path(),
                 self.file.fields(),
                 self.elements,
+                self.bonds,
                 self.file.frames(),
             )
             .map_err(|e| IoError::Write(e.to_string()))?;
@@ -245,6 +269,7 @@ pub fn run_plan(
         xdmf: args.xdmf,
         framed: false,
         elements: sim.elements().len(),
+        bonds: sim.bonds().len(),
     };
     let t0 = Instant::now();
     let ended = dem_sim::run(&mut sim, total, cad, &mut out, |step| {
@@ -277,6 +302,7 @@ pub fn run_plan(
             .map_err(|e| CliError::Failure(format!("the last state: {e}")))?,
     };
     let outcome = RunOutcome {
+        scene: args.scene.clone(),
         file: path,
         elements: sim.elements().len(),
         bonds: sim.bonds().len(),
@@ -304,6 +330,57 @@ pub(crate) fn use_threads(plan: &Scene) {
             .num_threads(t)
             .build_global();
     }
+}
+
+/// A path as a shell reads it back: quoted when it holds anything but letters,
+/// digits and `/._-+,:@`.
+fn shell_word(p: &Path) -> String {
+    let s = p.display().to_string();
+    if !s.is_empty()
+        && s.chars()
+            .all(|c| c.is_ascii_alphanumeric() || "/._-+,:@".contains(c))
+    {
+        s
+    } else {
+        format!("'{}'", s.replace('\'', "'\\''"))
+    }
+}
+
+/// The summary as one JSON object (`dem run --json`): every number in SI units,
+/// absent where the run has no such quantity (no pressure, no densification).
+pub fn summary_json(o: &RunOutcome) -> serde_json::Value {
+    let e = &o.last.energies;
+    serde_json::json!({
+        "scene": o.scene.display().to_string(),
+        "file": o.file.display().to_string(),
+        "elements": o.elements,
+        "bonds": o.bonds,
+        "dt": o.dt,
+        "stable_dt": o.stable_dt,
+        "forced_time_step": o.forced,
+        "first_step": o.first_step,
+        "last_step": o.last_step,
+        "total_steps": o.total_steps,
+        "seconds": o.seconds,
+        "steps_per_second": (o.last_step - o.first_step) as f64 / o.seconds.max(1e-9),
+        "time": o.last.time,
+        "kinetic_energy": e.kinetic,
+        "elastic_energy": e.elastic,
+        "energy_balance": e.relative_imbalance(),
+        "pressure": o.last.pressure.map(|p| p.pressure),
+        "volume_change": o.last.pressure.map(|p| p.volume_change),
+        "specimen_pressure": o.last.virial.map(|v| v.0),
+        "unbalanced_force": o.last.unbalanced_force,
+        "frames": o.frames,
+        "interrupted": o.interrupted,
+        "equilibrium": o.equilibrium,
+        "densification": o.densification.as_ref().map(|d| serde_json::json!({
+            "mean_permanent_strain": d.mean_permanent_strain,
+            "saturated_fraction": d.saturated,
+            "max_pressure": d.max_pressure,
+            "law_permanent_strain": d.law_permanent_strain,
+        })),
+    })
 }
 
 /// The summary table `dem run` prints at the end.
@@ -426,8 +503,10 @@ pub fn summary(o: &RunOutcome) -> String {
         rows.push((
             "stopped",
             format!(
-                "at step {}: continue with `dem run SCENE --resume`",
-                o.last_step
+                "at step {}: continue with `dem run {} -o {} --resume`",
+                o.last_step,
+                shell_word(&o.scene),
+                shell_word(&o.file)
             ),
         ));
     }

@@ -362,6 +362,7 @@ pub fn study(
         plan.build_on(samples[domain].clone())?;
     }
     let mut rows = Vec::new();
+    let count = plans.len();
     for (v, plan, table, domain) in plans {
         let sample = samples[&domain].clone();
         let elements = sample.len();
@@ -400,6 +401,18 @@ pub fn study(
             },
             Err(e) => return Err(e),
         };
+        if crate::error::PROGRESS.load(std::sync::atomic::Ordering::Relaxed) {
+            eprintln!(
+                "study: {} of {count} runs ended; {} = {} {} in {:.1} s",
+                rows.len() + 1,
+                row.axis,
+                row.label,
+                row.failure
+                    .as_deref()
+                    .map_or("ran".to_string(), |f| format!("stopped ({f})")),
+                row.seconds
+            );
+        }
         rows.push(row);
         let study = Study::of(measure, rows);
         write(&study, &csv)?;

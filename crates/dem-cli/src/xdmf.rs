@@ -1,6 +1,7 @@
 //! The XDMF sidecar (`FILE.xdmf` beside `FILE.h5`) through which ParaView opens a
 //! run: one point per element, with its radius and the frame's fields, one grid per
-//! frame in a temporal collection. The data stay in the HDF5 file; the sidecar only
+//! frame in a temporal collection; with bond fields, a second collection of one
+//! line cell per beam carrying them. The data stay in the HDF5 file; the sidecar only
 //! points at them, and is rewritten (atomically) after each frame.
 
 use std::fmt::Write;
@@ -36,7 +37,13 @@ pub fn frames_in(h5: &Path, upto: u64) -> Result<Vec<(u64, f64)>, CliError> {
 }
 
 /// Writes the sidecar of `h5` for `n` elements and the given frames.
-pub fn write(h5: &Path, fields: &[Field], n: usize, frames: &[(u64, f64)]) -> Result<(), CliError> {
+pub fn write(
+    h5: &Path,
+    fields: &[Field],
+    n: usize,
+    bonds: usize,
+    frames: &[(u64, f64)],
+) -> Result<(), CliError> {
     let name = h5
         .file_name()
         .map(|s| s.to_string_lossy().into_owned())
@@ -73,7 +80,10 @@ pub fn write(h5: &Path, fields: &[Field], n: usize, frames: &[(u64, f64)]) -> Re
             "    <Attribute Name=\"radius\" AttributeType=\"Scalar\" Center=\"Node\">{}</Attribute>",
             item(&n.to_string(), "Float", 8, "/elements/radius")
         );
-        for f in fields.iter().filter(|f| **f != Field::Position) {
+        for f in fields
+            .iter()
+            .filter(|f| **f != Field::Position && !f.is_bond())
+        {
             // The stress as the nine entries: ParaView's readers disagree on the
             // order of `Tensor6`'s six (docs/output.md).
             let (kind, dims) = match f.width() {
@@ -92,6 +102,47 @@ pub fn write(h5: &Path, fields: &[Field], n: usize, frames: &[(u64, f64)]) -> Re
         let _ = writeln!(s, "   </Grid>");
     }
     let _ = writeln!(s, "  </Grid>");
+    // The beams, with the bond fields: one line cell per bond between its two
+    // elements' positions of the frame.
+    let bond_fields: Vec<&Field> = fields.iter().filter(|f| f.is_bond()).collect();
+    if !bond_fields.is_empty() {
+        let _ = writeln!(
+            s,
+            "  <Grid Name=\"bonds\" GridType=\"Collection\" CollectionType=\"Temporal\">"
+        );
+        for &(step, time) in frames {
+            let g = format!("/frames/{step:010}");
+            let _ = writeln!(
+                s,
+                "   <Grid Name=\"bonds at step {step}\" GridType=\"Uniform\">"
+            );
+            let _ = writeln!(s, "    <Time Value=\"{time:e}\"/>");
+            let _ = writeln!(
+                s,
+                "    <Topology TopologyType=\"Polyline\" NumberOfElements=\"{bonds}\" NodesPerElement=\"2\">{}</Topology>",
+                item(&format!("{bonds} 2"), "UInt", 4, "/bonds/pairs")
+            );
+            let _ = writeln!(
+                s,
+                "    <Geometry GeometryType=\"XYZ\">{}</Geometry>",
+                item(&format!("{n} 3"), "Float", 8, &format!("{g}/position"))
+            );
+            for f in &bond_fields {
+                let (kind, dims) = match f.width() {
+                    1 => ("Scalar", bonds.to_string()),
+                    w => ("Vector", format!("{bonds} {w}")),
+                };
+                let _ = writeln!(
+                    s,
+                    "    <Attribute Name=\"{}\" AttributeType=\"{kind}\" Center=\"Cell\">{}</Attribute>",
+                    f.name(),
+                    item(&dims, "Float", 8, &format!("{g}/{}", f.name()))
+                );
+            }
+            let _ = writeln!(s, "   </Grid>");
+        }
+        let _ = writeln!(s, "  </Grid>");
+    }
     let _ = writeln!(s, " </Domain>");
     let _ = writeln!(s, "</Xdmf>");
     let target = sidecar(h5);

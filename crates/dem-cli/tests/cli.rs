@@ -66,6 +66,27 @@ fn pack_then_inspect_a_small_sphere() {
     assert_eq!(j["elements"], 1500);
     assert_eq!(j["bonds"], d.bonds.len());
     assert_eq!(j["passed"], true);
+    // Each check's limit is numbers its value is compared with, as `passed` says.
+    for c in j["checks"].as_array().unwrap() {
+        let v = c["value"].as_f64().unwrap();
+        let (lo, hi) = (c["limit"]["min"].as_f64(), c["limit"]["max"].as_f64());
+        assert!(lo.is_some() || hi.is_some(), "{c}");
+        let holds = lo.is_none_or(|a| v >= a) && hi.is_none_or(|b| v <= b);
+        assert_eq!(c["passed"].as_bool(), Some(holds), "{c}");
+    }
+    // `-q` prints nothing and keeps the exit code; `-q --json` prints the JSON.
+    let o = run(dem().args(["inspect", "-q"]).arg(&out));
+    assert_eq!(
+        (o.status.code(), o.stdout.len()),
+        (Some(0), 0),
+        "{}",
+        stdout(&o)
+    );
+    let o = run(dem().args(["inspect", "-q", "--json"]).arg(&out));
+    assert_eq!(
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()["elements"],
+        1500
+    );
     // Over the whole sample, below the interior's 13.2: surface elements have fewer.
     let sample_mean = 2.0 * d.bonds.len() as f64 / 1500.0;
     assert!((j["coordination_mean"].as_f64().unwrap() - sample_mean).abs() < 1e-12);
@@ -161,6 +182,14 @@ fn inspect_exits_one_when_a_check_fails() {
     let o = run(dem().arg("inspect").arg(&out));
     assert_eq!(o.status.code(), Some(1));
     assert!(stdout(&o).contains("FAIL"));
+    // Quiet: the exit code alone.
+    let o = run(dem().args(["inspect", "-q"]).arg(&out));
+    assert_eq!(
+        (o.status.code(), o.stdout.len()),
+        (Some(1), 0),
+        "{}",
+        stdout(&o)
+    );
 }
 
 /// Every file in tests/bad_input starts with `# error: <text>`; `dem pack -c` on it
@@ -426,4 +455,24 @@ fn calibrate_writes_the_relations_and_refuses_a_sweep_it_cannot_fit() {
         assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
         assert!(stderr(&o).contains(message), "{}", stderr(&o));
     }
+}
+
+#[test]
+fn verbose_logs_into_a_pipe_carry_no_colour_codes() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("s.toml");
+    std::fs::write(
+        &scene,
+        "[domain.packing]\ndiameter = 0.01\nn = 300\n[material]\nyoung = 129e9\nr_tilde = 0.6\npoisson = 0.3\ndensity = 3235.294\n[solver]\nsteps = 10\n",
+    )
+    .unwrap();
+    let o = run(dem()
+        .args(["-v", "run"])
+        .arg(&scene)
+        .arg("-o")
+        .arg(dir.path().join("r.h5")));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(err.contains("INFO"), "{err}");
+    assert!(!err.contains('\u{1b}'), "{err:?}");
 }

@@ -104,7 +104,7 @@ law = "LAW"
 file = "cycle.h5"
 frames = 2
 series_every = 10
-fields = ["position", "volume", "density", "permanent_strain"]
+fields = ["position", "volume", "density", "permanent_strain", "bond_rest_length", "bond_young"]
 "#;
 
 /// The series `name` of a run file at time `t` (the row nearest it).
@@ -165,6 +165,33 @@ fn a_small_sphere_follows_the_law_through_load_unload_and_reload() {
     }
     let law = law();
     let r = H5Reader::open(&dir.path().join("cycle_campaign.h5")).unwrap();
+    // The table keeps the law it was compared with (what `dem plot` draws as the
+    // law) and says what wrote it.
+    let root = r.attrs("").unwrap();
+    assert_eq!(
+        root["densification_law"].as_str(),
+        Some(std::fs::read_to_string(&law_path).unwrap().as_str())
+    );
+    assert_eq!(root["format_version"].as_u64(), Some(1));
+    // `dem plot` redraws the figure from the HDF5 table, or from the CSV through
+    // the table beside it.
+    for table in ["cycle_campaign.h5", "cycle_campaign.csv"] {
+        let figures = dir
+            .path()
+            .join(format!("again_{}", table.replace('.', "_")));
+        std::fs::create_dir(&figures).unwrap();
+        let o = Command::new(env!("CARGO_BIN_EXE_dem"))
+            .current_dir(dir.path())
+            .args(["plot", table, "--format", "png", "-o"])
+            .arg(&figures)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert!(
+            figures.join("cycle_campaign_permanent.png").is_file(),
+            "{table}"
+        );
+    }
     let permanent = r.f64s("campaign/permanent_volume_change").unwrap();
     let mean = r.f64s("campaign/mean_permanent_strain").unwrap();
     // Below the onset: no element densified, the sphere came back.
@@ -221,6 +248,24 @@ fn a_small_sphere_follows_the_law_through_load_unload_and_reload() {
         .f64s("checkpoint/stages/densification/permanent_strain")
         .unwrap();
     assert_eq!(bits(&eps_p), bits(&kept));
+    // The beams' sections in the frames are the stage's: the packed ones at the
+    // start, the checkpoint's at the end (shortened and stiffened where densified).
+    assert_eq!(
+        bits(&field(first_frame, "bond_rest_length")),
+        bits(&h.f64s("bonds/rest_length").unwrap())
+    );
+    for name in ["rest_length", "young"] {
+        assert_eq!(
+            bits(&field(last, &format!("bond_{name}"))),
+            bits(&h.f64s(&format!("checkpoint/bonds/{name}")).unwrap()),
+            "bond_{name}"
+        );
+    }
+    let (l0, l1) = (
+        field(first_frame, "bond_rest_length"),
+        field(last, "bond_rest_length"),
+    );
+    assert!(l0.iter().zip(&l1).filter(|(a, b)| b < a).count() > l0.len() / 2);
     let mean_eps = eps_p.iter().sum::<f64>() / eps_p.len() as f64;
     assert!(
         (mean_eps - mean[1]).abs() <= 1e-12,

@@ -223,8 +223,13 @@ fn a_run_stopped_and_resumed_gives_the_bits_of_an_uninterrupted_one() {
         .arg(&parts)
         .args(["--stop-after", "75"]));
     assert!(o.status.success(), "{}", stderr(&o));
+    // The hint is the command to type, output file included.
     assert!(
-        stdout(&o).contains("at step 75: continue with"),
+        stdout(&o).contains(&format!(
+            "at step 75: continue with `dem run {} -o {} --resume`",
+            s.display(),
+            parts.display()
+        )),
         "{}",
         stdout(&o)
     );
@@ -232,9 +237,20 @@ fn a_run_stopped_and_resumed_gives_the_bits_of_an_uninterrupted_one() {
         "--resume",
         "--stop-after",
         "50",
+        "--json",
     ]));
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stdout(&o).contains("resumed at step 75"), "{}", stdout(&o));
+    // The summary for scripts: where it stopped, as numbers.
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(
+        (&j["first_step"], &j["last_step"], &j["total_steps"]),
+        (&75.into(), &125.into(), &200.into())
+    );
+    assert_eq!(j["interrupted"], true);
+    assert_eq!(j["file"], parts.display().to_string());
+    assert_eq!(j["elements"], 400);
+    assert!(j["pressure"].as_f64().unwrap() > 0.0 && j["volume_change"].as_f64().unwrap() < 0.0);
+    assert!(j["densification"].is_null());
     let o = run(dem()
         .arg("run")
         .arg(&s)

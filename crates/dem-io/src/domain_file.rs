@@ -77,11 +77,7 @@ pub fn write_domain(
 ) -> std::io::Result<()> {
     let mut w = H5Writer::new();
     let n = d.positions.len();
-    w.attr("", "format", FORMAT)
-        .attr("", "format_version", FORMAT_VERSION)
-        .attr("", "code", "dem")
-        .attr("", "code_version", env!("CARGO_PKG_VERSION"))
-        .attr("", "units", "SI (m, kg, s, N, Pa)");
+    crate::write_provenance(&mut w, FORMAT, FORMAT_VERSION);
     if let Some(text) = config {
         w.attr("", "config", text);
     }
@@ -108,10 +104,10 @@ pub fn write_domain(
         Data::F64(report.overlaps.per_element.clone()),
         &[n],
         vec![
-            ("units", Attr::from("mean radii")),
+            ("units", Attr::from("1")),
             (
                 "description",
-                Attr::from("largest overlap r_i + r_j - d with any other element"),
+                Attr::from("largest overlap r_i + r_j - d with any other element, in mean radii"),
             ),
         ],
     );
@@ -121,7 +117,7 @@ pub fn write_domain(
         "coordination",
         Data::U32(coordination),
         &[n],
-        vec![("units", Attr::from("bonds"))],
+        vec![("description", Attr::from("the element's bond count"))],
     );
 
     let nb = d.bonds.len();

@@ -25,6 +25,10 @@ pub enum Attr {
     Bool(bool),
     /// A string (variable length: h5py reads a `str`).
     Str(String),
+    /// An array of signed integers.
+    I64s(Vec<i64>),
+    /// An array of strings (fixed length, as HDF5 keeps string arrays).
+    Strs(Vec<String>),
 }
 
 impl From<f64> for Attr {
@@ -69,7 +73,27 @@ impl Attr {
             Attr::Bool(v) => AttrValue::U8(*v as u8),
             // Variable-length, so that h5py reads a `str`, not `bytes`.
             Attr::Str(v) => AttrValue::VarLenString(v.clone()),
+            Attr::I64s(v) => AttrValue::I64Array(v.clone()),
+            Attr::Strs(v) => AttrValue::StringArray(v.clone()),
         }
+    }
+
+    /// An attribute as read, when it is of a kind this layer writes (numbers,
+    /// number arrays, strings).
+    pub fn from_hdf5(v: &AttrValue) -> Option<Attr> {
+        Some(match v {
+            AttrValue::F64(x) => Attr::F64(*x),
+            AttrValue::F64Array(x) => Attr::F64s(x.clone()),
+            AttrValue::I64(x) => Attr::I64(*x),
+            AttrValue::I64Array(x) => Attr::I64s(x.clone()),
+            AttrValue::U64(x) => Attr::U64(*x),
+            AttrValue::U8(x) => Attr::U64(u64::from(*x)),
+            AttrValue::VarLenString(x) | AttrValue::String(x) | AttrValue::AsciiString(x) => {
+                Attr::Str(x.clone())
+            }
+            AttrValue::StringArray(x) => Attr::Strs(x.clone()),
+            _ => return None,
+        })
     }
 }
 

@@ -33,12 +33,35 @@
 pub mod domain_file;
 pub mod files;
 pub mod h5;
+pub mod h5md;
 #[cfg(feature = "run")]
 pub mod run_file;
 
 pub use domain_file::{DomainData, read_domain, write_domain};
 #[cfg(feature = "run")]
 pub use run_file::{FLUSH, FrameField, PendingResume, Resumption, RunFile, RunHeader};
+
+/// The version of the code that writes the files (`code_version`).
+pub const CODE_VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// The commit the code was built from (`code_commit`): 40 hexadecimal digits,
+/// followed by `-modified` when the build's tracked files differed from that
+/// commit; `unknown` when built outside a git checkout.
+pub const CODE_COMMIT: &str = env!("DEM_CODE_COMMIT");
+
+/// Writes the root attributes every file of `dem` opens with: `format` and
+/// `format_version` (the layout, docs/output.md), `code` = "dem", `code_version`,
+/// `code_commit` ([`CODE_COMMIT`]) and `unit_system` = "SI" (every number is in
+/// SI units; each dataset's `units` attribute names its unit as pint and UDUNITS
+/// parse it).
+pub fn write_provenance(w: &mut h5::H5Writer, format: &str, format_version: u64) {
+    w.attr("", "format", format)
+        .attr("", "format_version", format_version)
+        .attr("", "code", "dem")
+        .attr("", "code_version", CODE_VERSION)
+        .attr("", "code_commit", CODE_COMMIT)
+        .attr("", "unit_system", "SI");
+}
 
 /// What reading or writing a file can fail with.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

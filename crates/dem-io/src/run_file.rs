@@ -23,7 +23,7 @@ pub const FORMAT: &str = "dem-run";
 /// 2: checkpoints hold the loads, the energy accumulators and, with stages, the
 /// bond sections and the stages' state. 3: the frames' stress is the full
 /// symmetric tensor, (N, 3, 3).
-pub const FORMAT_VERSION: u64 = 3;
+pub const FORMAT_VERSION: u64 = 4;
 
 /// Longest wall time between two commits of series rows, while a commit takes
 /// less than [`COMMIT_SHARE`] of it.
@@ -60,7 +60,7 @@ pub fn full_tensor(voigt: &[f64; 6]) -> [f64; 9] {
     [xx, xy, xz, xy, yy, yz, xz, yz, zz]
 }
 
-/// Per-element fields a frame can hold.
+/// Per-element and per-bond fields a frame can hold.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FrameField {
     /// Element centres (m).
@@ -87,11 +87,27 @@ pub enum FrameField {
     /// Permanent volumetric strain, compaction positive (needs the densification
     /// stage).
     PermanentStrain,
+    /// Each beam's force on its first element (N), `(N_b, 3)`.
+    BondForce,
+    /// Each beam's axial force (N), tension positive: the force on its first
+    /// element along the unit vector from it to the second.
+    BondAxialForce,
+    /// Each beam's stretch `(|x_2 - x_1| - l) / l` (1).
+    BondStretch,
+    /// Each beam's rest length `l` (m): a densification's rest-length reading
+    /// changes it.
+    BondRestLength,
+    /// Each beam's radius `r_mu` (m).
+    BondRadius,
+    /// Each beam's Young's modulus `E_mu` (Pa).
+    BondYoung,
+    /// Each beam's Poisson's ratio `nu_mu` (1).
+    BondPoisson,
 }
 
 impl FrameField {
     /// Every field, in file order.
-    pub const ALL: [FrameField; 11] = [
+    pub const ALL: [FrameField; 18] = [
         FrameField::Position,
         FrameField::Orientation,
         FrameField::Velocity,
@@ -103,6 +119,13 @@ impl FrameField {
         FrameField::Volume,
         FrameField::Density,
         FrameField::PermanentStrain,
+        FrameField::BondForce,
+        FrameField::BondAxialForce,
+        FrameField::BondStretch,
+        FrameField::BondRestLength,
+        FrameField::BondRadius,
+        FrameField::BondYoung,
+        FrameField::BondPoisson,
     ];
 
     /// The dataset name, also the scene's.
@@ -119,7 +142,28 @@ impl FrameField {
             FrameField::Volume => "volume",
             FrameField::Density => "density",
             FrameField::PermanentStrain => "permanent_strain",
+            FrameField::BondForce => "bond_force",
+            FrameField::BondAxialForce => "bond_axial_force",
+            FrameField::BondStretch => "bond_stretch",
+            FrameField::BondRestLength => "bond_rest_length",
+            FrameField::BondRadius => "bond_radius",
+            FrameField::BondYoung => "bond_young",
+            FrameField::BondPoisson => "bond_poisson",
         }
+    }
+
+    /// Whether the field has one value (row) per bond, not per element.
+    pub fn is_bond(self) -> bool {
+        matches!(
+            self,
+            FrameField::BondForce
+                | FrameField::BondAxialForce
+                | FrameField::BondStretch
+                | FrameField::BondRestLength
+                | FrameField::BondRadius
+                | FrameField::BondYoung
+                | FrameField::BondPoisson
+        )
     }
 
     /// The field of this name.
@@ -140,33 +184,69 @@ impl FrameField {
         self == FrameField::PermanentStrain
     }
 
-    /// The units attribute of the field's dataset.
+    /// The units attribute of the field's dataset, as pint and UDUNITS parse it.
     pub fn units(self) -> &'static str {
         match self {
             FrameField::Position => "m",
-            FrameField::Orientation => "1 (unit quaternion w, x, y, z)",
+            FrameField::Orientation
+            | FrameField::PermanentStrain
+            | FrameField::BondStretch
+            | FrameField::BondPoisson => "1",
             FrameField::Velocity => "m/s",
             FrameField::AngularVelocity => "rad/s",
-            FrameField::Force => "N",
+            FrameField::Force | FrameField::BondForce | FrameField::BondAxialForce => "N",
             FrameField::Torque => "N m",
-            FrameField::Stress => "Pa (the symmetric tensor, row-major)",
-            FrameField::Pressure => "Pa (positive in compression)",
-            FrameField::Volume => "m^3 (the virial's effective volume)",
-            FrameField::Density => "kg/m^3 (mass over the effective volume)",
-            FrameField::PermanentStrain => "1 (permanent volumetric strain, compaction positive)",
+            FrameField::Stress | FrameField::Pressure | FrameField::BondYoung => "Pa",
+            FrameField::BondRestLength | FrameField::BondRadius => "m",
+            FrameField::Volume => "m^3",
+            FrameField::Density => "kg/m^3",
         }
     }
 
-    /// Components per element.
+    /// The description attribute of the field's dataset.
+    pub fn description(self) -> &'static str {
+        match self {
+            FrameField::Position => "element centres",
+            FrameField::Orientation => "unit quaternions (w, x, y, z)",
+            FrameField::Velocity => "element velocities",
+            FrameField::AngularVelocity => "element angular velocities",
+            FrameField::Force => "net force on each element",
+            FrameField::Torque => "net torque on each element",
+            FrameField::Stress => {
+                "virial stress, the symmetric tensor, row-major, tension positive"
+            }
+            FrameField::Pressure => "virial pressure, -trace(stress)/3, positive in compression",
+            FrameField::Volume => "the virial's effective volume",
+            FrameField::Density => "mass over the effective volume",
+            FrameField::PermanentStrain => {
+                "permanent volumetric strain of the densification, compaction positive"
+            }
+            FrameField::BondForce => "each beam's force on its first element (bonds/pairs)",
+            FrameField::BondAxialForce => {
+                "each beam's axial force, tension positive: its force on the first element along the unit vector to the second"
+            }
+            FrameField::BondStretch => {
+                "each beam's stretch (|x2 - x1| - rest length) / rest length"
+            }
+            FrameField::BondRestLength => "each beam's rest length",
+            FrameField::BondRadius => "each beam's radius r_mu",
+            FrameField::BondYoung => "each beam's Young's modulus E_mu",
+            FrameField::BondPoisson => "each beam's Poisson's ratio nu_mu",
+        }
+    }
+
+    /// Components per element (per bond for a bond field).
     pub fn width(self) -> usize {
         match self {
             FrameField::Orientation => 4,
             FrameField::Stress => 9,
-            FrameField::Pressure
-            | FrameField::Volume
-            | FrameField::Density
-            | FrameField::PermanentStrain => 1,
-            _ => 3,
+            FrameField::Position
+            | FrameField::Velocity
+            | FrameField::AngularVelocity
+            | FrameField::Force
+            | FrameField::Torque
+            | FrameField::BondForce => 3,
+            _ => 1,
         }
     }
 }
@@ -188,57 +268,80 @@ pub struct RunHeader {
     pub targets: Option<dem_geometry::checks::Targets>,
     /// The per-element fields of each frame.
     pub fields: Vec<FrameField>,
-    /// Further root attributes, `(name, text)`: what a reader needs to compare the
-    /// run with (the densification law's material file, for `dem plot`).
-    pub attributes: Vec<(String, String)>,
+    /// Further attributes, `(path, text)`: what a reader needs to compare the run
+    /// with (the densification law's material file, for `dem plot`; where the
+    /// material came from). A path `group/name` sets the attribute on that group,
+    /// a bare name on the root.
+    pub attributes: Vec<(String, Attr)>,
 }
 
-/// The series columns of a run (name, units), in file order.
-fn columns(sim_has: [bool; 5]) -> Vec<(&'static str, &'static str)> {
+/// The series columns of a run `(name, units, description)`, in file order.
+fn columns(sim_has: [bool; 5]) -> Vec<(&'static str, &'static str, &'static str)> {
     let [pressure, loads, damping, virial, stages] = sim_has;
     let mut c = vec![
-        ("time", "s"),
-        ("kinetic_energy", "J"),
-        ("elastic_energy", "J (the beams)"),
+        ("time", "s", "time since the start"),
+        (
+            "kinetic_energy",
+            "J",
+            "kinetic energy, translational and rotational",
+        ),
+        ("elastic_energy", "J", "elastic energy of the beams"),
     ];
     if pressure {
-        c.push(("pressure_work", "J (-integral P dV)"));
+        c.push((
+            "pressure_work",
+            "J",
+            "work of the imposed pressure, -integral P dV",
+        ));
     }
     if loads {
         c.push((
             "load_work",
-            "J (applied forces and torques, imposed motions)",
+            "J",
+            "work of the applied forces and torques and of the imposed motions",
         ));
     }
     if stages {
         c.push((
             "stage_work",
-            "J (the stages: section changes and added loads)",
+            "J",
+            "work of the stages: their section changes and added loads",
         ));
     }
     if damping {
-        c.push(("dissipated_energy", "J (damping)"));
+        c.push(("dissipated_energy", "J", "energy taken out by the damping"));
     }
     c.push((
         "energy_balance",
-        "1 ((kinetic + elastic - work + dissipated - initial) / energy put in)",
+        "1",
+        "relative energy balance: (kinetic + elastic - work + dissipated - initial) / energy put in",
     ));
     if pressure {
         c.extend([
-            ("pressure", "Pa"),
-            ("volume", "m^3"),
-            ("volume_change", "1 ((V - V0) / V0)"),
+            (
+                "pressure",
+                "Pa",
+                "pressure imposed on the surface, positive in compression",
+            ),
+            (
+                "volume",
+                "m^3",
+                "the specimen's volume, enclosed by the surface membrane",
+            ),
+            ("volume_change", "1", "relative volume change (V - V0) / V0"),
         ]);
     }
     if virial {
         c.extend([
             (
                 "specimen_pressure",
-                "Pa (mean virial pressure of all elements)",
+                "Pa",
+                "mean virial pressure of all elements, positive in compression",
             ),
             (
                 "boundary_pressure",
-                "Pa (mean virial pressure of boundary elements)",
+                "Pa",
+                "mean virial pressure of the boundary elements, positive in compression",
             ),
         ]);
     }
@@ -269,26 +372,57 @@ fn value(name: &str, r: &Observation) -> f64 {
     }
 }
 
-/// The columns of the run's probes and equilibrium stop (name, units), in the
-/// order of [`Observation::probes`].
-fn run_columns(sim: &Simulation) -> Vec<(String, String)> {
+/// The columns of the run's probes and equilibrium stop `(name, units,
+/// description)`, in the order of [`Observation::probes`].
+fn run_columns(sim: &Simulation) -> Vec<(String, &'static str, &'static str)> {
     let mut c = Vec::new();
     if sim.setup().stop.is_some() {
         c.push((
             "unbalanced_force".to_string(),
-            "1 (mean free net force over mean bond force)".to_string(),
+            "1",
+            "mean free net force over mean bond force",
         ));
     }
     for p in &sim.setup().loading.probes {
-        let units = match p.kind {
-            dem_sim::ProbeKind::Reaction => "N (reaction on the set, -sum of its loads)",
-            dem_sim::ProbeKind::Strain => "1 (affine fit of the set's displacements)",
+        let (units, description) = match p.kind {
+            dem_sim::ProbeKind::Reaction => ("N", "reaction on the set: -sum of its loads"),
+            dem_sim::ProbeKind::Strain => (
+                "1",
+                "strain of the set: the affine fit of its displacements",
+            ),
         };
         for suffix in p.columns() {
-            c.push((format!("{}_{suffix}", p.name), units.to_string()));
+            c.push((format!("{}_{suffix}", p.name), units, description));
         }
     }
     c
+}
+
+/// A series column as the file keeps it: name, units, description.
+#[derive(Clone, Debug)]
+struct Column {
+    name: String,
+    units: String,
+    description: String,
+}
+
+impl Column {
+    fn new(name: impl Into<String>, units: &str, description: &str) -> Self {
+        Column {
+            name: name.into(),
+            units: units.to_string(),
+            description: description.to_string(),
+        }
+    }
+
+    /// The dataset's attributes: those that are not empty.
+    fn attrs(&self) -> Vec<(&'static str, Attr)> {
+        [("units", &self.units), ("description", &self.description)]
+            .into_iter()
+            .filter(|(_, v)| !v.is_empty())
+            .map(|(k, v)| (k, Attr::from(v.as_str())))
+            .collect()
+    }
 }
 
 /// A row's value in column `name`, which is the row's probe value `probe` when
@@ -315,7 +449,7 @@ pub struct RunFile {
     editor: H5Editor,
     path: PathBuf,
     fields: Vec<FrameField>,
-    columns: Vec<(String, String)>,
+    columns: Vec<Column>,
     /// For each column, the index of its value among a row's probe values
     /// (`None` for the other columns); set by the first row.
     probe_of: Option<Vec<Option<usize>>>,
@@ -339,6 +473,38 @@ fn flat4(q: &[UnitQuaternion<f64>]) -> Data {
     Data::F64(q.iter().flat_map(|q| [q.w, q.i, q.j, q.k]).collect())
 }
 
+/// A bond field of the frame: from the beams' `loads` at this state (force,
+/// axial force), the positions (stretch) or the sections.
+fn bond_field(field: FrameField, sim: &Simulation, loads: &[dem_sim::bonds::BeamLoads]) -> Data {
+    let x = &sim.elements().position;
+    let pairs = sim.sample().pairs();
+    let sections = sim.bonds().sections();
+    let axis = |b: usize| {
+        let [i, j] = pairs[b];
+        x[j as usize] - x[i as usize]
+    };
+    Data::F64(match field {
+        FrameField::BondForce => loads
+            .iter()
+            .flat_map(|l| [l.f1.x, l.f1.y, l.f1.z])
+            .collect(),
+        FrameField::BondAxialForce => loads
+            .iter()
+            .enumerate()
+            .map(|(b, l)| l.f1.dot(&axis(b)) / axis(b).norm())
+            .collect(),
+        FrameField::BondStretch => sections
+            .iter()
+            .enumerate()
+            .map(|(b, s)| (axis(b).norm() - s.rest_length) / s.rest_length)
+            .collect(),
+        FrameField::BondRestLength => sections.iter().map(|s| s.rest_length).collect(),
+        FrameField::BondRadius => sections.iter().map(|s| s.radius).collect(),
+        FrameField::BondYoung => sections.iter().map(|s| s.young).collect(),
+        _ => sections.iter().map(|s| s.poisson).collect(),
+    })
+}
+
 fn units(u: &str) -> Vec<(&'static str, Attr)> {
     vec![("units", Attr::from(u))]
 }
@@ -349,12 +515,8 @@ fn fail(path: &Path, e: impl std::fmt::Display) -> IoError {
 
 fn header(w: &mut H5Writer, h: &RunHeader, sim: &Simulation) {
     let it = sim.integrator();
-    w.attr("", "format", FORMAT)
-        .attr("", "format_version", FORMAT_VERSION)
-        .attr("", "code", "dem")
-        .attr("", "code_version", env!("CARGO_PKG_VERSION"))
-        .attr("", "units", "SI (m, kg, s, N, Pa)")
-        .attr("", "dt", sim.dt())
+    crate::write_provenance(w, FORMAT, FORMAT_VERSION);
+    w.attr("", "dt", sim.dt())
         .attr("", "forced_time_step", sim.forced())
         .attr(
             "",
@@ -365,16 +527,28 @@ fn header(w: &mut H5Writer, h: &RunHeader, sim: &Simulation) {
                 .collect::<Vec<_>>()
                 .join(","),
         )
-        .attr("", "rotation", format!("{:?}", it.rotation))
-        .attr("", "measure", format!("{:?}", sim.bonds().measure))
-        .attr("", "damping", format!("{:?}", it.damping))
+        .attr("", "rotation", it.rotation.name())
+        .attr("", "measure", sim.bonds().measure.name())
+        .attr("", "damping", it.damping.name())
         .attr("", "stages", sim.stage_names().join(","));
+    if let Some((key, value)) = it.damping.parameter() {
+        w.attr("", key, value);
+    }
+    // The bond parameters the run used, however the scene gave them (directly or
+    // through a calibration's targets).
+    let m = &sim.setup().material;
+    w.attr("material", "young", m.young)
+        .attr("material", "r_tilde", m.r_tilde)
+        .attr("material", "poisson", m.poisson)
+        .attr("material", "density", m.density)
+        .attr("material", "skin", m.skin);
     if let Some((text, file)) = &h.scene {
         w.attr("", "scene", text.as_str())
             .attr("", "scene_file", file.as_str());
     }
-    for (name, text) in &h.attributes {
-        w.attr("", name, text.as_str());
+    for (name, value) in &h.attributes {
+        let (group, name) = name.rsplit_once('/').unwrap_or(("", name));
+        w.attr(group, name, value.clone());
     }
     if let Some(t) = h.total_steps {
         w.attr("", "total_steps", t);
@@ -468,15 +642,25 @@ impl RunFile {
         if let Some(t) = &h.targets {
             crate::domain_file::write_targets(&mut w, t);
         }
-        let mut columns: Vec<(String, String)> = columns(has(sim))
+        let mut columns: Vec<Column> = columns(has(sim))
             .into_iter()
-            .map(|(n, u)| (n.to_string(), u.to_string()))
+            .map(|(n, u, d)| Column::new(n, u, d))
             .collect();
-        columns.extend(run_columns(sim));
+        columns.extend(
+            run_columns(sim)
+                .into_iter()
+                .map(|(n, u, d)| Column::new(n, u, d)),
+        );
         let chunk = series_chunk(h.series_rows);
-        w.series("series", "step", Data::U64(vec![]), chunk, vec![]);
-        for (name, u) in &columns {
-            w.series("series", name, Data::F64(vec![]), chunk, units(u));
+        w.series(
+            "series",
+            "step",
+            Data::U64(vec![]),
+            chunk,
+            vec![("description", Attr::from("step of each row"))],
+        );
+        for c in &columns {
+            w.series("series", &c.name, Data::F64(vec![]), chunk, c.attrs());
         }
         w.attr(
             "frames",
@@ -519,8 +703,8 @@ impl RunFile {
         let probe_of = self.probe_of.as_deref().unwrap_or(&[]);
         let mut v = Vec::with_capacity(self.rows.len() * self.columns.len());
         for r in &self.rows {
-            for (k, (name, _)) in self.columns.iter().enumerate() {
-                v.push(value_of(name, probe_of.get(k).copied().flatten(), r));
+            for (k, c) in self.columns.iter().enumerate() {
+                v.push(value_of(&c.name, probe_of.get(k).copied().flatten(), r));
             }
         }
         v
@@ -533,7 +717,7 @@ impl RunFile {
     fn stage_waiting_rows(&self) -> Result<(), IoError> {
         let f = |err| fail(&self.path, err);
         let steps: Vec<u64> = self.rows.iter().map(|r| r.step).collect();
-        let names: Vec<&str> = self.columns.iter().map(|c| c.0.as_str()).collect();
+        let names: Vec<&str> = self.columns.iter().map(|c| c.name.as_str()).collect();
         self.editor
             .dataset(
                 "checkpoint/waiting_step",
@@ -579,10 +763,15 @@ impl RunFile {
         )
         .map_err(f)?;
         let probe_of = self.probe_of.as_deref().unwrap_or(&[]);
-        for (k, (name, _)) in self.columns.iter().enumerate() {
+        for (k, c) in self.columns.iter().enumerate() {
             let probe = probe_of.get(k).copied().flatten();
-            let col = Data::F64(self.rows.iter().map(|r| value_of(name, probe, r)).collect());
-            e.append(&format!("series/{name}"), &col).map_err(f)?;
+            let col = Data::F64(
+                self.rows
+                    .iter()
+                    .map(|r| value_of(&c.name, probe, r))
+                    .collect(),
+            );
+            e.append(&format!("series/{}", c.name), &col).map_err(f)?;
         }
         self.rows.clear();
         Ok(())
@@ -595,9 +784,23 @@ impl RunFile {
         let path = self.path.clone();
         let f = |err| fail(&path, err);
         let n = sim.elements().len();
+        let nb = sim.bonds().len();
         let mut staged = Vec::with_capacity(self.fields.len());
+        // The beams' loads at this state, once for the frame, when a field needs them.
+        let mut loads: Vec<dem_sim::bonds::BeamLoads> = Vec::new();
+        if self
+            .fields
+            .iter()
+            .any(|f| matches!(f, FrameField::BondForce | FrameField::BondAxialForce))
+        {
+            let el = sim.elements();
+            sim.bonds()
+                .compute(&el.position, &el.orientation, &mut loads)
+                .map_err(|e| IoError::Write(format!("step {step}: the beams' loads: {e}")))?;
+        }
         for field in self.fields.clone() {
             let data = match field {
+                f if f.is_bond() => bond_field(f, sim, &loads),
                 FrameField::PermanentStrain => {
                     let d = sim.stage::<dem_sim::Densification>().ok_or_else(|| {
                         IoError::Input(
@@ -642,7 +845,8 @@ impl RunFile {
                 && let Some(k) = v.iter().position(|x| !x.is_finite())
             {
                 return Err(IoError::Write(format!(
-                    "step {step}: element {}: {} is not finite; the frame was not written",
+                    "step {step}: {} {}: {} is not finite; the frame was not written",
+                    if field.is_bond() { "bond" } else { "element" },
                     k / field.width(),
                     field.name()
                 )));
@@ -653,17 +857,21 @@ impl RunFile {
         self.editor.attr(&g, "step", step).map_err(f)?;
         self.editor.attr(&g, "time", time).map_err(f)?;
         for (field, data) in staged {
+            let rows = if field.is_bond() { nb } else { n };
             let shape = match field.width() {
-                1 => vec![n],
-                9 => vec![n, 3, 3],
-                w => vec![n, w],
+                1 => vec![rows],
+                9 => vec![rows, 3, 3],
+                w => vec![rows, w],
             };
             self.editor
                 .dataset(
                     &format!("{g}/{}", field.name()),
                     data,
                     &shape,
-                    units(field.units()),
+                    vec![
+                        ("units", Attr::from(field.units())),
+                        ("description", Attr::from(field.description())),
+                    ],
                 )
                 .map_err(f)?;
         }
@@ -836,16 +1044,11 @@ impl RunFile {
         // In the order written: the known columns first, then the probes'.
         let known = columns([true; 5]);
         names.sort_by_key(|n| known.iter().position(|k| k.0 == n).unwrap_or(known.len()));
-        let mut columns: Vec<(String, String)> = Vec::new();
+        let mut columns: Vec<Column> = Vec::new();
         for name in names {
-            let u = r
-                .dataset_attrs(&format!("series/{name}"))
-                .map_err(h5)?
-                .get("units")
-                .and_then(|v| v.as_str())
-                .unwrap_or("")
-                .to_string();
-            columns.push((name, u));
+            let a = r.dataset_attrs(&format!("series/{name}")).map_err(h5)?;
+            let text = |k: &str| a.get(k).and_then(|v| v.as_str()).unwrap_or("").to_string();
+            columns.push(Column::new(name, &text("units"), &text("description")));
         }
         // The rows that waited at the checkpoint and did not reach the series.
         let last = steps[..keep].last().copied();
@@ -878,8 +1081,9 @@ impl RunFile {
         if keep < steps.len() || !waiting_steps.is_empty() {
             let mut all = steps[..keep].to_vec();
             all.extend(&waiting_steps);
-            truncated.push(("step".to_string(), Data::U64(all), String::new()));
-            for (name, u) in &columns {
+            truncated.push((Column::new("step", "", "step of each row"), Data::U64(all)));
+            for column in &columns {
+                let name = &column.name;
                 let mut v = r.f64s(&format!("series/{name}")).map_err(h5)?;
                 v.truncate(keep);
                 if let Some((names, values, from)) = &waiting
@@ -895,7 +1099,7 @@ impl RunFile {
                         (*from..*from + waiting_steps.len()).map(|row| values[row * width + c]),
                     );
                 }
-                truncated.push((name.clone(), Data::F64(v), u.clone()));
+                truncated.push((column.clone(), Data::F64(v)));
             }
         }
         let mut frames = Vec::new();
@@ -960,10 +1164,10 @@ pub struct Resumption {
 pub struct PendingResume {
     path: PathBuf,
     late_frames: Vec<String>,
-    truncated: Vec<(String, Data, String)>,
+    truncated: Vec<(Column, Data)>,
     frames: Vec<(u64, f64)>,
     fields: Vec<FrameField>,
-    columns: Vec<(String, String)>,
+    columns: Vec<Column>,
     chunk: u64,
 }
 
@@ -991,13 +1195,13 @@ impl PendingResume {
             // Replaced in the same commit: a kill in between keeps the old rows.
             editor.delete("series").map_err(f)?;
             editor.group("series").map_err(f)?;
-            for (name, data, u) in truncated {
+            for (column, data) in truncated {
                 editor
                     .series(
-                        &format!("series/{name}"),
+                        &format!("series/{}", column.name),
                         data,
                         chunk,
-                        if u.is_empty() { vec![] } else { units(&u) },
+                        column.attrs(),
                     )
                     .map_err(f)?;
             }
@@ -1138,7 +1342,7 @@ impl Observer for RunFile {
                 .map(|c| c.0)
                 .filter(|n| n != "unbalanced_force")
                 .collect();
-            let ours: Vec<&str> = self.columns.iter().map(|c| c.0.as_str()).collect();
+            let ours: Vec<&str> = self.columns.iter().map(|c| c.name.as_str()).collect();
             let theirs = columns(has(sim))
                 .into_iter()
                 .map(|c| c.0.to_string())
@@ -1158,7 +1362,7 @@ impl Observer for RunFile {
             let probe_of = self
                 .columns
                 .iter()
-                .map(|(name, _)| probes.iter().position(|p| p == name))
+                .map(|c| probes.iter().position(|p| *p == c.name))
                 .collect();
             self.probe_of = Some(probe_of);
         }

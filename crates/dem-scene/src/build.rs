@@ -19,6 +19,16 @@ pub fn build_sample_until(
     plan: &Scene,
     keep_going: impl Fn() -> bool,
 ) -> Result<Sample, SceneError> {
+    build_sample_observed(plan, |_| {}, keep_going)
+}
+
+/// [`build_sample_until`], handing `observe` the packing's progress (when the
+/// scene packs its sample).
+pub fn build_sample_observed(
+    plan: &Scene,
+    observe: impl FnMut(&dem_geometry::PackingStats),
+    keep_going: impl Fn() -> bool,
+) -> Result<Sample, SceneError> {
     match &plan.domain {
         DomainSource::Packing {
             params,
@@ -30,7 +40,7 @@ pub fn build_sample_until(
                 "the scene's packing",
                 "fewer elements (`domain.packing.n`)",
             )?;
-            Sample::pack_until(params, bonds, keep_going).map_err(|e| match e {
+            Sample::pack_observed(params, bonds, observe, keep_going).map_err(|e| match e {
                 dem_sim::SampleError::Packing(g) => resolved.explain(g),
                 other => SceneError::Failure(format!("the packing: {other}")),
             })

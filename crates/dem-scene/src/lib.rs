@@ -64,6 +64,7 @@ pub mod shipped;
 
 use std::path::Path;
 
+use dem_io::h5::Attr;
 use dem_io::{IoError, RunFile, RunHeader};
 use dem_sim::{Cadences, Observer, RunEnd, RunError, Sample, Simulation};
 
@@ -126,17 +127,36 @@ impl Scene {
             series_rows: Some(total / self.output.series.every(total).max(1) + 1),
             targets: self.domain_targets,
             fields: self.output.fields.clone(),
-            attributes: match &self.densification {
-                Some(d) => vec![
-                    ("densification_law".to_string(), d.law_text.clone()),
-                    (
-                        "densification_law_file".to_string(),
-                        d.law_path.display().to_string(),
-                    ),
-                ],
-                None => Vec::new(),
-            },
+            attributes: self.run_attributes(),
         }
+    }
+
+    /// The run file's attributes beside the simulation's: where the material came
+    /// from (and the macroscopic targets it was calibrated for), and the
+    /// densification law's material file.
+    fn run_attributes(&self) -> Vec<(String, Attr)> {
+        let mut a: Vec<(String, Attr)> = vec![(
+            "material/source".into(),
+            self.material_source.as_str().into(),
+        )];
+        if let Some([young, poisson]) = self.material_targets {
+            a.push(("material/young_macro".into(), young.into()));
+            a.push(("material/poisson_macro".into(), poisson.into()));
+        }
+        if let Some(f) = &self.calibration_file {
+            a.push((
+                "material/calibration_file".into(),
+                f.display().to_string().into(),
+            ));
+        }
+        if let Some(d) = &self.densification {
+            a.push(("densification_law".into(), d.law_text.as_str().into()));
+            a.push((
+                "densification_law_file".into(),
+                d.law_path.display().to_string().into(),
+            ));
+        }
+        a
     }
 
     /// The densification of `sim` (a run of this scene) beside the law, if the

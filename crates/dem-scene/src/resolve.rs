@@ -239,6 +239,9 @@ fn resolve(
         material,
         material_origin: cx.at(file.material.span()),
         material_source,
+        material_targets: calibrated
+            .as_ref()
+            .map(|c| [c.young_macro, c.poisson_macro]),
         calibration_file: calibrated.as_ref().and_then(|c| c.file.clone()),
         pressure,
         conditions,
@@ -987,10 +990,7 @@ fn resolve_solver(cx: &Ctx, s: &Spanned<SolverTable>) -> Result<SolverPlan, Scen
         Some(r) => cx.choice(
             r,
             "solver.rotation",
-            &[
-                ("exponential_map", RotationScheme::ExponentialMap),
-                ("quaternion_verlet", RotationScheme::QuaternionVerlet),
-            ],
+            &RotationScheme::ALL.map(|r| (r.name(), r)),
         )?,
     };
     let measure = match &t.measure {
@@ -998,10 +998,7 @@ fn resolve_solver(cx: &Ctx, s: &Spanned<SolverTable>) -> Result<SolverPlan, Scen
         Some(m) => cx.choice(
             m,
             "solver.measure",
-            &[
-                ("half_angle_sine", RotationMeasure::HalfAngleSine),
-                ("exact", RotationMeasure::Exact),
-            ],
+            &RotationMeasure::ALL.map(|m| (m.name(), m)),
         )?,
     };
     let estimate = match &t.time_step_estimate {

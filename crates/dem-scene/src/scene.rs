@@ -224,6 +224,9 @@ pub struct Scene {
     pub material_origin: Origin,
     /// Where `young` and `r_tilde` came from: "given", or the calibration and targets.
     pub material_source: String,
+    /// The macroscopic targets `[young_macro (Pa), poisson_macro]` the material
+    /// was read from a calibration at; `None` when `young` and `r_tilde` were given.
+    pub material_targets: Option<[f64; 2]>,
     /// The calibration file the targets went through, when the scene names one.
     pub calibration_file: Option<PathBuf>,
     /// The pressure schedule.

@@ -290,6 +290,16 @@ pub enum ProbeKind {
     Strain,
 }
 
+impl ProbeKind {
+    /// The name in a scene (`kind`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            ProbeKind::Reaction => "reaction",
+            ProbeKind::Strain => "strain",
+        }
+    }
+}
+
 /// A named measurement over a set, written to the series.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Probe {

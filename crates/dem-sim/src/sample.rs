@@ -117,7 +117,18 @@ impl Sample {
         bonds: &BondParams,
         go_on: impl Fn() -> bool,
     ) -> Result<Sample, SampleError> {
-        let p = pack_observed(packing, |_| {}, go_on)?;
+        Sample::pack_observed(packing, bonds, |_| {}, go_on)
+    }
+
+    /// [`pack_until`](Self::pack_until), handing `observe` the compaction's
+    /// progress (iteration, residual force) as it goes.
+    pub fn pack_observed(
+        packing: &PackingParams,
+        bonds: &BondParams,
+        observe: impl FnMut(&dem_geometry::PackingStats),
+        go_on: impl Fn() -> bool,
+    ) -> Result<Sample, SampleError> {
+        let p = pack_observed(packing, observe, go_on)?;
         let b = create_bonds(&p.positions, &p.radii, &p.boundary, bonds)?;
         Sample::new(p.positions, p.radii, p.boundary, b.pairs, b.rest_length)
             .map(|s| s.with_seed(packing.seed))

@@ -56,6 +56,22 @@ pub enum RotationScheme {
     ExponentialMap,
 }
 
+impl RotationScheme {
+    /// Every scheme, in the order a scene lists them.
+    pub const ALL: [RotationScheme; 2] = [
+        RotationScheme::ExponentialMap,
+        RotationScheme::QuaternionVerlet,
+    ];
+
+    /// The name in a scene and in a run file's `rotation` attribute.
+    pub fn name(self) -> &'static str {
+        match self {
+            RotationScheme::QuaternionVerlet => "quaternion_verlet",
+            RotationScheme::ExponentialMap => "exponential_map",
+        }
+    }
+}
+
 /// Velocity-dependent damping for quasi-static runs; `None` for dynamics.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub enum Damping {
@@ -75,6 +91,27 @@ pub enum Damping {
         /// 1/s.
         rate: f64,
     },
+}
+
+impl Damping {
+    /// The name in a scene and in a run file's `damping` attribute.
+    pub fn name(self) -> &'static str {
+        match self {
+            Damping::None => "none",
+            Damping::LocalNonViscous { .. } => "local_non_viscous",
+            Damping::Viscous { .. } => "viscous",
+        }
+    }
+
+    /// The parameter's scene key and value: `damping_coefficient` (1) or
+    /// `damping_rate` (1/s); `None` without damping.
+    pub fn parameter(self) -> Option<(&'static str, f64)> {
+        match self {
+            Damping::None => None,
+            Damping::LocalNonViscous { coefficient } => Some(("damping_coefficient", coefficient)),
+            Damping::Viscous { rate } => Some(("damping_rate", rate)),
+        }
+    }
 }
 
 /// A run that went unstable: what, where and when.
