@@ -309,6 +309,27 @@ pub(crate) fn cell(x: f64, format: impl Fn(f64) -> String) -> String {
 /// measured; `campaign/stopped/` the others and why). No non-finite number is
 /// written.
 fn write(plan: &Scene, dir: &Path, rows: &[CampaignRow]) -> Result<PathBuf, CliError> {
+    // A run that ended with a measurement that is not a number (none is known to)
+    // is reported as stopped, with why, rather than as a 0 in the table.
+    let rows: Vec<CampaignRow> = rows
+        .iter()
+        .map(|r| {
+            let measured = [
+                r.permanent,
+                r.curve_error,
+                r.mean_permanent_strain,
+                r.saturated,
+            ]
+            .iter()
+            .all(|x| x.is_finite());
+            let mut r = r.clone();
+            if r.failure.is_none() && !measured {
+                r.failure = Some("a measured value is not a number".into());
+            }
+            r
+        })
+        .collect();
+    let rows = &rows[..];
     let stem = stem(plan);
     let mut csv = String::from(
         "max_pressure_pa,permanent_volume_change,law_permanent_strain,curve_error,mean_permanent_strain,saturated_fraction,steps,seconds,failure\n",
@@ -343,14 +364,7 @@ fn write(plan: &Scene, dir: &Path, rows: &[CampaignRow]) -> Result<PathBuf, CliE
         .map_err(|e| io(e, &csv_path))?;
     let (done, stopped): (Vec<&CampaignRow>, Vec<&CampaignRow>) =
         rows.iter().partition(|r| r.failure.is_none());
-    let col = |f: &dyn Fn(&CampaignRow) -> f64| {
-        Data::F64(
-            done.iter()
-                .map(|r| f(r))
-                .map(|x| if x.is_finite() { x } else { 0.0 })
-                .collect(),
-        )
-    };
+    let col = |f: &dyn Fn(&CampaignRow) -> f64| Data::F64(done.iter().map(|r| f(r)).collect());
     let mut w = H5Writer::new();
     dem_io::write_provenance(&mut w, "dem-campaign", CAMPAIGN_FORMAT_VERSION);
     w.attr("", "scene", plan.text.as_str()).attr(

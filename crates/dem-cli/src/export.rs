@@ -107,12 +107,9 @@ pub fn export_xdmf(run: &Path) -> Result<(usize, std::path::PathBuf), CliError> 
             run.display()
         )));
     }
-    let fields: Vec<Field> = root
-        .get("fields")
-        .and_then(|v| v.as_str())
-        .unwrap_or("")
-        .split(',')
-        .filter_map(Field::named)
+    let fields: Vec<Field> = dem_io::h5::listed_names(&root, "fields")
+        .iter()
+        .filter_map(|n| Field::named(n))
         .collect();
     if !fields.contains(&Field::Position) {
         return Err(CliError::Input(format!(

@@ -82,14 +82,23 @@ fn a_run_file_names_its_material_its_code_and_its_choices() {
     assert_eq!(root["damping_coefficient"].as_f64(), Some(0.5));
     assert!(!root.contains_key("damping_rate"));
     assert_eq!(text(&root, "unit_system"), "SI");
-    // The commit: 40 hexadecimal digits, maybe marked modified (a build from a
-    // checkout, as every test build is).
+    // The commit: 40 hexadecimal digits, maybe marked modified, in a build from a
+    // git checkout; `unknown` only outside one (a source tarball).
     let commit = text(&root, "code_commit");
     let hash = commit.strip_suffix("-modified").unwrap_or(&commit);
-    assert!(
-        hash.len() == 40 && hash.chars().all(|c| c.is_ascii_hexdigit()),
-        "{commit}"
-    );
+    let in_checkout = std::process::Command::new("git")
+        .args(["rev-parse", "--verify", "HEAD"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if in_checkout {
+        assert!(
+            hash.len() == 40 && hash.chars().all(|c| c.is_ascii_hexdigit()),
+            "{commit}"
+        );
+    } else {
+        assert_eq!(commit, "unknown");
+    }
     // The bond parameters the run used are those `dem check` resolves from the
     // calibration, bit for bit, with the targets they were read at.
     let o = run(dem().arg("check").arg(scene(dir.path())).arg("--json"));

@@ -97,6 +97,23 @@ impl Attr {
     }
 }
 
+/// The names a string attribute lists, comma-separated, as the files keep lists
+/// of fields, stages and columns (`"position,velocity"`); none for an empty or
+/// absent attribute.
+pub fn listed_names(
+    attrs: &std::collections::HashMap<String, AttrValue>,
+    key: &str,
+) -> Vec<String> {
+    attrs
+        .get(key)
+        .and_then(|v| v.as_str())
+        .unwrap_or("")
+        .split(',')
+        .filter(|n| !n.is_empty())
+        .map(String::from)
+        .collect()
+}
+
 /// Dataset contents.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Data {

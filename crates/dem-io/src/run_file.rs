@@ -1055,15 +1055,10 @@ impl RunFile {
         let (waiting_steps, waiting) = if r.exists("checkpoint/waiting_step") {
             let s = r.u64s("checkpoint/waiting_step").map_err(h5)?;
             let v = r.f64s("checkpoint/waiting_rows").map_err(h5)?;
-            let names: Vec<String> = r
-                .dataset_attrs("checkpoint/waiting_rows")
-                .map_err(h5)?
-                .get("columns")
-                .and_then(|v| v.as_str())
-                .unwrap_or("")
-                .split(',')
-                .map(String::from)
-                .collect();
+            let names = crate::h5::listed_names(
+                &r.dataset_attrs("checkpoint/waiting_rows").map_err(h5)?,
+                "columns",
+            );
             if v.len() != s.len() * names.len() {
                 return Err(bad(
                     "the checkpoint's waiting rows do not match their steps".into(),
@@ -1119,12 +1114,9 @@ impl RunFile {
             }
         }
         frames.sort_by_key(|f| f.0);
-        let fields = root
-            .get("fields")
-            .and_then(|v| v.as_str())
-            .unwrap_or("")
-            .split(',')
-            .filter_map(FrameField::named)
+        let fields = crate::h5::listed_names(&root, "fields")
+            .iter()
+            .filter_map(|n| FrameField::named(n))
             .collect();
         // The truncated series are written again in the chunks they had.
         let chunk = r
@@ -1301,9 +1293,8 @@ fn read_checkpoint(r: &H5Reader) -> Result<Checkpoint, IoError> {
     } else {
         None
     };
-    let names = ck.get("stages").and_then(|v| v.as_str()).unwrap_or("");
     let mut stages = Vec::new();
-    for name in names.split(',').filter(|n| !n.is_empty()) {
+    for name in crate::h5::listed_names(&ck, "stages") {
         let g = format!("checkpoint/stages/{name}");
         let mut state = StageState::default();
         for array in r.datasets(&g).map_err(h5)? {

@@ -201,25 +201,31 @@ fn resolve(
         };
     }
     let output = resolve_output(&cx, path, &file.output, output)?;
-    if virial.is_none()
-        && let Some(f) = output.fields.iter().find(|f| f.needs_virial())
-        && let Some(list) = &file.output.fields
-    {
-        return Err(SceneError::Input(format!(
-            "{}: `output.fields` has \"{}\", which the virial stage computes: add a [virial] table",
-            cx.at(list.span()),
-            f.name()
-        )));
-    }
-    if file.densification.is_none()
-        && let Some(f) = output.fields.iter().find(|f| f.needs_densification())
-        && let Some(list) = &file.output.fields
-    {
-        return Err(SceneError::Input(format!(
-            "{}: `output.fields` has \"{}\", which the densification stage computes: add a [densification] table",
-            cx.at(list.span()),
-            f.name()
-        )));
+    // A field a stage computes needs that stage.
+    for (missing, needs, stage, table) in [
+        (
+            virial.is_none(),
+            (|f: &Field| f.needs_virial()) as fn(&Field) -> bool,
+            "virial",
+            "[virial]",
+        ),
+        (
+            file.densification.is_none(),
+            |f: &Field| f.needs_densification(),
+            "densification",
+            "[densification]",
+        ),
+    ] {
+        if missing
+            && let Some(f) = output.fields.iter().find(|f| needs(f))
+            && let Some(list) = &file.output.fields
+        {
+            return Err(SceneError::Input(format!(
+                "{}: `output.fields` has \"{}\", which the {stage} stage computes: add a {table} table",
+                cx.at(list.span()),
+                f.name()
+            )));
+        }
     }
     let densification = match &file.densification {
         None => None,
