@@ -646,6 +646,60 @@ fn range(v: &[f64]) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// The corner of the plot whose legend box would cover the fewest of the
+/// figures' points (and of the midpoints of its lines), in the axes' own scale:
+/// the box is about 0.42 of the width and a line of text per series high.
+fn legend_corner(f: &Figure, (log_x, log_y): (bool, bool)) -> SeriesLabelPosition {
+    let scaled = |v: f64, log: bool| {
+        if log {
+            v.max(f64::MIN_POSITIVE).ln()
+        } else {
+            v
+        }
+    };
+    let mut pts: Vec<(f64, f64)> = Vec::new();
+    for s in &f.series {
+        let p: Vec<(f64, f64)> =
+            s.x.iter()
+                .zip(&s.y)
+                .filter(|(x, y)| x.is_finite() && y.is_finite())
+                .map(|(&x, &y)| (scaled(x, log_x), scaled(y, log_y)))
+                .collect();
+        pts.extend(&p);
+        if !s.points {
+            pts.extend(
+                p.windows(2)
+                    .map(|w| ((w[0].0 + w[1].0) / 2.0, (w[0].1 + w[1].1) / 2.0)),
+            );
+        }
+    }
+    let span = |v: Vec<f64>| {
+        let (lo, hi) = range(&v);
+        (lo, (hi - lo).max(f64::MIN_POSITIVE))
+    };
+    let (x0, dx) = span(pts.iter().map(|p| p.0).collect());
+    let (y0, dy) = span(pts.iter().map(|p| p.1).collect());
+    let (w, h) = (0.42, 0.06 + 0.05 * f.series.len() as f64);
+    let covered = |left: bool, top: bool| {
+        pts.iter()
+            .filter(|(x, y)| {
+                let (u, v) = ((x - x0) / dx, (y - y0) / dy);
+                (if left { u <= w } else { u >= 1.0 - w })
+                    && (if top { v >= 1.0 - h } else { v <= h })
+            })
+            .count()
+    };
+    [
+        (SeriesLabelPosition::UpperLeft, covered(true, true)),
+        (SeriesLabelPosition::UpperRight, covered(false, true)),
+        (SeriesLabelPosition::LowerRight, covered(false, false)),
+        (SeriesLabelPosition::LowerLeft, covered(true, false)),
+    ]
+    .into_iter()
+    .min_by_key(|c| c.1)
+    .map_or(SeriesLabelPosition::UpperRight, |c| c.0)
+}
+
 // Long: one figure, drawn in plotters' order (mesh, series, legend), every call's error mapped where it happens.
 fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> Result<(), String>
 where
@@ -684,6 +738,29 @@ where
         RGBColor(128, 128, 128),
     ];
     let legend = f.series.len() > 1;
+    let log_range = |v: &[f64]| {
+        let lo = v
+            .iter()
+            .copied()
+            .filter(|x| *x > 0.0 && x.is_finite())
+            .fold(f64::MAX, f64::min);
+        let hi = v
+            .iter()
+            .copied()
+            .filter(|x| x.is_finite())
+            .fold(f64::MIN, f64::max);
+        if lo <= hi {
+            (lo / 1.2, hi * 1.2)
+        } else {
+            (1.0, 10.0)
+        }
+    };
+    // A log axis over less than a decade would have no labelled tick: linear then.
+    let decades = |v: &[f64]| {
+        let (lo, hi) = log_range(v);
+        hi / lo > 12.0
+    };
+    let log_axes = (f.log_x && decades(&xs), f.log_y && decades(&ys));
     macro_rules! finish {
         ($chart:expr) => {{
             let mut chart = $chart;
@@ -747,17 +824,9 @@ where
                 }
             }
             if legend {
-                // The corner the first curve leaves empty: upper left when it rises.
-                let s = &f.series[0];
-                let rises = s.x.len() > 1
-                    && (s.y[s.y.len() - 1] - s.y[0]) * (s.x[s.x.len() - 1] - s.x[0]) > 0.0;
                 chart
                     .configure_series_labels()
-                    .position(if rises {
-                        SeriesLabelPosition::UpperLeft
-                    } else {
-                        SeriesLabelPosition::UpperRight
-                    })
+                    .position(legend_corner(f, log_axes))
                     .background_style(WHITE.mix(0.85))
                     .border_style(BLACK)
                     .label_font(("sans-serif", 14))
@@ -766,29 +835,7 @@ where
             }
         }};
     }
-    let log_range = |v: &[f64]| {
-        let lo = v
-            .iter()
-            .copied()
-            .filter(|x| *x > 0.0 && x.is_finite())
-            .fold(f64::MAX, f64::min);
-        let hi = v
-            .iter()
-            .copied()
-            .filter(|x| x.is_finite())
-            .fold(f64::MIN, f64::max);
-        if lo <= hi {
-            (lo / 1.2, hi * 1.2)
-        } else {
-            (1.0, 10.0)
-        }
-    };
-    // A log axis over less than a decade would have no labelled tick: linear then.
-    let decades = |v: &[f64]| {
-        let (lo, hi) = log_range(v);
-        hi / lo > 12.0
-    };
-    match (f.log_x && decades(&xs), f.log_y && decades(&ys)) {
+    match log_axes {
         (true, true) => {
             let ((x0, x1), (y0, y1)) = (log_range(&xs), log_range(&ys));
             finish!(
@@ -824,7 +871,44 @@ where
 
 #[cfg(test)]
 mod tests {
-    use super::{tick, time_unit, value_unit};
+    use super::{Figure, SeriesLabelPosition, legend_corner, tick, time_unit, value_unit};
+
+    #[test]
+    fn the_legend_goes_where_the_curves_are_not() {
+        let line = |x: Vec<f64>, y: Vec<f64>| {
+            Figure::line(
+                String::new(),
+                String::new(),
+                String::new(),
+                String::new(),
+                x,
+                y,
+            )
+        };
+        let t: Vec<f64> = (0..=100).map(|k| k as f64 / 100.0).collect();
+        // Rising: the upper left is empty.
+        let rising = line(t.clone(), t.clone());
+        assert!(matches!(
+            legend_corner(&rising, (false, false)),
+            SeriesLabelPosition::UpperLeft
+        ));
+        // Falling: the upper right.
+        let falling = line(t.clone(), t.iter().map(|x| 1.0 - x).collect());
+        assert!(matches!(
+            legend_corner(&falling, (false, false)),
+            SeriesLabelPosition::UpperRight
+        ));
+        // A load-unload loop that fills the top right and the bottom (the main
+        // job's pressure against volume change): the upper left.
+        let mut x: Vec<f64> = t.iter().map(|v| 0.4 * v).collect();
+        x.extend(t.iter().map(|v| 0.4 + 0.6 * v));
+        let mut y: Vec<f64> = t.iter().map(|v| 0.2 * v).collect();
+        y.extend(t.iter().map(|v| 0.2 + 0.8 * v));
+        assert!(matches!(
+            legend_corner(&line(x, y), (false, false)),
+            SeriesLabelPosition::UpperLeft
+        ));
+    }
 
     #[test]
     fn axes_read_in_units_a_reader_takes_in() {
