@@ -5,8 +5,9 @@
 
 Each RUN.h5 is a `dem run` with a pressure load and a [virial] table (the scenes
 data/scenes/virial_*.toml; bench/virial_study.sh runs them all). Prints, per run, the
-specimen and boundary numerical pressures against the imposed pressure at the end
-and their linearity over the ramp; with --plot draws the three pressures against the
+specimen and boundary numerical pressures against the imposed pressure at the peak
+load (the last row at the largest imposed pressure: the end of a ramp-and-hold, the
+top of a load cycle) and their linearity over the ramp; with --plot draws the three pressures against the
 volume change, one panel per effective volume.
 """
 import argparse
@@ -22,6 +23,7 @@ def load(path):
             sys.exit(f"{path}: not a dem run with a virial stage")
         s = f["series"]
         return {
+            "path": path,
             "volume": f.attrs["virial_volume"],
             "c": float(f.attrs["shape_correction"]),
             "n": f["elements/radius"].shape[0],
@@ -50,9 +52,12 @@ def main():
     print("|---|---|---|---|---|---|")
     for r in runs:
         ramp = (r["p"] > 0) & (np.r_[True, np.diff(r["p"]) > 0])
+        k = len(r["p"]) - 1 - int(np.argmax(r["p"][::-1]))  # last row at the peak
+        if r["p"][k] <= 0:
+            sys.exit(f"{r['path']}: the imposed pressure never rises above zero")
         name = r["volume"] + (f" (c = {r['c']:.4f})" if r["volume"] == "shape_corrected" else "")
-        print(f"| {name} | {r['n']} | {r['specimen'][-1] / r['p'][-1]:.4f} | "
-              f"{r['boundary'][-1] / r['p'][-1]:.4f} | {r['boundary'][-1] / r['specimen'][-1]:.4f} | "
+        print(f"| {name} | {r['n']} | {r['specimen'][k] / r['p'][k]:.4f} | "
+              f"{r['boundary'][k] / r['p'][k]:.4f} | {r['boundary'][k] / r['specimen'][k]:.4f} | "
               f"{linearity(r['dv'][ramp], r['specimen'][ramp]):.5f} |")
     if a.plot:
         import matplotlib

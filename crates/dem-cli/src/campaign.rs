@@ -90,7 +90,7 @@ pub fn campaign(
             "flag --max-pressure: {bad} is not allowed: expected pressures > 0 (Pa)"
         )));
     }
-    crate::commands::check_output_dir(dir)?;
+    crate::commands::check_output_dir(dir, "dem campaign", "the runs, the table, the figure")?;
     let plan = scene::load(scene_path, None)?;
     let Some(d) = &plan.densification else {
         return Err(CliError::Input(format!(
@@ -118,6 +118,7 @@ pub fn campaign(
             plan.path.display()
         )));
     }
+    crate::commands::make_output_dir(dir)?;
     // Held to the end: a second campaign of this scene into `dir` is refused
     // instead of replacing this one's runs and table.
     let _table = crate::commands::claim_output(&table_file(&plan, dir), &plan.inputs())?;
@@ -366,7 +367,7 @@ fn write(plan: &Scene, dir: &Path, rows: &[CampaignRow]) -> Result<PathBuf, CliE
         rows.iter().partition(|r| r.failure.is_none());
     let col = |f: &dyn Fn(&CampaignRow) -> f64| Data::F64(done.iter().map(|r| f(r)).collect());
     let mut w = H5Writer::new();
-    dem_io::write_provenance(&mut w, "dem-campaign", CAMPAIGN_FORMAT_VERSION);
+    dem_io::write_provenance(&mut w, CAMPAIGN_FORMAT, CAMPAIGN_FORMAT_VERSION);
     w.attr("", "scene", plan.text.as_str()).attr(
         "",
         "scene_file",
@@ -461,6 +462,8 @@ pub fn is_campaign_csv(file: &Path) -> bool {
 
 /// The layout version of a campaign's HDF5 table (`format` = "dem-campaign").
 pub const CAMPAIGN_FORMAT_VERSION: u64 = 1;
+/// The `format` attribute of a campaign's HDF5 table.
+pub const CAMPAIGN_FORMAT: &str = "dem-campaign";
 
 /// The table `dem campaign` prints.
 pub fn table(rows: &[CampaignRow]) -> String {

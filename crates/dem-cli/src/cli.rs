@@ -70,7 +70,8 @@ pub enum Command {
 pub struct StudyCmd {
     /// Study file (`data/studies/*.toml`).
     pub spec: PathBuf,
-    /// Directory for the runs, the table and the figures (default: the current one).
+    /// Directory for the runs, the table and the figures (default: the current
+    /// one; made if absent).
     #[arg(short, long, value_name = "DIR")]
     pub out_dir: Option<PathBuf>,
     /// Continue a study stopped early: each run whose file is in DIR resumes from
@@ -107,7 +108,8 @@ pub struct CampaignCmd {
     /// Runs at once (default: the cores; each gets cores / jobs threads).
     #[arg(long)]
     pub jobs: Option<usize>,
-    /// Directory for the runs, the table and the figure (default: the current one).
+    /// Directory for the runs, the table and the figure (default: the current
+    /// one; made if absent).
     #[arg(short, long, value_name = "DIR")]
     pub out_dir: Option<PathBuf>,
     /// Continue a campaign stopped early: each run whose file is in DIR resumes
@@ -136,8 +138,9 @@ pub struct ExportCmd {
     #[arg(long, value_enum, default_value_t = ExportFormat::Lammps)]
     pub format: ExportFormat,
     /// The output file: needed for `lammps`; `h5md` writes FILE with the extension
-    /// `.h5md` without it; `xdmf` always writes its sidecar beside the run file
-    /// (it names the run file's datasets by the file's name).
+    /// `.h5md` without it; a directory puts that name (`.data` for `lammps`) in
+    /// it; `xdmf` always writes its sidecar beside the run file (it names the run
+    /// file's datasets by the file's name).
     #[arg(short, long, value_name = "FILE")]
     pub output: Option<PathBuf>,
     /// Element density (kg/m^3) of the LAMMPS atoms; silica at volume fraction
@@ -175,7 +178,7 @@ pub enum ExportFormat {
 #[derive(Debug, Args)]
 /// `dem calibrate`.
 pub struct CalibrateCmd {
-    /// Output calibration file.
+    /// Output calibration file; a directory puts `calibration.toml` in it.
     #[arg(short, long, value_name = "FILE", default_value = "calibration.toml")]
     pub output: PathBuf,
     /// Elements per sample (a 10 x 10 x 20 mm box).
@@ -202,7 +205,7 @@ pub struct PlotCmd {
     /// Run file written by `dem run`, a calibration data file (`dem calibrate`
     /// output, a size study), or a study's CSV table (`dem study`).
     pub file: PathBuf,
-    /// Directory for the figures (default: the file's).
+    /// Directory for the figures (default: the file's; made if absent).
     #[arg(short, long, value_name = "DIR")]
     pub out_dir: Option<PathBuf>,
     /// Image formats (default both).
@@ -224,7 +227,8 @@ pub enum ImageFormat {
 pub struct RunCmd {
     /// Scene TOML file.
     pub scene: PathBuf,
-    /// Output HDF5 file (overrides `output.file`).
+    /// Output HDF5 file (overrides `output.file`); a directory puts the scene's
+    /// file name in it.
     #[arg(short, long, value_name = "FILE")]
     pub output: Option<PathBuf>,
     /// Continue the run in the output file from its last checkpoint.
@@ -246,7 +250,8 @@ pub struct RunCmd {
 pub struct CheckCmd {
     /// Scene TOML file.
     pub scene: PathBuf,
-    /// Output HDF5 file (overrides `output.file`).
+    /// Output HDF5 file (overrides `output.file`); a directory puts the scene's
+    /// file name in it.
     #[arg(short, long, value_name = "FILE")]
     pub output: Option<PathBuf>,
     /// Print the resolved plan as JSON (material included) instead of the report.
@@ -260,7 +265,7 @@ pub struct PackCmd {
     /// TOML file with a [packing] table; flags override its values.
     #[arg(short, long, value_name = "FILE")]
     pub config: Option<PathBuf>,
-    /// Output HDF5 file.
+    /// Output HDF5 file; a directory puts `domain.h5` in it.
     #[arg(short, long, value_name = "FILE", default_value = "domain.h5")]
     pub output: PathBuf,
     /// Domain shape: sphere, box or cylinder.
@@ -379,7 +384,7 @@ pub fn run(cli: Cli) -> Result<i32, CliError> {
 fn command_pack(c: Box<PackCmd>, quiet: bool, out: &mut dyn Write) -> Result<i32, CliError> {
     let args = PackArgs {
         config: c.config,
-        output: c.output,
+        output: dem_io::files::output_in(&c.output, Path::new("domain.h5")),
         progress: !quiet && std::io::stderr().is_terminal(),
         flags: PackingFlags {
             shape: c.shape,
@@ -474,6 +479,7 @@ fn command_plot(c: PlotCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, Cli
             .filter(|p| !p.as_os_str().is_empty())
             .map_or(PathBuf::from("."), |p| p.to_path_buf())
     });
+    crate::commands::check_output_dir(&dir, "dem plot", "the figures, PNG and SVG")?;
     let formats: Vec<crate::plot::Format> = c
         .format
         .unwrap_or(vec![ImageFormat::Png, ImageFormat::Svg])
@@ -502,8 +508,6 @@ fn command_plot(c: PlotCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, Cli
     } else if csv {
         let study = crate::study::read_csv(&c.file)?;
         crate::plot::plot_study(&study, &c.file, &dir, &formats)?
-    } else if crate::plot::is_campaign_table(&c.file) {
-        crate::plot::plot_campaign(&c.file, &dir, &formats)?
     } else {
         crate::plot::plot(&c.file, &dir, &formats)?
     };
@@ -616,6 +620,7 @@ fn command_export(c: ExportCmd, quiet: bool, out: &mut dyn Write) -> Result<i32,
                     "dem export --format lammps: give the data file to write with -o FILE".into(),
                 ));
             };
+            let output = dem_io::files::output_in(&output, &c.file.with_extension("data"));
             let (n, nb) = crate::export::export_lammps(&c.file, &output, c.density)?;
             told(
                 format!(
@@ -626,7 +631,10 @@ fn command_export(c: ExportCmd, quiet: bool, out: &mut dyn Write) -> Result<i32,
             )
         }
         ExportFormat::H5md => {
-            let output = c.output.unwrap_or_else(|| c.file.with_extension("h5md"));
+            let named = c.file.with_extension("h5md");
+            let output = c
+                .output
+                .map_or_else(|| named.clone(), |o| dem_io::files::output_in(&o, &named));
             let unit = match c.position_unit {
                 PositionUnitArg::M => dem_io::h5md::PositionUnit::Metre,
                 PositionUnitArg::Nm => dem_io::h5md::PositionUnit::Nanometre,
@@ -664,7 +672,7 @@ fn command_export(c: ExportCmd, quiet: bool, out: &mut dyn Write) -> Result<i32,
 /// `dem calibrate`.
 fn command_calibrate(c: CalibrateCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, CliError> {
     let args = crate::calibrate_moduli::CalibrateArgs {
-        output: c.output,
+        output: dem_io::files::output_in(&c.output, Path::new("calibration.toml")),
         n: c.n,
         seeds: c.seeds,
         r_tilde: c

@@ -136,20 +136,60 @@ pub fn claim_output(
     Ok(dem_io::files::OutputLock::acquire(path)?)
 }
 
-/// Refuses an output directory (`-o DIR` of `dem campaign`, `dem study`) that is
-/// not one: absent, or another kind of file.
-pub fn check_output_dir(dir: &Path) -> Result<(), CliError> {
+/// Refuses an output directory (`-o DIR` of `dem campaign`, `dem study`, `dem
+/// plot`: the commands that write several files) before any work: a file, a
+/// directory whose parent does not exist, or a name that reads as one of the files
+/// such a command writes (`-o table.csv`). An absent directory is made by
+/// [`make_output_dir`] once the input is checked.
+pub fn check_output_dir(dir: &Path, command: &str, what: &str) -> Result<(), CliError> {
+    const FILE_LIKE: [&str; 8] = ["h5", "h5md", "csv", "png", "svg", "toml", "xdmf", "data"];
+    let several = format!(
+        "`{command}` writes several files ({what}) and `-o` names the directory they go in"
+    );
     match std::fs::metadata(dir) {
         Ok(m) if m.is_dir() => Ok(()),
         Ok(_) => Err(CliError::Input(format!(
-            "output directory {} is not a directory: give a directory for the runs and the table",
+            "output directory {} is a file: {several}",
             dir.display()
         ))),
-        Err(_) => Err(CliError::Input(format!(
-            "output directory {} does not exist",
-            dir.display()
-        ))),
+        Err(_) => {
+            if let Some(e) = dir.extension().and_then(|e| e.to_str())
+                && FILE_LIKE.contains(&e.to_ascii_lowercase().as_str())
+            {
+                return Err(CliError::Input(format!(
+                    "output directory {} reads as a file name (.{e}): {several}; give a directory (made if absent)",
+                    dir.display()
+                )));
+            }
+            let parent = dir
+                .parent()
+                .filter(|p| !p.as_os_str().is_empty())
+                .unwrap_or(Path::new("."));
+            if parent.is_dir() {
+                Ok(())
+            } else {
+                Err(CliError::Input(format!(
+                    "output directory {} does not exist, nor does {}, which would hold it",
+                    dir.display(),
+                    parent.display()
+                )))
+            }
+        }
     }
+}
+
+/// Makes the output directory [`check_output_dir`] accepted when it is absent (one
+/// level, as `mkdir`).
+pub fn make_output_dir(dir: &Path) -> Result<(), CliError> {
+    if dir.is_dir() {
+        return Ok(());
+    }
+    std::fs::create_dir(dir).map_err(|e| {
+        CliError::Failure(format!(
+            "cannot make output directory {}: {e}",
+            dir.display()
+        ))
+    })
 }
 
 /// Refuses work whose arrays need more memory than the machine has available

@@ -24,6 +24,7 @@ use std::path::{Path, PathBuf};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use crate::campaign::CAMPAIGN_FORMAT;
 use crate::error::CliError;
 use dem_io::h5::H5Reader;
 use dem_io::run_file::FORMAT;
@@ -101,21 +102,24 @@ impl Figure {
 }
 
 /// Draws the standard figures of the run file `file` into `dir` (named
-/// `STEM_FIGURE.EXT`); returns the paths written.
+/// `STEM_FIGURE.EXT`), or a campaign's figure when `file` is its HDF5 table
+/// ([`plot_campaign`]); returns the paths written.
 pub fn plot(file: &Path, dir: &Path, formats: &[Format]) -> Result<Vec<PathBuf>, CliError> {
     let r = H5Reader::open(file)?;
     let root = r.attrs("")?;
-    if root.get("format").and_then(|v| v.as_str()) != Some(FORMAT) {
-        return Err(CliError::Input(format!(
-            "{} is not a dem run file (format = \"{FORMAT}\"): `dem plot` draws the series of `dem run` outputs",
-            file.display()
-        )));
-    }
-    if !dir.is_dir() {
-        return Err(CliError::Input(format!(
-            "output directory {} does not exist",
-            dir.display()
-        )));
+    match root.get("format").and_then(|v| v.as_str()) {
+        Some(FORMAT) => {}
+        Some(CAMPAIGN_FORMAT) => return campaign_figure(&r, &root, file, dir, formats),
+        other => {
+            let is = match other {
+                Some(f) => format!("has format \"{f}\""),
+                None => "has no format attribute".to_string(),
+            };
+            return Err(CliError::Input(format!(
+                "{} is not a dem run file (format = \"{FORMAT}\") nor a campaign table (\"{CAMPAIGN_FORMAT}\"): it {is}; `dem plot` draws the series of `dem run` outputs, a campaign's table (HDF5 or CSV), a study's CSV and calibration TOML files",
+                file.display()
+            )));
+        }
     }
     let time = r.f64s("series/time")?;
     let (t_factor, t_unit) = time_unit(&time);
@@ -257,13 +261,6 @@ fn value_unit(name: &str, units: &str, v: &[f64]) -> (f64, String) {
     }
 }
 
-/// Whether `file` is a campaign's HDF5 table (`format` = "dem-campaign").
-pub fn is_campaign_table(file: &Path) -> bool {
-    H5Reader::open(file)
-        .and_then(|r| r.attrs(""))
-        .is_ok_and(|a| a.get("format").and_then(|v| v.as_str()) == Some("dem-campaign"))
-}
-
 /// The figure of a campaign, from its HDF5 table `table` (`STEM_campaign.h5`):
 /// the specimen's permanent volume change against the cycle's largest pressure,
 /// the runs that ran to the end as markers, beside the law's own curve (the law
@@ -276,12 +273,23 @@ pub fn plot_campaign(
 ) -> Result<Vec<PathBuf>, CliError> {
     let r = H5Reader::open(table)?;
     let root = r.attrs("")?;
-    if root.get("format").and_then(|v| v.as_str()) != Some("dem-campaign") {
+    if root.get("format").and_then(|v| v.as_str()) != Some(CAMPAIGN_FORMAT) {
         return Err(CliError::Input(format!(
-            "{} is not a campaign table (format = \"dem-campaign\")",
+            "{} is not a campaign table (format = \"{CAMPAIGN_FORMAT}\")",
             table.display()
         )));
     }
+    campaign_figure(&r, &root, table, dir, formats)
+}
+
+/// [`plot_campaign`] of a table already open, its root attributes read.
+fn campaign_figure(
+    r: &H5Reader,
+    root: &std::collections::HashMap<String, hdf5_pure::AttrValue>,
+    table: &Path,
+    dir: &Path,
+    formats: &[Format],
+) -> Result<Vec<PathBuf>, CliError> {
     let peaks = r.f64s("campaign/max_pressure")?;
     let permanent = r.f64s("campaign/permanent_volume_change")?;
     let stopped = if r.exists("campaign/stopped/max_pressure") {
@@ -291,7 +299,7 @@ pub fn plot_campaign(
     };
     let top = peaks.iter().chain(&stopped).copied().fold(0.0, f64::max);
     let mut series = Vec::new();
-    if let Some((law, name)) = law_of(&root)? {
+    if let Some((law, name)) = law_of(root)? {
         let (x, y): (Vec<f64>, Vec<f64>) = (0..=200)
             .map(|k| {
                 let p = top * 1.05 * k as f64 / 200.0;
@@ -433,12 +441,6 @@ pub fn plot_calibration(
     dir: &Path,
     formats: &[Format],
 ) -> Result<Vec<PathBuf>, CliError> {
-    if !dir.is_dir() {
-        return Err(CliError::Input(format!(
-            "output directory {} does not exist",
-            dir.display()
-        )));
-    }
     let text = crate::packing_config::read_text(file)?;
     let shown = file.display().to_string();
     let table: toml::Table = toml::from_str(&text)
@@ -586,6 +588,9 @@ fn draw_all(
     formats: &[Format],
     figures: &[Figure],
 ) -> Result<Vec<PathBuf>, CliError> {
+    // Made here, once the input has given its figures: a bad input leaves no
+    // directory behind.
+    crate::commands::make_output_dir(dir)?;
     // Registering the same font twice is harmless.
     plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
         .map_err(|_| CliError::Failure("the compiled-in font is not a font".into()))?;

@@ -283,7 +283,7 @@ pub fn study(
     resume: bool,
     stop: &AtomicBool,
 ) -> Result<(Study, PathBuf), CliError> {
-    crate::commands::check_output_dir(dir)?;
+    crate::commands::check_output_dir(dir, "dem study", "the runs, the table, the figures")?;
     let text = read_text(spec_path)?;
     let spec: SpecFile = parse_toml(spec_path, &text)?;
     let at = |span: std::ops::Range<usize>| crate::origin::Origin::in_file(spec_path, &text, span);
@@ -306,15 +306,6 @@ pub fn study(
     let stem = spec_path
         .file_stem()
         .map_or("study".into(), |s| s.to_string_lossy().into_owned());
-    // Held to the end: a second study of this file into `dir` is refused instead
-    // of replacing this one's runs and table.
-    let _table = crate::commands::claim_output(
-        &dir.join(format!("{stem}_study.csv")),
-        &[
-            ("study file", spec_path),
-            ("scene file", scene_path.as_path()),
-        ],
-    )?;
     // Every variant resolves before anything runs: a bad value stops the study
     // at once, naming the axis and the value.
     let mut plans = Vec::new();
@@ -349,6 +340,16 @@ pub fn study(
         let domain = t.get("domain").map(|d| d.to_string()).unwrap_or_default();
         plans.push((v, plan, t, domain));
     }
+    crate::commands::make_output_dir(dir)?;
+    // Held to the end: a second study of this file into `dir` is refused instead
+    // of replacing this one's runs and table.
+    let _table = crate::commands::claim_output(
+        &dir.join(format!("{stem}_study.csv")),
+        &[
+            ("study file", spec_path),
+            ("scene file", scene_path.as_path()),
+        ],
+    )?;
     let args = RunArgs::quiet(scene_path.clone());
     let csv = dir.join(format!("{stem}_study.csv"));
     // Each variant is built on its sample before anything runs, so that what

@@ -57,91 +57,89 @@ pub fn write(
     let _ = writeln!(s, "<?xml version=\"1.0\" ?>");
     let _ = writeln!(s, "<Xdmf Version=\"3.0\">");
     let _ = writeln!(s, " <Domain>");
-    let _ = writeln!(
-        s,
-        "  <Grid Name=\"elements\" GridType=\"Collection\" CollectionType=\"Temporal\">"
-    );
-    for &(step, time) in frames {
-        let g = format!("/frames/{step:010}");
-        let _ = writeln!(s, "   <Grid Name=\"step {step}\" GridType=\"Uniform\">");
-        let _ = writeln!(s, "    <Time Value=\"{time:e}\"/>");
+    // A temporal collection: per frame, a grid of the frame's time, `topology`,
+    // the frame's positions as geometry, and the attributes `attributes(group)`.
+    let collection = |s: &mut String,
+                      name: &str,
+                      grid: &dyn Fn(u64) -> String,
+                      topology: &str,
+                      attributes: &dyn Fn(&str) -> String| {
         let _ = writeln!(
             s,
-            "    <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"{n}\" NodesPerElement=\"1\">{}</Topology>",
-            item(&n.to_string(), "UInt", 4, "/elements/id")
-        );
-        let _ = writeln!(
-            s,
-            "    <Geometry GeometryType=\"XYZ\">{}</Geometry>",
-            item(&format!("{n} 3"), "Float", 8, &format!("{g}/position"))
-        );
-        let _ = writeln!(
-            s,
-            "    <Attribute Name=\"radius\" AttributeType=\"Scalar\" Center=\"Node\">{}</Attribute>",
-            item(&n.to_string(), "Float", 8, "/elements/radius")
-        );
-        for f in fields
-            .iter()
-            .filter(|f| **f != Field::Position && !f.is_bond())
-        {
-            // The stress as the nine entries: ParaView's readers disagree on the
-            // order of `Tensor6`'s six (docs/output.md).
-            let (kind, dims) = match f.width() {
-                1 => ("Scalar", n.to_string()),
-                3 => ("Vector", format!("{n} 3")),
-                9 => ("Tensor", format!("{n} 3 3")),
-                w => ("Matrix", format!("{n} {w}")),
-            };
-            let _ = writeln!(
-                s,
-                "    <Attribute Name=\"{}\" AttributeType=\"{kind}\" Center=\"Node\">{}</Attribute>",
-                f.name(),
-                item(&dims, "Float", 8, &format!("{g}/{}", f.name()))
-            );
-        }
-        let _ = writeln!(s, "   </Grid>");
-    }
-    let _ = writeln!(s, "  </Grid>");
-    // The beams, with the bond fields: one line cell per bond between its two
-    // elements' positions of the frame.
-    let bond_fields: Vec<&Field> = fields.iter().filter(|f| f.is_bond()).collect();
-    if !bond_fields.is_empty() {
-        let _ = writeln!(
-            s,
-            "  <Grid Name=\"bonds\" GridType=\"Collection\" CollectionType=\"Temporal\">"
+            "  <Grid Name=\"{name}\" GridType=\"Collection\" CollectionType=\"Temporal\">"
         );
         for &(step, time) in frames {
             let g = format!("/frames/{step:010}");
-            let _ = writeln!(
-                s,
-                "   <Grid Name=\"bonds at step {step}\" GridType=\"Uniform\">"
-            );
+            let _ = writeln!(s, "   <Grid Name=\"{}\" GridType=\"Uniform\">", grid(step));
             let _ = writeln!(s, "    <Time Value=\"{time:e}\"/>");
-            let _ = writeln!(
-                s,
-                "    <Topology TopologyType=\"Polyline\" NumberOfElements=\"{bonds}\" NodesPerElement=\"2\">{}</Topology>",
-                item(&format!("{bonds} 2"), "UInt", 4, "/bonds/pairs")
-            );
+            let _ = writeln!(s, "    {topology}");
             let _ = writeln!(
                 s,
                 "    <Geometry GeometryType=\"XYZ\">{}</Geometry>",
                 item(&format!("{n} 3"), "Float", 8, &format!("{g}/position"))
             );
-            for f in &bond_fields {
-                let (kind, dims) = match f.width() {
-                    1 => ("Scalar", bonds.to_string()),
-                    w => ("Vector", format!("{bonds} {w}")),
-                };
-                let _ = writeln!(
-                    s,
-                    "    <Attribute Name=\"{}\" AttributeType=\"{kind}\" Center=\"Cell\">{}</Attribute>",
-                    f.name(),
-                    item(&dims, "Float", 8, &format!("{g}/{}", f.name()))
-                );
-            }
+            s.push_str(&attributes(&g));
             let _ = writeln!(s, "   </Grid>");
         }
         let _ = writeln!(s, "  </Grid>");
+    };
+    let attribute = |name: &str, kind: &str, center: &str, dims: &str, g: &str| {
+        format!(
+            "    <Attribute Name=\"{name}\" AttributeType=\"{kind}\" Center=\"{center}\">{}</Attribute>\n",
+            item(dims, "Float", 8, &format!("{g}/{name}"))
+        )
+    };
+    collection(
+        &mut s,
+        "elements",
+        &|step| format!("step {step}"),
+        &format!(
+            "<Topology TopologyType=\"Polyvertex\" NumberOfElements=\"{n}\" NodesPerElement=\"1\">{}</Topology>",
+            item(&n.to_string(), "UInt", 4, "/elements/id")
+        ),
+        &|g| {
+            let mut a = attribute("radius", "Scalar", "Node", &n.to_string(), "/elements");
+            for f in fields
+                .iter()
+                .filter(|f| **f != Field::Position && !f.is_bond())
+            {
+                // The stress as the nine entries: ParaView's readers disagree on
+                // the order of `Tensor6`'s six (docs/output.md).
+                let (kind, dims) = match f.width() {
+                    1 => ("Scalar", n.to_string()),
+                    3 => ("Vector", format!("{n} 3")),
+                    9 => ("Tensor", format!("{n} 3 3")),
+                    w => ("Matrix", format!("{n} {w}")),
+                };
+                a.push_str(&attribute(f.name(), kind, "Node", &dims, g));
+            }
+            a
+        },
+    );
+    // The beams, with the bond fields: one line cell per bond between its two
+    // elements' positions of the frame.
+    let bond_fields: Vec<&Field> = fields.iter().filter(|f| f.is_bond()).collect();
+    if !bond_fields.is_empty() {
+        collection(
+            &mut s,
+            "bonds",
+            &|step| format!("bonds at step {step}"),
+            &format!(
+                "<Topology TopologyType=\"Polyline\" NumberOfElements=\"{bonds}\" NodesPerElement=\"2\">{}</Topology>",
+                item(&format!("{bonds} 2"), "UInt", 4, "/bonds/pairs")
+            ),
+            &|g| {
+                let mut a = String::new();
+                for f in &bond_fields {
+                    let (kind, dims) = match f.width() {
+                        1 => ("Scalar", bonds.to_string()),
+                        w => ("Vector", format!("{bonds} {w}")),
+                    };
+                    a.push_str(&attribute(f.name(), kind, "Cell", &dims, g));
+                }
+                a
+            },
+        );
     }
     let _ = writeln!(s, " </Domain>");
     let _ = writeln!(s, "</Xdmf>");

@@ -463,7 +463,11 @@ fn verbose_logs_into_a_pipe_carry_no_colour_codes() {
     let scene = dir.path().join("s.toml");
     std::fs::write(
         &scene,
-        "[domain.packing]\ndiameter = 0.01\nn = 300\n[material]\nyoung = 129e9\nr_tilde = 0.6\npoisson = 0.3\ndensity = 3235.294\n[solver]\nsteps = 10\n",
+        format!(
+            "{}{}[solver]\nsteps = 10\n",
+            common::scene::packed_sphere(0.01, 300, 1),
+            common::scene::BEAMS
+        ),
     )
     .unwrap();
     let o = run(dem()
@@ -475,4 +479,72 @@ fn verbose_logs_into_a_pipe_carry_no_colour_codes() {
     let err = stderr(&o);
     assert!(err.contains("INFO"), "{err}");
     assert!(!err.contains('\u{1b}'), "{err:?}");
+}
+
+/// `-o` of a command that writes one file takes a file or a directory (the default
+/// name inside it); of one that writes several, a directory, made if absent.
+#[test]
+fn o_names_a_file_or_a_directory_by_what_the_command_writes() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // One file: into an existing directory, and into a path ending in `/`.
+    std::fs::create_dir(d.join("packs")).unwrap();
+    let o = run(dem()
+        .args(["pack", "-q", "-n", "300", "-o"])
+        .arg(d.join("packs")));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(d.join("packs/domain.h5").is_file());
+    let scene = common::scene::write(
+        d,
+        "small.toml",
+        &format!(
+            "{}{}[solver]\nsteps = 10\n",
+            common::scene::packed_sphere(0.01, 300, 1),
+            common::scene::BEAMS
+        ),
+    );
+    std::fs::create_dir(d.join("runs")).unwrap();
+    let runs = format!("{}/", d.join("runs").display());
+    let o = run(dem().args(["run", "-q"]).arg(&scene).args(["-o", &runs]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let written = d.join("runs/small.h5");
+    assert!(written.is_file(), "{:?}", listing(&d.join("runs")));
+
+    // Several files: a new directory is made once the input is read...
+    let figures = d.join("figures");
+    let o = run(dem().arg("plot").arg(&written).arg("-o").arg(&figures));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(figures.join("small_kinetic_energy.png").is_file());
+    // ...and not when the input is refused.
+    let o = run(dem()
+        .arg("plot")
+        .arg(&scene)
+        .arg("-o")
+        .arg(d.join("not_made")));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(!d.join("not_made").exists());
+    // A file, or a name that reads as one of the files, is refused up front.
+    assert_refused(
+        &run(dem()
+            .args(["campaign"])
+            .arg(&scene)
+            .arg("-o")
+            .arg(d.join("table.csv"))),
+        "reads as a file name (.csv): `dem campaign` writes several files (the runs, the table, the figure) and `-o` names the directory they go in",
+        "campaign -o table.csv",
+    );
+    assert_refused(
+        &run(dem().args(["study"]).arg(&scene).arg("-o").arg(&written)),
+        "is a file: `dem study` writes several files",
+        "study -o FILE",
+    );
+    assert_refused(
+        &run(dem()
+            .arg("plot")
+            .arg(&written)
+            .arg("-o")
+            .arg(d.join("no/such/dir"))),
+        "does not exist, nor does",
+        "plot -o in a missing directory",
+    );
 }

@@ -11,6 +11,8 @@ use dem_sim::geometry::{BondParams, Domain, PackingParams};
 use dem_sim::uniaxial::{Uniaxial, UniaxialTest};
 use dem_sim::{Material, Sample};
 
+mod common;
+
 fn law() -> dem_densify::ReferenceLaw {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/materials/silica.toml");
     dem_cli::law::read_law(&path).unwrap()
@@ -72,18 +74,10 @@ fn the_densified_glass_has_the_laws_moduli_through_the_calibration() {
     }
 }
 
-const SCENE: &str = r#"
-[domain.packing]
-shape = "sphere"
-diameter = 0.02
-n = 2000
-seed = 1
-
-[material]
-young_macro = 72e9
-poisson_macro = 0.17
-density = 3235.294
-
+/// A 2 000-element, 20 mm silica sphere densifying under two load-unload cycles to
+/// 1 GPa, with the law of the file `law`.
+fn cycle_scene(law: &Path) -> String {
+    let rest = r#"
 [loading]
 # Loaded, unloaded, held; loaded again to the same pressure, unloaded, held.
 pressure = [[0.0, 0.0], [1.0e-4, 1.0e9], [2.0e-4, 0.0], [2.5e-4, 0.0],
@@ -106,6 +100,13 @@ frames = 2
 series_every = 10
 fields = ["position", "volume", "density", "permanent_strain", "bond_rest_length", "bond_young"]
 "#;
+    format!(
+        "{}{}{}",
+        common::scene::packed_sphere(0.02, 2000, 1),
+        common::scene::SILICA,
+        rest.replace("LAW", &law.display().to_string())
+    )
+}
 
 /// The series `name` of a run file at time `t` (the row nearest it).
 fn at(file: &Path, name: &str, t: f64) -> f64 {
@@ -128,11 +129,7 @@ fn a_small_sphere_follows_the_law_through_load_unload_and_reload() {
     let dir = tempfile::tempdir().unwrap();
     let law_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/materials/silica.toml");
     let scene = dir.path().join("cycle.toml");
-    std::fs::write(
-        &scene,
-        SCENE.replace("LAW", &law_path.display().to_string()),
-    )
-    .unwrap();
+    std::fs::write(&scene, cycle_scene(&law_path)).unwrap();
     let campaign = |extra: &[&str]| {
         Command::new(env!("CARGO_BIN_EXE_dem"))
             .current_dir(dir.path())

@@ -8,25 +8,13 @@ use std::path::{Path, PathBuf};
 use dem_io::h5::H5Reader;
 
 mod common;
+use common::scene::{SILICA, packed_sphere};
 use common::{assert_refused, dem, run, stderr, stdout};
 
 /// A 300-element sphere under pressure, its material read from the shipped
 /// calibration at the given targets; 4 frames of position, velocity and stress.
 fn scene(dir: &Path) -> PathBuf {
-    let p = dir.join("sphere.toml");
-    std::fs::write(
-        &p,
-        r#"
-[domain.packing]
-diameter = 0.01
-n = 300
-seed = 5
-
-[material]
-young_macro = 72.0e9
-poisson_macro = 0.17
-density = 3235.294
-
+    let rest = r#"
 [loading]
 pressure = [[0.0, 0.0], [2.0e-6, 5.0e8]]
 
@@ -43,10 +31,9 @@ shape_correction = 0.8
 frames = 4
 series_every = 5
 fields = ["position", "velocity", "stress", "pressure"]
-"#,
-    )
-    .unwrap();
-    p
+"#;
+    let text = format!("{}{}{rest}", packed_sphere(0.01, 300, 5), SILICA);
+    common::scene::write(dir, "sphere.toml", &text)
 }
 
 fn run_scene(dir: &Path, extra: &[&str]) -> PathBuf {

@@ -9,18 +9,13 @@ use std::time::{Duration, Instant};
 use dem_io::h5::H5Reader;
 
 mod common;
-use common::{domain, finish, spawn, stderr};
+use common::{domain, finish, scene, spawn, stderr};
 
 const LIMIT: Duration = Duration::from_secs(300);
 
 /// A 300-element densifying cycle of about 7 000 steps, checkpointed every 500.
-const CYCLE: &str = r#"[domain]
-file = "domain.h5"
-[material]
-young_macro = 72.0e9
-poisson_macro = 0.17
-density = 3235.294
-[loading]
+fn cycle() -> String {
+    let rest = r#"[loading]
 pressure = [[0.0, 0.0], [2.5e-3, 1.0e10], [5.0e-3, 0.0]]
 [solver]
 duration = 5.0e-3
@@ -36,6 +31,8 @@ series_every = 100
 frames = 2
 checkpoint_every = 500
 "#;
+    format!("{}{}{rest}", scene::DOMAIN_FILE, scene::SILICA)
+}
 
 /// A directory for one command: the domain file, the law, the scene.
 fn setup(files: &[(&str, &str)]) -> tempfile::TempDir {
@@ -122,14 +119,15 @@ fn assert_same_bits(a: &Path, b: &Path, groups: &[&str], skip: &[&str]) {
 #[test]
 fn a_campaign_killed_and_resumed_or_run_with_other_jobs_gives_the_same_runs() {
     let peaks = ["--max-pressure", "10e9,20e9"];
-    let whole = setup(&[("cycle.toml", CYCLE)]);
+    let cycle = cycle();
+    let whole = setup(&[("cycle.toml", cycle.as_str())]);
     let cmd = |jobs: &'static str| {
         let mut a = vec!["campaign", "-q", "cycle.toml", "--jobs", jobs];
         a.extend(peaks);
         a
     };
     let took = through(whole.path(), &cmd("2"));
-    let cut = setup(&[("cycle.toml", CYCLE)]);
+    let cut = setup(&[("cycle.toml", cycle.as_str())]);
     // One run at a time, each with both threads: the kill lands in the first.
     killed_then_resumed(cut.path(), &cmd("1"), took / 2);
     let files = run_files(whole.path());
@@ -150,7 +148,8 @@ measure = "densification"
 name = "damping"
 set = { "solver.damping_coefficient" = [0.5, 0.9] }
 "#;
-    let files = [("cycle.toml", CYCLE), ("s.toml", study)];
+    let cycle = cycle();
+    let files = [("cycle.toml", cycle.as_str()), ("s.toml", study)];
     let whole = setup(&files);
     let cmd = ["study", "-q", "s.toml"];
     let took = through(whole.path(), &cmd);

@@ -15,28 +15,12 @@ fn scenes() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/scenes")
 }
 
-/// Writes `text` as `name` in `dir`, returns the path.
-fn scene(dir: &Path, name: &str, text: &str) -> PathBuf {
-    let p = dir.join(name);
-    std::fs::write(&p, text).unwrap();
-    p
-}
+use common::scene::write as scene;
 
 /// A small packed silica sphere under a pressure ramp: the pipeline at full.
 fn sphere_scene(n: usize, steps: u64, extra_output: &str) -> String {
     format!(
-        r#"
-[domain.packing]
-diameter = 0.01
-n = {n}
-seed = 4
-
-[material]
-young = 129e9
-r_tilde = 0.6
-poisson = 0.3
-density = 3235.294
-
+        r#"{}{}
 [loading]
 pressure = [[0.0, 0.0], [4.0e-6, 5.0e8]]
 
@@ -46,7 +30,9 @@ damping = "local_non_viscous"
 
 [output]
 {extra_output}
-"#
+"#,
+        common::scene::packed_sphere(0.01, n, 4),
+        common::scene::BEAMS
     )
 }
 

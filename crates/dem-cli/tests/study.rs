@@ -3,20 +3,11 @@
 //! from the table.
 
 mod common;
-use common::{dem, run, stderr, stdout};
+use common::{dem, run, scene, stderr, stdout};
 
-const SCENE: &str = r#"
-[domain.packing]
-shape = "sphere"
-diameter = 0.1
-n = 2000
-seed = 3
-
-[material]
-young_macro = 72.0e9
-poisson_macro = 0.17
-density = 3235.294
-
+/// The base scene: a 2 000-element, 100 mm silica sphere loaded to 1 GPa and held.
+fn base_scene() -> String {
+    let rest = r#"
 [loading]
 pressure = [[0.0, 0.0], [1.0e-4, 1.0e9], [1.5e-4, 1.0e9]]
 
@@ -33,6 +24,12 @@ frames = 1
 series_every = 10
 fields = ["position"]
 "#;
+    format!(
+        "{}{}{rest}",
+        scene::packed_sphere(0.1, 2000, 3),
+        scene::SILICA
+    )
+}
 
 const SPEC: &str = r#"
 scene = "sphere.toml"
@@ -61,7 +58,7 @@ fn column(csv: &str, name: &str) -> Vec<String> {
 fn a_study_runs_every_variant_and_marks_the_front() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    std::fs::write(d.join("sphere.toml"), SCENE).unwrap();
+    std::fs::write(d.join("sphere.toml"), base_scene()).unwrap();
     std::fs::write(d.join("spec.toml"), SPEC).unwrap();
     let o = run(dem().current_dir(d).args(["study", "spec.toml"]));
     assert!(o.status.success(), "{}", stderr(&o));

@@ -178,6 +178,17 @@ impl Drop for OutputLock {
     }
 }
 
+/// Where a command that writes one file puts it, from its `-o`: the path as given,
+/// or `default_name`'s file name inside it when it names a directory (an existing
+/// one, or a path ending in `/`), as `cp` reads its destination.
+pub fn output_in(given: &Path, default_name: &Path) -> PathBuf {
+    let trailing = given.as_os_str().as_encoded_bytes().last() == Some(&b'/');
+    match default_name.file_name() {
+        Some(name) if trailing || given.is_dir() => given.join(name),
+        _ => given.to_path_buf(),
+    }
+}
+
 /// Refuses an output path that cannot be written safely, before any work: empty, a
 /// directory, an existing file that is not a regular one, or in a directory that
 /// does not exist.

@@ -491,7 +491,10 @@ fn bond_field(field: FrameField, sim: &Simulation, loads: &[dem_sim::bonds::Beam
         FrameField::BondAxialForce => loads
             .iter()
             .enumerate()
-            .map(|(b, l)| l.f1.dot(&axis(b)) / axis(b).norm())
+            .map(|(b, l)| {
+                let a = axis(b);
+                l.f1.dot(&a) / a.norm()
+            })
             .collect(),
         FrameField::BondStretch => sections
             .iter()

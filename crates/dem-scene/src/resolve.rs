@@ -1158,20 +1158,22 @@ fn resolve_output(
     o: &OutputTable,
     flag: Option<&Path>,
 ) -> Result<OutputPlan, SceneError> {
-    let file = match (flag, &o.file) {
-        (Some(f), _) => f.to_path_buf(),
-        (None, Some(f)) => {
-            if f.get_ref().is_empty() {
-                return cx.bad(f.span(), "output.file", "\"\"", "a file name");
-            }
-            PathBuf::from(f.get_ref())
+    let named = match &o.file {
+        Some(f) if flag.is_none() && f.get_ref().is_empty() => {
+            return cx.bad(f.span(), "output.file", "\"\"", "a file name");
         }
-        (None, None) => PathBuf::from(format!(
+        Some(f) if !f.get_ref().is_empty() => PathBuf::from(f.get_ref()),
+        _ => PathBuf::from(format!(
             "{}.h5",
             scene
                 .file_stem()
                 .map_or("run".into(), |s| s.to_string_lossy())
         )),
+    };
+    // `-o DIR` puts the scene's own file name in DIR.
+    let file = match flag {
+        Some(f) => dem_io::files::output_in(f, &named),
+        None => named,
     };
     let frames = match (&o.frames, &o.frame_every) {
         (Some(n), None) => Cadence::Count(cx.count(n, "output.frames", "a frame count")?),

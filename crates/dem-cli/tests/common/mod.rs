@@ -156,3 +156,32 @@ pub fn assert_finite(file: &Path, what: &str) {
     }
     walk(&r, "", what);
 }
+
+/// The scene tables the end-to-end tests share; each test adds the tables its
+/// case is about (loading, solver, stages, output) as TOML, as a user writes them.
+pub mod scene {
+    use std::path::{Path, PathBuf};
+
+    /// `[domain.packing]`: a sphere of `n` elements, `diameter` m, packed from `seed`.
+    pub fn packed_sphere(diameter: f64, n: usize, seed: u64) -> String {
+        format!("[domain.packing]\ndiameter = {diameter:?}\nn = {n}\nseed = {seed}\n")
+    }
+
+    /// `[domain]` read from `domain.h5` beside the scene (the test copies it in).
+    pub const DOMAIN_FILE: &str = "[domain]\nfile = \"domain.h5\"\n";
+
+    /// `[material]` given as the beams' own parameters (E_mu, r~, nu_mu).
+    pub const BEAMS: &str =
+        "[material]\nyoung = 129e9\nr_tilde = 0.6\npoisson = 0.3\ndensity = 3235.294\n";
+
+    /// `[material]` as silica's macroscopic targets, through the shipped calibration.
+    pub const SILICA: &str =
+        "[material]\nyoung_macro = 72.0e9\npoisson_macro = 0.17\ndensity = 3235.294\n";
+
+    /// Writes `text` as `dir/name`; the path.
+    pub fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+}
