@@ -60,4 +60,10 @@ pub enum BondError {
         /// Their distance (m).
         distance: f64,
     },
+    /// A plan of the load pass or a selection of bonds that does not fit the set.
+    #[error("bond layout: {detail}")]
+    Layout {
+        /// What does not fit.
+        detail: String,
+    },
 }

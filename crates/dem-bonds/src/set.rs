@@ -188,6 +188,30 @@ impl BeamBonds {
         Self::create(pairs, sections, positions, orientations)
     }
 
+    /// The bonds `bonds` of this set (each with its section, stiffness and frames)
+    /// between the elements `pairs` of another numbering: a rank's share of a
+    /// decomposed sample, in its local numbering.
+    pub fn select(&self, bonds: &[u32], pairs: &[[u32; 2]]) -> Result<BeamBonds, BondError> {
+        if bonds.len() != pairs.len() {
+            return Err(BondError::Layout {
+                detail: format!("{} bonds selected with {} pairs", bonds.len(), pairs.len()),
+            });
+        }
+        if let Some(&b) = bonds.iter().find(|&&b| b as usize >= self.len()) {
+            return Err(BondError::Layout {
+                detail: format!("bond {b} selected, of {}", self.len()),
+            });
+        }
+        let take = |b: &u32| *b as usize;
+        Ok(BeamBonds {
+            pairs: pairs.to_vec(),
+            sections: bonds.iter().map(|b| self.sections[take(b)]).collect(),
+            stiffness: bonds.iter().map(|b| self.stiffness[take(b)]).collect(),
+            frames: bonds.iter().map(|b| self.frames[take(b)]).collect(),
+            measure: self.measure,
+        })
+    }
+
     /// Each bond's section.
     pub fn sections(&self) -> &[BeamSection] {
         &self.sections
@@ -547,8 +571,50 @@ impl BeamBonds {
         Ok(())
     }
 
-    /// Which bonds touch each of `n` elements.
+    /// Which bonds touch each of `n` elements, and the plan of the fused load pass
+    /// over [`segment_bounds`](Self::segment_bounds).
     pub fn incidence(&self, n: usize) -> Incidence {
+        self.incidence_planned(n, &self.segment_bounds(n))
+            .expect("the set's own segments are a plan of it")
+    }
+
+    /// [`incidence`](Self::incidence) with the fused pass cut into the given
+    /// segments: `(first bond, first element)` each, from `(0, 0)` to the totals
+    /// `(bonds, n)`, both rising, every bond's end 1 among its segment's elements.
+    /// What a rank of a decomposed run gives its bonds (`dem-decomp`): the serial
+    /// segments of its own elements and one each side for its neighbours' bonds, so
+    /// that its elements' sums are the serial ones.
+    pub fn incidence_planned(
+        &self,
+        n: usize,
+        bounds: &[(u32, u32)],
+    ) -> Result<Incidence, BondError> {
+        let bad = |detail: String| Err(BondError::Layout { detail });
+        let (nb, n32) = (self.len() as u32, n as u32);
+        if bounds.first() != Some(&(0, 0)) || bounds.last() != Some(&(nb, n32)) {
+            return bad(format!(
+                "a load-pass plan runs from (0, 0) to the totals ({nb}, {n32}); given {:?} to {:?}",
+                bounds.first(),
+                bounds.last()
+            ));
+        }
+        if let Some(p) = self.pairs.iter().flatten().find(|&&e| e >= n32) {
+            return bad(format!("a bond names element {p}, of {n}"));
+        }
+        for w in bounds.windows(2) {
+            let ((b0, e0), (b1, e1)) = (w[0], w[1]);
+            if b1 < b0 || e1 < e0 {
+                return bad(format!(
+                    "segment bounds must rise: ({b1}, {e1}) follows ({b0}, {e0})"
+                ));
+            }
+            if let Some(b) = (b0..b1).find(|&b| !(e0..e1).contains(&self.pairs[b as usize][0])) {
+                return bad(format!(
+                    "bond {b} has end 1 {} outside its segment's elements {e0}..{e1}",
+                    self.pairs[b as usize][0]
+                ));
+            }
+        }
         let mut start = vec![0u32; n + 1];
         for &[i, j] in &self.pairs {
             start[i as usize + 1] += 1;
@@ -566,7 +632,6 @@ impl BeamBonds {
             }
         }
         // The deferred far ends: end 2 outside the segment of the bond.
-        let bounds = self.segments(n);
         let mut segments = Vec::with_capacity(bounds.len());
         let mut deferred = Vec::new();
         for w in bounds.windows(2) {
@@ -597,7 +662,7 @@ impl BeamBonds {
             far_entries[fill[j] as usize] = d as u32;
             fill[j] += 1;
         }
-        Incidence {
+        Ok(Incidence {
             start,
             entries,
             far_elements,
@@ -605,13 +670,16 @@ impl BeamBonds {
             far_entries,
             deferred,
             segments,
-        }
+        })
     }
 
-    /// The segments of the fused pass (see [`Incidence`]): about [`SEGMENT`] bonds
-    /// each, cut where end 1 changes, so that no element is end 1 in two segments;
-    /// one segment when the bonds are not sorted by end 1.
-    fn segments(&self, n: usize) -> Vec<(u32, u32)> {
+    /// The segments of the fused pass (see [`Incidence`]) as `(first bond, first
+    /// element)`, then the totals `(bonds, n)`: about [`SEGMENT`] bonds each, cut
+    /// where end 1 changes, so that no element is end 1 in two segments; one
+    /// segment when the bonds are not sorted by end 1. Each element's load sum has
+    /// its order fixed by them, so a decomposition that cuts only at their first
+    /// elements keeps the serial sums.
+    pub fn segment_bounds(&self, n: usize) -> Vec<(u32, u32)> {
         let (nb, n32) = (self.len() as u32, n as u32);
         let sorted = self.pairs.windows(2).all(|w| w[0][0] <= w[1][0]);
         let mut segments = vec![(0, 0)];

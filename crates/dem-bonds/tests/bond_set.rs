@@ -513,3 +513,43 @@ fn elastic_energy_is_the_scalar_kernels_and_the_loads_are_its_gradient() {
     let fused = with_energy.energy.unwrap();
     assert!(((fused - e) / e).abs() < 1e-12, "{fused} vs {e}");
 }
+
+#[test]
+fn a_planned_load_pass_takes_only_plans_of_its_bonds() {
+    let (mut x, mut q, bonds) = sample(3000);
+    deform(&mut x, &mut q, 1e-6);
+    let n = x.len();
+    let plan = bonds.segment_bounds(n);
+    assert_eq!(plan.first(), Some(&(0, 0)));
+    assert_eq!(plan.last(), Some(&(bonds.len() as u32, n as u32)));
+    // The set's own plan, given, gives the default incidence's loads.
+    let loads = |inc: &dem_bonds::Incidence| {
+        let (mut f, mut t) = (vec![Vector3::zeros(); n], vec![Vector3::zeros(); n]);
+        bonds
+            .element_loads(inc, &x, &q, &mut LoadBuffers::default(), &mut f, &mut t)
+            .unwrap();
+        (f, t)
+    };
+    let own = loads(&bonds.incidence_planned(n, &plan).unwrap());
+    assert_eq!(own, loads(&bonds.incidence(n)));
+    // A plan that puts a bond's end 1 outside its segment, or does not end at the
+    // totals, is refused with the reason.
+    let mut wrong = plan.clone();
+    wrong.insert(1, (1, 0));
+    let e = bonds.incidence_planned(n, &wrong).unwrap_err().to_string();
+    assert!(
+        e.contains("outside its segment") || e.contains("must rise"),
+        "{e}"
+    );
+    let e = bonds
+        .incidence_planned(n + 1, &plan)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("to the totals"), "{e}");
+    // A selection keeps each bond's section and frames under new numbers.
+    let picked = bonds.select(&[0, 2], &[[0, 1], [1, 2]]).unwrap();
+    assert_eq!(picked.sections()[1], bonds.sections()[2]);
+    assert_eq!(picked.frames[1], bonds.frames[2]);
+    assert!(bonds.select(&[0], &[]).is_err());
+    assert!(bonds.select(&[bonds.len() as u32], &[[0, 1]]).is_err());
+}

@@ -23,10 +23,127 @@ pub struct CheckReport {
     pub cadences: Cadences,
     /// Measured cost of one step (s), over a few steps on a copy of the state.
     pub seconds_per_step: f64,
+    /// How the sample would be cut, when asked (`--ranks`).
+    pub decomposition: Option<Decomposition>,
+}
+
+/// A sample's decomposition over ranks, as `dem check --ranks` reports it.
+pub struct Decomposition {
+    /// Where each rank's elements start, then the element count.
+    pub starts: Vec<u32>,
+    /// Each rank's ghosts.
+    pub ghosts: Vec<usize>,
+    /// Bonds each rank evaluates (its own and the cut ones it shares).
+    pub bonds: Vec<usize>,
+    /// Each rank's bonds with an end elsewhere.
+    pub cut: Vec<usize>,
+    /// Elements each rank sends per step.
+    pub sent: Vec<usize>,
+}
+
+/// Bytes a step's halo carries per element: a position and an orientation.
+const HALO_BYTES: usize = 7 * 8;
+
+impl Decomposition {
+    /// The cut of `bonds` between `n` elements over `ranks` ranks.
+    pub fn of(bonds: &dem_bonds::BeamBonds, n: usize, ranks: u32) -> Result<Self, CliError> {
+        let plan = bonds.segment_bounds(n);
+        let cuts: Vec<u32> = plan.iter().map(|s| s.1).collect();
+        let mut weight = vec![0u32; n];
+        for p in &bonds.pairs {
+            weight[p[0] as usize] += 1;
+        }
+        let input = |e: dem_decomp::DecompError| CliError::Input(format!("--ranks {ranks}: {e}"));
+        let part =
+            dem_decomp::Partition::balanced(n, &cuts, &weight, ranks as usize).map_err(input)?;
+        let subs = (0..part.ranks())
+            .map(|r| dem_decomp::Subdomain::build(&part, &bonds.pairs, r))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(input)?;
+        Ok(Decomposition {
+            starts: part.starts().to_vec(),
+            ghosts: subs.iter().map(|s| s.ghosts()).collect(),
+            bonds: subs.iter().map(|s| s.bonds().len()).collect(),
+            cut: subs.iter().map(|s| s.cut_bonds()).collect(),
+            sent: subs.iter().map(|s| s.halo().sent()).collect(),
+        })
+    }
+
+    /// Elements each rank owns.
+    pub fn owned(&self) -> Vec<usize> {
+        self.starts
+            .windows(2)
+            .map(|w| (w[1] - w[0]) as usize)
+            .collect()
+    }
+
+    /// Bonds cut (each counted once; a cut bond is held by two ranks).
+    pub fn cut_bonds(&self) -> usize {
+        self.cut.iter().sum::<usize>() / 2
+    }
+
+    fn json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "ranks": self.owned().len(),
+            "starts": self.starts,
+            "owned": self.owned(),
+            "ghosts": self.ghosts,
+            "bonds": self.bonds,
+            "cut_bonds": self.cut,
+            "halo_sent_elements": self.sent,
+            "halo_bytes_per_element": HALO_BYTES,
+        })
+    }
+
+    fn text(&self, bonds: usize, s: &mut String) {
+        use std::fmt::Write;
+        let owned = self.owned();
+        let range = |v: &[usize]| {
+            let (lo, hi) = (v.iter().min().copied(), v.iter().max().copied());
+            format!("{}..{}", lo.unwrap_or(0), hi.unwrap_or(0))
+        };
+        let worst = owned
+            .iter()
+            .zip(&self.ghosts)
+            .map(|(&o, &g)| g as f64 / o as f64)
+            .fold(0.0, f64::max);
+        let _ = writeln!(
+            s,
+            "decomposition over {} ranks (contiguous Morton ranges on the load pass's segments):",
+            owned.len()
+        );
+        let _ = writeln!(
+            s,
+            "  elements per rank {}, ghosts per rank {} (at most {:.1} % of the owned); {} of {bonds} bonds cut ({:.2} %), evaluated on both sides",
+            range(&owned),
+            range(&self.ghosts),
+            100.0 * worst,
+            self.cut_bonds(),
+            100.0 * self.cut_bonds() as f64 / bonds.max(1) as f64
+        );
+        let mean = self.bonds.iter().sum::<usize>() as f64 / owned.len() as f64;
+        let heaviest = self.bonds.iter().max().copied().unwrap_or(0) as f64;
+        let _ = writeln!(
+            s,
+            "  bonds evaluated per rank {} (the heaviest {:.1} % over the mean: ranges end where the load pass's segments of about 8192 bonds do)",
+            range(&self.bonds),
+            100.0 * (heaviest / mean.max(1.0) - 1.0)
+        );
+        let busiest = self.sent.iter().max().copied().unwrap_or(0);
+        let _ = writeln!(
+            s,
+            "  halo per step: positions and orientations of {busiest} elements ({:.1} kB) sent by the busiest rank",
+            (busiest * HALO_BYTES) as f64 / 1e3
+        );
+    }
 }
 
 /// Builds the scene's pipeline and times a few steps, writing nothing.
-pub fn check_scene(scene: &Path, output: Option<&Path>) -> Result<CheckReport, CliError> {
+pub fn check_scene(
+    scene: &Path,
+    output: Option<&Path>,
+    ranks: Option<u32>,
+) -> Result<CheckReport, CliError> {
     let plan = scene::load(scene, output)?;
     check_output(&plan.output.file)?;
     // What `dem run` would refuse, `dem check` refuses too.
@@ -35,6 +152,9 @@ pub fn check_scene(scene: &Path, output: Option<&Path>) -> Result<CheckReport, C
     let sample = build_sample(&plan)?;
     let run = plan.build_on(sample)?;
     let (mut sim, total, cadences) = (run.simulation, run.total_steps, run.cadences);
+    let decomposition = ranks
+        .map(|p| Decomposition::of(sim.bonds(), sim.elements().len(), p))
+        .transpose()?;
     // Time a few steps as a run takes them (inside the pool). Nothing the report
     // shows depends on the state they leave.
     let probe = 20.min(total).max(1);
@@ -48,6 +168,7 @@ pub fn check_scene(scene: &Path, output: Option<&Path>) -> Result<CheckReport, C
         total_steps: total,
         cadences,
         seconds_per_step,
+        decomposition,
     })
 }
 
@@ -169,6 +290,7 @@ impl CheckReport {
                 "seconds_per_step": self.seconds_per_step,
                 "run_seconds": self.seconds_per_step * self.total_steps as f64,
             },
+            "decomposition": self.decomposition.as_ref().map(Decomposition::json),
         })
     }
 
@@ -178,6 +300,9 @@ impl CheckReport {
         self.sample_text(&mut s);
         self.loads_text(&mut s);
         self.run_text(&mut s);
+        if let Some(d) = &self.decomposition {
+            d.text(self.sim.bonds().len(), &mut s);
+        }
         s
     }
 

@@ -257,6 +257,11 @@ pub struct CheckCmd {
     /// Print the resolved plan as JSON (material included) instead of the report.
     #[arg(long)]
     pub json: bool,
+    /// Also say how the sample would be cut over this many ranks: contiguous
+    /// Morton ranges on the load pass's segments, each rank's ghosts, the cut bonds
+    /// and the halo a step sends.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
+    pub ranks: Option<u32>,
 }
 
 #[derive(Debug, Args)]
@@ -722,7 +727,7 @@ fn command_calibrate_shape(
 
 /// `dem check`.
 fn command_check(c: CheckCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, CliError> {
-    let r = crate::check::check_scene(&c.scene, c.output.as_deref())?;
+    let r = crate::check::check_scene(&c.scene, c.output.as_deref(), c.ranks)?;
     if c.json {
         let _ = writeln!(out, "{:#}", r.json());
     } else if !quiet {

@@ -26,7 +26,7 @@
 //! [solver]
 //! steps = 100
 //! "#)?;
-//! let report = dem_cli::check::check_scene(&scene, Some(&dir.path().join("bar.h5")))?;
+//! let report = dem_cli::check::check_scene(&scene, Some(&dir.path().join("bar.h5")), None)?;
 //! assert!(report.text().contains("2 elements, 1 bonds"));
 //! assert!(!dir.path().join("bar.h5").exists(), "a check writes nothing");
 //! # Ok::<(), Box<dyn std::error::Error>>(())

@@ -493,6 +493,60 @@ fn check_reports_the_pipeline_and_writes_nothing() {
 }
 
 #[test]
+fn check_says_how_the_sample_would_be_cut_over_ranks() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = scene(
+        dir.path(),
+        "s.toml",
+        &sphere_scene(3000, 10, "file = \"never.h5\""),
+    );
+    let check = |extra: &[&str]| {
+        run(dem()
+            .current_dir(dir.path())
+            .arg("check")
+            .arg(&s)
+            .args(extra))
+    };
+    let o = check(&["--ranks", "2"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let t = stdout(&o);
+    assert!(t.contains("decomposition over 2 ranks"), "{t}");
+    assert!(
+        t.contains("bonds cut") && t.contains("halo per step"),
+        "{t}"
+    );
+    let o = check(&["--ranks", "2", "--json"]);
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let d = &j["decomposition"];
+    let owned: Vec<u64> = d["owned"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    assert_eq!(owned.iter().sum::<u64>(), 3000);
+    assert_eq!(d["starts"][0], 0);
+    // Two ranks see the same cut bonds; each holds the other's ends as ghosts.
+    assert_eq!(d["cut_bonds"][0], d["cut_bonds"][1]);
+    assert!(d["ghosts"][0].as_u64().unwrap() > 0);
+    // Without --ranks, nothing is cut.
+    let o = check(&["--json"]);
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(j["decomposition"].is_null());
+    // More ranks than the load pass has segments, or none: refused, saying why.
+    let o = check(&["--ranks", "64"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("--ranks 64: 64 ranks asked for") && stderr(&o).contains("at most"),
+        "{}",
+        stderr(&o)
+    );
+    let o = check(&["--ranks", "0"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--ranks"), "{}", stderr(&o));
+}
+
+#[test]
 fn the_xdmf_sidecar_points_at_every_frame() {
     let dir = tempfile::tempdir().unwrap();
     let s = scene(
