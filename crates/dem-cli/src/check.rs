@@ -39,6 +39,8 @@ pub struct Decomposition {
     pub cut: Vec<usize>,
     /// Elements each rank sends per step.
     pub sent: Vec<usize>,
+    /// Ranks each rank sends to.
+    pub neighbours: Vec<usize>,
 }
 
 /// Bytes a step's halo carries per element: a position and an orientation.
@@ -66,6 +68,7 @@ impl Decomposition {
             bonds: subs.iter().map(|s| s.bonds().len()).collect(),
             cut: subs.iter().map(|s| s.cut_bonds()).collect(),
             sent: subs.iter().map(|s| s.halo().sent()).collect(),
+            neighbours: subs.iter().map(|s| s.halo().sends().len()).collect(),
         })
     }
 
@@ -91,6 +94,7 @@ impl Decomposition {
             "bonds": self.bonds,
             "cut_bonds": self.cut,
             "halo_sent_elements": self.sent,
+            "neighbours": self.neighbours,
             "halo_bytes_per_element": HALO_BYTES,
         })
     }
@@ -132,8 +136,9 @@ impl Decomposition {
         let busiest = self.sent.iter().max().copied().unwrap_or(0);
         let _ = writeln!(
             s,
-            "  halo per step: positions and orientations of {busiest} elements ({:.1} kB) sent by the busiest rank",
-            (busiest * HALO_BYTES) as f64 / 1e3
+            "  halo per step: positions and orientations of {busiest} elements ({:.1} kB) sent by the busiest rank; {} neighbours per rank",
+            (busiest * HALO_BYTES) as f64 / 1e3,
+            range(&self.neighbours)
         );
     }
 }

@@ -529,6 +529,7 @@ fn check_says_how_the_sample_would_be_cut_over_ranks() {
     // Two ranks see the same cut bonds; each holds the other's ends as ghosts.
     assert_eq!(d["cut_bonds"][0], d["cut_bonds"][1]);
     assert!(d["ghosts"][0].as_u64().unwrap() > 0);
+    assert_eq!(d["neighbours"], serde_json::json!([1, 1]));
     // Without --ranks, nothing is cut.
     let o = check(&["--json"]);
     let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();

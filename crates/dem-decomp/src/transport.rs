@@ -197,3 +197,26 @@ impl Transport for Emulated {
         (0..self.size()).map(|peer| self.take(peer)).collect()
     }
 }
+
+/// A borrowed transport is one: a field or stage can hold `&mut` the world's.
+impl<T: Transport + ?Sized> Transport for &mut T {
+    fn rank(&self) -> usize {
+        (**self).rank()
+    }
+
+    fn size(&self) -> usize {
+        (**self).size()
+    }
+
+    fn exchange(
+        &mut self,
+        sends: &[(usize, &[f64])],
+        recvs: &mut [(usize, &mut [f64])],
+    ) -> Result<(), TransportError> {
+        (**self).exchange(sends, recvs)
+    }
+
+    fn all_gather(&mut self, local: &[f64]) -> Result<Vec<Vec<f64>>, TransportError> {
+        (**self).all_gather(local)
+    }
+}

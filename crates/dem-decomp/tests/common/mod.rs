@@ -2,8 +2,9 @@
 //! the MPI example (`examples/mpi_loads.rs`) share.
 #![allow(dead_code)]
 
-use dem_bonds::{BeamBonds, LoadBuffers};
+use dem_bonds::{BeamBonds, Incidence, LoadBuffers};
 use dem_decomp::{Partition, Subdomain, Transport};
+use dem_integrate::{Damping, Elements, ForceField, Integrator, LoadError, RotationScheme};
 use dem_sim::Material;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
@@ -131,4 +132,133 @@ pub fn halo_seconds(
         .collect();
     times.sort_by(f64::total_cmp);
     (times[0], times[reps / 2])
+}
+
+/// The serial loads: the fused pass over all bonds.
+pub struct Serial<'a> {
+    pub bonds: &'a BeamBonds,
+    pub inc: Incidence,
+    pub buffers: LoadBuffers,
+}
+
+impl ForceField for Serial<'_> {
+    fn loads(
+        &mut self,
+        _: u64,
+        _: f64,
+        el: &Elements,
+        f: &mut [Vector3<f64>],
+        t: &mut [Vector3<f64>],
+    ) -> Result<(), LoadError> {
+        let (x, q) = (&el.position, &el.orientation);
+        Ok(self
+            .bonds
+            .element_loads(&self.inc, x, q, &mut self.buffers, f, t)?)
+    }
+}
+
+/// One rank's loads: its elements' state into the local arrays, the ghosts by the
+/// halo, its bonds on the plan of its segments, its elements' sums back.
+pub struct Rank<'a, T: Transport> {
+    pub sub: &'a Subdomain,
+    pub bonds: BeamBonds,
+    pub inc: Incidence,
+    pub buffers: LoadBuffers,
+    pub x: Vec<Vector3<f64>>,
+    pub q: Vec<UnitQuaternion<f64>>,
+    pub f: Vec<Vector3<f64>>,
+    pub t: Vec<Vector3<f64>>,
+    pub transport: T,
+    /// Seconds spent in the halo.
+    pub halo_seconds: f64,
+}
+
+impl<'a, T: Transport> Rank<'a, T> {
+    /// Rank `sub.rank()`'s field: its share of `bonds` on the plan of its segments
+    /// (`serial` the serial pass's bounds), talking through `transport`.
+    pub fn new(sub: &'a Subdomain, bonds: &BeamBonds, serial: &[(u32, u32)], transport: T) -> Self {
+        let local = bonds.select(sub.bonds(), sub.pairs()).unwrap();
+        let plan = sub.segment_plan(serial).unwrap();
+        let inc = local.incidence_planned(sub.len(), &plan).unwrap();
+        let held = sub.len();
+        Rank {
+            sub,
+            bonds: local,
+            inc,
+            buffers: LoadBuffers::default(),
+            x: vec![Vector3::zeros(); held],
+            q: vec![UnitQuaternion::identity(); held],
+            f: vec![Vector3::zeros(); held],
+            t: vec![Vector3::zeros(); held],
+            transport,
+            halo_seconds: 0.0,
+        }
+    }
+}
+
+impl<T: Transport> ForceField for Rank<'_, T> {
+    fn loads(
+        &mut self,
+        _: u64,
+        _: f64,
+        el: &Elements,
+        f: &mut [Vector3<f64>],
+        t: &mut [Vector3<f64>],
+    ) -> Result<(), LoadError> {
+        let own = self.sub.owned_local();
+        self.x[own.clone()].copy_from_slice(&el.position);
+        self.q[own.clone()].copy_from_slice(&el.orientation);
+        let t0 = std::time::Instant::now();
+        forward(self.sub, &mut self.x, &mut self.q, &mut self.transport);
+        self.halo_seconds += t0.elapsed().as_secs_f64();
+        let (x, q) = (&self.x, &self.q);
+        self.bonds
+            .element_loads(&self.inc, x, q, &mut self.buffers, &mut self.f, &mut self.t)?;
+        f.copy_from_slice(&self.f[own.clone()]);
+        t.copy_from_slice(&self.t[own]);
+        Ok(())
+    }
+}
+
+/// The elements `range` of the sample, set vibrating: a velocity of up to 0.5 mm/s
+/// and a spin of up to 0.5 rad/s per component, the same function of the global
+/// index on every rank.
+pub fn elements(x: &[Vector3<f64>], r: &[f64], range: std::ops::Range<usize>) -> Elements {
+    let density = Material::TABLE_I.density;
+    let mut el = Elements::spheres(&x[range.clone()], &r[range.clone()], density);
+    for (k, g) in range.enumerate() {
+        let w = dem_fixtures::wobble(g);
+        el.velocity[k] = w * 1e-3;
+        el.angular_velocity[k] = Vector3::new(w.z, w.x, w.y);
+    }
+    el
+}
+
+pub fn integrator(dt: f64) -> Integrator {
+    let mut it = Integrator::new(dt, RotationScheme::ExponentialMap);
+    it.damping = Damping::LocalNonViscous { coefficient: 0.7 };
+    it
+}
+
+/// A quarter of `sqrt(m / k)` for the lightest element and the stiffest bond: a
+/// step well inside the beams' stability limit.
+pub fn safe_dt(radii: &[f64], bonds: &BeamBonds) -> f64 {
+    let r_min = radii.iter().fold(f64::INFINITY, |a, &b| a.min(b));
+    let m_min = Material::TABLE_I.density * 4.0 / 3.0 * std::f64::consts::PI * r_min.powi(3);
+    let k_max = bonds.stiffness().iter().fold(0.0f64, |a, s| a.max(s.axial));
+    0.25 * (m_min / k_max).sqrt()
+}
+
+/// Every element's position, velocity, spin and orientation (x, y, z, w), in
+/// element order.
+pub fn state(el: &Elements) -> Vec<f64> {
+    (0..el.len())
+        .flat_map(|k| {
+            let (p, v, w) = (el.position[k], el.velocity[k], el.angular_velocity[k]);
+            let q = el.orientation[k].coords;
+            [
+                p.x, p.y, p.z, v.x, v.y, v.z, w.x, w.y, w.z, q.x, q.y, q.z, q.w,
+            ]
+        })
+        .collect()
 }
