@@ -113,6 +113,10 @@ pub struct LoadBuffers {
     /// instead of a pass of its own ([`BeamBonds::elastic_energy`]). The loads are
     /// the same bits either way.
     pub energy: Option<f64>,
+    /// With `energy`, each segment's share of it, in segment order: `energy` is
+    /// their sum from 0 in that order. A decomposed run folds its ranks' owned
+    /// segments in this order to the serial sum, bit for bit (`dem-decomp`).
+    pub segment_energy: Vec<f64>,
 }
 
 impl LoadBuffers {
@@ -122,6 +126,7 @@ impl LoadBuffers {
             deferred: Vec::new(),
             bond_forces: Some(Vec::new()),
             energy: None,
+            segment_energy: Vec::new(),
         }
     }
 }
@@ -540,7 +545,9 @@ impl BeamBonds {
             .collect();
         if want_energy {
             // Segment by segment, in order: the same sum on any thread count.
-            buffers.energy = Some(results.iter().map(|r| r.1).sum());
+            buffers.segment_energy.clear();
+            buffers.segment_energy.extend(results.iter().map(|r| r.1));
+            buffers.energy = Some(buffers.segment_energy.iter().sum());
         }
         first_error(results.into_iter().map(|r| r.0).collect())?;
         let far = &far[..];

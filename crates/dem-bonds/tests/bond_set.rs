@@ -134,6 +134,7 @@ fn fused(
         deferred: vec![EndLoads::default(); 5],
         bond_forces: Some(vec![Vector3::repeat(1.0); 3]),
         energy: None,
+        segment_energy: vec![1.0; 2],
     };
     pool.install(|| bonds.element_loads(&inc, x, q, &mut buffers, &mut f, &mut t))
         .unwrap();

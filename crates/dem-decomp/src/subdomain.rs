@@ -269,6 +269,16 @@ impl Subdomain {
     }
 }
 
+impl Subdomain {
+    /// Which segments of a plan from [`segment_plan`](Self::segment_plan) are this
+    /// rank's own (all but the first and the last, which hold the bonds it
+    /// evaluates for its neighbours): the per-segment sums to keep for an ordered
+    /// fold over ranks.
+    pub fn owned_segments(plan: &[(u32, u32)]) -> Range<usize> {
+        1..plan.len().saturating_sub(2).max(1)
+    }
+}
+
 impl Halo {
     /// The neighbours this rank sends to, with the local indices of what it sends.
     pub fn sends(&self) -> &[(usize, Vec<u32>)] {

@@ -5,9 +5,10 @@
 
 mod common;
 
-use common::{partition, rank_loads, sample, serial_loads, weights};
+use common::{forward, partition, rank_loads, sample, serial_loads, weights};
+use dem_bonds::LoadBuffers;
 use dem_decomp::{DecompError, Emulated, Partition, Subdomain, Transport};
-use nalgebra::Vector3;
+use nalgebra::{UnitQuaternion, Vector3};
 
 #[test]
 fn distributed_loads_are_the_serial_loads_bit_for_bit() {
@@ -204,4 +205,73 @@ fn a_rank_waiting_for_one_that_left_gets_an_error() {
     let mut buf = [0.0; 3];
     let e = r0.exchange(&[], &mut [(1, &mut buf[..])]).unwrap_err();
     assert!(e.to_string().contains("rank 1 is gone"), "{e}");
+}
+
+/// The buffers of a load pass that also summed the elastic energy.
+fn energy_of(
+    b: &dem_bonds::BeamBonds,
+    x: &[Vector3<f64>],
+    q: &[UnitQuaternion<f64>],
+    inc: &dem_bonds::Incidence,
+) -> LoadBuffers {
+    let (mut f, mut t) = (
+        vec![Vector3::zeros(); x.len()],
+        vec![Vector3::zeros(); x.len()],
+    );
+    let mut buffers = LoadBuffers {
+        energy: Some(0.0),
+        ..LoadBuffers::default()
+    };
+    b.element_loads(inc, x, q, &mut buffers, &mut f, &mut t)
+        .unwrap();
+    buffers
+}
+
+#[test]
+fn the_elastic_energy_folds_over_ranks_to_the_serial_sum_bit_for_bit() {
+    let n = 12_000;
+    let (x, q, bonds) = sample(n);
+    let serial = energy_of(&bonds, &x, &q, &bonds.incidence(n))
+        .energy
+        .unwrap();
+    assert!(serial > 0.0);
+    let plan = bonds.segment_bounds(n);
+    for ranks in [2, 3, 4] {
+        let part = partition(&bonds, n, ranks);
+        let folded = std::thread::scope(|s| {
+            let handles: Vec<_> = Emulated::world(ranks)
+                .into_iter()
+                .enumerate()
+                .map(|(r, mut tr)| {
+                    let (part, bonds, plan, x, q) = (&part, &bonds, &plan, &x, &q);
+                    s.spawn(move || {
+                        let sub = Subdomain::build(part, &bonds.pairs, r).unwrap();
+                        let local = bonds.select(sub.bonds(), sub.pairs()).unwrap();
+                        let mine = sub.segment_plan(plan).unwrap();
+                        let inc = local.incidence_planned(sub.len(), &mine).unwrap();
+                        let mut xl: Vec<Vector3<f64>> =
+                            sub.elements().iter().map(|&g| x[g as usize]).collect();
+                        let mut ql: Vec<UnitQuaternion<f64>> =
+                            sub.elements().iter().map(|&g| q[g as usize]).collect();
+                        forward(&sub, &mut xl, &mut ql, &mut tr);
+                        let b = energy_of(&local, &xl, &ql, &inc);
+                        let own = b.segment_energy[Subdomain::owned_segments(&mine)].to_vec();
+                        // Every rank folds the same partials in the same order.
+                        tr.all_gather(&own).unwrap().concat().iter().sum::<f64>()
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().unwrap())
+                .collect::<Vec<f64>>()
+        });
+        for e in folded {
+            assert_eq!(
+                e.to_bits(),
+                serial.to_bits(),
+                "{ranks} ranks: {e:e} J against {serial:e} J"
+            );
+        }
+    }
 }
