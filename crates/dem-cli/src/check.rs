@@ -51,13 +51,9 @@ impl Decomposition {
     pub fn of(bonds: &dem_bonds::BeamBonds, n: usize, ranks: u32) -> Result<Self, CliError> {
         let plan = bonds.segment_bounds(n);
         let cuts: Vec<u32> = plan.iter().map(|s| s.1).collect();
-        let mut weight = vec![0u32; n];
-        for p in &bonds.pairs {
-            weight[p[0] as usize] += 1;
-        }
         let input = |e: dem_decomp::DecompError| CliError::Input(format!("--ranks {ranks}: {e}"));
-        let part =
-            dem_decomp::Partition::balanced(n, &cuts, &weight, ranks as usize).map_err(input)?;
+        let part = dem_decomp::Partition::for_bonds(n, &bonds.pairs, &cuts, ranks as usize)
+            .map_err(input)?;
         let subs = (0..part.ranks())
             .map(|r| dem_decomp::Subdomain::build(&part, &bonds.pairs, r))
             .collect::<Result<Vec<_>, _>>()

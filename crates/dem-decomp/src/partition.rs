@@ -124,6 +124,29 @@ impl Partition {
         Self::from_starts(n, &starts)
     }
 
+    /// [`balanced`](Self::balanced) for the bonds `pairs` between `n` elements
+    /// (each element weighted by its bonds as end 1, the work of its segment),
+    /// cut at `cuts`.
+    pub fn for_bonds(
+        n: usize,
+        pairs: &[[u32; 2]],
+        cuts: &[u32],
+        ranks: usize,
+    ) -> Result<Self, DecompError> {
+        let mut weight = vec![0u32; n];
+        for (b, &[i, j]) in pairs.iter().enumerate() {
+            if let Some(e) = [i, j].into_iter().find(|&e| e as usize >= n) {
+                return Err(DecompError::BondOutOfRange {
+                    bond: b,
+                    element: e,
+                    elements: n,
+                });
+            }
+            weight[i as usize] += 1;
+        }
+        Self::balanced(n, cuts, &weight, ranks)
+    }
+
     /// How many ranks.
     pub fn ranks(&self) -> usize {
         self.starts.len() - 1

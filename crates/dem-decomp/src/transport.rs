@@ -28,6 +28,25 @@ pub trait Transport {
     fn all_gather(&mut self, local: &[f64]) -> Result<Vec<Vec<f64>>, TransportError>;
 }
 
+/// Copies the message `v` from `peer` into `buf`, which must be of its length.
+fn receive_into(
+    rank: usize,
+    peer: usize,
+    buf: &mut [f64],
+    v: &[f64],
+) -> Result<(), TransportError> {
+    if v.len() != buf.len() {
+        return Err(TransportError::Length {
+            rank,
+            peer,
+            expected: buf.len(),
+            got: v.len(),
+        });
+    }
+    buf.copy_from_slice(v);
+    Ok(())
+}
+
 /// One rank: the serial run.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Serial;
@@ -62,15 +81,7 @@ impl Transport for Serial {
             let v = sent
                 .next()
                 .ok_or(TransportError::PeerGone { rank: 0, peer: 0 })?;
-            if v.len() != buf.len() {
-                return Err(TransportError::Length {
-                    rank: 0,
-                    peer: 0,
-                    expected: buf.len(),
-                    got: v.len(),
-                });
-            }
-            buf.copy_from_slice(v);
+            receive_into(0, 0, buf, v)?;
         }
         Ok(())
     }
@@ -177,15 +188,7 @@ impl Transport for Emulated {
         }
         for (peer, buf) in recvs.iter_mut() {
             let v = self.take(*peer)?;
-            if v.len() != buf.len() {
-                return Err(TransportError::Length {
-                    rank: self.rank,
-                    peer: *peer,
-                    expected: buf.len(),
-                    got: v.len(),
-                });
-            }
-            buf.copy_from_slice(&v);
+            receive_into(self.rank, *peer, buf, &v)?;
         }
         Ok(())
     }

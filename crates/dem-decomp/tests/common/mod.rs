@@ -109,7 +109,7 @@ pub fn serial_loads(x: &[Vector3<f64>], q: &[UnitQuaternion<f64>], bonds: &BeamB
 /// balanced on the bonds by end 1.
 pub fn partition(bonds: &BeamBonds, n: usize, ranks: usize) -> Partition {
     let cuts: Vec<u32> = bonds.segment_bounds(n).iter().map(|s| s.1).collect();
-    Partition::balanced(n, &cuts, &weights(bonds, n), ranks).unwrap()
+    Partition::for_bonds(n, &bonds.pairs, &cuts, ranks).unwrap()
 }
 
 /// Seconds one forward halo of positions and orientations takes on this rank: the
