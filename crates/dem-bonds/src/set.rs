@@ -12,12 +12,19 @@ use crate::lanes::{self, Isa};
 /// thread count.
 pub const CHUNK: usize = 4096;
 
-/// Bonds per segment of the fused load pass (cut where end 1 changes). Fixed, so
+/// Bonds per segment of the fused load pass (about: a segment starts at the first
+/// element after them that is a multiple of [`SEGMENT_ALIGN`]). Fixed, so
 /// that the sums do not depend on the thread count; large, because a bond whose
 /// end 2 falls in its own segment is summed there while its loads are in L1, and
 /// only the others go through memory to the far-end pass: 16.5 % of them at 20 000
 /// elements with 8192 (23 % with 4096, 11 % with 16384, which measured the same).
 pub const SEGMENT: usize = 8192;
+
+/// The elements a segment of the fused load pass starts at are multiples of this:
+/// the tile of `dem-integrate`'s sweep (128 elements), whose sums (the damping's
+/// energy) are folded tile by tile, so that a decomposition cut at a segment
+/// start also cuts no tile and every sum keeps its serial order (`dem-decomp`).
+pub const SEGMENT_ALIGN: u32 = 128;
 
 /// A set of beams. Every per-bond quantity may be changed between steps: pairs and
 /// frames directly, sections through [`set_section`](Self::set_section), which keeps
@@ -452,7 +459,8 @@ impl BeamBonds {
     /// Why: the loads of a block of bonds are summed on their elements while in L1,
     /// so the 72 bytes per bond of [`BeamLoads`] are neither written to memory nor
     /// read back. The bonds run in segments of about [`SEGMENT`] (bonds sorted by
-    /// end 1, as `dem-geometry` makes them, cut where end 1 changes), each owning
+    /// end 1, as `dem-geometry` makes them, cut at elements that are multiples of
+    /// [`SEGMENT_ALIGN`]), each owning
     /// the elements its bonds have as end 1. A bond's end-1 loads go to its element
     /// at once, and so do its end-2 loads when end 2 is in the segment; the other
     /// far ends (16.5 % at 20 000 elements) are kept, 48 bytes each, and gathered
@@ -681,11 +689,12 @@ impl BeamBonds {
     }
 
     /// The segments of the fused pass (see [`Incidence`]) as `(first bond, first
-    /// element)`, then the totals `(bonds, n)`: about [`SEGMENT`] bonds each, cut
-    /// where end 1 changes, so that no element is end 1 in two segments; one
-    /// segment when the bonds are not sorted by end 1. Each element's load sum has
-    /// its order fixed by them, so a decomposition that cuts only at their first
-    /// elements keeps the serial sums.
+    /// element)`, then the totals `(bonds, n)`: about [`SEGMENT`] bonds each,
+    /// each starting at an element that is a multiple of [`SEGMENT_ALIGN`] and
+    /// holding every bond whose end 1 is among its elements; one segment when the
+    /// bonds are not sorted by end 1. Each element's load sum has its order fixed
+    /// by them, so a decomposition that cuts only at their first elements keeps the
+    /// serial sums, and its cuts fall on the integrator's tiles.
     pub fn segment_bounds(&self, n: usize) -> Vec<(u32, u32)> {
         let (nb, n32) = (self.len() as u32, n as u32);
         let sorted = self.pairs.windows(2).all(|w| w[0][0] <= w[1][0]);
@@ -693,13 +702,15 @@ impl BeamBonds {
         if sorted {
             let mut b = SEGMENT;
             while b < self.len() {
-                while b < self.len() && self.pairs[b][0] == self.pairs[b - 1][0] {
-                    b += 1;
+                // The first aligned element after bond b - 1's end 1, and the
+                // first bond whose end 1 reaches it.
+                let e = (self.pairs[b - 1][0] + 1).next_multiple_of(SEGMENT_ALIGN);
+                let cut = self.pairs.partition_point(|p| p[0] < e);
+                if cut >= self.len() {
+                    break;
                 }
-                if b < self.len() {
-                    segments.push((b as u32, self.pairs[b][0]));
-                }
-                b += SEGMENT;
+                segments.push((cut as u32, e));
+                b = cut + SEGMENT;
             }
         }
         segments.push((nb, n32));

@@ -41,6 +41,9 @@ pub struct Decomposition {
     pub sent: Vec<usize>,
     /// Ranks each rank sends to.
     pub neighbours: Vec<usize>,
+    /// Why `mpirun -np N dem run` would refuse the scene (what does not run over
+    /// ranks yet), if it would.
+    pub refused: Option<String>,
 }
 
 /// Bytes a step's halo carries per element: a position and an orientation.
@@ -65,6 +68,7 @@ impl Decomposition {
             cut: subs.iter().map(|s| s.cut_bonds()).collect(),
             sent: subs.iter().map(|s| s.halo().sent()).collect(),
             neighbours: subs.iter().map(|s| s.halo().sends().len()).collect(),
+            refused: None,
         })
     }
 
@@ -92,6 +96,8 @@ impl Decomposition {
             "halo_sent_elements": self.sent,
             "neighbours": self.neighbours,
             "halo_bytes_per_element": HALO_BYTES,
+            "runs_over_ranks": self.refused.is_none(),
+            "refused": self.refused,
         })
     }
 
@@ -136,6 +142,10 @@ impl Decomposition {
             (busiest * HALO_BYTES) as f64 / 1e3,
             range(&self.neighbours)
         );
+        let _ = match &self.refused {
+            None => writeln!(s, "  runs over ranks: mpirun -np {} dem run", owned.len()),
+            Some(why) => writeln!(s, "  does not run over ranks: {why}"),
+        };
     }
 }
 
@@ -154,7 +164,13 @@ pub fn check_scene(
     let run = plan.build_on(sample)?;
     let (mut sim, total, cadences) = (run.simulation, run.total_steps, run.cadences);
     let decomposition = ranks
-        .map(|p| Decomposition::of(sim.bonds(), sim.elements().len(), p))
+        .map(|p| {
+            let mut d = Decomposition::of(sim.bonds(), sim.elements().len(), p)?;
+            d.refused = dem_sim::check_over_ranks(&sim, p as usize)
+                .err()
+                .map(|e| e.to_string());
+            Ok::<_, CliError>(d)
+        })
         .transpose()?;
     // Time a few steps as a run takes them (inside the pool). Nothing the report
     // shows depends on the state they leave.

@@ -463,11 +463,51 @@ fn command_run(c: RunCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, CliEr
         progress: !quiet && std::io::stderr().is_terminal(),
         announce: !quiet,
     };
+    #[cfg(feature = "mpi")]
+    if dem_decomp::Mpi::launched()
+        && let Some(mut mpi) = dem_decomp::Mpi::init()
+        && dem_decomp::Transport::size(&mpi) > 1
+    {
+        let root = dem_decomp::Transport::rank(&mpi) == 0;
+        let args = crate::run::RunArgs {
+            progress: args.progress && root,
+            announce: args.announce && root,
+            ..args
+        };
+        return match crate::run::run_scene_over(&args, &STOP, &mut mpi) {
+            Ok(Some(o)) => print_run(c.json, &args, quiet, out, &o),
+            Ok(None) => Ok(0),
+            // Every rank stopped: rank 0 says why and gives the job its exit
+            // code (a rank that exits with another first makes mpirun kill the
+            // job, rank 0 perhaps before it said anything).
+            Err(f) if f.everywhere => match root {
+                true => Err(f.error),
+                false => Ok(0),
+            },
+            Err(f) => {
+                // The other ranks would wait for this one forever.
+                let rank = dem_decomp::Transport::rank(&mpi);
+                eprintln!("error: rank {rank}: {}", f.error);
+                mpi.abort(f.error.exit_code())
+            }
+        };
+    }
     let o = crate::run::run_scene(&args, &STOP)?;
-    if c.json {
-        let _ = writeln!(out, "{:#}", crate::run::summary_json(&o));
+    print_run(c.json, &args, quiet, out, &o)
+}
+
+/// What `dem run` prints of its outcome, and its exit code.
+fn print_run(
+    json: bool,
+    args: &crate::run::RunArgs,
+    quiet: bool,
+    out: &mut dyn Write,
+    o: &crate::run::RunOutcome,
+) -> Result<i32, CliError> {
+    if json {
+        let _ = writeln!(out, "{:#}", crate::run::summary_json(o));
     } else if !quiet {
-        let _ = out.write_all(crate::run::summary(&o).as_bytes());
+        let _ = out.write_all(crate::run::summary(o).as_bytes());
     }
     if o.interrupted && o.last_step < o.total_steps && args.stop_after.is_none() {
         Ok(EXIT_INTERRUPTED)

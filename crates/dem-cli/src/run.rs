@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
+use dem_decomp::Transport;
 use dem_io::{IoError, RunFile};
 use dem_sim::{Observation, Observer, RunError, Simulation};
 
@@ -165,15 +166,30 @@ impl Observer for Outputs {
     }
 }
 
-/// The run file and the run of `plan`: new (on `sample` when given, else the
-/// plan's), or resumed from the file's checkpoint.
-fn open(
+/// What a run starts from: its plan, the run built (and restored, for a
+/// resume), and what opening the file for a resume will drop.
+struct Prepared {
+    plan: Scene,
+    run: scene::Run,
+    pending: Option<dem_io::PendingResume>,
+}
+
+/// The run of `plan`: new (on `sample` when given, else the plan's), or resumed
+/// from the file's checkpoint, which is read and nothing of it changed. Over
+/// `ranks` ranks, refused here when the run cannot go over them.
+fn prepare(
     args: &RunArgs,
-    plan: &Scene,
+    plan: Scene,
     sample: Option<dem_sim::Sample>,
-) -> Result<(RunFile, scene::Run), CliError> {
+    ranks: Option<usize>,
+) -> Result<Prepared, CliError> {
     let path = &plan.output.file;
-    if args.resume {
+    if args.xdmf && !plan.output.fields.contains(&scene::Field::Position) {
+        return Err(CliError::Input(
+            "--xdmf needs the \"position\" field in `output.fields`: ParaView places the elements by it".into(),
+        ));
+    }
+    let (run, pending) = if args.resume {
         // Nothing of the file is dropped before the checkpoint is restored: a
         // resume that fails leaves it as it was.
         let r = RunFile::prepare_resume(path, Some(&plan.text)).map_err(io)?;
@@ -181,22 +197,25 @@ fn open(
         run.simulation
             .restore(r.checkpoint)
             .map_err(|e| CliError::Input(format!("--resume: {}: {e}", path.display())))?;
-        let file = r.pending.open().map_err(io)?;
         tracing::info!(step = run.simulation.step(), "resuming from the checkpoint");
-        return Ok((file, run));
-    }
-    let sample = match sample {
-        Some(s) => s,
-        None => build_sample(plan)?,
+        (run, Some(r.pending))
+    } else {
+        let sample = match sample {
+            Some(s) => s,
+            None => build_sample(&plan)?,
+        };
+        tracing::info!(
+            elements = sample.len(),
+            bonds = sample.bonds(),
+            "sample built"
+        );
+        (plan.build_on(sample)?, None)
     };
-    tracing::info!(
-        elements = sample.len(),
-        bonds = sample.bonds(),
-        "sample built"
-    );
-    let run = plan.build_on(sample)?;
-    let file = RunFile::create(path, &run.header, &run.simulation).map_err(io)?;
-    Ok((file, run))
+    if let Some(n) = ranks {
+        dem_sim::check_over_ranks(&run.simulation, n)
+            .map_err(|e| CliError::Input(format!("{}: {e}", args.scene.display())))?;
+    }
+    Ok(Prepared { plan, run, pending })
 }
 
 /// A progress bar on standard error (hidden unless `shown`).
@@ -235,16 +254,103 @@ pub fn run_plan(
     sample: Option<dem_sim::Sample>,
     stop: &AtomicBool,
 ) -> Result<RunOutcome, CliError> {
-    let path = plan.output.file.clone();
     // Held until the run returns: a second run on the same output is refused.
-    let _lock = claim_output(&path, &plan.inputs())?;
-    if args.xdmf && !plan.output.fields.contains(&scene::Field::Position) {
-        return Err(CliError::Input(
-            "--xdmf needs the \"position\" field in `output.fields`: ParaView places the elements by it".into(),
-        ));
-    }
-    let (file, run) = open(args, &plan, sample)?;
+    let _lock = claim_output(&plan.output.file, &plan.inputs())?;
+    let prepared = prepare(args, plan, sample, None)?;
+    Ok(execute(args, prepared, stop, None)?.expect("one process outputs"))
+}
+
+/// How a run over ranks failed: `everywhere` when every rank stopped with it (a
+/// scene or a sample refused while the run was prepared), else this rank alone
+/// may know, and the others may wait for it.
+#[derive(Debug)]
+pub struct RanksFailure {
+    /// What went wrong (on rank 0 the scene's error; on the others, which rank).
+    pub error: CliError,
+    /// Every rank knows.
+    pub everywhere: bool,
+}
+
+/// Runs a scene over the ranks of `transport` (`mpirun -np N dem run`): the
+/// same file as one process writes, bit for bit, written by rank 0, whose
+/// outcome this is (`None` on the other ranks). Every rank prepares the run
+/// (reads the scene, builds or reads the sample, reads a resume's checkpoint),
+/// and they go on only if every one of them could.
+pub fn run_scene_over(
+    args: &RunArgs,
+    stop: &AtomicBool,
+    transport: &mut dyn Transport,
+) -> Result<Option<RunOutcome>, RanksFailure> {
+    let (rank, ranks) = (transport.rank(), transport.size());
+    let prepared = (|| {
+        let plan = if args.resume {
+            scene::load_resuming(&args.scene, args.output.as_deref())?
+        } else {
+            scene::load(&args.scene, args.output.as_deref())?
+        };
+        use_threads(&plan);
+        let lock = (rank == 0)
+            .then(|| claim_output(&plan.output.file, &plan.inputs()))
+            .transpose()?;
+        Ok((lock, prepare(args, plan, None, Some(ranks))?))
+    })();
+    // Every rank learns which could not (and a resume's file is read by every
+    // rank before rank 0 rewrites it).
+    let everywhere = |error| RanksFailure {
+        error,
+        everywhere: true,
+    };
+    let ok = [if prepared.is_ok() { 1.0 } else { 0.0 }];
+    let all = transport
+        .all_gather(&ok)
+        .map_err(|e| everywhere(CliError::Failure(format!("over ranks: {e}"))))?;
+    let (_lock, prepared) = match prepared {
+        Err(e) => return Err(everywhere(e)),
+        Ok(p) => match all.iter().position(|v| v[0] != 1.0) {
+            Some(k) => {
+                return Err(everywhere(CliError::Failure(format!(
+                    "rank {k} could not prepare the run (its error is above)"
+                ))));
+            }
+            None => p,
+        },
+    };
+    execute(args, prepared, stop, Some(transport)).map_err(|error| RanksFailure {
+        error,
+        everywhere: false,
+    })
+}
+
+/// Runs what [`prepare`] built, over ranks when given: `None` on a rank other
+/// than 0, which writes nothing.
+fn execute(
+    args: &RunArgs,
+    prepared: Prepared,
+    stop: &AtomicBool,
+    ranks: Option<&mut dyn Transport>,
+) -> Result<Option<RunOutcome>, CliError> {
+    let Prepared { plan, run, pending } = prepared;
+    let path = plan.output.file.clone();
+    let root = ranks.as_ref().is_none_or(|t| t.rank() == 0);
     let (mut sim, total, cad) = (run.simulation, run.total_steps, run.cadences);
+    let first = sim.step();
+    let stop_at = args.stop_after.map_or(total, |k| total.min(first + k));
+    if !root {
+        // A rank other than 0: it steps its elements and outputs nothing.
+        let t = ranks.expect("only a rank of several is not rank 0");
+        return match dem_sim::run_over(&mut sim, t, total, cad, &mut dem_sim::Discard, |step| {
+            step < stop_at && !stop.load(Ordering::Relaxed)
+        }) {
+            Ok(_) => Ok(None),
+            Err(RunError::Observer(e)) => match e {},
+            Err(RunError::Simulation(e)) => Err(CliError::Failure(e.to_string())),
+        };
+    }
+    let file = match pending {
+        Some(p) => p.open(),
+        None => RunFile::create(&path, &run.header, &sim),
+    }
+    .map_err(io)?;
     if sim.forced() && args.announce {
         eprintln!(
             "warning: dt {:.4e} s is above the stable estimate {:.4e} s and runs only because solver.force_dt = true: the run may go unstable (the file records forced_time_step = 1)",
@@ -252,7 +358,6 @@ pub fn run_plan(
             sim.stable_time_step().map_or(f64::NAN, |s| s.critical)
         );
     }
-    let first = sim.step();
     tracing::info!(
         dt = sim.dt(),
         stable = sim.stable_time_step().map(|s| s.critical),
@@ -260,10 +365,10 @@ pub fn run_plan(
         frame_every = cad.frame,
         series_every = cad.series,
         checkpoint_every = cad.checkpoint,
+        ranks = ranks.as_ref().map_or(1, |t| t.size()),
         "pipeline ready"
     );
     let bar = progress_bar(args.progress, total, first);
-    let stop_at = args.stop_after.map_or(total, |k| total.min(first + k));
     let mut out = Outputs {
         file,
         xdmf: args.xdmf,
@@ -272,10 +377,14 @@ pub fn run_plan(
         bonds: sim.bonds().len(),
     };
     let t0 = Instant::now();
-    let ended = dem_sim::run(&mut sim, total, cad, &mut out, |step| {
+    let go_on = |step| {
         bar.set_position(step);
         step < stop_at && !stop.load(Ordering::Relaxed)
-    });
+    };
+    let ended = match ranks {
+        Some(t) => dem_sim::run_over(&mut sim, t, total, cad, &mut out, go_on),
+        None => dem_sim::run(&mut sim, total, cad, &mut out, go_on),
+    };
     bar.finish_and_clear();
     let seconds = t0.elapsed().as_secs_f64();
     let ended = match ended {
@@ -320,7 +429,7 @@ pub fn run_plan(
         densification: plan.densified_state(&sim),
     };
     out.file.close().map_err(io)?;
-    Ok(outcome)
+    Ok(Some(outcome))
 }
 
 /// `solver.threads`, unless `--threads` already set the pool (the flag wins).

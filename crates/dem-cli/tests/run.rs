@@ -530,6 +530,28 @@ fn check_says_how_the_sample_would_be_cut_over_ranks() {
     assert_eq!(d["cut_bonds"][0], d["cut_bonds"][1]);
     assert!(d["ghosts"][0].as_u64().unwrap() > 0);
     assert_eq!(d["neighbours"], serde_json::json!([1, 1]));
+    // This scene runs over ranks; one with the virial stage does not yet, and
+    // `dem check` says so (as `mpirun ... dem run` would refuse it).
+    assert_eq!(d["runs_over_ranks"], true);
+    assert!(t.contains("runs over ranks: mpirun -np 2 dem run"), "{t}");
+    let v = scene(
+        dir.path(),
+        "v.toml",
+        &format!(
+            "{}\n[virial]\nvolume = \"shape_corrected\"\n",
+            sphere_scene(3000, 10, "file = \"never.h5\"")
+        ),
+    );
+    let o = run(dem()
+        .current_dir(dir.path())
+        .args(["check", "--ranks", "2"])
+        .arg(&v));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("does not run over ranks: over ranks: the virial stage (`[virial]`) does not run over ranks yet"),
+        "{}",
+        stdout(&o)
+    );
     // Without --ranks, nothing is cut.
     let o = check(&["--json"]);
     let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();

@@ -10,7 +10,7 @@
 //!
 //! **Bitwise the serial run.** Each element's loads are a sum whose order the
 //! serial load pass fixes (`dem_bonds::BeamBonds::element_loads`: bonds in
-//! segments cut where end 1 changes; in a segment, the end-2 and end-1 loads in
+//! segments that start at elements a multiple of 128 apart; in a segment, the end-2 and end-1 loads in
 //! bond order; then the deferred far ends in bond order). The partition cuts only
 //! where a serial segment starts, and [`Subdomain::segment_plan`] gives the rank's
 //! load pass the serial segments of its own bonds plus one segment per side for the

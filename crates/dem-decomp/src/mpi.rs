@@ -17,13 +17,30 @@ pub struct Mpi {
 }
 
 impl Mpi {
-    /// Initialises MPI; `None` when it already was in this process.
+    /// Initialises MPI; `None` when it already was in this process. Asks for
+    /// `MPI_THREAD_FUNNELED`: the thread that initialised MPI makes every MPI
+    /// call, and the other threads (rayon's) compute only.
     pub fn init() -> Option<Mpi> {
-        let universe = mpi::initialize()?;
+        let (universe, _) = mpi::initialize_with_threading(mpi::Threading::Funneled)?;
         Some(Mpi {
             world: universe.world(),
             _universe: universe,
         })
+    }
+
+    /// Whether this process was started by an MPI launcher (`mpirun`, `mpiexec`,
+    /// `srun`): OpenMPI, MPICH and PMIx set these variables. A program then
+    /// initialises MPI; without them it runs as one process and never touches it.
+    pub fn launched() -> bool {
+        ["OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_RANK"]
+            .iter()
+            .any(|v| std::env::var_os(v).is_some())
+    }
+
+    /// Ends every rank of the world with `code`: what a rank that failed does,
+    /// so that the others do not wait for it forever.
+    pub fn abort(&self, code: i32) -> ! {
+        self.world.abort(code)
     }
 
     fn peer(&self, peer: usize) -> Result<i32, TransportError> {

@@ -1,16 +1,17 @@
 //! Time steps over emulated ranks: each rank integrates its own elements with the
 //! serial integrator, its loads from its bonds after the halo; after many steps of
 //! a vibrating, damped sphere every element's position, velocity, orientation and
-//! spin are the serial run's, bit for bit.
+//! spin are the serial run's, bit for bit, and so are the integrator's sums over
+//! the elements (the damping's energy, the kick gap), folded from every rank's
+//! tiles.
 
 mod common;
 
-use common::{Rank, Serial, elements, integrator, partition};
+use common::{Rank, RankFold, Serial, elements, integrator, partition};
 use dem_bonds::LoadBuffers;
 use dem_decomp::{Emulated, Subdomain};
 use dem_integrate::Elements;
 use dem_sim::Material;
-use nalgebra::{UnitQuaternion, Vector3};
 
 #[test]
 fn steps_over_ranks_are_the_serial_steps_bit_for_bit() {
@@ -31,6 +32,7 @@ fn steps_over_ranks_are_the_serial_steps_bit_for_bit() {
     it.initialize(&mut serial, &mut field).unwrap();
     it.advance(&mut serial, &mut field, steps, |_| true)
         .unwrap();
+    let (serial_it_dissipated, serial_kick_gap) = (it.dissipated, it.kick_gap);
     // The beams did work: the state moved away from the initial one.
     let start = elements(x, r, 0..n);
     assert!(
@@ -47,11 +49,22 @@ fn steps_over_ranks_are_the_serial_steps_bit_for_bit() {
         let subs: Vec<Subdomain> = (0..ranks)
             .map(|k| Subdomain::build(&part, &bonds.pairs, k).unwrap())
             .collect();
-        let states: Vec<Elements> = std::thread::scope(|s| {
+        // Every rank starts on a tile of the integrator, as the segments of the
+        // load pass do: its tiles are the serial run's.
+        assert!((dem_bonds::set::SEGMENT_ALIGN as usize).is_multiple_of(dem_integrate::TILE));
+        assert!(
+            subs.iter()
+                .all(|s| (s.owned().start as usize).is_multiple_of(dem_integrate::TILE))
+        );
+        let (states, sums): (Vec<Elements>, Vec<[f64; 2]>) = std::thread::scope(|s| {
             let handles: Vec<_> = subs
                 .iter()
-                .zip(Emulated::world(ranks))
-                .map(|(sub, transport)| {
+                .zip(
+                    Emulated::world(ranks)
+                        .into_iter()
+                        .zip(Emulated::world(ranks)),
+                )
+                .map(|(sub, (transport, sums))| {
                     let (bonds, plan) = (&bonds, &plan);
                     s.spawn(move || {
                         let mut field = Rank::new(sub, bonds, plan, transport);
@@ -59,42 +72,29 @@ fn steps_over_ranks_are_the_serial_steps_bit_for_bit() {
                         let mut el = elements(x, r, own.start as usize..own.end as usize);
                         let mut it = integrator(dt);
                         it.initialize(&mut el, &mut field).unwrap();
-                        it.advance(&mut el, &mut field, steps, |_| true).unwrap();
-                        el
+                        let mut fold = RankFold { transport: sums };
+                        it.advance_folded(&mut el, &mut field, steps, |_| true, &mut fold)
+                            .unwrap();
+                        (el, [it.dissipated, it.kick_gap])
                     })
                 })
                 .collect();
-            handles.into_iter().map(|h| h.join().unwrap()).collect()
+            handles.into_iter().map(|h| h.join().unwrap()).unzip()
         });
-        let bits3 = |v: &[Vector3<f64>]| -> Vec<u64> {
-            v.iter()
-                .flat_map(|a| a.iter().map(|c| c.to_bits()))
-                .collect()
-        };
-        let bits4 = |v: &[UnitQuaternion<f64>]| -> Vec<u64> {
-            v.iter()
-                .flat_map(|a| a.coords.iter().map(|c| c.to_bits()))
-                .collect()
-        };
-        let cat3 = |get: fn(&Elements) -> &Vec<Vector3<f64>>| -> Vec<u64> {
-            states.iter().flat_map(|e| bits3(get(e))).collect()
-        };
-        assert_eq!(
-            cat3(|e| &e.position),
-            bits3(&serial.position),
-            "{ranks} ranks: positions"
-        );
-        assert_eq!(
-            cat3(|e| &e.velocity),
-            bits3(&serial.velocity),
-            "{ranks} ranks: velocities"
-        );
-        assert_eq!(
-            cat3(|e| &e.angular_velocity),
-            bits3(&serial.angular_velocity),
-            "{ranks} ranks: spins"
-        );
-        let q: Vec<u64> = states.iter().flat_map(|e| bits4(&e.orientation)).collect();
-        assert_eq!(q, bits4(&serial.orientation), "{ranks} ranks: orientations");
+        assert!(serial_it_dissipated > 0.0);
+        for (k, s) in sums.iter().enumerate() {
+            assert_eq!(
+                s[0].to_bits(),
+                serial_it_dissipated.to_bits(),
+                "{ranks} ranks, rank {k}: the damping's energy"
+            );
+            assert_eq!(
+                s[1].to_bits(),
+                serial_kick_gap.to_bits(),
+                "{ranks} ranks, rank {k}: the kick gap"
+            );
+        }
+
+        common::assert_gathered(states.iter(), &serial, &format!("{ranks} ranks"));
     }
 }

@@ -526,7 +526,7 @@ impl Surface {
     /// The membrane at `positions`: `m.x`, `m.nu`, `m.norm`, `m.y` per slot and the
     /// membrane triangles' area vectors in `m.area`.
     fn shape(&self, positions: &[V], m: &mut Membrane) {
-        let (nv, nt) = (self.vertices.len(), self.local.len());
+        let nv = self.vertices.len();
         m.x.resize(nv, V::zeros());
         m.x.par_chunks_mut(PASS)
             .zip(self.vertices.par_chunks(PASS))
@@ -535,6 +535,12 @@ impl Surface {
                     *x = positions[i as usize];
                 }
             });
+        self.shape_of_centres(m);
+    }
+
+    /// [`shape`](Self::shape) from the centres already in `m.x`, by slot.
+    fn shape_of_centres(&self, m: &mut Membrane) {
+        let (nv, nt) = (self.vertices.len(), self.local.len());
         m.area.resize(nt, V::zeros());
         let areas = |area: &mut [V], points: &[V]| {
             area.par_chunks_mut(PASS)
@@ -634,6 +640,51 @@ impl Surface {
         if pressure == 0.0 {
             return volume;
         }
+        self.pressure_terms(pressure, m);
+        for k in 0..self.vertices.len() {
+            forces[self.vertices[k] as usize] -= (m.share[k] + m.pull[k]) * pressure;
+        }
+        volume
+    }
+
+    /// [`add_pressure_forces`](Self::add_pressure_forces) from the surface
+    /// elements' centres alone, by slot (`centres[k]` that of `vertices[k]`): each
+    /// slot's pressure force into `forces` (resized, `-P dV/dx`), and the enclosed
+    /// volume. The same bits as the whole sample's: a rank of a decomposed run
+    /// gathers the surface elements from every rank, runs the membrane, and adds
+    /// its own elements' forces (`forces[k]`, added once to each).
+    pub fn pressure_forces_by_slot(
+        &self,
+        centres: &[V],
+        pressure: f64,
+        m: &mut Membrane,
+        forces: &mut Vec<V>,
+    ) -> Result<f64, GeometryError> {
+        let nv = self.vertices.len();
+        if centres.len() != nv {
+            return Err(GeometryError::Inconsistent(format!(
+                "the membrane takes one centre per surface element: {nv} of them, {} centres given",
+                centres.len()
+            )));
+        }
+        m.x.clear();
+        m.x.extend_from_slice(centres);
+        self.shape_of_centres(m);
+        let volume = volume_of(&m.y, &self.local);
+        forces.clear();
+        if pressure == 0.0 {
+            forces.resize(nv, V::zeros());
+            return Ok(volume);
+        }
+        self.pressure_terms(pressure, m);
+        forces.extend((0..nv).map(|k| -((m.share[k] + m.pull[k]) * pressure)));
+        Ok(volume)
+    }
+
+    /// `m.share` and `m.pull` per slot, after [`shape`](Self::shape): the
+    /// membrane's gradient `dV/dx = G + pull` (module documentation).
+    fn pressure_terms(&self, pressure: f64, m: &mut Membrane) {
+        debug_assert!(pressure != 0.0);
         let nv = self.vertices.len();
         m.share.resize(nv, V::zeros());
         m.turn.resize(nv, V::zeros());
@@ -696,10 +747,6 @@ impl Surface {
                         .sum();
                 }
             });
-        for k in 0..nv {
-            forces[self.vertices[k] as usize] -= (m.share[k] + m.pull[k]) * pressure;
-        }
-        volume
     }
 }
 

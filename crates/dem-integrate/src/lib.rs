@@ -46,8 +46,8 @@ mod timestep;
 
 pub use conditions::{Condition, ConditionKind, Ramp, RampError, piecewise_linear};
 pub use integrator::{
-    Damping, ForceField, Instability, Integrator, LoadError, MAX_TURN, RotationScheme,
-    TimeStepRefused,
+    Damping, ForceField, Instability, Integrator, LoadError, MAX_TURN, RotationScheme, TILE,
+    TileFold, TimeStepRefused, fold_tiles,
 };
 pub use state::Elements;
 pub use timestep::{

@@ -424,3 +424,55 @@ fn advance_stops_an_unstable_run_as_step_does() {
         }
     }
 }
+
+/// The sweeps' sums handed out tile by tile and folded with `fold_tiles` are the
+/// integrator's own totals to the bit, and so is the state: a sample of three
+/// parallel parts, damped, with a fixed set and an imposed spin (left out of the
+/// sums). The tiles are the sweep's: one partial per `TILE` elements.
+#[test]
+fn sums_folded_from_the_tiles_are_the_integrators_own() {
+    struct Folded {
+        calls: usize,
+        tiles: usize,
+    }
+    impl dem_integrate::TileFold for Folded {
+        fn fold(&mut self, tiles: &[[f64; 4]]) -> Result<[f64; 4], dem_integrate::LoadError> {
+            self.calls += 1;
+            self.tiles = tiles.len();
+            Ok(dem_integrate::fold_tiles(tiles))
+        }
+    }
+    let n = 9000;
+    let setup = || {
+        let (mut el, mut field) = silica_sample(n, 0.02);
+        shake(&mut el, 1e-3, 10.0);
+        let stable = stable_time_step(&el.mass, &el.inertia, &field.stiffnesses()).unwrap();
+        let mut it = Integrator::new(0.5 * stable.critical, RotationScheme::ExponentialMap);
+        it.damping = Damping::LocalNonViscous { coefficient: 0.5 };
+        it.conditions = vec![
+            Condition::new((0..300).collect(), ConditionKind::Fixed),
+            Condition::new(
+                (4000..4600).step_by(3).collect(),
+                ConditionKind::AngularVelocity(Vector3::new(0.0, 0.0, 5.0)),
+            ),
+        ];
+        it.initialize(&mut el, &mut field).unwrap();
+        (el, field, it)
+    };
+    let (mut a, mut fa, mut ia) = setup();
+    assert!(ia.advance(&mut a, &mut fa, 60, |_| true).unwrap());
+    let (mut b, mut fb, mut ib) = setup();
+    let mut fold = Folded { calls: 0, tiles: 0 };
+    assert!(
+        ib.advance_folded(&mut b, &mut fb, 60, |_| true, &mut fold)
+            .unwrap()
+    );
+    assert_same_state(&a, &b, RotationScheme::ExponentialMap);
+    assert!(ia.dissipated > 0.0, "the damping took energy out");
+    assert_eq!(ia.dissipated.to_bits(), ib.dissipated.to_bits());
+    assert_eq!(ia.kick_gap.to_bits(), ib.kick_gap.to_bits());
+    // One fold per sweep: the opening one, 59 closing-and-opening ones, the last
+    // closing one; each with every tile.
+    assert_eq!(fold.calls, 61);
+    assert_eq!(fold.tiles, n.div_ceil(dem_integrate::TILE));
+}

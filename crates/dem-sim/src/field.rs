@@ -25,6 +25,22 @@ pub(crate) struct PressureLoad {
     pub work: f64,
 }
 
+/// The pressure's work over a step that ends at `(pressure, volume)`, by the
+/// trapezoid (`-integral P dV_m`; none for the initial evaluation), and the
+/// evaluation kept as `last`.
+pub(crate) fn account_pressure(
+    last: &mut (f64, f64),
+    work: &mut f64,
+    stepped: bool,
+    pressure: f64,
+    volume: f64,
+) {
+    if stepped {
+        *work -= 0.5 * (last.0 + pressure) * (volume - last.1);
+    }
+    *last = (pressure, volume);
+}
+
 /// The virial stress, evaluated when an output or a stage asks.
 pub(crate) struct VirialStage {
     pub params: dem_virial::VirialParams,
@@ -265,10 +281,7 @@ impl ForceField for Field {
             let volume =
                 p.surface
                     .add_pressure_forces(&el.position, pressure, &mut p.membrane, force);
-            if stepped {
-                p.work -= 0.5 * (p.last.0 + pressure) * (volume - p.last.1);
-            }
-            p.last = (pressure, volume);
+            account_pressure(&mut p.last, &mut p.work, stepped, pressure, volume);
         }
         let dt = self.dt;
         for a in self.applied.iter_mut() {

@@ -53,6 +53,7 @@ mod energy;
 mod field;
 mod loading;
 mod material;
+mod ranks;
 mod runner;
 mod sample;
 mod simulation;
@@ -75,6 +76,7 @@ pub use loading::{
     fit_strain, total_force_weights,
 };
 pub use material::{Material, ParameterError, SKIN, short_number};
+pub use ranks::{check_over_ranks, run_over};
 pub use runner::{Cadences, Discard, MAX_STEPS, Observer, RunEnd, RunError, run, steps_for};
 pub use sample::{Sample, SampleError};
 pub use simulation::{
@@ -181,6 +183,9 @@ pub enum SimError {
         /// Its angular speed (rad/s).
         spin: f64,
     },
+    /// A run that cannot go over ranks, or ranks that stopped talking.
+    #[error("over ranks: {0}")]
+    Ranks(String),
     /// Loads that could not be evaluated outside a step.
     #[error("loads: {message}")]
     Loads {

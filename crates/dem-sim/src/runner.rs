@@ -56,6 +56,13 @@ pub struct Cadences {
 }
 
 impl Cadences {
+    /// What is due at `step` of a run to `end`: `[series, frame, checkpoint]`
+    /// (everything at the end).
+    pub fn due(&self, step: u64, end: u64) -> [bool; 3] {
+        let due = |c: u64| step.is_multiple_of(c.max(1)) || step == end;
+        [due(self.series), due(self.frame), due(self.checkpoint)]
+    }
+
     /// The first step after `step` at which something is output.
     pub fn next_output(&self, step: u64) -> u64 {
         [self.frame, self.series, self.checkpoint]
@@ -167,12 +174,7 @@ pub fn run<O: Observer>(
                 equilibrium: false,
             });
         }
-        let due = |c: u64| step.is_multiple_of(c.max(1)) || step == end;
-        let what = [
-            due(cadences.series),
-            due(cadences.frame),
-            due(cadences.checkpoint),
-        ];
+        let what = cadences.due(step, end);
         let (row, at_rest) = output(sim, observer, what)?;
         if what[0] {
             last = Some(row);
@@ -197,7 +199,7 @@ pub fn run<O: Observer>(
 /// The outputs `[series, frame, checkpoint]` of the current step, after the
 /// energy balance check; and whether a series row found the state at rest (then
 /// a frame and a checkpoint are output too).
-fn output<O: Observer>(
+pub(crate) fn output<O: Observer>(
     sim: &mut Simulation,
     observer: &mut O,
     [series, mut frame, mut checkpoint]: [bool; 3],

@@ -248,18 +248,18 @@ pub struct Simulation {
     sample: Sample,
     setup: Setup,
     elements: Elements,
-    field: Field,
+    pub(crate) field: Field,
     integrator: Integrator,
     stable: Option<StableTimeStep>,
     limit: Option<StepLimit>,
     /// The stages' largest [`Stage::stiffening`].
     stiffening: f64,
     condition_sizes: Vec<usize>,
-    initial_energy: f64,
+    pub(crate) initial_energy: f64,
     /// [`Energies::floor`].
     energy_floor: f64,
     /// The step of the checkpoint the run was restored from.
-    restored_at: Option<u64>,
+    pub(crate) restored_at: Option<u64>,
     /// The elements of each probe.
     probe_sets: Vec<Vec<u32>>,
     /// The imposed components' kinetic energy at step 0, from the conditions.

@@ -4,7 +4,9 @@
 
 use dem_bonds::{BeamBonds, Incidence, LoadBuffers};
 use dem_decomp::{Partition, Subdomain, Transport};
-use dem_integrate::{Damping, Elements, ForceField, Integrator, LoadError, RotationScheme};
+use dem_integrate::{
+    Damping, Elements, ForceField, Integrator, LoadError, RotationScheme, TileFold, fold_tiles,
+};
 use dem_sim::Material;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
@@ -261,4 +263,61 @@ pub fn state(el: &Elements) -> Vec<f64> {
             ]
         })
         .collect()
+}
+
+/// A rank's share of the integrator's sums over the elements (the damping's
+/// energy, the kick gap) folded with every rank's: the tiles of all ranks gathered
+/// in rank order, which is element order, and folded as one process folds them.
+pub struct RankFold<T: Transport> {
+    pub transport: T,
+}
+
+impl<T: Transport> TileFold for RankFold<T> {
+    fn fold(&mut self, tiles: &[[f64; 4]]) -> Result<[f64; 4], LoadError> {
+        let all = self.transport.all_gather(bytemuck::cast_slice(tiles))?;
+        let tiles: Vec<[f64; 4]> = all
+            .iter()
+            .flat_map(|v| v.chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]))
+            .collect();
+        Ok(fold_tiles(&tiles))
+    }
+}
+
+/// Asserts that the ranks' states, in rank order, are `serial`'s to the bit:
+/// positions, velocities, spins and orientations.
+pub fn assert_gathered<'a>(
+    ranks: impl Iterator<Item = &'a Elements> + Clone,
+    serial: &Elements,
+    what: &str,
+) {
+    let bits3 = |v: &[Vector3<f64>]| -> Vec<u64> {
+        v.iter()
+            .flat_map(|a| a.iter().map(|c| c.to_bits()))
+            .collect()
+    };
+    let cat3 = |get: fn(&Elements) -> &Vec<Vector3<f64>>| -> Vec<u64> {
+        ranks.clone().flat_map(|e| bits3(get(e))).collect()
+    };
+    assert_eq!(
+        cat3(|e| &e.position),
+        bits3(&serial.position),
+        "{what}: positions"
+    );
+    assert_eq!(
+        cat3(|e| &e.velocity),
+        bits3(&serial.velocity),
+        "{what}: velocities"
+    );
+    assert_eq!(
+        cat3(|e| &e.angular_velocity),
+        bits3(&serial.angular_velocity),
+        "{what}: spins"
+    );
+    let q = |v: &[UnitQuaternion<f64>]| -> Vec<u64> {
+        v.iter()
+            .flat_map(|a| a.coords.iter().map(|c| c.to_bits()))
+            .collect()
+    };
+    let gathered: Vec<u64> = ranks.flat_map(|e| q(&e.orientation)).collect();
+    assert_eq!(gathered, q(&serial.orientation), "{what}: orientations");
 }

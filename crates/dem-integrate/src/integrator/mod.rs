@@ -17,6 +17,7 @@ mod sweep;
 
 use health::loads_finite;
 use sweep::{FactorCache, Factors, Imposed, Sweep};
+pub use sweep::{TILE, TileFold, fold_tiles};
 
 /// What a force field's failure is: any error (a stage's, a kernel's), boxed so
 /// that an implementation returns its own with `?`.
@@ -375,7 +376,33 @@ impl Integrator {
         el: &mut Elements,
         field: &mut impl ForceField,
         target: u64,
+        go_on: impl FnMut(u64) -> bool,
+    ) -> Result<bool, Instability> {
+        self.advance_folding(el, field, target, go_on, None)
+    }
+
+    /// [`advance`](Self::advance) with the sweeps' sums over the elements (the
+    /// damping's energy, [`kick_gap`](Self::kick_gap)) handed to `fold` tile by
+    /// tile: a rank of a decomposed run folds them with the other ranks', so
+    /// that its totals are the serial run's ([`TileFold`]).
+    pub fn advance_folded(
+        &mut self,
+        el: &mut Elements,
+        field: &mut impl ForceField,
+        target: u64,
+        go_on: impl FnMut(u64) -> bool,
+        fold: &mut dyn TileFold,
+    ) -> Result<bool, Instability> {
+        self.advance_folding(el, field, target, go_on, Some(fold))
+    }
+
+    fn advance_folding(
+        &mut self,
+        el: &mut Elements,
+        field: &mut impl ForceField,
+        target: u64,
         mut go_on: impl FnMut(u64) -> bool,
+        fold: Option<&mut dyn TileFold>,
     ) -> Result<bool, Instability> {
         if self.step >= target {
             return Ok(true);
@@ -386,7 +413,7 @@ impl Integrator {
         let plan = self.imposed_plan();
         let mut cache = std::mem::take(&mut self.factors);
         cache.refresh(self.dt, el);
-        let result = self.advance_with(el, field, target, go_on, &cache.factors, &plan);
+        let result = self.advance_with(el, field, target, go_on, (&cache.factors, &plan), fold);
         self.factors = cache;
         result
     }
@@ -398,15 +425,15 @@ impl Integrator {
         field: &mut impl ForceField,
         target: u64,
         mut go_on: impl FnMut(u64) -> bool,
-        factors: &Factors,
-        plan: &ImposedPlan,
+        (factors, plan): (&Factors, &ImposedPlan),
+        mut fold: Option<&mut dyn TileFold>,
     ) -> Result<bool, Instability> {
         // The damping's share of each half kick is added in the order of the kicks
         // (a step's closing kick, then the next one's opening kick), so the total
         // is the same bits however the run is cut into calls.
-        let sweep = |it: &mut Self, el: &mut Elements, what, m: &Values| {
+        let mut sweep = |it: &mut Self, el: &mut Elements, what, m: &Values| {
             let [close, open, closing_kick, opening_kick] =
-                it.sweep(el, factors, &m.close, &m.open, what)?;
+                it.sweep(el, factors, &m.close, &m.open, what, fold.as_deref_mut())?;
             it.dissipated += close;
             it.dissipated += open;
             it.kick_gap += closing_kick;

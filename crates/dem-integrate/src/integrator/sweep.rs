@@ -8,7 +8,7 @@ use rayon::prelude::*;
 
 use super::health::View;
 use super::rotation::rotate_with;
-use super::{Damping, Instability, Integrator, RotationScheme};
+use super::{Damping, Instability, Integrator, LoadError, RotationScheme};
 use crate::state::{CHUNK, Elements};
 
 impl Integrator {
@@ -22,8 +22,10 @@ impl Integrator {
         close: &[Imposed],
         open: &[Imposed],
         what: Sweep,
+        fold: Option<&mut (dyn TileFold + '_)>,
     ) -> Result<[f64; 4], Instability> {
         let energy = self.energy_ceiling.is_some() && what != Sweep::Open;
+        let tiles = fold.is_some();
         let found: Vec<Found> = parts(el, factors)
             .into_par_iter()
             .map(|p| {
@@ -37,17 +39,24 @@ impl Integrator {
                         p: Part,
                         m: [&[Imposed]; 2],
                         w: Sweep,
-                        e: bool,
+                        e: [bool; 2],
                     ) -> Found {
                         it.sweep_part(p, m, w, e)
                     }
                     // SAFETY: the processor has AVX-512F (checked above).
-                    return unsafe { wide(self, p, [close, open], what, energy) };
+                    return unsafe { wide(self, p, [close, open], what, [energy, tiles]) };
                 }
-                self.sweep_part(p, [close, open], what, energy)
+                self.sweep_part(p, [close, open], what, [energy, tiles])
             })
             .collect();
         self.verdict(el, &found, energy)?;
+        if let Some(fold) = fold {
+            let tiles: Vec<[f64; 4]> = found.iter().flat_map(|f| f.tiles.iter().copied()).collect();
+            return fold.fold(&tiles).map_err(|e| Instability::Loads {
+                step: self.step,
+                message: format!("folding the sweep's sums: {e}"),
+            });
+        }
         Ok(found.iter().fold([0.0; 4], |a, f| {
             [
                 a[0] + f.dissipated[0],
@@ -65,11 +74,13 @@ impl Integrator {
         mut p: Part,
         [close, open]: [&[Imposed]; 2],
         what: Sweep,
-        energy: bool,
+        [energy, tiles]: [bool; 2],
     ) -> Found {
         let mut found = Found::default();
         for start in (0..p.len()).step_by(TILE) {
             let r = start..(start + TILE).min(p.len());
+            // The tile's own shares, for a caller's fold.
+            let mut share = [0.0; 4];
             // The same elements in both lists, with other values.
             let span = within(close, p.first + r.start..p.first + r.end);
             let (here_close, here) = (&close[span.clone()], &open[span]);
@@ -77,6 +88,7 @@ impl Integrator {
                 let (taken, kicked) = self.kick(&mut p, r.clone(), here_close);
                 found.dissipated[0] += taken;
                 found.kicked[0] += kicked;
+                (share[0], share[2]) = (taken, kicked);
                 p.constrain(here_close);
                 let v = p.view(r.clone());
                 if !v.healthy(self.dt) {
@@ -87,6 +99,9 @@ impl Integrator {
                     v.add_energy(&mut found);
                 }
                 if what == Sweep::Close {
+                    if tiles {
+                        found.tiles.push(share);
+                    }
                     continue;
                 }
             }
@@ -96,6 +111,7 @@ impl Integrator {
             let (taken, kicked) = self.kick(&mut p, r.clone(), here);
             found.dissipated[1] += taken;
             found.kicked[1] += kicked;
+            (share[1], share[3]) = (taken, kicked);
             p.constrain(here);
             let dt = self.dt;
             // On the components as one array: the loop then vectorises with whole
@@ -107,6 +123,9 @@ impl Integrator {
             }
             if self.rotation == RotationScheme::ExponentialMap {
                 rotate_with(&mut p.q[r.clone()], &p.w[r], dt);
+            }
+            if tiles {
+                found.tiles.push(share);
             }
         }
         found
@@ -232,8 +251,33 @@ impl Integrator {
 }
 
 /// Elements per tile of a sweep: a tile's state (224 bytes an element with the factors, 28 KiB) stays
-/// in L1 while every stage of the sweep runs over it.
-pub(crate) const TILE: usize = 128;
+/// in L1 while every stage of the sweep runs over it. A sweep's sums are formed tile
+/// by tile ([`TileFold`]).
+pub const TILE: usize = 128;
+
+/// Where a sweep's sums over the elements go when a caller folds them: the
+/// damping's energy and [`Integrator::kick_gap`]'s share, of the closing and of
+/// the opening kick (`[dissipated close, dissipated open, kick close, kick
+/// open]`), one partial per tile of [`TILE`] elements in element order. A rank
+/// of a decomposed run (`dem-decomp`) gathers every rank's tiles and folds them
+/// with [`fold_tiles`], as one process does: the totals are the serial ones to
+/// the bit whenever the ranks' ranges start on tiles.
+pub trait TileFold {
+    /// The sweep's totals from this integrator's tiles.
+    fn fold(&mut self, tiles: &[[f64; 4]]) -> Result<[f64; 4], LoadError>;
+}
+
+/// The totals of a sweep from its tiles, in the order one process sums them:
+/// the tiles of each part of [`CHUNK`] elements in order from zero, then the
+/// parts in order from zero.
+pub fn fold_tiles(tiles: &[[f64; 4]]) -> [f64; 4] {
+    tiles.chunks(CHUNK / TILE).fold([0.0; 4], |a, part| {
+        let s = part.iter().fold([0.0; 4], |s, t| {
+            [s[0] + t[0], s[1] + t[1], s[2] + t[2], s[3] + t[3]]
+        });
+        [a[0] + s[0], a[1] + s[1], a[2] + s[2], a[3] + s[3]]
+    })
+}
 
 /// A kinematic condition resolved on one element.
 #[derive(Clone, Copy, Debug)]
@@ -275,6 +319,8 @@ pub(crate) struct Found {
     pub(crate) dissipated: [f64; 2],
     /// [`Integrator::kick_gap`]'s shares of the closing and the opening kicks.
     pub(crate) kicked: [f64; 2],
+    /// With a [`TileFold`]: each tile's share of `dissipated` and `kicked`.
+    pub(crate) tiles: Vec<[f64; 4]>,
 }
 
 /// Per element, `(dt/2) / m` and `(dt/2) / I`, each three times (one per

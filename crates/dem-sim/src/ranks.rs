@@ -1,0 +1,464 @@
+//! A run over ranks (`dem-decomp`): each rank steps its own range of elements,
+//! and the outputs are the serial run's, bit for bit.
+//!
+//! Every rank builds the whole [`Simulation`] (the sample, the time step, the
+//! surface: the setup is replicated, and deterministic), then steps only its
+//! own elements: the beams of its bonds after the forward halo, the pressure's
+//! membrane on the surface elements gathered from every rank (the membrane is a
+//! small part of the sample, `O(N^(2/3))`, and every rank runs all of it, so its
+//! volume and work are the same bits everywhere), the serial integrator with
+//! the sweeps' sums folded over every rank's tiles. At each output the state is
+//! gathered, rank 0 puts it into its `Simulation` and hands that to the
+//! observer, as the serial loop does. Every sum keeps the serial order: the
+//! beams' elastic energy from each rank's segments, the damping's energy and the
+//! kick gap from every tile, the membrane on one process; never a reduction
+//! whose order the transport picks.
+//!
+//! What does not run over ranks yet is refused when the run starts
+//! ([`SimError::Ranks`]): stages (densification), the virial stage, force,
+//! torque and kinematic conditions, and the equilibrium stop.
+
+use std::cell::RefCell;
+
+use dem_bonds::{BeamBonds, Incidence, LoadBuffers};
+use dem_decomp::{Partition, Subdomain, Transport};
+use dem_geometry::surface::{Membrane, Surface};
+use dem_integrate::{Elements, ForceField, Integrator, LoadError, TileFold, fold_tiles};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+
+use crate::SimError;
+use crate::loading::PressureSchedule;
+use crate::runner::{Cadences, Observer, RunEnd, RunError, run};
+use crate::simulation::{Checkpoint, Simulation};
+
+/// The values of one element in a gathered state: position, velocity,
+/// orientation (x, y, z, w), angular velocity, force, torque.
+const PER_ELEMENT: usize = 19;
+
+/// What a rank steps: its elements, its field, its integrator.
+struct RankRun<'a, T: Transport> {
+    elements: Elements,
+    field: RankField<'a, T>,
+    integrator: Integrator,
+}
+
+/// The loads on a rank's own elements.
+struct RankField<'a, T: Transport> {
+    comm: &'a RefCell<T>,
+    sub: Subdomain,
+    bonds: BeamBonds,
+    incidence: Incidence,
+    buffers: LoadBuffers,
+    /// The rank's own segments of its load pass (their energies are its shares).
+    own_segments: std::ops::Range<usize>,
+    /// Local positions and orientations (ghosts below, own, ghosts above), and
+    /// the loads on them.
+    x: Vec<Vector3<f64>>,
+    q: Vec<UnitQuaternion<f64>>,
+    f: Vec<Vector3<f64>>,
+    t: Vec<Vector3<f64>>,
+    pressure: Option<RankPressure>,
+    /// The step whose evaluation sums the elastic energy, and what it found.
+    energy_at: Option<u64>,
+    elastic: Option<(u64, f64)>,
+    evaluated: Option<u64>,
+}
+
+/// The membrane as every rank runs it.
+struct RankPressure {
+    schedule: PressureSchedule,
+    surface: Surface,
+    /// The slots of this rank's surface elements.
+    slots: std::ops::Range<usize>,
+    membrane: Membrane,
+    forces: Vec<Vector3<f64>>,
+    /// Pressure and membrane volume at the last evaluation, and the work.
+    last: (f64, f64),
+    work: f64,
+}
+
+impl<T: Transport> ForceField for RankField<'_, T> {
+    fn loads(
+        &mut self,
+        step: u64,
+        time: f64,
+        el: &Elements,
+        force: &mut [Vector3<f64>],
+        torque: &mut [Vector3<f64>],
+    ) -> Result<(), LoadError> {
+        let own = self.sub.owned_local();
+        self.x[own.clone()].copy_from_slice(&el.position);
+        self.q[own.clone()].copy_from_slice(&el.orientation);
+        let mut comm = self.comm.borrow_mut();
+        self.sub.halo().forward(
+            &mut *comm,
+            &mut [
+                (bytemuck::cast_slice_mut(&mut self.x), 3),
+                (bytemuck::cast_slice_mut(&mut self.q), 4),
+            ],
+        )?;
+        let energy = self.energy_at == Some(step);
+        self.buffers.energy = energy.then_some(0.0);
+        self.bonds.element_loads(
+            &self.incidence,
+            &self.x,
+            &self.q,
+            &mut self.buffers,
+            &mut self.f,
+            &mut self.t,
+        )?;
+        force.copy_from_slice(&self.f[own.clone()]);
+        torque.copy_from_slice(&self.t[own]);
+        if energy {
+            // The serial pass's sum of its segments' shares, in segment order.
+            let shares = &self.buffers.segment_energy[self.own_segments.clone()];
+            let all = comm.all_gather(shares)?;
+            let e: f64 = all.iter().flatten().sum();
+            self.elastic = Some((step, e));
+        }
+        let stepped = self.evaluated.is_some_and(|s| step == s + 1);
+        if let Some(p) = self.pressure.as_mut() {
+            let first = self.sub.owned().start;
+            let mine: Vec<f64> = p.surface.vertices[p.slots.clone()]
+                .iter()
+                .flat_map(|&g| el.position[(g - first) as usize].iter().copied())
+                .collect();
+            let centres: Vec<Vector3<f64>> = comm
+                .all_gather(&mine)?
+                .iter()
+                .flat_map(|v| v.chunks_exact(3).map(Vector3::from_column_slice))
+                .collect();
+            let pressure = p.schedule.at(time);
+            let volume = p.surface.pressure_forces_by_slot(
+                &centres,
+                pressure,
+                &mut p.membrane,
+                &mut p.forces,
+            )?;
+            if pressure != 0.0 {
+                for k in p.slots.clone() {
+                    force[(p.surface.vertices[k] - first) as usize] += p.forces[k];
+                }
+            }
+            crate::field::account_pressure(&mut p.last, &mut p.work, stepped, pressure, volume);
+        }
+        self.evaluated = Some(step);
+        Ok(())
+    }
+}
+
+/// The sweeps' sums of a rank folded with every rank's tiles.
+struct RankFold<'a, T: Transport> {
+    comm: &'a RefCell<T>,
+}
+
+impl<T: Transport> TileFold for RankFold<'_, T> {
+    fn fold(&mut self, tiles: &[[f64; 4]]) -> Result<[f64; 4], LoadError> {
+        let all = self
+            .comm
+            .borrow_mut()
+            .all_gather(bytemuck::cast_slice(tiles))?;
+        let tiles: Vec<[f64; 4]> = all
+            .iter()
+            .flat_map(|v| v.chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]))
+            .collect();
+        Ok(fold_tiles(&tiles))
+    }
+}
+
+/// Whether `sim` can run over `ranks` ranks ([`run_over`]): refused
+/// ([`SimError::Ranks`]) for what does not run over ranks yet (module
+/// documentation) and for more ranks than the sample's load pass has segments.
+/// What a driver asks before it writes anything.
+pub fn check_over_ranks(sim: &Simulation, ranks: usize) -> Result<(), SimError> {
+    if let Some(what) = not_distributed(sim) {
+        return Err(SimError::Ranks(format!(
+            "{what} does not run over ranks yet: run the scene on one rank"
+        )));
+    }
+    let bonds = &sim.field.beams.bonds;
+    let n = sim.elements().len();
+    let cuts: Vec<u32> = bonds.segment_bounds(n).iter().map(|s| s.1).collect();
+    Partition::for_bonds(n, &bonds.pairs, &cuts, ranks)
+        .map(|_| ())
+        .map_err(|e| SimError::Ranks(e.to_string()))
+}
+
+/// Why `sim` cannot run over ranks yet, if it cannot.
+fn not_distributed(sim: &Simulation) -> Option<&'static str> {
+    let f = &sim.field;
+    if !f.stages.is_empty() {
+        Some("a stage (densification)")
+    } else if f.virial.is_some() {
+        Some("the virial stage (`[virial]`)")
+    } else if !f.applied.is_empty() || !sim.integrator().conditions.is_empty() {
+        Some("a condition (`[[loading.condition]]`)")
+    } else if sim.setup().stop.is_some() {
+        Some("the equilibrium stop (`solver.stop_at_rest`)")
+    } else {
+        None
+    }
+}
+
+impl<'a, T: Transport> RankRun<'a, T> {
+    /// This rank's part of `sim`, in `sim`'s current state.
+    fn new(sim: &Simulation, comm: &'a RefCell<T>) -> Result<Self, SimError> {
+        let (rank, ranks) = {
+            let c = comm.borrow();
+            (c.rank(), c.size())
+        };
+        let bonds = &sim.field.beams.bonds;
+        let n = sim.elements().len();
+        let serial = bonds.segment_bounds(n);
+        let cuts: Vec<u32> = serial.iter().map(|s| s.1).collect();
+        let ranks_err = |e: dem_decomp::DecompError| SimError::Ranks(e.to_string());
+        let part = Partition::for_bonds(n, &bonds.pairs, &cuts, ranks).map_err(ranks_err)?;
+        let sub = Subdomain::build(&part, &bonds.pairs, rank).map_err(ranks_err)?;
+        let local = bonds.select(sub.bonds(), sub.pairs())?;
+        let plan = sub.segment_plan(&serial).map_err(ranks_err)?;
+        let incidence = local.incidence_planned(sub.len(), &plan)?;
+        let own = sub.owned();
+        let range = own.start as usize..own.end as usize;
+        let all = sim.elements();
+        let elements = Elements {
+            position: all.position[range.clone()].to_vec(),
+            velocity: all.velocity[range.clone()].to_vec(),
+            orientation: all.orientation[range.clone()].to_vec(),
+            angular_velocity: all.angular_velocity[range.clone()].to_vec(),
+            mass: all.mass[range.clone()].to_vec(),
+            inertia: all.inertia[range.clone()].to_vec(),
+            force: all.force[range.clone()].to_vec(),
+            torque: all.torque[range].to_vec(),
+        };
+        let pressure = sim.field.pressure.as_ref().map(|p| {
+            let v = &p.surface.vertices;
+            RankPressure {
+                schedule: p.schedule.clone(),
+                surface: p.surface.clone(),
+                slots: v.partition_point(|&g| g < own.start)..v.partition_point(|&g| g < own.end),
+                membrane: Membrane::default(),
+                forces: Vec::new(),
+                last: p.last,
+                work: p.work,
+            }
+        });
+        let held = sub.len();
+        let nan = f64::NAN;
+        let field = RankField {
+            comm,
+            own_segments: Subdomain::owned_segments(&plan),
+            bonds: local,
+            incidence,
+            buffers: LoadBuffers::default(),
+            x: vec![Vector3::repeat(nan); held],
+            q: vec![UnitQuaternion::new_unchecked(Quaternion::new(nan, nan, nan, nan)); held],
+            f: vec![Vector3::zeros(); held],
+            t: vec![Vector3::zeros(); held],
+            pressure,
+            energy_at: None,
+            elastic: None,
+            evaluated: sim.field.evaluated,
+            sub,
+        };
+        let it = sim.integrator();
+        let mut integrator = Integrator::new(it.dt, it.rotation);
+        integrator.damping = it.damping;
+        integrator.energy_ceiling = it.energy_ceiling;
+        integrator.step = it.step;
+        integrator.dissipated = it.dissipated;
+        integrator.kick_gap = it.kick_gap;
+        Ok(RankRun {
+            elements,
+            field,
+            integrator,
+        })
+    }
+
+    /// Steps to `target`, `go_on` asked before each step on every rank and the
+    /// answers joined (every rank stops at the same step). `Ok(true)` when
+    /// `target` is reached.
+    fn advance(
+        &mut self,
+        comm: &RefCell<T>,
+        target: u64,
+        go_on: &impl Fn(u64) -> bool,
+    ) -> Result<bool, SimError> {
+        self.field.energy_at = Some(target);
+        let mut fold = RankFold { comm };
+        let mut failed = None;
+        let reached = self.integrator.advance_folded(
+            &mut self.elements,
+            &mut self.field,
+            target,
+            |s| {
+                let mine = [if go_on(s) { 1.0 } else { 0.0 }];
+                match comm.borrow_mut().all_gather(&mine) {
+                    Ok(all) => all.iter().all(|v| v[0] == 1.0),
+                    Err(e) => {
+                        failed = Some(e);
+                        false
+                    }
+                }
+            },
+            &mut fold,
+        )?;
+        match failed {
+            Some(e) => Err(SimError::Ranks(e.to_string())),
+            None => Ok(reached),
+        }
+    }
+
+    /// The whole state, gathered from every rank, into rank 0's `sim` (the other
+    /// ranks' stays as it was).
+    fn gather_into(&self, comm: &RefCell<T>, sim: &mut Simulation) -> Result<(), SimError> {
+        let el = &self.elements;
+        let mut mine = Vec::with_capacity(PER_ELEMENT * el.len());
+        for k in 0..el.len() {
+            mine.extend(el.position[k].iter());
+            mine.extend(el.velocity[k].iter());
+            mine.extend(el.orientation[k].coords.iter());
+            mine.extend(el.angular_velocity[k].iter());
+            mine.extend(el.force[k].iter());
+            mine.extend(el.torque[k].iter());
+        }
+        let mut comm = comm.borrow_mut();
+        let all = comm
+            .all_gather(&mine)
+            .map_err(|e| SimError::Ranks(e.to_string()))?;
+        if comm.rank() != 0 {
+            return Ok(());
+        }
+        let n = sim.elements().len();
+        let values: Vec<f64> = all.into_iter().flatten().collect();
+        if values.len() != PER_ELEMENT * n {
+            return Err(SimError::Ranks(format!(
+                "the ranks hold {} elements, the run {n}",
+                values.len() / PER_ELEMENT
+            )));
+        }
+        let v3 = |s: &[f64]| Vector3::new(s[0], s[1], s[2]);
+        let mut ck = Checkpoint {
+            step: self.integrator.step,
+            position: Vec::with_capacity(n),
+            velocity: Vec::with_capacity(n),
+            orientation: Vec::with_capacity(n),
+            angular_velocity: Vec::with_capacity(n),
+            force: Vec::with_capacity(n),
+            torque: Vec::with_capacity(n),
+            energy: [
+                self.field.pressure.as_ref().map_or(0.0, |p| p.work),
+                0.0,
+                self.integrator.dissipated,
+                sim.initial_energy,
+                0.0,
+                self.integrator.kick_gap,
+            ],
+            stage_loads: None,
+            sections: None,
+            stages: Vec::new(),
+        };
+        for e in values.chunks_exact(PER_ELEMENT) {
+            ck.position.push(v3(&e[0..3]));
+            ck.velocity.push(v3(&e[3..6]));
+            ck.orientation
+                .push(UnitQuaternion::new_unchecked(Quaternion::new(
+                    e[9], e[6], e[7], e[8],
+                )));
+            ck.angular_velocity.push(v3(&e[10..13]));
+            ck.force.push(v3(&e[13..16]));
+            ck.torque.push(v3(&e[16..19]));
+        }
+        let restored_at = sim.restored_at;
+        sim.restore(ck)?;
+        // The state is the run's, not a restart's: what was summed with it stays.
+        sim.restored_at = restored_at;
+        if let Some((step, e)) = self.field.elastic
+            && step == self.integrator.step
+        {
+            sim.field.elastic = Some((step, e, sim.field.stage_work));
+        }
+        Ok(())
+    }
+}
+
+/// [`run`] over the ranks of `transport`: the same outputs, bit for bit, for any
+/// rank count (and any thread count on each), handed to `observer` on rank 0
+/// only. Every rank calls it with the same `sim` (built from the same sample and
+/// setup, restored from the same checkpoint); on the ranks other than 0, `sim`
+/// is left as it was and the [`RunEnd`] has no row. `go_on` is asked on every
+/// rank before each step, and the run stops where any rank said no. One rank
+/// is [`run`] itself.
+///
+/// Refused as [`check_over_ranks`] refuses.
+pub fn run_over<O: Observer, T: Transport>(
+    sim: &mut Simulation,
+    transport: T,
+    end: u64,
+    cadences: Cadences,
+    observer: &mut O,
+    go_on: impl Fn(u64) -> bool + Sync,
+) -> Result<RunEnd, RunError<O::Error>> {
+    if transport.size() == 1 {
+        return run(sim, end, cadences, observer, go_on);
+    }
+    check_over_ranks(sim, transport.size())?;
+    let comm = RefCell::new(transport);
+    let root = comm.borrow().rank() == 0;
+    let mut rank = RankRun::new(sim, &comm)?;
+    let mut last = None;
+    // `gather`: the state is the ranks' (not the one `sim` was built or restored in).
+    let mut outputs = |sim: &mut Simulation, rank: &RankRun<T>, what: [bool; 3], gather: bool| {
+        if gather {
+            rank.gather_into(&comm, sim)?;
+        }
+        // Rank 0 outputs; every rank learns whether it went through.
+        let verdict = if root {
+            Some(crate::runner::output(sim, observer, what))
+        } else {
+            None
+        };
+        let ok = [match &verdict {
+            Some(Ok(_)) | None => 1.0,
+            Some(Err(_)) => 0.0,
+        }];
+        let agreed = comm
+            .borrow_mut()
+            .all_gather(&ok)
+            .map_err(|e| SimError::Ranks(e.to_string()))?;
+        match verdict {
+            Some(r) => r.map(Some),
+            None if agreed[0][0] == 1.0 => Ok(None),
+            None => Err(SimError::Ranks("rank 0 stopped the run: its output failed".into()).into()),
+        }
+    };
+    if sim.step() == 0 && sim.restored_at().is_none() {
+        last = outputs(sim, &rank, [true; 3], false)?.map(|r| r.0);
+    }
+    let mut step = rank.integrator.step;
+    while step < end {
+        let target = cadences.next_output(step).min(end);
+        let reached = rank.advance(&comm, target, &go_on)?;
+        step = rank.integrator.step;
+        if !reached {
+            outputs(sim, &rank, [false, false, true], true)?;
+            return Ok(RunEnd {
+                step,
+                interrupted: true,
+                last,
+                equilibrium: false,
+            });
+        }
+        let what = cadences.due(step, end);
+        if let Some((row, _)) = outputs(sim, &rank, what, true)?
+            && what[0]
+        {
+            last = Some(row);
+        }
+    }
+    Ok(RunEnd {
+        step,
+        interrupted: false,
+        last,
+        equilibrium: false,
+    })
+}
