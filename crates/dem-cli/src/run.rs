@@ -341,7 +341,8 @@ fn execute(
         return match dem_sim::run_over(&mut sim, t, total, cad, &mut dem_sim::Discard, |step| {
             step < stop_at && !stop.load(Ordering::Relaxed)
         }) {
-            Ok(_) => Ok(None),
+            // Rank 0 reports why, and gives the job its exit code.
+            Ok(_) | Err(RunError::Simulation(dem_sim::SimError::StoppedByRank0 { .. })) => Ok(None),
             Err(RunError::Observer(e)) => match e {},
             Err(RunError::Simulation(e)) => Err(CliError::Failure(e.to_string())),
         };

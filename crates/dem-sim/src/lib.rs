@@ -186,6 +186,13 @@ pub enum SimError {
     /// A run that cannot go over ranks, or ranks that stopped talking.
     #[error("over ranks: {0}")]
     Ranks(String),
+    /// Over ranks: rank 0 stopped the run at an output (its own error says why:
+    /// an observer that failed, an energy balance broken).
+    #[error("over ranks: rank 0 stopped the run at step {step} (its error says why)")]
+    StoppedByRank0 {
+        /// The step of the output.
+        step: u64,
+    },
     /// Loads that could not be evaluated outside a step.
     #[error("loads: {message}")]
     Loads {

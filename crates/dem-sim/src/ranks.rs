@@ -428,7 +428,10 @@ pub fn run_over<O: Observer, T: Transport>(
         match verdict {
             Some(r) => r.map(Some),
             None if agreed[0][0] == 1.0 => Ok(None),
-            None => Err(SimError::Ranks("rank 0 stopped the run: its output failed".into()).into()),
+            None => Err(SimError::StoppedByRank0 {
+                step: rank.integrator.step,
+            }
+            .into()),
         }
     };
     if sim.step() == 0 && sim.restored_at().is_none() {

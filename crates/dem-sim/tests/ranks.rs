@@ -198,3 +198,46 @@ fn what_does_not_run_over_ranks_is_refused() {
     .to_string();
     assert!(e.contains("64 ranks asked for"), "{e}");
 }
+
+/// An output that fails on rank 0 stops every rank at that output: rank 0 with
+/// its observer's error, the others told that rank 0 stopped the run.
+#[test]
+fn an_output_that_fails_on_rank_0_stops_every_rank() {
+    struct FailsAt(u64);
+    impl Observer for FailsAt {
+        type Error = String;
+        fn series(&mut self, sim: &mut Simulation, _: &Observation) -> Result<(), String> {
+            match sim.step() >= self.0 {
+                true => Err(format!("disk full at step {}", sim.step())),
+                false => Ok(()),
+            }
+        }
+        fn frame(&mut self, _: &mut Simulation) -> Result<(), String> {
+            Ok(())
+        }
+        fn checkpoint(&mut self, _: &mut Simulation) -> Result<(), String> {
+            Ok(())
+        }
+    }
+    let sample = dem_fixtures::sphere(3000, 0.01, 5);
+    let errors: Vec<String> = std::thread::scope(|s| {
+        let handles: Vec<_> = Emulated::world(2)
+            .into_iter()
+            .map(|transport| {
+                let sample = &sample;
+                s.spawn(move || {
+                    let mut sim = Simulation::new(sample.clone(), setup()).unwrap();
+                    run_over(&mut sim, transport, END, EVERY, &mut FailsAt(30), |_| true)
+                        .unwrap_err()
+                        .to_string()
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    assert_eq!(errors[0], "output: disk full at step 30");
+    assert_eq!(
+        errors[1],
+        "over ranks: rank 0 stopped the run at step 30 (its error says why)"
+    );
+}
