@@ -279,6 +279,23 @@ impl BeamBonds {
         bonds: &[u32],
         f: impl Fn(usize, &BeamSection) -> BeamSection + Sync,
     ) -> f64 {
+        let mut work = 0.0;
+        for w in self.update_listed_each(positions, orientations, bonds, f) {
+            work += w;
+        }
+        work
+    }
+
+    /// [`update_listed_at`](Self::update_listed_at), the change of each listed
+    /// bond's energy returned in list order (not summed): for a decomposed run,
+    /// whose ranks each sum the bonds they own and fold the sums in order.
+    pub fn update_listed_each(
+        &mut self,
+        positions: &[Vector3<f64>],
+        orientations: &[UnitQuaternion<f64>],
+        bonds: &[u32],
+        f: impl Fn(usize, &BeamSection) -> BeamSection + Sync,
+    ) -> Vec<f64> {
         let (pairs, frames, measure) = (&self.pairs, &self.frames, self.measure);
         let (sections, stiffness) = (&self.sections, &self.stiffness);
         let new: Vec<(BeamSection, BeamStiffness, f64)> = bonds
@@ -302,13 +319,15 @@ impl BeamBonds {
                 })
             })
             .collect();
-        let mut work = 0.0;
-        for (&b, (section, k, w)) in bonds.iter().zip(new) {
-            self.sections[b as usize] = section;
-            self.stiffness[b as usize] = k;
-            work += w;
-        }
-        work
+        bonds
+            .iter()
+            .zip(new)
+            .map(|(&b, (section, k, w))| {
+                self.sections[b as usize] = section;
+                self.stiffness[b as usize] = k;
+                w
+            })
+            .collect()
     }
 
     /// [`update_sections`](Self::update_sections), and the change of the changed

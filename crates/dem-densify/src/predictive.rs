@@ -302,6 +302,22 @@ impl Densifier {
             .collect();
     }
 
+    /// The elements `elements` of this densifier, renumbered from 0, in their
+    /// current states: the part a rank of a decomposed run densifies (each
+    /// element's step depends on its own state and inputs only, so the part steps
+    /// as the whole would).
+    pub fn part(&self, elements: std::ops::Range<usize>) -> Densifier {
+        Densifier {
+            law: self.law.clone(),
+            reading: self.reading,
+            state: self.state[elements.clone()].to_vec(),
+            held: self.held[elements.clone()].to_vec(),
+            threshold: self.threshold[elements.clone()].to_vec(),
+            mean_length0: self.mean_length0[elements].to_vec(),
+            pressure_ratio: self.pressure_ratio.clone(),
+        }
+    }
+
     /// The law.
     pub fn law(&self) -> &ReferenceLaw {
         &self.law

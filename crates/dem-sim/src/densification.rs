@@ -17,7 +17,10 @@
 use dem_densify::{
     Densifier, LocalState, PressureRatio, PropertyTable, Reading, ReferenceLaw, rest_length_factor,
 };
-use nalgebra::Vector3;
+use std::ops::Range;
+
+use dem_bonds::{BeamBonds, Incidence};
+use nalgebra::{UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
 use crate::calibration::Calibration;
@@ -232,6 +235,39 @@ pub struct Densification {
     modulus: Vec<f64>,
     stiffening: f64,
     every: u64,
+    /// The elements whose values the stage forms: all of them, or in a rank's
+    /// part ([`part`](Self::part)) its own (the others are its ghosts).
+    owned: Range<usize>,
+    /// In a rank's part: each element's held strain where it changed at the step,
+    /// -1 elsewhere, the ghosts' from their owners.
+    marks: Option<Vec<f64>>,
+}
+
+/// How a rank's part of the stage gets the values of its ghosts (the far ends of
+/// its cut bonds) from the ranks that own them.
+pub(crate) trait Ghosts {
+    /// Fills the ghost entries of each array (one value per local element) with
+    /// their owners' values.
+    fn fill(&mut self, arrays: &mut [&mut [f64]]) -> Result<(), crate::StageError>;
+}
+
+/// The whole sample: no ghosts.
+struct Whole;
+
+impl Ghosts for Whole {
+    fn fill(&mut self, _: &mut [&mut [f64]]) -> Result<(), crate::StageError> {
+        Ok(())
+    }
+}
+
+/// The state of a step the stage reads (on a rank, in its local numbering).
+pub(crate) struct StepState<'a> {
+    pub position: &'a [Vector3<f64>],
+    pub orientation: &'a [UnitQuaternion<f64>],
+    pub incidence: &'a Incidence,
+    /// Every bond's force on its end 1.
+    pub bond_forces: &'a [Vector3<f64>],
+    pub params: &'a dem_virial::VirialParams,
 }
 
 impl Densification {
@@ -294,7 +330,82 @@ impl Densification {
             },
             every: settings.every.max(1),
             stiffening,
+            owned: 0..n,
+            marks: None,
         }
+    }
+
+    /// The part of this stage a rank of a decomposed run steps, in the stage's
+    /// current state: the elements `elements` (global numbers in local order),
+    /// `owned` among them its own, and the bonds `bonds` (global numbers,
+    /// ascending) between the local `pairs`. Every element's values are formed
+    /// from the same inputs in the same order as in the whole stage, so the part
+    /// densifies its own elements and changes its bonds as the whole would.
+    pub(crate) fn part(
+        &self,
+        elements: &[u32],
+        owned: Range<usize>,
+        bonds: &[u32],
+        pairs: &[[u32; 2]],
+    ) -> Densification {
+        fn pick<T: Copy>(v: &[T], at: &[u32]) -> Vec<T> {
+            if v.is_empty() {
+                Vec::new()
+            } else {
+                at.iter().map(|&k| v[k as usize]).collect()
+            }
+        }
+        let global = match (elements.get(owned.start), owned.end.checked_sub(1)) {
+            (Some(&a), Some(last)) if !owned.is_empty() => a as usize..elements[last] as usize + 1,
+            _ => 0..0,
+        };
+        let n = elements.len();
+        let neighbourhood = |v: usize| {
+            if self.local == LocalState::Neighbourhood {
+                vec![0.0; v]
+            } else {
+                Vec::new()
+            }
+        };
+        Densification {
+            densifier: self.densifier.part(global),
+            properties: self.properties.clone(),
+            pairs: pairs.to_vec(),
+            rest_length0: pick(&self.rest_length0, bonds),
+            radii: pick(&self.radii, elements),
+            boundary: pick(&self.boundary, elements),
+            local: self.local,
+            bond_sums: vec![[0.0; 2]; bonds.len()],
+            pressure: vec![0.0; n],
+            strain: vec![0.0; n],
+            mean_pressure: neighbourhood(n),
+            mean_strain: neighbourhood(n),
+            ratio: vec![0.0; n],
+            changed: vec![false; n],
+            factor: pick(&self.factor, elements),
+            parameters: pick(&self.parameters, elements),
+            listed: Vec::new(),
+            modulus: pick(&self.modulus, bonds),
+            stiffening: self.stiffening,
+            every: self.every,
+            owned,
+            marks: Some(vec![-1.0; n]),
+        }
+    }
+
+    /// Whether the stage runs at `step`.
+    pub(crate) fn due(&self, step: u64) -> bool {
+        self.reading() != Reading::RestLength || step.is_multiple_of(self.every)
+    }
+
+    /// The bonds the last step changed (in the stage's numbering, ascending).
+    pub(crate) fn listed(&self) -> &[u32] {
+        &self.listed
+    }
+
+    /// The strains each owned element's bonds hold (see [`Densifier::held`]).
+    pub(crate) fn held(&self) -> &[f64] {
+        self.densifier.held()
     }
 
     /// The reading.
@@ -311,16 +422,16 @@ impl Densification {
             .collect()
     }
 
-    /// Each element's virial pressure (Eq. 12, the trace only) and mean bond length.
-    /// A bond gives both its ends the same `l . f` (`l` and `f` both change sign)
-    /// and length: one pass over the bonds, then a gather of scalars.
+    /// Each owned element's virial pressure (Eq. 12, the trace only) and mean bond
+    /// length. A bond gives both its ends the same `l . f` (`l` and `f` both
+    /// change sign) and length: one pass over the bonds, then a gather of scalars.
+    /// The neighbourhood means read the ghosts' values, filled by `ghosts`.
     fn predict(
         &mut self,
-        cx: &StageContext<'_>,
-        params: &dem_virial::VirialParams,
-        forces: &[Vector3<f64>],
-    ) {
-        let (x, pairs) = (&cx.elements.position, &self.pairs);
+        at: &StepState<'_>,
+        ghosts: &mut dyn Ghosts,
+    ) -> Result<(), crate::StageError> {
+        let (x, pairs, forces) = (at.position, &self.pairs, at.bond_forces);
         self.bond_sums
             .par_chunks_mut(CHUNK)
             .enumerate()
@@ -332,17 +443,17 @@ impl Densification {
                     *o = [l.dot(&forces[b]), l.norm()];
                 }
             });
-        let (incidence, radii, sums) = (cx.incidence, &self.radii, &self.bond_sums);
-        let densifier = &self.densifier;
+        let (incidence, radii, sums) = (at.incidence, &self.radii, &self.bond_sums);
+        let (densifier, params, o) = (&self.densifier, at.params, self.owned.clone());
         // The rest-length reading reads pressures only.
         let needs_strain = densifier.reading() == Reading::ForceCorrection;
-        self.pressure
+        self.pressure[o.clone()]
             .par_chunks_mut(CHUNK)
-            .zip(self.strain.par_chunks_mut(CHUNK))
+            .zip(self.strain[o.clone()].par_chunks_mut(CHUNK))
             .enumerate()
             .for_each(|(c, (p, e))| {
                 for k in 0..p.len() {
-                    let i = c * CHUNK + k;
+                    let i = o.start + c * CHUNK + k;
                     let (mut work, mut lengths, mut n) = (0.0, 0.0, 0usize);
                     for (b, _) in incidence.of(i) {
                         work += sums[b][0];
@@ -351,22 +462,23 @@ impl Densification {
                     }
                     p[k] = dem_virial::pressure_of(params, radii[i], (work, lengths, n));
                     e[k] = if n > 0 && needs_strain {
-                        densifier.strain(i, lengths / n as f64)
+                        densifier.strain(i - o.start, lengths / n as f64)
                     } else {
                         0.0
                     };
                 }
             });
         if self.local == LocalState::Neighbourhood {
+            ghosts.fill(&mut [&mut self.pressure, &mut self.strain])?;
             let (pressure, strain, boundary, pairs) =
                 (&self.pressure, &self.strain, &self.boundary, &self.pairs);
-            self.mean_pressure
+            self.mean_pressure[o.clone()]
                 .par_chunks_mut(CHUNK)
-                .zip(self.mean_strain.par_chunks_mut(CHUNK))
+                .zip(self.mean_strain[o.clone()].par_chunks_mut(CHUNK))
                 .enumerate()
                 .for_each(|(c, (mp, me))| {
                     for k in 0..mp.len() {
-                        let i = c * CHUNK + k;
+                        let i = o.start + c * CHUNK + k;
                         // Sums over the interior neighbours, and over all of them
                         // (for a boundary element with no interior neighbour).
                         let (mut sp, mut se, mut n) = if boundary[i] {
@@ -404,6 +516,89 @@ impl Densification {
                     }
                 });
         }
+        Ok(())
+    }
+
+    /// The step's densification of the owned elements (the prediction, the
+    /// return), and the bonds it changes: those touching an element whose held
+    /// strain moved, the ghosts' included. Returns the change of each changed
+    /// bond's energy, in the order of [`listed`](Self::listed).
+    pub(crate) fn densify(
+        &mut self,
+        at: &StepState<'_>,
+        bonds: &mut BeamBonds,
+        ghosts: &mut dyn Ghosts,
+    ) -> Result<Vec<f64>, crate::StageError> {
+        self.listed.clear();
+        self.predict(at, ghosts)?;
+        let o = self.owned.clone();
+        let (strain, pressure) = match self.local {
+            LocalState::Element => (&self.strain, &self.pressure),
+            LocalState::Neighbourhood => (&self.mean_strain, &self.mean_pressure),
+        };
+        let changed = self.densifier.predict_correct(
+            &strain[o.clone()],
+            &pressure[o.clone()],
+            &self.pressure[o.clone()],
+            &mut self.ratio[o.clone()],
+            &mut self.changed[o.clone()],
+        );
+        let rest_length = self.reading() == Reading::RestLength;
+        if !(rest_length || self.properties.is_some()) {
+            return Ok(Vec::new());
+        }
+        if let Some(marks) = self.marks.as_mut() {
+            // A cut bond changes on both sides, from the same held strains.
+            let held = self.densifier.held();
+            marks.fill(-1.0);
+            for i in o.clone().filter(|&i| self.changed[i]) {
+                marks[i] = held[i - o.start];
+            }
+            ghosts.fill(&mut [marks])?;
+        } else if changed == 0 {
+            return Ok(Vec::new());
+        }
+        // The bonds of the flagged elements, each once, ascending; each end's
+        // factor and parameters formed once.
+        for i in 0..self.changed.len() {
+            let e = if o.contains(&i) {
+                if !self.changed[i] {
+                    continue;
+                }
+                self.densifier.held()[i - o.start]
+            } else {
+                match self.marks.as_ref().map(|m| m[i]) {
+                    Some(e) if e >= 0.0 => e,
+                    _ => continue,
+                }
+            };
+            self.factor[i] = rest_length_factor(e);
+            if let Some(t) = &self.properties {
+                self.parameters[i] = t.at(e);
+            }
+            self.listed
+                .extend(at.incidence.of(i).map(|(b, _)| b as u32));
+        }
+        self.listed.sort_unstable();
+        self.listed.dedup();
+        let (pairs, l0, radii) = (&self.pairs, &self.rest_length0, &self.radii);
+        let (factor, parameters, modulus) = (&self.factor, &self.parameters, &self.modulus);
+        let evolving = self.properties.is_some();
+        Ok(
+            bonds.update_listed_each(at.position, at.orientation, &self.listed, |b, s| {
+                let [i, j] = pairs[b].map(|e| e as usize);
+                let mut s = *s;
+                if rest_length {
+                    s.rest_length = l0[b] * 0.5 * (factor[i] + factor[j]);
+                }
+                if evolving {
+                    let ((ri, ei), (rj, ej)) = (parameters[i], parameters[j]);
+                    s.radius = 0.25 * (ri + rj) * (radii[i] + radii[j]);
+                    s.young = 0.5 * (ei + ej) * modulus[b];
+                }
+                s
+            }),
+        )
     }
 }
 
@@ -425,27 +620,31 @@ impl Stage for Densification {
         self.stiffening
     }
 
-    fn apply(&mut self, mut cx: StageContext<'_>) -> Result<(), crate::StageError> {
-        if self.reading() == Reading::RestLength && !cx.step.is_multiple_of(self.every) {
+    fn apply(&mut self, cx: StageContext<'_>) -> Result<(), crate::StageError> {
+        if !self.due(cx.step) {
             return Ok(());
         }
-        let params = *cx
+        let params = cx
             .virial_params
             .ok_or("the virial settings are not given")?;
         let forces = cx.bond_forces.ok_or("the bond forces are not kept")?;
-        self.predict(&cx, &params, forces);
         let x = &cx.elements.position;
-        let (strain, pressure) = match self.local {
-            LocalState::Element => (&self.strain, &self.pressure),
-            LocalState::Neighbourhood => (&self.mean_strain, &self.mean_pressure),
+        let at = StepState {
+            position: x,
+            orientation: &cx.elements.orientation,
+            incidence: cx.incidence,
+            bond_forces: forces,
+            params,
         };
-        let changed = self.densifier.predict_correct(
-            strain,
-            pressure,
-            &self.pressure,
-            &mut self.ratio,
-            &mut self.changed,
-        );
+        let works = self.densify(&at, cx.bonds.bonds, &mut Whole)?;
+        if !works.is_empty() {
+            // Summed in list order, as `BeamBonds::update_listed_at` does.
+            let mut work = 0.0;
+            for w in works {
+                work += w;
+            }
+            *cx.bonds.work += work;
+        }
         let this = &*self;
         if this.reading() == Reading::ForceCorrection && this.ratio.iter().any(|&r| r != 0.0) {
             cx.force
@@ -467,39 +666,6 @@ impl Stage for Densification {
                         }
                     }
                 });
-        }
-        let rest_length = self.reading() == Reading::RestLength;
-        if changed > 0 && (rest_length || self.properties.is_some()) {
-            // The bonds of the flagged elements, each once, ascending; each end's
-            // factor and parameters formed once.
-            self.listed.clear();
-            for i in (0..self.changed.len()).filter(|&i| self.changed[i]) {
-                let e = self.densifier.held()[i];
-                self.factor[i] = rest_length_factor(e);
-                if let Some(t) = &self.properties {
-                    self.parameters[i] = t.at(e);
-                }
-                self.listed
-                    .extend(cx.incidence.of(i).map(|(b, _)| b as u32));
-            }
-            self.listed.sort_unstable();
-            self.listed.dedup();
-            let (pairs, l0, radii) = (&self.pairs, &self.rest_length0, &self.radii);
-            let (factor, parameters, modulus) = (&self.factor, &self.parameters, &self.modulus);
-            let evolving = self.properties.is_some();
-            cx.bonds.update_listed(&self.listed, |b, s| {
-                let [i, j] = pairs[b].map(|e| e as usize);
-                let mut s = *s;
-                if rest_length {
-                    s.rest_length = l0[b] * 0.5 * (factor[i] + factor[j]);
-                }
-                if evolving {
-                    let ((ri, ei), (rj, ej)) = (parameters[i], parameters[j]);
-                    s.radius = 0.25 * (ri + rj) * (radii[i] + radii[j]);
-                    s.young = 0.5 * (ei + ej) * modulus[b];
-                }
-                s
-            });
         }
         Ok(())
     }

@@ -14,22 +14,33 @@
 //! kick gap from every tile, the membrane on one process; never a reduction
 //! whose order the transport picks.
 //!
+//! The densification (in its rest-length reading) runs on each rank's part of
+//! the stage ([`Densification::part`]): each rank densifies its own elements
+//! from the bond forces of its bonds; the neighbourhood's pressures of its
+//! ghosts, and the held strains of those that changed, come through the halo,
+//! so that a cut bond changes on both sides from the same inputs; the stage's
+//! work is summed over every rank's bonds (those whose end 1 it owns) in bond
+//! order. At an output the strains, the sections and the bond forces of the
+//! evaluation (what the serial virial reads) are gathered with the state.
+//!
 //! What does not run over ranks yet is refused when the run starts
-//! ([`SimError::Ranks`]): stages (densification), the virial stage, force,
-//! torque and kinematic conditions, and the equilibrium stop.
+//! ([`SimError::Ranks`]): stages other than the densification, its force
+//! correction, and force, torque and kinematic conditions.
 
 use std::cell::RefCell;
 
-use dem_bonds::{BeamBonds, Incidence, LoadBuffers};
+use dem_bonds::{BeamBonds, BeamSection, Incidence, LoadBuffers};
 use dem_decomp::{Partition, Subdomain, Transport};
 use dem_geometry::surface::{Membrane, Surface};
 use dem_integrate::{Elements, ForceField, Integrator, LoadError, TileFold, fold_tiles};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
-use crate::SimError;
+use crate::densification::{Densification, Ghosts, StepState};
 use crate::loading::PressureSchedule;
 use crate::runner::{Cadences, Observer, RunEnd, RunError, run};
 use crate::simulation::{Checkpoint, Simulation};
+use crate::stage::StageState;
+use crate::{SimError, StageError};
 
 /// The values of one element in a gathered state: position, velocity,
 /// orientation (x, y, z, w), angular velocity, force, torque.
@@ -58,10 +69,34 @@ struct RankField<'a, T: Transport> {
     f: Vec<Vector3<f64>>,
     t: Vec<Vector3<f64>>,
     pressure: Option<RankPressure>,
-    /// The step whose evaluation sums the elastic energy, and what it found.
+    /// The densification's part on this rank, the virial settings it reads, and
+    /// the stage's work (the same bits on every rank).
+    stage: Option<(Densification, dem_virial::VirialParams)>,
+    stage_work: f64,
+    /// Whether the stage changed sections since the last output's gather (the
+    /// same on every rank).
+    sections_changed: bool,
+    /// The local bonds whose end 1 the rank owns: each bond is some rank's once.
+    owned_bonds: std::ops::Range<usize>,
+    /// The step whose evaluation sums the elastic energy, and what it found:
+    /// `(step, energy, stage work before the step's stage)`.
     energy_at: Option<u64>,
-    elastic: Option<(u64, f64)>,
+    elastic: Option<(u64, f64, f64)>,
     evaluated: Option<u64>,
+}
+
+/// The ghosts of a rank's stage, filled through its halo.
+struct HaloGhosts<'s, T: Transport> {
+    sub: &'s Subdomain,
+    comm: &'s mut T,
+}
+
+impl<T: Transport> Ghosts for HaloGhosts<'_, T> {
+    fn fill(&mut self, arrays: &mut [&mut [f64]]) -> Result<(), StageError> {
+        let mut fields: Vec<(&mut [f64], usize)> =
+            arrays.iter_mut().map(|a| (&mut **a, 1)).collect();
+        Ok(self.sub.halo().forward(self.comm, &mut fields)?)
+    }
 }
 
 /// The membrane as every rank runs it.
@@ -114,9 +149,50 @@ impl<T: Transport> ForceField for RankField<'_, T> {
             let shares = &self.buffers.segment_energy[self.own_segments.clone()];
             let all = comm.all_gather(shares)?;
             let e: f64 = all.iter().flatten().sum();
-            self.elastic = Some((step, e));
+            self.elastic = Some((step, e, self.stage_work));
         }
         let stepped = self.evaluated.is_some_and(|s| step == s + 1);
+        if stepped
+            && let Some((d, params)) = self.stage.as_mut()
+            && d.due(step)
+        {
+            let at = StepState {
+                position: &self.x,
+                orientation: &self.q,
+                incidence: &self.incidence,
+                bond_forces: self
+                    .buffers
+                    .bond_forces
+                    .as_deref()
+                    .ok_or("stage `densification`: the bond forces are not kept")?,
+                params,
+            };
+            let mut ghosts = HaloGhosts {
+                sub: &self.sub,
+                comm: &mut *comm,
+            };
+            let works = d
+                .densify(&at, &mut self.bonds, &mut ghosts)
+                .map_err(|m| format!("stage `densification`: {m}"))?;
+            // The changes of the bonds whose end 1 is this rank's, in bond order:
+            // every rank's, in rank order, is the serial list, summed as it is.
+            let mine: Vec<f64> = d
+                .listed()
+                .iter()
+                .zip(works)
+                .filter(|(b, _)| self.owned_bonds.contains(&(**b as usize)))
+                .map(|(_, w)| w)
+                .collect();
+            let all = comm.all_gather(&mine)?;
+            if all.iter().any(|v| !v.is_empty()) {
+                let mut work = 0.0;
+                for w in all.iter().flatten() {
+                    work += w;
+                }
+                self.stage_work += work;
+                self.sections_changed = true;
+            }
+        }
         if let Some(p) = self.pressure.as_mut() {
             let first = self.sub.owned().start;
             let mine: Vec<f64> = p.surface.vertices[p.slots.clone()]
@@ -187,14 +263,13 @@ pub fn check_over_ranks(sim: &Simulation, ranks: usize) -> Result<(), SimError> 
 /// Why `sim` cannot run over ranks yet, if it cannot.
 fn not_distributed(sim: &Simulation) -> Option<&'static str> {
     let f = &sim.field;
-    if !f.stages.is_empty() {
-        Some("a stage (densification)")
-    } else if f.virial.is_some() {
-        Some("the virial stage (`[virial]`)")
+    let densification = sim.stage::<Densification>();
+    if f.stages.len() > 1 || (f.stages.len() == 1 && densification.is_none()) {
+        Some("a stage other than the densification")
+    } else if densification.is_some_and(|d| d.reading() == dem_densify::Reading::ForceCorrection) {
+        Some("the densification's force correction (`reading = \"force_correction\"`)")
     } else if !f.applied.is_empty() || !sim.integrator().conditions.is_empty() {
-        Some("a condition (`[[loading.condition]]`)")
-    } else if sim.setup().stop.is_some() {
-        Some("the equilibrium stop (`solver.stop_at_rest`)")
+        Some("a condition (`[[loading.conditions]]`)")
     } else {
         None
     }
@@ -244,12 +319,36 @@ impl<'a, T: Transport> RankRun<'a, T> {
         });
         let held = sub.len();
         let nan = f64::NAN;
+        let stage = match (sim.stage::<Densification>(), sim.virial_params()) {
+            (Some(d), Some(params)) => Some((
+                d.part(sub.elements(), sub.owned_local(), sub.bonds(), sub.pairs()),
+                *params,
+            )),
+            (Some(_), None) => {
+                return Err(SimError::Ranks(
+                    "the densification reads the virial settings, and the run has none".into(),
+                ));
+            }
+            _ => None,
+        };
+        let lp = sub.pairs();
+        let local_own = sub.owned_local();
+        let owned_bonds = lp.partition_point(|p| (p[0] as usize) < local_own.start)
+            ..lp.partition_point(|p| (p[0] as usize) < local_own.end);
         let field = RankField {
             comm,
             own_segments: Subdomain::owned_segments(&plan),
             bonds: local,
             incidence,
-            buffers: LoadBuffers::default(),
+            buffers: if stage.is_some() {
+                LoadBuffers::with_bond_forces()
+            } else {
+                LoadBuffers::default()
+            },
+            stage,
+            stage_work: sim.field.stage_work,
+            sections_changed: false,
+            owned_bonds,
             x: vec![Vector3::repeat(nan); held],
             q: vec![UnitQuaternion::new_unchecked(Quaternion::new(nan, nan, nan, nan)); held],
             f: vec![Vector3::zeros(); held],
@@ -309,10 +408,14 @@ impl<'a, T: Transport> RankRun<'a, T> {
     }
 
     /// The whole state, gathered from every rank, into rank 0's `sim` (the other
-    /// ranks' stays as it was).
-    fn gather_into(&self, comm: &RefCell<T>, sim: &mut Simulation) -> Result<(), SimError> {
+    /// ranks' stays as it was): the elements, and with the densification each
+    /// element's strains and each bond's section.
+    fn gather_into(&mut self, comm: &RefCell<T>, sim: &mut Simulation) -> Result<(), SimError> {
         let el = &self.elements;
-        let mut mine = Vec::with_capacity(PER_ELEMENT * el.len());
+        let stage = self.field.stage.as_ref().map(|(d, _)| d);
+        let width = PER_ELEMENT + if stage.is_some() { 2 } else { 0 };
+        let mut mine = Vec::with_capacity(width * el.len());
+        let strains = stage.map(|d| (d.permanent_strain(), d.held()));
         for k in 0..el.len() {
             mine.extend(el.position[k].iter());
             mine.extend(el.velocity[k].iter());
@@ -320,20 +423,49 @@ impl<'a, T: Transport> RankRun<'a, T> {
             mine.extend(el.angular_velocity[k].iter());
             mine.extend(el.force[k].iter());
             mine.extend(el.torque[k].iter());
+            if let Some((permanent, held)) = &strains {
+                mine.extend([permanent[k], held[k]]);
+            }
         }
+        // Rank 0 holds the sections of the last gather when none changed since.
+        let changed = stage.is_some() && self.field.sections_changed;
+        let sections: Vec<f64> = match changed {
+            true => self.field.bonds.sections()[self.field.owned_bonds.clone()]
+                .iter()
+                .flat_map(|s| [s.rest_length, s.radius, s.young, s.poisson])
+                .collect(),
+            false => Vec::new(),
+        };
+        // The bond forces of the evaluation, before the stage changed sections:
+        // what the serial run's virial reads at this state.
+        let forces: Vec<f64> = match (stage, self.field.buffers.bond_forces.as_deref()) {
+            (Some(_), Some(f)) => f[self.field.owned_bonds.clone()]
+                .iter()
+                .flat_map(|f| f.iter().copied())
+                .collect(),
+            _ => Vec::new(),
+        };
         let mut comm = comm.borrow_mut();
-        let all = comm
-            .all_gather(&mine)
-            .map_err(|e| SimError::Ranks(e.to_string()))?;
+        let ranks_err = |e: dem_decomp::TransportError| SimError::Ranks(e.to_string());
+        let all = comm.all_gather(&mine).map_err(ranks_err)?;
+        let all_sections = match changed {
+            true => Some(comm.all_gather(&sections).map_err(ranks_err)?),
+            false => None,
+        };
+        let all_forces = match stage {
+            Some(_) => Some(comm.all_gather(&forces).map_err(ranks_err)?),
+            None => None,
+        };
+        self.field.sections_changed = false;
         if comm.rank() != 0 {
             return Ok(());
         }
         let n = sim.elements().len();
         let values: Vec<f64> = all.into_iter().flatten().collect();
-        if values.len() != PER_ELEMENT * n {
+        if values.len() != width * n {
             return Err(SimError::Ranks(format!(
                 "the ranks hold {} elements, the run {n}",
-                values.len() / PER_ELEMENT
+                values.len() / width
             )));
         }
         let v3 = |s: &[f64]| Vector3::new(s[0], s[1], s[2]);
@@ -350,14 +482,15 @@ impl<'a, T: Transport> RankRun<'a, T> {
                 0.0,
                 self.integrator.dissipated,
                 sim.initial_energy,
-                0.0,
+                self.field.stage_work,
                 self.integrator.kick_gap,
             ],
             stage_loads: None,
             sections: None,
             stages: Vec::new(),
         };
-        for e in values.chunks_exact(PER_ELEMENT) {
+        let (mut permanent, mut held) = (Vec::new(), Vec::new());
+        for e in values.chunks_exact(width) {
             ck.position.push(v3(&e[0..3]));
             ck.velocity.push(v3(&e[3..6]));
             ck.orientation
@@ -367,15 +500,58 @@ impl<'a, T: Transport> RankRun<'a, T> {
             ck.angular_velocity.push(v3(&e[10..13]));
             ck.force.push(v3(&e[13..16]));
             ck.torque.push(v3(&e[16..19]));
+            if width > PER_ELEMENT {
+                permanent.push(e[19]);
+                held.push(e[20]);
+            }
+        }
+        if stage.is_some() {
+            ck.sections = Some(match all_sections {
+                Some(all) => all
+                    .concat()
+                    .chunks_exact(4)
+                    .map(|s| BeamSection {
+                        rest_length: s[0],
+                        radius: s[1],
+                        young: s[2],
+                        poisson: s[3],
+                    })
+                    .collect(),
+                None => sim.bonds().sections().to_vec(),
+            });
+            ck.stages = vec![(
+                "densification".into(),
+                StageState {
+                    arrays: vec![
+                        ("permanent_strain".into(), permanent),
+                        ("held_strain".into(), held),
+                    ],
+                },
+            )];
         }
         let restored_at = sim.restored_at;
         sim.restore(ck)?;
         // The state is the run's, not a restart's: what was summed with it stays.
         sim.restored_at = restored_at;
-        if let Some((step, e)) = self.field.elastic
+        if let Some(all) = all_forces
+            && let Some(kept) = sim.field.beams.buffers.bond_forces.as_mut()
+        {
+            let forces = all.concat();
+            let bonds = sim.field.beams.bonds.len();
+            if forces.len() != 3 * bonds {
+                return Err(SimError::Ranks(format!(
+                    "the ranks hold {} bond forces, the run {bonds} bonds",
+                    forces.len() / 3
+                )));
+            }
+            kept.clear();
+            kept.extend(forces.chunks_exact(3).map(Vector3::from_column_slice));
+            sim.field.bond_forces_current = true;
+        }
+        if let Some((step, e, work)) = self.field.elastic
             && step == self.integrator.step
         {
-            sim.field.elastic = Some((step, e, sim.field.stage_work));
+            sim.field.elastic = Some((step, e, work));
         }
         Ok(())
     }
@@ -407,35 +583,39 @@ pub fn run_over<O: Observer, T: Transport>(
     let mut rank = RankRun::new(sim, &comm)?;
     let mut last = None;
     // `gather`: the state is the ranks' (not the one `sim` was built or restored in).
-    let mut outputs = |sim: &mut Simulation, rank: &RankRun<T>, what: [bool; 3], gather: bool| {
-        if gather {
-            rank.gather_into(&comm, sim)?;
-        }
-        // Rank 0 outputs; every rank learns whether it went through.
-        let verdict = if root {
-            Some(crate::runner::output(sim, observer, what))
-        } else {
-            None
-        };
-        let ok = [match &verdict {
-            Some(Ok(_)) | None => 1.0,
-            Some(Err(_)) => 0.0,
-        }];
-        let agreed = comm
-            .borrow_mut()
-            .all_gather(&ok)
-            .map_err(|e| SimError::Ranks(e.to_string()))?;
-        match verdict {
-            Some(r) => r.map(Some),
-            None if agreed[0][0] == 1.0 => Ok(None),
-            None => Err(SimError::StoppedByRank0 {
-                step: rank.integrator.step,
+    let mut outputs =
+        |sim: &mut Simulation, rank: &mut RankRun<T>, what: [bool; 3], gather: bool| {
+            if gather {
+                rank.gather_into(&comm, sim)?;
             }
-            .into()),
-        }
-    };
+            // Rank 0 outputs; every rank learns whether it went through, and
+            // whether it found the state at rest (the equilibrium stop).
+            let verdict = if root {
+                Some(crate::runner::output(sim, observer, what))
+            } else {
+                None
+            };
+            let ok = [match &verdict {
+                Some(Ok((_, true))) => 2.0,
+                Some(Ok(_)) | None => 1.0,
+                Some(Err(_)) => 0.0,
+            }];
+            let agreed = comm
+                .borrow_mut()
+                .all_gather(&ok)
+                .map_err(|e| SimError::Ranks(e.to_string()))?;
+            let at_rest = agreed[0][0] == 2.0;
+            match verdict {
+                Some(r) => r.map(|(row, _)| (Some(row), at_rest)),
+                None if agreed[0][0] != 0.0 => Ok((None, at_rest)),
+                None => Err(SimError::StoppedByRank0 {
+                    step: rank.integrator.step,
+                }
+                .into()),
+            }
+        };
     if sim.step() == 0 && sim.restored_at().is_none() {
-        last = outputs(sim, &rank, [true; 3], false)?.map(|r| r.0);
+        last = outputs(sim, &mut rank, [true; 3], false)?.0;
     }
     let mut step = rank.integrator.step;
     while step < end {
@@ -443,7 +623,7 @@ pub fn run_over<O: Observer, T: Transport>(
         let reached = rank.advance(&comm, target, &go_on)?;
         step = rank.integrator.step;
         if !reached {
-            outputs(sim, &rank, [false, false, true], true)?;
+            outputs(sim, &mut rank, [false, false, true], true)?;
             return Ok(RunEnd {
                 step,
                 interrupted: true,
@@ -452,10 +632,17 @@ pub fn run_over<O: Observer, T: Transport>(
             });
         }
         let what = cadences.due(step, end);
-        if let Some((row, _)) = outputs(sim, &rank, what, true)?
-            && what[0]
-        {
-            last = Some(row);
+        let (row, at_rest) = outputs(sim, &mut rank, what, true)?;
+        if what[0] && row.is_some() {
+            last = row;
+        }
+        if at_rest && step < end {
+            return Ok(RunEnd {
+                step,
+                interrupted: false,
+                last,
+                equilibrium: true,
+            });
         }
     }
     Ok(RunEnd {

@@ -4,9 +4,11 @@
 //! ranks and resumed on others; and what does not run over ranks yet is refused.
 
 use dem_decomp::Emulated;
+use dem_sim::densify::{LawSpec, LocalState, PressureRatio, PropertyTable, Reading, ReferenceLaw};
 use dem_sim::{
-    Cadences, Damping, Material, Observation, Observer, PressureSchedule, Sample, Setup,
-    Simulation, VirialSettings, run, run_over,
+    Cadences, Damping, Densification, DensificationSettings, EffectiveVolume, Material,
+    Observation, Observer, PressureSchedule, Sample, Setup, Simulation, VirialSettings, run,
+    run_over,
 };
 
 /// Everything a run outputs, as text that keeps every bit (`{:?}` of an `f64`
@@ -26,9 +28,11 @@ impl Observer for Capture {
         Ok(())
     }
     fn frame(&mut self, sim: &mut Simulation) -> Result<(), Self::Error> {
+        let permanent = sim.stage::<Densification>().map(|d| d.permanent_strain());
+        let virial = sim.virial().unwrap().map(|v| format!("{v:?}"));
         let el = sim.elements();
         self.frames.push(format!(
-            "{} {:?} {:?} {:?} {:?}",
+            "{} {:?} {:?} {:?} {:?} {permanent:?} {virial:?}",
             sim.step(),
             el.position,
             el.velocity,
@@ -72,18 +76,33 @@ fn over_ranks(
     resume: Option<&dem_sim::Checkpoint>,
     stop: u64,
 ) -> (Capture, dem_sim::RunEnd) {
+    let build = || Simulation::new(sample.clone(), setup()).unwrap();
+    run_on_ranks(&build, ranks, resume, stop, END, EVERY)
+}
+
+/// The run `build` makes on `ranks` emulated ranks, to `end` with outputs at
+/// `every`, from `resume` (or the start), stopped before step `stop`: rank 0's
+/// outputs.
+fn run_on_ranks(
+    build: &(dyn Fn() -> Simulation + Sync),
+    ranks: usize,
+    resume: Option<&dem_sim::Checkpoint>,
+    stop: u64,
+    end: u64,
+    every: Cadences,
+) -> (Capture, dem_sim::RunEnd) {
     let mut ends: Vec<(Capture, dem_sim::RunEnd)> = std::thread::scope(|s| {
         let handles: Vec<_> = Emulated::world(ranks)
             .into_iter()
             .map(|transport| {
                 s.spawn(move || {
-                    let mut sim = Simulation::new(sample.clone(), setup()).unwrap();
+                    let mut sim = build();
                     if let Some(ck) = resume {
                         sim.restore(ck.clone()).unwrap();
                     }
                     let mut cap = Capture::default();
                     let end =
-                        run_over(&mut sim, transport, END, EVERY, &mut cap, |s| s < stop).unwrap();
+                        run_over(&mut sim, transport, end, every, &mut cap, |s| s < stop).unwrap();
                     (cap, end)
                 })
             })
@@ -157,17 +176,172 @@ fn a_run_stopped_over_ranks_resumes_on_another_rank_count() {
     assert_eq!(rest.checkpoints.last(), serial.checkpoints.last());
 }
 
+/// Asserts `a == b`, naming the first entry that differs (the entries are long).
+fn same(a: &[String], b: &[String], what: &str) {
+    if let Some(k) = (0..a.len().max(b.len())).find(|&k| a.get(k) != b.get(k)) {
+        let cut = |s: Option<&String>| s.map(|s| s.chars().take(1500).collect::<String>());
+        panic!(
+            "{what}: entry {k} of {} and {} differs:\n{:?}\n{:?}",
+            a.len(),
+            b.len(),
+            cut(a.get(k)),
+            cut(b.get(k))
+        );
+    }
+}
+
+/// The silica of the paper's Table I and reference law.
+fn silica() -> ReferenceLaw {
+    ReferenceLaw::new(LawSpec {
+        young: 72e9,
+        poisson: 0.17,
+        density: 2200.0,
+        onset_pressure: 8e9,
+        saturation_pressure: 20e9,
+        hardening: vec![[0.0, 8e9], [0.174, 20e9]],
+        young_gain: 0.46,
+        poisson_gain: 0.56,
+    })
+    .unwrap()
+}
+
+/// A densifying run of `sample` in the main job's reading (rest lengths every
+/// 4 steps, neighbourhood pressures, evolving bond parameters through a table
+/// of its own) or in `local`'s, under a pressure that passes the onset within
+/// the run, with the virial stress in every frame.
+fn densifying(sample: &Sample, reading: Reading, local: LocalState, every: u64) -> Simulation {
+    let mut setup = setup();
+    setup.loading.pressure =
+        Some(PressureSchedule::new(vec![[0.0, 0.0], [2e-6, 18e9], [6e-6, 18e9]]).unwrap());
+    setup.virial = Some(VirialSettings {
+        volume: EffectiveVolume::ShapeCorrected,
+        shape_correction: 1.16,
+    });
+    setup.energy_tolerance = 0.1;
+    let law = silica();
+    // Stiffer and thinner beams as the glass densifies: both parameters move.
+    let table = PropertyTable::new(&law, 17, |e, nu| {
+        Ok((0.6 - 0.5 * (nu - 0.17), Material::TABLE_I.young * e / 72e9))
+    })
+    .unwrap();
+    let stage = Densification::new(
+        sample,
+        DensificationSettings {
+            law,
+            reading,
+            local,
+            pressure_ratio: PressureRatio::none(),
+            properties: Some(table),
+            every,
+            skin: Material::TABLE_I.skin,
+        },
+    );
+    Simulation::with_stages(sample.clone(), setup, vec![Box::new(stage)]).unwrap()
+}
+
+/// The densification over ranks densifies each element and changes each bond
+/// as the serial run does: every row (the stage's work in the energy balance),
+/// frame (permanent strains, virial stress) and checkpoint (sections, strains)
+/// bitwise on 2-4 ranks, in the main job's reading and in the element's own; and
+/// a run stopped on 2 ranks resumes on 3 as the serial run went on.
+#[test]
+fn a_densifying_run_over_ranks_outputs_the_serial_runs_bits() {
+    let sample = sample();
+    let every = Cadences {
+        frame: 50,
+        series: 10,
+        checkpoint: 100,
+    };
+    let end = 300;
+    for (local, cadence) in [(LocalState::Neighbourhood, 4), (LocalState::Element, 1)] {
+        let build = || densifying(&sample, Reading::RestLength, local, cadence);
+        let mut sim = build();
+        let mut serial = Capture::default();
+        let last = run(&mut sim, end, every, &mut serial, |_| true).unwrap();
+        // It densified, and the sections changed: the stage did work.
+        let densified = sim
+            .stage::<Densification>()
+            .unwrap()
+            .permanent_strain()
+            .iter()
+            .filter(|&&e| e > 0.0)
+            .count();
+        let e = last.last.as_ref().unwrap().energies;
+        assert!(
+            densified > 100 && e.stage_work != 0.0,
+            "{local:?}: {densified} elements densified, stage work {}",
+            e.stage_work
+        );
+        for ranks in [2, 3, 4] {
+            let (cap, end_r) = run_on_ranks(&build, ranks, None, u64::MAX, end, every);
+            assert_eq!(end_r.step, end);
+            let what = |w: &str| format!("{local:?}, {ranks} ranks: {w}");
+            same(&cap.rows, &serial.rows, &what("series"));
+            same(&cap.frames, &serial.frames, &what("frames"));
+            same(&cap.checkpoints, &serial.checkpoints, &what("checkpoints"));
+        }
+        let (first, stopped) = run_on_ranks(&build, 2, None, 173, end, every);
+        assert_eq!(stopped.step, 173);
+        let ck = first.last.expect("a checkpoint where it stopped");
+        let (rest, _) = run_on_ranks(&build, 3, Some(&ck), u64::MAX, end, every);
+        same(
+            &rest.rows,
+            &serial.rows[serial.rows.len() - rest.rows.len()..],
+            "resumed: series",
+        );
+        same(
+            &rest.checkpoints[rest.checkpoints.len() - 1..],
+            &serial.checkpoints[serial.checkpoints.len() - 1..],
+            "resumed: last checkpoint",
+        );
+    }
+}
+
+/// The equilibrium stop over ranks stops every rank at the series row where the
+/// serial run stops (step 170 of 3 000, 60 steps into the hold), with the same
+/// outputs.
+#[test]
+fn a_run_over_ranks_stops_at_rest_where_the_serial_run_does() {
+    let sample = sample();
+    let build = || {
+        let mut s = setup();
+        s.stop = Some(dem_sim::Equilibrium {
+            unbalanced_force: 2e-3,
+        });
+        Simulation::new(sample.clone(), s).unwrap()
+    };
+    let (every, end) = (EVERY, 3000);
+    let mut sim = build();
+    let mut serial = Capture::default();
+    let stopped = run(&mut sim, end, every, &mut serial, |_| true).unwrap();
+    assert!(stopped.equilibrium && stopped.step < end, "{stopped:?}");
+    for ranks in [2, 3] {
+        let (cap, at) = run_on_ranks(&build, ranks, None, u64::MAX, end, every);
+        assert_eq!(
+            (at.step, at.equilibrium),
+            (stopped.step, true),
+            "{ranks} ranks"
+        );
+        same(&cap.rows, &serial.rows, &format!("{ranks} ranks: series"));
+        same(
+            &cap.frames,
+            &serial.frames,
+            &format!("{ranks} ranks: frames"),
+        );
+        same(
+            &cap.checkpoints,
+            &serial.checkpoints,
+            &format!("{ranks} ranks: checkpoints"),
+        );
+    }
+}
+
 /// What does not run over ranks yet is refused, naming it; one rank is the
 /// serial run itself.
 #[test]
 fn what_does_not_run_over_ranks_is_refused() {
     let sample = dem_fixtures::sphere(3000, 0.01, 5);
-    let mut s = setup();
-    s.virial = Some(VirialSettings {
-        volume: dem_sim::EffectiveVolume::ShapeCorrected,
-        shape_correction: 1.0,
-    });
-    let mut sim = Simulation::new(sample.clone(), s).unwrap();
+    let mut sim = densifying(&sample, Reading::ForceCorrection, LocalState::Element, 1);
     let mut transport = Emulated::world(2);
     let e = run_over(
         &mut sim,
@@ -180,7 +354,7 @@ fn what_does_not_run_over_ranks_is_refused() {
     .unwrap_err()
     .to_string();
     assert!(
-        e.contains("the virial stage (`[virial]`) does not run over ranks yet"),
+        e.contains("the densification's force correction (`reading = \"force_correction\"`) does not run over ranks yet"),
         "{e}"
     );
     // More ranks than the load pass has segments.
