@@ -530,16 +530,19 @@ fn check_says_how_the_sample_would_be_cut_over_ranks() {
     assert_eq!(d["cut_bonds"][0], d["cut_bonds"][1]);
     assert!(d["ghosts"][0].as_u64().unwrap() > 0);
     assert_eq!(d["neighbours"], serde_json::json!([1, 1]));
-    // This scene runs over ranks; one with a held element does not yet, and
-    // `dem check` says so (as `mpirun ... dem run` would refuse it).
+    // This scene runs over ranks; one densifying by the force correction does
+    // not yet, and `dem check` says so (as `mpirun ... dem run` would refuse it).
     assert_eq!(d["runs_over_ranks"], true);
     assert!(t.contains("runs over ranks: mpirun -np 2 dem run"), "{t}");
     let v = scene(
         dir.path(),
         "v.toml",
         &format!(
-            "{}\n[[loading.conditions]]\nelements = {{ ids = [0] }}\nfixed = true\n",
-            sphere_scene(3000, 10, "file = \"never.h5\"")
+            "{}\n[virial]\nvolume = \"shape_corrected\"\n[densification]\nlaw = \"{}\"\nreading = \"force_correction\"\nproperties = \"constant\"\n",
+            sphere_scene(3000, 10, "file = \"never.h5\""),
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../../data/materials/silica.toml")
+                .display()
         ),
     );
     let o = run(dem()
@@ -548,7 +551,7 @@ fn check_says_how_the_sample_would_be_cut_over_ranks() {
         .arg(&v));
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(
-        stdout(&o).contains("does not run over ranks: over ranks: a condition (`[[loading.conditions]]`) does not run over ranks yet"),
+        stdout(&o).contains("does not run over ranks: over ranks: the densification's force correction (`reading = \"force_correction\"`) does not run over ranks yet"),
         "{}",
         stdout(&o)
     );

@@ -23,9 +23,13 @@
 //! order. At an output the strains, the sections and the bond forces of the
 //! evaluation (what the serial virial reads) are gathered with the state.
 //!
+//! Conditions run on the owned elements of their sets (the integrator's
+//! kinematic ones renumbered); the work of each load and of the reactions is a
+//! sum over its set in the serial order, of terms gathered from the ranks.
+//!
 //! What does not run over ranks yet is refused when the run starts
-//! ([`SimError::Ranks`]): stages other than the densification, its force
-//! correction, and force, torque and kinematic conditions.
+//! ([`SimError::Ranks`]): stages other than the densification, and its force
+//! correction.
 
 use std::cell::RefCell;
 
@@ -36,6 +40,7 @@ use dem_integrate::{Elements, ForceField, Integrator, LoadError, TileFold, fold_
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 use crate::densification::{Densification, Ghosts, StepState};
+use crate::field::{Applied, Imposed};
 use crate::loading::PressureSchedule;
 use crate::runner::{Cadences, Observer, RunEnd, RunError, run};
 use crate::simulation::{Checkpoint, Simulation};
@@ -78,11 +83,156 @@ struct RankField<'a, T: Transport> {
     sections_changed: bool,
     /// The local bonds whose end 1 the rank owns: each bond is some rank's once.
     owned_bonds: std::ops::Range<usize>,
+    /// The conditions on the owned elements, when the run has some.
+    conditions: Option<RankConditions>,
     /// The step whose evaluation sums the elastic energy, and what it found:
     /// `(step, energy, stage work before the step's stage)`.
     energy_at: Option<u64>,
     elastic: Option<(u64, f64, f64)>,
     evaluated: Option<u64>,
+}
+
+/// The force, torque and kinematic conditions on a rank's own elements, and the
+/// work of their loads and reactions (the same bits on every rank).
+struct RankConditions {
+    /// Each force or torque condition, with its elements this rank owns:
+    /// `(position in the set, index among the owned)`.
+    applied: Vec<(Applied, Vec<(u32, u32)>)>,
+    /// The owned elements whose motion is imposed (by index among the owned):
+    /// the run of the serial list, which is in element order, that is this rank's.
+    imposed: Vec<Imposed>,
+    load_work: f64,
+    dt: f64,
+}
+
+impl RankConditions {
+    fn new(sim: &Simulation, own: std::ops::Range<u32>) -> Option<RankConditions> {
+        let f = &sim.field;
+        if f.applied.is_empty() && f.imposed.is_empty() {
+            return None;
+        }
+        let mine = |e: u32| own.contains(&e).then(|| e - own.start);
+        let applied = f
+            .applied
+            .iter()
+            .map(|a| {
+                let owned = (a.ids.iter().enumerate())
+                    .filter_map(|(k, &e)| mine(e).map(|i| (k as u32, i)))
+                    .collect();
+                (a.clone(), owned)
+            })
+            .collect();
+        let imposed = (f.imposed.iter())
+            .filter_map(|m| mine(m.element).map(|element| Imposed { element, ..*m }))
+            .collect();
+        Some(RankConditions {
+            applied,
+            imposed,
+            load_work: f.load_work,
+            dt: f.dt,
+        })
+    }
+
+    /// The serial field's conditions on the owned elements: the loads added, and
+    /// at a step their work, each condition's terms gathered from every rank and
+    /// summed in the serial order.
+    fn apply<T: Transport>(
+        &mut self,
+        comm: &mut T,
+        stepped: bool,
+        time: f64,
+        el: &Elements,
+        force: &mut [Vector3<f64>],
+        torque: &mut [Vector3<f64>],
+    ) -> Result<(), LoadError> {
+        // Per condition, its count of owned elements, then `(position, term)` each;
+        // then the count of the reactions' terms, and the terms.
+        let mut mine = Vec::new();
+        for (a, owned) in self.applied.iter_mut() {
+            let factor = a.factor(time);
+            let v = a.value * factor;
+            // The trapezoid over the step of the load times the step's displacement.
+            let mean = a.value * (0.5 * (a.last_factor + factor));
+            a.last_factor = factor;
+            let (loads, velocity) = if a.torque {
+                (&mut *torque, &el.angular_velocity)
+            } else {
+                (&mut *force, &el.velocity)
+            };
+            mine.push(owned.len() as f64);
+            for &(k, i) in owned.iter() {
+                let i = i as usize;
+                let term = match &a.weights {
+                    None => {
+                        loads[i] += v;
+                        mean.dot(&velocity[i])
+                    }
+                    Some(w) => {
+                        let w = w[k as usize];
+                        loads[i] += v * w;
+                        w * mean.dot(&velocity[i])
+                    }
+                };
+                mine.extend([k as f64, term]);
+            }
+        }
+        let count = mine.len();
+        mine.push(0.0);
+        for m in self.imposed.iter_mut() {
+            let i = m.element as usize;
+            let c = &m.components;
+            let on = |v: Vector3<f64>, at: usize| {
+                Vector3::from_fn(|k, _| if c[at + k] { v[k] } else { 0.0 })
+            };
+            if c[..3].iter().any(|&b| b) {
+                mine.push(0.5 * on(m.last.0 + force[i], 0).dot(&el.velocity[i]));
+            }
+            if c[3..].iter().any(|&b| b) {
+                mine.push(0.5 * on(m.last.1 + torque[i], 3).dot(&el.angular_velocity[i]));
+            }
+            m.last = (force[i], torque[i]);
+        }
+        mine[count] = (mine.len() - count - 1) as f64;
+        if !stepped {
+            return Ok(());
+        }
+        let all = comm.all_gather(&mine)?;
+        let mut terms: Vec<Vec<f64>> = (self.applied.iter())
+            .map(|(a, _)| vec![f64::NAN; a.ids.len()])
+            .collect();
+        let mut reactions = Vec::new();
+        for buf in &all {
+            let mut at = 0;
+            let mut next = || {
+                let v = buf.get(at).copied();
+                at += 1;
+                v.ok_or("a rank's condition terms end early")
+            };
+            for t in terms.iter_mut() {
+                for _ in 0..next()? as usize {
+                    let k = next()? as usize;
+                    *t.get_mut(k).ok_or("a condition term beyond its set")? = next()?;
+                }
+            }
+            for _ in 0..next()? as usize {
+                reactions.push(next()?);
+            }
+        }
+        let dt = self.dt;
+        for t in &terms {
+            let mut power = 0.0;
+            for &term in t {
+                power += term;
+            }
+            self.load_work += dt * power;
+        }
+        let mut power = 0.0;
+        for term in reactions {
+            power -= term;
+        }
+        self.load_work += dt * power;
+        Ok(())
+    }
 }
 
 /// The ghosts of a rank's stage, filled through its halo.
@@ -218,6 +368,9 @@ impl<T: Transport> ForceField for RankField<'_, T> {
             }
             crate::field::account_pressure(&mut p.last, &mut p.work, stepped, pressure, volume);
         }
+        if let Some(c) = self.conditions.as_mut() {
+            c.apply(&mut *comm, stepped, time, el, force, torque)?;
+        }
         self.evaluated = Some(step);
         Ok(())
     }
@@ -268,8 +421,6 @@ fn not_distributed(sim: &Simulation) -> Option<&'static str> {
         Some("a stage other than the densification")
     } else if densification.is_some_and(|d| d.reading() == dem_densify::Reading::ForceCorrection) {
         Some("the densification's force correction (`reading = \"force_correction\"`)")
-    } else if !f.applied.is_empty() || !sim.integrator().conditions.is_empty() {
-        Some("a condition (`[[loading.conditions]]`)")
     } else {
         None
     }
@@ -347,6 +498,7 @@ impl<'a, T: Transport> RankRun<'a, T> {
             },
             stage,
             stage_work: sim.field.stage_work,
+            conditions: RankConditions::new(sim, own.clone()),
             sections_changed: false,
             owned_bonds,
             x: vec![Vector3::repeat(nan); held],
@@ -366,6 +518,16 @@ impl<'a, T: Transport> RankRun<'a, T> {
         integrator.step = it.step;
         integrator.dissipated = it.dissipated;
         integrator.kick_gap = it.kick_gap;
+        // The kinematic conditions on the owned elements, in the same order.
+        integrator.conditions = (it.conditions.iter())
+            .map(|c| dem_integrate::Condition {
+                elements: (c.elements.iter())
+                    .filter(|e| own.contains(e))
+                    .map(|e| e - own.start)
+                    .collect(),
+                ..c.clone()
+            })
+            .collect();
         Ok(RankRun {
             elements,
             field,
@@ -479,7 +641,7 @@ impl<'a, T: Transport> RankRun<'a, T> {
             torque: Vec::with_capacity(n),
             energy: [
                 self.field.pressure.as_ref().map_or(0.0, |p| p.work),
-                0.0,
+                self.field.conditions.as_ref().map_or(0.0, |c| c.load_work),
                 self.integrator.dissipated,
                 sim.initial_energy,
                 self.field.stage_work,

@@ -336,6 +336,97 @@ fn a_run_over_ranks_stops_at_rest_where_the_serial_run_does() {
     }
 }
 
+/// Force, torque and kinematic conditions over ranks: a held base, a top pushed
+/// down at a ramped velocity, a total force and a torque on two flanks, with a
+/// reaction and a strain probe, under the pressure. Each condition's work is a sum
+/// over its set in the set's order, gathered from the ranks that own its elements:
+/// every row (the load work, the probes), frame and checkpoint bitwise on 2-4
+/// ranks, and stopped on 2 ranks, resumed on 3.
+#[test]
+fn conditions_over_ranks_do_the_serial_runs_work() {
+    use dem_sim::{Condition, ConditionKind, Probe, ProbeKind, Ramp, Selector, Share};
+    use nalgebra::Vector3;
+    let sample = sample();
+    let boxed = |min: [f64; 3], max: [f64; 3]| Selector::Box {
+        min: Vector3::from(min),
+        max: Vector3::from(max),
+    };
+    let build = || {
+        let mut s = setup();
+        let mut push = Condition::new(
+            boxed([-0.01, -0.01, 0.0042], [0.01, 0.01, 0.01]),
+            ConditionKind::Velocity(Vector3::new(0.0, 0.0, -2.0)),
+        );
+        push.ramp = Some(Ramp::new(vec![[0.0, 0.0], [2e-6, 1.0]]).unwrap());
+        let mut pull = Condition::new(
+            boxed([0.0042, -0.01, -0.004], [0.01, 0.01, 0.004]),
+            ConditionKind::Force(Vector3::new(50.0, 0.0, 20.0)),
+        );
+        pull.share = Share::Total {
+            about: Some(Vector3::new(0.0045, 0.0, 0.0)),
+        };
+        let mut twist = Condition::new(
+            boxed([-0.01, -0.01, -0.004], [-0.0042, 0.01, 0.004]),
+            ConditionKind::Torque(Vector3::new(0.0, 0.0, 1e-3)),
+        );
+        twist.ramp = Some(Ramp::new(vec![[0.0, 0.0], [3e-6, 1.0]]).unwrap());
+        s.loading.conditions = vec![
+            Condition::new(
+                boxed([-0.01, -0.01, -0.01], [0.01, 0.01, -0.0042]),
+                ConditionKind::Fixed,
+            ),
+            push,
+            pull,
+            twist,
+        ];
+        s.loading.probes = vec![
+            Probe {
+                name: "base".into(),
+                elements: boxed([-0.01, -0.01, -0.01], [0.01, 0.01, -0.0042]),
+                kind: ProbeKind::Reaction,
+            },
+            Probe {
+                name: "core".into(),
+                elements: boxed([-0.002; 3], [0.002; 3]),
+                kind: ProbeKind::Strain,
+            },
+        ];
+        Simulation::new(sample.clone(), s).unwrap()
+    };
+    let mut sim = build();
+    let sizes = sim.condition_sizes().to_vec();
+    assert!(sizes.iter().all(|&n| n > 20), "condition sizes {sizes:?}");
+    let mut serial = Capture::default();
+    let end = run(&mut sim, END, EVERY, &mut serial, |_| true).unwrap();
+    let e = end.last.as_ref().unwrap().energies;
+    assert!(e.load_work != 0.0, "the conditions did work: {e:?}");
+    for ranks in [2, 3, 4] {
+        let (cap, _) = run_on_ranks(&build, ranks, None, u64::MAX, END, EVERY);
+        same(&cap.rows, &serial.rows, &format!("{ranks} ranks: series"));
+        same(
+            &cap.frames,
+            &serial.frames,
+            &format!("{ranks} ranks: frames"),
+        );
+        same(
+            &cap.checkpoints,
+            &serial.checkpoints,
+            &format!("{ranks} ranks: checkpoints"),
+        );
+    }
+    // Stopped on 2 ranks, resumed on 3: the conditions' state (ramps, the
+    // reactions' last loads, the work) comes back from the checkpoint.
+    let (first, _) = run_on_ranks(&build, 2, None, 137, END, EVERY);
+    let ck = first.last.expect("a checkpoint where it stopped");
+    let (rest, _) = run_on_ranks(&build, 3, Some(&ck), u64::MAX, END, EVERY);
+    same(&rest.rows, &serial.rows[14..], "resumed: series");
+    same(
+        &rest.checkpoints[rest.checkpoints.len() - 1..],
+        &serial.checkpoints[serial.checkpoints.len() - 1..],
+        "resumed: last checkpoint",
+    );
+}
+
 /// What does not run over ranks yet is refused, naming it; one rank is the
 /// serial run itself.
 #[test]
