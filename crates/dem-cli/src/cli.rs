@@ -463,6 +463,13 @@ fn command_run(c: RunCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, CliEr
         progress: !quiet && std::io::stderr().is_terminal(),
         announce: !quiet,
     };
+    #[cfg(not(feature = "mpi"))]
+    if let Some(size) = dem_decomp::launcher_size().filter(|&s| s > 1) {
+        // Each copy would run the whole scene alone, into the same file.
+        return Err(CliError::Input(format!(
+            "`dem run` was started as one of {size} MPI ranks, but this dem was built without the `mpi` feature: build it with `cargo build --release -p dem-cli --features mpi` (docs/distributed.md), or run it without mpirun"
+        )));
+    }
     #[cfg(feature = "mpi")]
     if dem_decomp::Mpi::launched()
         && let Some(mut mpi) = dem_decomp::Mpi::init()

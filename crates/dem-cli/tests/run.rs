@@ -530,8 +530,8 @@ fn check_says_how_the_sample_would_be_cut_over_ranks() {
     assert_eq!(d["cut_bonds"][0], d["cut_bonds"][1]);
     assert!(d["ghosts"][0].as_u64().unwrap() > 0);
     assert_eq!(d["neighbours"], serde_json::json!([1, 1]));
-    // This scene runs over ranks; one densifying by the force correction does
-    // not yet, and `dem check` says so (as `mpirun ... dem run` would refuse it).
+    // This scene runs over ranks, and so does one densifying by the force
+    // correction.
     assert_eq!(d["runs_over_ranks"], true);
     assert!(t.contains("runs over ranks: mpirun -np 2 dem run"), "{t}");
     let v = scene(
@@ -551,7 +551,7 @@ fn check_says_how_the_sample_would_be_cut_over_ranks() {
         .arg(&v));
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(
-        stdout(&o).contains("does not run over ranks: over ranks: the densification's force correction (`reading = \"force_correction\"`) does not run over ranks yet"),
+        stdout(&o).contains("runs over ranks: mpirun -np 2 dem run"),
         "{}",
         stdout(&o)
     );
@@ -570,6 +570,36 @@ fn check_says_how_the_sample_would_be_cut_over_ranks() {
     let o = check(&["--ranks", "0"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--ranks"), "{}", stderr(&o));
+}
+
+/// A `dem` built without MPI, started by a launcher as one of several ranks,
+/// refuses to run (each copy would run the whole scene into the same file) and
+/// says how to build the one that runs over ranks; as one rank, it runs.
+#[cfg(not(feature = "mpi"))]
+#[test]
+fn a_dem_without_mpi_under_a_launcher_of_several_ranks_refuses_to_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = scene(dir.path(), "s.toml", &sphere_scene(300, 4, ""));
+    for var in ["OMPI_COMM_WORLD_SIZE", "PMI_SIZE"] {
+        let out = dir.path().join(format!("{var}.h5"));
+        let o = run(dem().env(var, "3").arg("run").arg(&s).arg("-o").arg(&out));
+        assert_eq!(o.status.code(), Some(2), "{var}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains("started as one of 3 MPI ranks")
+                && stderr(&o).contains("--features mpi"),
+            "{}",
+            stderr(&o)
+        );
+        assert!(!out.exists(), "{var}: a file was written");
+    }
+    let out = dir.path().join("one.h5");
+    let o = run(dem()
+        .env("OMPI_COMM_WORLD_SIZE", "1")
+        .arg("run")
+        .arg(&s)
+        .arg("-o")
+        .arg(&out));
+    assert!(o.status.success(), "{}", stderr(&o));
 }
 
 #[test]

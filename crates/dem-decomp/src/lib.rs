@@ -46,6 +46,17 @@ pub use partition::Partition;
 pub use subdomain::{Halo, Subdomain};
 pub use transport::{Emulated, Serial, Transport};
 
+/// The number of ranks an MPI launcher (`mpirun`, `mpiexec`, `srun --mpi`) started
+/// this process as one of, read from the variables OpenMPI (`OMPI_COMM_WORLD_SIZE`)
+/// and the PMI of MPICH and Slurm (`PMI_SIZE`) set; `None` without a launcher.
+/// It needs no MPI library: a program built without MPI asks it so as to refuse
+/// to run as that many copies that know nothing of each other.
+pub fn launcher_size() -> Option<usize> {
+    ["OMPI_COMM_WORLD_SIZE", "PMI_SIZE"]
+        .iter()
+        .find_map(|v| std::env::var(v).ok()?.trim().parse().ok())
+}
+
 /// What building a decomposition can refuse.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DecompError {

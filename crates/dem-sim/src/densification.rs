@@ -544,6 +544,10 @@ impl Densification {
             &mut self.changed[o.clone()],
         );
         let rest_length = self.reading() == Reading::RestLength;
+        if self.marks.is_some() && !rest_length {
+            // The force correction on a cut bond reads its far end's ratio.
+            ghosts.fill(&mut [&mut self.ratio])?;
+        }
         if !(rest_length || self.properties.is_some()) {
             return Ok(Vec::new());
         }
@@ -602,6 +606,37 @@ impl Densification {
     }
 }
 
+impl Densification {
+    /// The force correction's loads (Eq. 23) added to `force` (the owned
+    /// elements'): each bond's force along its axis, scaled by the mean of its
+    /// ends' ratios of the step ([`densify`](Self::densify)), on its end.
+    pub(crate) fn correct_forces(&self, at: &StepState<'_>, force: &mut [Vector3<f64>]) {
+        if self.reading() != Reading::ForceCorrection || self.ratio.iter().all(|&r| r == 0.0) {
+            return;
+        }
+        let (x, forces, start) = (at.position, at.bond_forces, self.owned.start);
+        force
+            .par_chunks_mut(CHUNK)
+            .enumerate()
+            .for_each(|(c, force)| {
+                for (k, f_i) in force.iter_mut().enumerate() {
+                    let i = start + c * CHUNK + k;
+                    for (b, first) in at.incidence.of(i) {
+                        let [a, d] = self.pairs[b];
+                        let j = if first { d } else { a } as usize;
+                        let r = Densifier::bond_ratio(&self.ratio, i, j);
+                        if r == 0.0 {
+                            continue;
+                        }
+                        let axis = (x[j] - x[i]).normalize();
+                        let f = if first { forces[b] } else { -forces[b] };
+                        *f_i += axis * (r * f.dot(&axis));
+                    }
+                }
+            });
+    }
+}
+
 impl Stage for Densification {
     fn name(&self) -> &str {
         "densification"
@@ -645,28 +680,7 @@ impl Stage for Densification {
             }
             *cx.bonds.work += work;
         }
-        let this = &*self;
-        if this.reading() == Reading::ForceCorrection && this.ratio.iter().any(|&r| r != 0.0) {
-            cx.force
-                .par_chunks_mut(CHUNK)
-                .enumerate()
-                .for_each(|(c, force)| {
-                    for (k, f_i) in force.iter_mut().enumerate() {
-                        let i = c * CHUNK + k;
-                        for (b, first) in cx.incidence.of(i) {
-                            let [a, d] = this.pairs[b];
-                            let j = if first { d } else { a } as usize;
-                            let r = Densifier::bond_ratio(&this.ratio, i, j);
-                            if r == 0.0 {
-                                continue;
-                            }
-                            let axis = (x[j] - x[i]).normalize();
-                            let f = if first { forces[b] } else { -forces[b] };
-                            *f_i += axis * (r * f.dot(&axis));
-                        }
-                    }
-                });
-        }
+        self.correct_forces(&at, cx.force);
         Ok(())
     }
 

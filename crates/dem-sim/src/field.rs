@@ -65,6 +65,42 @@ impl StageLoads {
             scratch: (z.clone(), z),
         }
     }
+
+    /// The stages of `range` of the elements (all of them, or a rank's own).
+    pub fn part(&self, range: std::ops::Range<usize>) -> Self {
+        let z = vec![Vector3::zeros(); range.len()];
+        StageLoads {
+            force: self.force[range.clone()].to_vec(),
+            torque: self.torque[range].to_vec(),
+            scratch: (z.clone(), z),
+        }
+    }
+
+    /// Keeps the loads before the stages add theirs.
+    pub fn begin(&mut self, force: &[Vector3<f64>], torque: &[Vector3<f64>]) {
+        self.scratch.0.copy_from_slice(force);
+        self.scratch.1.copy_from_slice(torque);
+    }
+
+    /// Each element's term of the added loads' power over the step, in element
+    /// order: the trapezoid of the last step's and this step's added loads (what
+    /// the stages added since [`begin`](Self::begin)) against `v(t - dt/2)`;
+    /// this step's become the last.
+    pub fn terms<'a>(
+        &'a mut self,
+        force: &'a [Vector3<f64>],
+        torque: &'a [Vector3<f64>],
+        el: &'a Elements,
+    ) -> impl Iterator<Item = f64> + 'a {
+        (0..force.len()).map(move |i| {
+            let (f, t) = (force[i] - self.scratch.0[i], torque[i] - self.scratch.1[i]);
+            let term = 0.5
+                * ((self.force[i] + f).dot(&el.velocity[i])
+                    + (self.torque[i] + t).dot(&el.angular_velocity[i]));
+            (self.force[i], self.torque[i]) = (f, t);
+            term
+        })
+    }
 }
 
 /// An element whose velocity or angular velocity a condition imposes.
@@ -185,8 +221,7 @@ impl Field {
             self.update_virial(step, &el.position);
         }
         if let Some(s) = self.stage_loads.as_mut() {
-            s.scratch.0.copy_from_slice(force);
-            s.scratch.1.copy_from_slice(torque);
+            s.begin(force, torque);
         }
         let Field {
             beams:
@@ -234,12 +269,8 @@ impl Field {
         // The added loads' work over the step, by the trapezoid rule.
         if let Some(s) = self.stage_loads.as_mut() {
             let mut power = 0.0;
-            for i in 0..el.len() {
-                let (f, t) = (force[i] - s.scratch.0[i], torque[i] - s.scratch.1[i]);
-                power += 0.5
-                    * ((s.force[i] + f).dot(&el.velocity[i])
-                        + (s.torque[i] + t).dot(&el.angular_velocity[i]));
-                (s.force[i], s.torque[i]) = (f, t);
+            for term in s.terms(force, torque, el) {
+                power += term;
             }
             self.stage_work += self.dt * power;
         }

@@ -14,22 +14,23 @@
 //! kick gap from every tile, the membrane on one process; never a reduction
 //! whose order the transport picks.
 //!
-//! The densification (in its rest-length reading) runs on each rank's part of
-//! the stage ([`Densification::part`]): each rank densifies its own elements
-//! from the bond forces of its bonds; the neighbourhood's pressures of its
-//! ghosts, and the held strains of those that changed, come through the halo,
-//! so that a cut bond changes on both sides from the same inputs; the stage's
-//! work is summed over every rank's bonds (those whose end 1 it owns) in bond
-//! order. At an output the strains, the sections and the bond forces of the
-//! evaluation (what the serial virial reads) are gathered with the state.
+//! The densification runs on each rank's part of the stage
+//! ([`Densification::part`]): each rank densifies its own elements from the bond
+//! forces of its bonds; the neighbourhood's pressures of its ghosts, the held
+//! strains of those that changed and the force correction's ratios come through
+//! the halo, so that a cut bond changes on both sides from the same inputs; the
+//! sections' work is summed over every rank's bonds (those whose end 1 it owns)
+//! in bond order, the force correction's over every rank's elements in element
+//! order. At an output the strains, the sections, the force correction's loads
+//! and the bond forces of the evaluation (what the serial virial reads) are
+//! gathered with the state.
 //!
 //! Conditions run on the owned elements of their sets (the integrator's
 //! kinematic ones renumbered); the work of each load and of the reactions is a
 //! sum over its set in the serial order, of terms gathered from the ranks.
 //!
 //! What does not run over ranks yet is refused when the run starts
-//! ([`SimError::Ranks`]): stages other than the densification, and its force
-//! correction.
+//! ([`SimError::Ranks`]): stages other than the densification.
 
 use std::cell::RefCell;
 
@@ -40,7 +41,7 @@ use dem_integrate::{Elements, ForceField, Integrator, LoadError, TileFold, fold_
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 use crate::densification::{Densification, Ghosts, StepState};
-use crate::field::{Applied, Imposed};
+use crate::field::{Applied, Imposed, StageLoads};
 use crate::loading::PressureSchedule;
 use crate::runner::{Cadences, Observer, RunEnd, RunError, run};
 use crate::simulation::{Checkpoint, Simulation};
@@ -78,6 +79,9 @@ struct RankField<'a, T: Transport> {
     /// the stage's work (the same bits on every rank).
     stage: Option<(Densification, dem_virial::VirialParams)>,
     stage_work: f64,
+    /// With the force correction: the loads it added to the owned elements.
+    stage_loads: Option<StageLoads>,
+    dt: f64,
     /// Whether the stage changed sections since the last output's gather (the
     /// same on every rank).
     sections_changed: bool,
@@ -321,26 +325,47 @@ impl<T: Transport> ForceField for RankField<'_, T> {
                 sub: &self.sub,
                 comm: &mut *comm,
             };
+            if let Some(s) = self.stage_loads.as_mut() {
+                s.begin(force, torque);
+            }
             let works = d
                 .densify(&at, &mut self.bonds, &mut ghosts)
                 .map_err(|m| format!("stage `densification`: {m}"))?;
+            d.correct_forces(&at, force);
             // The changes of the bonds whose end 1 is this rank's, in bond order:
             // every rank's, in rank order, is the serial list, summed as it is.
-            let mine: Vec<f64> = d
-                .listed()
-                .iter()
-                .zip(works)
-                .filter(|(b, _)| self.owned_bonds.contains(&(**b as usize)))
-                .map(|(_, w)| w)
-                .collect();
+            let mut mine: Vec<f64> = vec![0.0];
+            mine.extend(
+                (d.listed().iter().zip(works))
+                    .filter(|(b, _)| self.owned_bonds.contains(&(**b as usize)))
+                    .map(|(_, w)| w),
+            );
+            mine[0] = (mine.len() - 1) as f64;
+            // Then the added loads' power terms of the owned elements, in element
+            // order. Those that are zero are left out: the serial sum starts at
+            // +0 and never holds -0 (`x + (-x)` is +0), so adding a zero of either
+            // sign leaves its bits as they are.
+            if let Some(s) = self.stage_loads.as_mut() {
+                mine.extend(s.terms(force, torque, el).filter(|&t| t != 0.0));
+            }
             let all = comm.all_gather(&mine)?;
-            if all.iter().any(|v| !v.is_empty()) {
+            fn split(v: &[f64]) -> (&[f64], &[f64]) {
+                v.split_at(1 + v[0] as usize)
+            }
+            if all.iter().any(|v| v[0] != 0.0) {
                 let mut work = 0.0;
-                for w in all.iter().flatten() {
+                for w in all.iter().flat_map(|v| &split(v).0[1..]) {
                     work += w;
                 }
                 self.stage_work += work;
                 self.sections_changed = true;
+            }
+            if self.stage_loads.is_some() {
+                let mut power = 0.0;
+                for term in all.iter().flat_map(|v| split(v).1) {
+                    power += term;
+                }
+                self.stage_work += self.dt * power;
             }
         }
         if let Some(p) = self.pressure.as_mut() {
@@ -419,8 +444,6 @@ fn not_distributed(sim: &Simulation) -> Option<&'static str> {
     let densification = sim.stage::<Densification>();
     if f.stages.len() > 1 || (f.stages.len() == 1 && densification.is_none()) {
         Some("a stage other than the densification")
-    } else if densification.is_some_and(|d| d.reading() == dem_densify::Reading::ForceCorrection) {
-        Some("the densification's force correction (`reading = \"force_correction\"`)")
     } else {
         None
     }
@@ -454,7 +477,7 @@ impl<'a, T: Transport> RankRun<'a, T> {
             mass: all.mass[range.clone()].to_vec(),
             inertia: all.inertia[range.clone()].to_vec(),
             force: all.force[range.clone()].to_vec(),
-            torque: all.torque[range].to_vec(),
+            torque: all.torque[range.clone()].to_vec(),
         };
         let pressure = sim.field.pressure.as_ref().map(|p| {
             let v = &p.surface.vertices;
@@ -498,6 +521,8 @@ impl<'a, T: Transport> RankRun<'a, T> {
             },
             stage,
             stage_work: sim.field.stage_work,
+            stage_loads: (sim.field.stage_loads.as_ref()).map(|s| s.part(range.clone())),
+            dt: sim.field.dt,
             conditions: RankConditions::new(sim, own.clone()),
             sections_changed: false,
             owned_bonds,
@@ -575,7 +600,10 @@ impl<'a, T: Transport> RankRun<'a, T> {
     fn gather_into(&mut self, comm: &RefCell<T>, sim: &mut Simulation) -> Result<(), SimError> {
         let el = &self.elements;
         let stage = self.field.stage.as_ref().map(|(d, _)| d);
-        let width = PER_ELEMENT + if stage.is_some() { 2 } else { 0 };
+        let loads = self.field.stage_loads.as_ref();
+        let strains_at = PER_ELEMENT;
+        let loads_at = strains_at + if stage.is_some() { 2 } else { 0 };
+        let width = loads_at + if loads.is_some() { 6 } else { 0 };
         let mut mine = Vec::with_capacity(width * el.len());
         let strains = stage.map(|d| (d.permanent_strain(), d.held()));
         for k in 0..el.len() {
@@ -587,6 +615,9 @@ impl<'a, T: Transport> RankRun<'a, T> {
             mine.extend(el.torque[k].iter());
             if let Some((permanent, held)) = &strains {
                 mine.extend([permanent[k], held[k]]);
+            }
+            if let Some(s) = loads {
+                mine.extend(s.force[k].iter().chain(s.torque[k].iter()));
             }
         }
         // Rank 0 holds the sections of the last gather when none changed since.
@@ -647,7 +678,7 @@ impl<'a, T: Transport> RankRun<'a, T> {
                 self.field.stage_work,
                 self.integrator.kick_gap,
             ],
-            stage_loads: None,
+            stage_loads: loads.map(|_| (Vec::with_capacity(n), Vec::with_capacity(n))),
             sections: None,
             stages: Vec::new(),
         };
@@ -662,9 +693,13 @@ impl<'a, T: Transport> RankRun<'a, T> {
             ck.angular_velocity.push(v3(&e[10..13]));
             ck.force.push(v3(&e[13..16]));
             ck.torque.push(v3(&e[16..19]));
-            if width > PER_ELEMENT {
-                permanent.push(e[19]);
-                held.push(e[20]);
+            if stage.is_some() {
+                permanent.push(e[strains_at]);
+                held.push(e[strains_at + 1]);
+            }
+            if let Some((f, t)) = ck.stage_loads.as_mut() {
+                f.push(v3(&e[loads_at..loads_at + 3]));
+                t.push(v3(&e[loads_at + 3..loads_at + 6]));
             }
         }
         if stage.is_some() {

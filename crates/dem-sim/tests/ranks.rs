@@ -253,8 +253,12 @@ fn a_densifying_run_over_ranks_outputs_the_serial_runs_bits() {
         checkpoint: 100,
     };
     let end = 300;
-    for (local, cadence) in [(LocalState::Neighbourhood, 4), (LocalState::Element, 1)] {
-        let build = || densifying(&sample, Reading::RestLength, local, cadence);
+    for (reading, local, cadence) in [
+        (Reading::RestLength, LocalState::Neighbourhood, 4),
+        (Reading::RestLength, LocalState::Element, 1),
+        (Reading::ForceCorrection, LocalState::Neighbourhood, 1),
+    ] {
+        let build = || densifying(&sample, reading, local, cadence);
         let mut sim = build();
         let mut serial = Capture::default();
         let last = run(&mut sim, end, every, &mut serial, |_| true).unwrap();
@@ -269,13 +273,13 @@ fn a_densifying_run_over_ranks_outputs_the_serial_runs_bits() {
         let e = last.last.as_ref().unwrap().energies;
         assert!(
             densified > 100 && e.stage_work != 0.0,
-            "{local:?}: {densified} elements densified, stage work {}",
+            "{reading:?}, {local:?}: {densified} elements densified, stage work {}",
             e.stage_work
         );
         for ranks in [2, 3, 4] {
             let (cap, end_r) = run_on_ranks(&build, ranks, None, u64::MAX, end, every);
             assert_eq!(end_r.step, end);
-            let what = |w: &str| format!("{local:?}, {ranks} ranks: {w}");
+            let what = |w: &str| format!("{reading:?}, {local:?}, {ranks} ranks: {w}");
             same(&cap.rows, &serial.rows, &what("series"));
             same(&cap.frames, &serial.frames, &what("frames"));
             same(&cap.checkpoints, &serial.checkpoints, &what("checkpoints"));
@@ -431,8 +435,18 @@ fn conditions_over_ranks_do_the_serial_runs_work() {
 /// serial run itself.
 #[test]
 fn what_does_not_run_over_ranks_is_refused() {
+    /// A user's stage, which the ranks cannot split.
+    struct Own;
+    impl dem_sim::Stage for Own {
+        fn name(&self) -> &str {
+            "own"
+        }
+        fn apply(&mut self, _: dem_sim::StageContext<'_>) -> Result<(), dem_sim::StageError> {
+            Ok(())
+        }
+    }
     let sample = dem_fixtures::sphere(3000, 0.01, 5);
-    let mut sim = densifying(&sample, Reading::ForceCorrection, LocalState::Element, 1);
+    let mut sim = Simulation::with_stages(sample.clone(), setup(), vec![Box::new(Own)]).unwrap();
     let mut transport = Emulated::world(2);
     let e = run_over(
         &mut sim,
@@ -445,7 +459,7 @@ fn what_does_not_run_over_ranks_is_refused() {
     .unwrap_err()
     .to_string();
     assert!(
-        e.contains("the densification's force correction (`reading = \"force_correction\"`) does not run over ranks yet"),
+        e.contains("a stage other than the densification does not run over ranks yet"),
         "{e}"
     );
     // More ranks than the load pass has segments.
