@@ -23,6 +23,23 @@ pub fn sphere(n: usize, diameter: f64, seed: u64) -> Sample {
     Sample::pack(&p, &BondParams::default()).expect("a sphere of the default settings packs")
 }
 
+/// The silica of Jebahi et al. 2017 (Table I's elasticity, the reference law's
+/// onset and saturation at 8 and 20 GPa, hardening to 0.174 permanent strain, the
+/// densified glass's moduli gains): what the densification tests run on.
+pub fn silica_law() -> dem_sim::densify::ReferenceLaw {
+    dem_sim::densify::ReferenceLaw::new(dem_sim::densify::LawSpec {
+        young: 72e9,
+        poisson: 0.17,
+        density: 2200.0,
+        onset_pressure: 8e9,
+        saturation_pressure: 20e9,
+        hardening: vec![[0.0, 8e9], [0.174, 20e9]],
+        young_gain: 0.46,
+        poisson_gain: 0.56,
+    })
+    .expect("the paper's law is valid")
+}
+
 /// The `k`-th point of three low-discrepancy sequences, each in `[-1/2, 1/2)`.
 pub fn wobble(k: usize) -> Vector3<f64> {
     let k = k as f64;

@@ -113,6 +113,37 @@ pub(crate) struct Imposed {
     pub last: (Vector3<f64>, Vector3<f64>),
 }
 
+impl Imposed {
+    /// The terms of the reaction's power over the step that ends with the loads
+    /// `force` and `torque` on the element moving at `v` and `w` (the trapezoid
+    /// of the imposed components of the loads, against the velocities; `None`
+    /// where nothing is imposed), and those loads kept as the last.
+    pub fn reaction_terms(
+        &mut self,
+        force: Vector3<f64>,
+        torque: Vector3<f64>,
+        v: &Vector3<f64>,
+        w: &Vector3<f64>,
+    ) -> [Option<f64>; 2] {
+        let c = &self.components;
+        let on = |x: Vector3<f64>, at: usize| {
+            Vector3::from_fn(|k, _| if c[at + k] { x[k] } else { 0.0 })
+        };
+        let terms = [
+            c[..3]
+                .iter()
+                .any(|&b| b)
+                .then(|| 0.5 * on(self.last.0 + force, 0).dot(v)),
+            c[3..]
+                .iter()
+                .any(|&b| b)
+                .then(|| 0.5 * on(self.last.1 + torque, 3).dot(w)),
+        ];
+        self.last = (force, torque);
+        terms
+    }
+}
+
 /// A force or torque condition, resolved.
 #[derive(Clone, Debug)]
 pub(crate) struct Applied {
@@ -133,6 +164,59 @@ impl Applied {
     pub fn factor(&self, t: f64) -> f64 {
         self.ramp.as_ref().map_or(1.0, |r| r.at(t))
     }
+
+    /// Advances to `time`: the load on an element before its weight, and its
+    /// mean over the step (the trapezoid of the ramp's factors).
+    pub fn advance(&mut self, time: f64) -> Loading {
+        let factor = self.factor(time);
+        let loading = Loading {
+            load: self.value * factor,
+            mean: self.value * (0.5 * (self.last_factor + factor)),
+        };
+        self.last_factor = factor;
+        loading
+    }
+
+    /// The loads it adds to (forces or torques) and the velocities they work on.
+    pub fn acts_on<'a>(
+        &self,
+        force: &'a mut [Vector3<f64>],
+        torque: &'a mut [Vector3<f64>],
+        el: &'a Elements,
+    ) -> (&'a mut [Vector3<f64>], &'a [Vector3<f64>]) {
+        if self.torque {
+            (torque, &el.angular_velocity)
+        } else {
+            (force, &el.velocity)
+        }
+    }
+
+    /// Adds the step's load to `loads[i]`, the `k`-th element of the set, and
+    /// returns its power term (the mean load against the velocity `v`).
+    pub fn load_on(
+        &self,
+        at: &Loading,
+        k: usize,
+        load: &mut Vector3<f64>,
+        v: &Vector3<f64>,
+    ) -> f64 {
+        match &self.weights {
+            None => {
+                *load += at.load;
+                at.mean.dot(v)
+            }
+            Some(w) => {
+                *load += at.load * w[k];
+                w[k] * at.mean.dot(v)
+            }
+        }
+    }
+}
+
+/// A force or torque condition's load at a step, and its mean over the step.
+pub(crate) struct Loading {
+    pub load: Vector3<f64>,
+    pub mean: Vector3<f64>,
 }
 
 pub(crate) struct Field {
@@ -316,30 +400,13 @@ impl ForceField for Field {
         }
         let dt = self.dt;
         for a in self.applied.iter_mut() {
-            let factor = a.factor(time);
-            let v = a.value * factor;
             // The trapezoid over the step of the load times the step's displacement.
-            let mean = a.value * (0.5 * (a.last_factor + factor));
-            a.last_factor = factor;
+            let at = a.advance(time);
             let mut power = 0.0;
-            let (loads, velocity) = if a.torque {
-                (&mut *torque, &el.angular_velocity)
-            } else {
-                (&mut *force, &el.velocity)
-            };
-            match &a.weights {
-                None => {
-                    for &i in &a.ids {
-                        loads[i as usize] += v;
-                        power += mean.dot(&velocity[i as usize]);
-                    }
-                }
-                Some(w) => {
-                    for (&i, &w) in a.ids.iter().zip(w) {
-                        loads[i as usize] += v * w;
-                        power += w * mean.dot(&velocity[i as usize]);
-                    }
-                }
+            let (loads, velocity) = a.acts_on(force, torque, el);
+            for (k, &i) in a.ids.iter().enumerate() {
+                let i = i as usize;
+                power += a.load_on(&at, k, &mut loads[i], &velocity[i]);
             }
             if stepped {
                 self.load_work += dt * power;
@@ -349,17 +416,14 @@ impl ForceField for Field {
         let mut power = 0.0;
         for m in self.imposed.iter_mut() {
             let i = m.element as usize;
-            let c = &m.components;
-            let on = |v: Vector3<f64>, at: usize| {
-                Vector3::from_fn(|k, _| if c[at + k] { v[k] } else { 0.0 })
-            };
-            if c[..3].iter().any(|&b| b) {
-                power -= 0.5 * on(m.last.0 + force[i], 0).dot(&el.velocity[i]);
+            let v = (&el.velocity[i], &el.angular_velocity[i]);
+            for term in m
+                .reaction_terms(force[i], torque[i], v.0, v.1)
+                .into_iter()
+                .flatten()
+            {
+                power -= term;
             }
-            if c[3..].iter().any(|&b| b) {
-                power -= 0.5 * on(m.last.1 + torque[i], 3).dot(&el.angular_velocity[i]);
-            }
-            m.last = (force[i], torque[i]);
         }
         if stepped {
             self.load_work += dt * power;

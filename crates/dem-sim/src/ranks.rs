@@ -153,30 +153,12 @@ impl RankConditions {
         // then the count of the reactions' terms, and the terms.
         let mut mine = Vec::new();
         for (a, owned) in self.applied.iter_mut() {
-            let factor = a.factor(time);
-            let v = a.value * factor;
-            // The trapezoid over the step of the load times the step's displacement.
-            let mean = a.value * (0.5 * (a.last_factor + factor));
-            a.last_factor = factor;
-            let (loads, velocity) = if a.torque {
-                (&mut *torque, &el.angular_velocity)
-            } else {
-                (&mut *force, &el.velocity)
-            };
+            let at = a.advance(time);
+            let (loads, velocity) = a.acts_on(force, torque, el);
             mine.push(owned.len() as f64);
             for &(k, i) in owned.iter() {
-                let i = i as usize;
-                let term = match &a.weights {
-                    None => {
-                        loads[i] += v;
-                        mean.dot(&velocity[i])
-                    }
-                    Some(w) => {
-                        let w = w[k as usize];
-                        loads[i] += v * w;
-                        w * mean.dot(&velocity[i])
-                    }
-                };
+                let (k, i) = (k as usize, i as usize);
+                let term = a.load_on(&at, k, &mut loads[i], &velocity[i]);
                 mine.extend([k as f64, term]);
             }
         }
@@ -184,17 +166,12 @@ impl RankConditions {
         mine.push(0.0);
         for m in self.imposed.iter_mut() {
             let i = m.element as usize;
-            let c = &m.components;
-            let on = |v: Vector3<f64>, at: usize| {
-                Vector3::from_fn(|k, _| if c[at + k] { v[k] } else { 0.0 })
-            };
-            if c[..3].iter().any(|&b| b) {
-                mine.push(0.5 * on(m.last.0 + force[i], 0).dot(&el.velocity[i]));
-            }
-            if c[3..].iter().any(|&b| b) {
-                mine.push(0.5 * on(m.last.1 + torque[i], 3).dot(&el.angular_velocity[i]));
-            }
-            m.last = (force[i], torque[i]);
+            let v = (&el.velocity[i], &el.angular_velocity[i]);
+            mine.extend(
+                m.reaction_terms(force[i], torque[i], v.0, v.1)
+                    .into_iter()
+                    .flatten(),
+            );
         }
         mine[count] = (mine.len() - count - 1) as f64;
         if !stepped {

@@ -5,25 +5,11 @@
 //! evolution through the calibration is checked in dem-cli's tests), local damping
 //! 0.7, hydrostatic cycles of 100 us ramps (about 25 wave transits).
 
-use dem_sim::densify::{LawSpec, LocalState, PressureRatio, Reading, ReferenceLaw};
+use dem_sim::densify::{LocalState, PressureRatio, Reading};
 use dem_sim::{
     Damping, Densification, DensificationSettings, EffectiveVolume, Material, PressureSchedule,
     Sample, Setup, Simulation, VirialSettings,
 };
-
-fn silica() -> ReferenceLaw {
-    ReferenceLaw::new(LawSpec {
-        young: 72e9,
-        poisson: 0.17,
-        density: 2200.0,
-        onset_pressure: 8e9,
-        saturation_pressure: 20e9,
-        hardening: vec![[0.0, 8e9], [0.174, 20e9]],
-        young_gain: 0.46,
-        poisson_gain: 0.56,
-    })
-    .unwrap()
-}
 
 fn sample() -> Sample {
     dem_fixtures::sphere(1000, 0.02, 3)
@@ -43,7 +29,7 @@ fn build(sample: &Sample, reading: Reading, schedule: Vec<[f64; 2]>) -> Simulati
     let stage = Densification::new(
         sample,
         DensificationSettings {
-            law: silica(),
+            law: dem_fixtures::silica_law(),
             reading,
             local: LocalState::Neighbourhood,
             pressure_ratio: PressureRatio::none(),
@@ -94,7 +80,7 @@ fn below_the_onset_nothing_densifies_and_the_sphere_comes_back() {
 #[test]
 fn reloading_is_elastic_keeps_the_densification_and_nothing_passes_saturation() {
     let s = sample();
-    let law = silica();
+    let law = dem_fixtures::silica_law();
     let max = law.max_permanent_strain();
     // To 14 GPa and back, twice; then to 25 GPa (past the 20 GPa saturation).
     let schedule = vec![

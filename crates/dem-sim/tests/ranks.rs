@@ -4,7 +4,7 @@
 //! ranks and resumed on others; and what does not run over ranks yet is refused.
 
 use dem_decomp::Emulated;
-use dem_sim::densify::{LawSpec, LocalState, PressureRatio, PropertyTable, Reading, ReferenceLaw};
+use dem_sim::densify::{LocalState, PressureRatio, PropertyTable, Reading};
 use dem_sim::{
     Cadences, Damping, Densification, DensificationSettings, EffectiveVolume, Material,
     Observation, Observer, PressureSchedule, Sample, Setup, Simulation, VirialSettings, run,
@@ -140,12 +140,7 @@ fn a_run_over_ranks_outputs_the_serial_runs_bits() {
     for ranks in [2, 3, 4] {
         let (cap, end) = over_ranks(&sample, ranks, None, u64::MAX);
         assert_eq!(end.step, END);
-        assert_eq!(cap.rows, serial.rows, "{ranks} ranks: series");
-        assert_eq!(cap.frames, serial.frames, "{ranks} ranks: frames");
-        assert_eq!(
-            cap.checkpoints, serial.checkpoints,
-            "{ranks} ranks: checkpoints"
-        );
+        cap.assert_same(&serial, &format!("{ranks} ranks"));
     }
 }
 
@@ -176,6 +171,35 @@ fn a_run_stopped_over_ranks_resumes_on_another_rank_count() {
     assert_eq!(rest.checkpoints.last(), serial.checkpoints.last());
 }
 
+impl Capture {
+    /// Asserts that these outputs are `serial`'s: every row, frame and checkpoint.
+    fn assert_same(&self, serial: &Capture, what: &str) {
+        same(&self.rows, &serial.rows, &format!("{what}: series"));
+        same(&self.frames, &serial.frames, &format!("{what}: frames"));
+        same(
+            &self.checkpoints,
+            &serial.checkpoints,
+            &format!("{what}: checkpoints"),
+        );
+    }
+
+    /// Asserts that these outputs of a resumed run end as `serial`'s: its rows
+    /// are the serial run's last, its last checkpoint the serial run's.
+    fn assert_resumed(&self, serial: &Capture, what: &str) {
+        let tail = |v: &[String], k: usize| v[v.len() - k.min(v.len())..].to_vec();
+        same(
+            &self.rows,
+            &tail(&serial.rows, self.rows.len()),
+            &format!("{what}: series"),
+        );
+        same(
+            &tail(&self.checkpoints, 1),
+            &tail(&serial.checkpoints, 1),
+            &format!("{what}: last checkpoint"),
+        );
+    }
+}
+
 /// Asserts `a == b`, naming the first entry that differs (the entries are long).
 fn same(a: &[String], b: &[String], what: &str) {
     if let Some(k) = (0..a.len().max(b.len())).find(|&k| a.get(k) != b.get(k)) {
@@ -188,21 +212,6 @@ fn same(a: &[String], b: &[String], what: &str) {
             cut(b.get(k))
         );
     }
-}
-
-/// The silica of the paper's Table I and reference law.
-fn silica() -> ReferenceLaw {
-    ReferenceLaw::new(LawSpec {
-        young: 72e9,
-        poisson: 0.17,
-        density: 2200.0,
-        onset_pressure: 8e9,
-        saturation_pressure: 20e9,
-        hardening: vec![[0.0, 8e9], [0.174, 20e9]],
-        young_gain: 0.46,
-        poisson_gain: 0.56,
-    })
-    .unwrap()
 }
 
 /// A densifying run of `sample` in the main job's reading (rest lengths every
@@ -218,7 +227,7 @@ fn densifying(sample: &Sample, reading: Reading, local: LocalState, every: u64) 
         shape_correction: 1.16,
     });
     setup.energy_tolerance = 0.1;
-    let law = silica();
+    let law = dem_fixtures::silica_law();
     // Stiffer and thinner beams as the glass densifies: both parameters move.
     let table = PropertyTable::new(&law, 17, |e, nu| {
         Ok((0.6 - 0.5 * (nu - 0.17), Material::TABLE_I.young * e / 72e9))
@@ -279,25 +288,15 @@ fn a_densifying_run_over_ranks_outputs_the_serial_runs_bits() {
         for ranks in [2, 3, 4] {
             let (cap, end_r) = run_on_ranks(&build, ranks, None, u64::MAX, end, every);
             assert_eq!(end_r.step, end);
-            let what = |w: &str| format!("{reading:?}, {local:?}, {ranks} ranks: {w}");
-            same(&cap.rows, &serial.rows, &what("series"));
-            same(&cap.frames, &serial.frames, &what("frames"));
-            same(&cap.checkpoints, &serial.checkpoints, &what("checkpoints"));
+            cap.assert_same(&serial, &format!("{reading:?}, {local:?}, {ranks} ranks"));
         }
         let (first, stopped) = run_on_ranks(&build, 2, None, 173, end, every);
         assert_eq!(stopped.step, 173);
         let ck = first.last.expect("a checkpoint where it stopped");
         let (rest, _) = run_on_ranks(&build, 3, Some(&ck), u64::MAX, end, every);
-        same(
-            &rest.rows,
-            &serial.rows[serial.rows.len() - rest.rows.len()..],
-            "resumed: series",
-        );
-        same(
-            &rest.checkpoints[rest.checkpoints.len() - 1..],
-            &serial.checkpoints[serial.checkpoints.len() - 1..],
-            "resumed: last checkpoint",
-        );
+        // The rows from step 180 on.
+        assert_eq!(rest.rows.len(), serial.rows.len() - 18, "rows after 173");
+        rest.assert_resumed(&serial, &format!("{reading:?}, {local:?}, resumed"));
     }
 }
 
@@ -326,17 +325,7 @@ fn a_run_over_ranks_stops_at_rest_where_the_serial_run_does() {
             (stopped.step, true),
             "{ranks} ranks"
         );
-        same(&cap.rows, &serial.rows, &format!("{ranks} ranks: series"));
-        same(
-            &cap.frames,
-            &serial.frames,
-            &format!("{ranks} ranks: frames"),
-        );
-        same(
-            &cap.checkpoints,
-            &serial.checkpoints,
-            &format!("{ranks} ranks: checkpoints"),
-        );
+        cap.assert_same(&serial, &format!("{ranks} ranks"));
     }
 }
 
@@ -406,29 +395,19 @@ fn conditions_over_ranks_do_the_serial_runs_work() {
     assert!(e.load_work != 0.0, "the conditions did work: {e:?}");
     for ranks in [2, 3, 4] {
         let (cap, _) = run_on_ranks(&build, ranks, None, u64::MAX, END, EVERY);
-        same(&cap.rows, &serial.rows, &format!("{ranks} ranks: series"));
-        same(
-            &cap.frames,
-            &serial.frames,
-            &format!("{ranks} ranks: frames"),
-        );
-        same(
-            &cap.checkpoints,
-            &serial.checkpoints,
-            &format!("{ranks} ranks: checkpoints"),
-        );
+        cap.assert_same(&serial, &format!("{ranks} ranks"));
     }
     // Stopped on 2 ranks, resumed on 3: the conditions' state (ramps, the
     // reactions' last loads, the work) comes back from the checkpoint.
     let (first, _) = run_on_ranks(&build, 2, None, 137, END, EVERY);
     let ck = first.last.expect("a checkpoint where it stopped");
     let (rest, _) = run_on_ranks(&build, 3, Some(&ck), u64::MAX, END, EVERY);
-    same(&rest.rows, &serial.rows[14..], "resumed: series");
-    same(
-        &rest.checkpoints[rest.checkpoints.len() - 1..],
-        &serial.checkpoints[serial.checkpoints.len() - 1..],
-        "resumed: last checkpoint",
+    assert_eq!(
+        rest.rows.len(),
+        serial.rows.len() - 14,
+        "rows after step 137"
     );
+    rest.assert_resumed(&serial, "resumed");
 }
 
 /// What does not run over ranks yet is refused, naming it; one rank is the
