@@ -754,21 +754,32 @@ pub fn run_over<O: Observer, T: Transport>(
     check_over_ranks(sim, transport.size())?;
     let comm = RefCell::new(transport);
     let root = comm.borrow().rank() == 0;
-    let mut rank = RankRun::new(sim, &comm)?;
-    let mut last = None;
-    // `gather`: the state is the ranks' (not the one `sim` was built or restored in).
-    let mut outputs =
-        |sim: &mut Simulation, rank: &mut RankRun<T>, what: [bool; 3], gather: bool| {
-            if gather {
+    let rank = RankRun::new(sim, &comm)?;
+    let (start, fresh) = (
+        rank.integrator.step,
+        sim.step() == 0 && sim.restored_at().is_none(),
+    );
+    // `gather`: the state is the ranks' (not the one `sim` was built or restored
+    // in), so every output but the initial state's gathers it first.
+    let mut state = (sim, rank, observer, false);
+    crate::runner::run_loop(
+        &mut state,
+        start,
+        fresh,
+        end,
+        cadences,
+        |(_, rank, _, gather), target| {
+            *gather = true;
+            let reached = rank.advance(&comm, target, &go_on)?;
+            Ok((reached, rank.integrator.step))
+        },
+        |(sim, rank, observer, gather), what| {
+            if *gather {
                 rank.gather_into(&comm, sim)?;
             }
             // Rank 0 outputs; every rank learns whether it went through, and
             // whether it found the state at rest (the equilibrium stop).
-            let verdict = if root {
-                Some(crate::runner::output(sim, observer, what))
-            } else {
-                None
-            };
+            let verdict = root.then(|| crate::runner::output(sim, *observer, what));
             let ok = [match &verdict {
                 Some(Ok((_, true))) => 2.0,
                 Some(Ok(_)) | None => 1.0,
@@ -787,42 +798,6 @@ pub fn run_over<O: Observer, T: Transport>(
                 }
                 .into()),
             }
-        };
-    if sim.step() == 0 && sim.restored_at().is_none() {
-        last = outputs(sim, &mut rank, [true; 3], false)?.0;
-    }
-    let mut step = rank.integrator.step;
-    while step < end {
-        let target = cadences.next_output(step).min(end);
-        let reached = rank.advance(&comm, target, &go_on)?;
-        step = rank.integrator.step;
-        if !reached {
-            outputs(sim, &mut rank, [false, false, true], true)?;
-            return Ok(RunEnd {
-                step,
-                interrupted: true,
-                last,
-                equilibrium: false,
-            });
-        }
-        let what = cadences.due(step, end);
-        let (row, at_rest) = outputs(sim, &mut rank, what, true)?;
-        if what[0] && row.is_some() {
-            last = row;
-        }
-        if at_rest && step < end {
-            return Ok(RunEnd {
-                step,
-                interrupted: false,
-                last,
-                equilibrium: true,
-            });
-        }
-    }
-    Ok(RunEnd {
-        step,
-        interrupted: false,
-        last,
-        equilibrium: false,
-    })
+        },
+    )
 }

@@ -149,6 +149,36 @@ pub fn run<O: Observer>(
     observer: &mut O,
     go_on: impl Fn(u64) -> bool + Sync,
 ) -> Result<RunEnd, RunError<O::Error>> {
+    let (start, fresh) = (sim.step(), sim.step() == 0 && sim.restored_at().is_none());
+    let mut state = (sim, observer);
+    run_loop(
+        &mut state,
+        start,
+        fresh,
+        end,
+        cadences,
+        |(sim, _), target| Ok((sim.advance(target, &go_on)?, sim.step())),
+        |(sim, observer), what| {
+            output(sim, *observer, what).map(|(row, at_rest)| (Some(row), at_rest))
+        },
+    )
+}
+
+/// The loop of [`run`] and of [`run_over`](crate::run_over), from step `start`:
+/// outputs the initial state when `fresh`, then advances to each output step (`advance`:
+/// whether it got there, and the step reached) and outputs there (`output`: the
+/// row when this process outputs one, and whether the state is at rest), until
+/// `end`, an interruption or the equilibrium stop.
+#[allow(clippy::type_complexity)]
+pub(crate) fn run_loop<S, E>(
+    state: &mut S,
+    start: u64,
+    fresh: bool,
+    end: u64,
+    cadences: Cadences,
+    mut advance: impl FnMut(&mut S, u64) -> Result<(bool, u64), RunError<E>>,
+    mut output: impl FnMut(&mut S, [bool; 3]) -> Result<(Option<Observation>, bool), RunError<E>>,
+) -> Result<RunEnd, RunError<E>> {
     if end > MAX_STEPS {
         return Err(SimError::Parameter(ParameterError::new(
             "end",
@@ -158,42 +188,34 @@ pub fn run<O: Observer>(
         .into());
     }
     let mut last = None;
-    if sim.step() == 0 && sim.restored_at().is_none() {
-        last = Some(output(sim, observer, [true; 3])?.0);
+    let mut step = start;
+    if fresh {
+        last = output(state, [true; 3])?.0;
     }
-    while sim.step() < end {
-        let target = cadences.next_output(sim.step()).min(end);
-        let reached = sim.advance(target, &go_on)?;
-        let step = sim.step();
+    let ended = |step, last, interrupted, equilibrium| RunEnd {
+        step,
+        interrupted,
+        last,
+        equilibrium,
+    };
+    while step < end {
+        let target = cadences.next_output(step).min(end);
+        let reached;
+        (reached, step) = advance(state, target)?;
         if !reached {
-            output(sim, observer, [false, false, true])?;
-            return Ok(RunEnd {
-                step,
-                interrupted: true,
-                last,
-                equilibrium: false,
-            });
+            output(state, [false, false, true])?;
+            return Ok(ended(step, last, true, false));
         }
         let what = cadences.due(step, end);
-        let (row, at_rest) = output(sim, observer, what)?;
-        if what[0] {
-            last = Some(row);
+        let (row, at_rest) = output(state, what)?;
+        if what[0] && row.is_some() {
+            last = row;
         }
-        if at_rest && sim.step() < end {
-            return Ok(RunEnd {
-                step: sim.step(),
-                interrupted: false,
-                last,
-                equilibrium: true,
-            });
+        if at_rest && step < end {
+            return Ok(ended(step, last, false, true));
         }
     }
-    Ok(RunEnd {
-        step: sim.step(),
-        interrupted: false,
-        last,
-        equilibrium: false,
-    })
+    Ok(ended(step, last, false, false))
 }
 
 /// The outputs `[series, frame, checkpoint]` of the current step, after the

@@ -455,6 +455,19 @@ fn what_does_not_run_over_ranks_is_refused() {
     .unwrap_err()
     .to_string();
     assert!(e.contains("64 ranks asked for"), "{e}");
+    // An end beyond what a run takes, as `run` refuses it.
+    let mut world = Emulated::world(2);
+    let e = run_over(
+        &mut sim,
+        world.remove(0),
+        dem_sim::MAX_STEPS + 1,
+        EVERY,
+        &mut Capture::default(),
+        |_| true,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("at most 1000000000000 steps"), "{e}");
 }
 
 /// An output that fails on rank 0 stops every rank at that output: rank 0 with
