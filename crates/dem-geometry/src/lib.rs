@@ -11,7 +11,9 @@
 //!   mean coordination hits its target, with their rest lengths;
 //! - [`checks`]: homogeneity and isotropy measures, each with a documented threshold;
 //! - [`surface`]: the outer surface that carries a hydrostatic pressure and measures
-//!   the specimen volume.
+//!   the specimen volume;
+//! - [`indenter`]: rigid indenters described analytically (sphere, cone, Vickers
+//!   and Berkovich pyramids), their signed distance and area function.
 //!
 //! The crate knows nothing about files; `dem-cli` writes what it builds.
 
@@ -46,6 +48,7 @@ pub mod checks;
 pub mod domain;
 mod grid;
 mod hull;
+pub mod indenter;
 mod morton;
 pub mod pack;
 pub mod radii;
