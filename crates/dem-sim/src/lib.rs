@@ -51,6 +51,7 @@ pub mod calibration;
 mod densification;
 mod energy;
 mod field;
+pub mod indentation;
 mod loading;
 mod material;
 mod ranks;
