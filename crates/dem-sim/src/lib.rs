@@ -48,6 +48,7 @@
 
 mod beams;
 pub mod calibration;
+pub mod contact;
 mod densification;
 mod energy;
 mod field;

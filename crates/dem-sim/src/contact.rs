@@ -1,0 +1,182 @@
+//! The contact between the element spheres and a rigid indenter
+//! (docs/indentation.md): each element is a sphere of its radius against the
+//! indenter's surface, pushed out along the surface's normal by Hertz's force
+//! between an elastic sphere and a rigid body,
+//!
+//! `F = (4/3) E* sqrt(R) delta^(3/2)`, `E* = E / (1 - nu^2)`,
+//!
+//! with `delta` the overlap (the radius minus the centre's distance to the
+//! surface), `E` and `nu` the specimen's macroscopic moduli (so the contact is
+//! as stiff as the continuum it stands for, not a penalty to choose), and `R`
+//! the element's radius (against a spherical indenter of radius `R_i`,
+//! `1/R = 1/r + 1/R_i`). Its potential `(8/15) E* sqrt(R) delta^(5/2)` is the
+//! contact's elastic energy. A factor on `E*` (1 by default) lets a study show
+//! that the answer does not depend on it.
+
+use nalgebra::{UnitQuaternion, Vector3};
+use rayon::prelude::*;
+
+use dem_geometry::indenter::{Indenter, IndenterShape};
+
+use crate::ParameterError;
+
+/// Where the indenter is: its tip, and the rotation from its own frame (axis
+/// `+z`, the solid above the tip) to the specimen's.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pose {
+    /// The tip's position (m).
+    pub tip: Vector3<f64>,
+    /// From the indenter's frame to the specimen's.
+    pub rotation: UnitQuaternion<f64>,
+}
+
+impl Pose {
+    /// The pose whose axis (from the tip into the indenter) is `axis`, the
+    /// indenter turned about it by nothing more than the shortest rotation.
+    pub fn along(tip: Vector3<f64>, axis: Vector3<f64>) -> Pose {
+        let rotation =
+            UnitQuaternion::rotation_between(&Vector3::z(), &axis).unwrap_or_else(|| {
+                // `axis` is `-z`: half a turn about `x`.
+                UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
+            });
+        Pose { tip, rotation }
+    }
+}
+
+/// The indenter and the contact law.
+#[derive(Clone, Debug, PartialEq)]
+pub struct IndenterContact {
+    indenter: Indenter,
+    /// `E*` times the factor (Pa).
+    modulus: f64,
+}
+
+/// What a contact evaluation found.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ContactSums {
+    /// The force of the elements on the indenter (N): minus the sum of the
+    /// forces it puts on them.
+    pub force: Vector3<f64>,
+    /// The elements in contact.
+    pub contacts: usize,
+    /// The contacts' elastic energy (J).
+    pub energy: f64,
+}
+
+impl IndenterContact {
+    /// The contact of `indenter` with a specimen of Young's modulus `young` (Pa)
+    /// and Poisson's ratio `poisson`, its stiffness scaled by `factor` (1: the
+    /// material's).
+    pub fn new(
+        indenter: Indenter,
+        young: f64,
+        poisson: f64,
+        factor: f64,
+    ) -> Result<IndenterContact, ParameterError> {
+        if !(young.is_finite() && young > 0.0) {
+            return Err(ParameterError::new(
+                "young",
+                young,
+                "a finite modulus > 0 (Pa)",
+            ));
+        }
+        if !(poisson.is_finite() && poisson > -1.0 && poisson < 0.5) {
+            return Err(ParameterError::new(
+                "poisson",
+                poisson,
+                "a ratio in (-1, 0.5)",
+            ));
+        }
+        if !(factor.is_finite() && factor > 0.0) {
+            return Err(ParameterError::new(
+                "contact_stiffness_factor",
+                factor,
+                "a finite number > 0 (1: the material's Hertz stiffness)",
+            ));
+        }
+        Ok(IndenterContact {
+            indenter,
+            modulus: factor * young / (1.0 - poisson * poisson),
+        })
+    }
+
+    /// The indenter.
+    pub fn indenter(&self) -> &Indenter {
+        &self.indenter
+    }
+
+    /// The contact radius `R` of an element of radius `r`.
+    fn radius(&self, r: f64) -> f64 {
+        match self.indenter.shape() {
+            IndenterShape::Sphere { radius } => r * radius / (r + radius),
+            _ => r,
+        }
+    }
+
+    /// The force (N) and energy (J) of a contact of overlap `delta` (m) with an
+    /// element of radius `r` (m); none at no overlap.
+    pub fn law(&self, r: f64, delta: f64) -> (f64, f64) {
+        if delta <= 0.0 {
+            return (0.0, 0.0);
+        }
+        let k = self.modulus * self.radius(r).sqrt();
+        let root = delta.sqrt();
+        (
+            4.0 / 3.0 * k * delta * root,
+            8.0 / 15.0 * k * delta * delta * root,
+        )
+    }
+
+    /// The elements among `candidates` whose sphere is within `margin` (m) of
+    /// the indenter at `pose`: those a contact search must look at while
+    /// neither the indenter nor the elements move by more than half of it.
+    pub fn near(
+        &self,
+        pose: &Pose,
+        position: &[Vector3<f64>],
+        radius: &[f64],
+        margin: f64,
+    ) -> Vec<u32> {
+        (0..position.len() as u32)
+            .into_par_iter()
+            .filter(|&i| {
+                let i = i as usize;
+                self.gap(pose, &position[i], radius[i]).0 <= margin
+            })
+            .collect()
+    }
+
+    /// The gap between the sphere at `x` of radius `r` and the indenter (the
+    /// distance of the centre minus the radius; negative: the overlap), and the
+    /// surface's outward normal, in the specimen's frame.
+    fn gap(&self, pose: &Pose, x: &Vector3<f64>, r: f64) -> (f64, Vector3<f64>) {
+        let local = pose.rotation.inverse_transform_vector(&(x - pose.tip));
+        let (d, n) = self.indenter.distance(&local);
+        (d - r, pose.rotation.transform_vector(&n))
+    }
+
+    /// Adds the contact forces on the elements `candidates` (those
+    /// [`near`](Self::near) found) to `force`, and returns their sums.
+    pub fn add_loads(
+        &self,
+        pose: &Pose,
+        position: &[Vector3<f64>],
+        radius: &[f64],
+        candidates: &[u32],
+        force: &mut [Vector3<f64>],
+    ) -> ContactSums {
+        let mut sums = ContactSums::default();
+        for &i in candidates {
+            let i = i as usize;
+            let (gap, n) = self.gap(pose, &position[i], radius[i]);
+            let (f, e) = self.law(radius[i], -gap);
+            if f > 0.0 {
+                force[i] += n * f;
+                sums.force -= n * f;
+                sums.contacts += 1;
+                sums.energy += e;
+            }
+        }
+        sums
+    }
+}
