@@ -424,49 +424,26 @@ fn what_does_not_run_over_ranks_is_refused() {
             Ok(())
         }
     }
+    // Rank 0 of a world of `ranks`, alone: each refusal comes before any message.
+    let refusal = |sim: &mut Simulation, ranks: usize, end: u64| {
+        let rank_0 = Emulated::world(ranks).remove(0);
+        run_over(sim, rank_0, end, EVERY, &mut Capture::default(), |_| true)
+            .unwrap_err()
+            .to_string()
+    };
     let sample = dem_fixtures::sphere(3000, 0.01, 5);
     let mut sim = Simulation::with_stages(sample.clone(), setup(), vec![Box::new(Own)]).unwrap();
-    let mut transport = Emulated::world(2);
-    let e = run_over(
-        &mut sim,
-        transport.remove(0),
-        10,
-        EVERY,
-        &mut Capture::default(),
-        |_| true,
-    )
-    .unwrap_err()
-    .to_string();
+    let e = refusal(&mut sim, 2, 10);
     assert!(
         e.contains("a stage other than the densification does not run over ranks yet"),
         "{e}"
     );
     // More ranks than the load pass has segments.
     let mut sim = Simulation::new(sample, setup()).unwrap();
-    let mut world = Emulated::world(64);
-    let e = run_over(
-        &mut sim,
-        world.remove(0),
-        10,
-        EVERY,
-        &mut Capture::default(),
-        |_| true,
-    )
-    .unwrap_err()
-    .to_string();
+    let e = refusal(&mut sim, 64, 10);
     assert!(e.contains("64 ranks asked for"), "{e}");
     // An end beyond what a run takes, as `run` refuses it.
-    let mut world = Emulated::world(2);
-    let e = run_over(
-        &mut sim,
-        world.remove(0),
-        dem_sim::MAX_STEPS + 1,
-        EVERY,
-        &mut Capture::default(),
-        |_| true,
-    )
-    .unwrap_err()
-    .to_string();
+    let e = refusal(&mut sim, 2, dem_sim::MAX_STEPS + 1);
     assert!(e.contains("at most 1000000000000 steps"), "{e}");
 }
 
