@@ -276,8 +276,8 @@ pub struct RunHeader {
 }
 
 /// The series columns of a run `(name, units, description)`, in file order.
-fn columns(sim_has: [bool; 5]) -> Vec<(&'static str, &'static str, &'static str)> {
-    let [pressure, loads, damping, virial, stages] = sim_has;
+fn columns(sim_has: [bool; 6]) -> Vec<(&'static str, &'static str, &'static str)> {
+    let [pressure, loads, damping, virial, stages, indenter] = sim_has;
     let mut c = vec![
         ("time", "s", "time since the start"),
         (
@@ -285,7 +285,11 @@ fn columns(sim_has: [bool; 5]) -> Vec<(&'static str, &'static str, &'static str)
             "J",
             "kinetic energy, translational and rotational",
         ),
-        ("elastic_energy", "J", "elastic energy of the beams"),
+        (
+            "elastic_energy",
+            "J",
+            "elastic energy of the beams and of the contacts with an indenter",
+        ),
     ];
     if pressure {
         c.push((
@@ -294,11 +298,11 @@ fn columns(sim_has: [bool; 5]) -> Vec<(&'static str, &'static str, &'static str)
             "work of the imposed pressure, -integral P dV",
         ));
     }
-    if loads {
+    if loads || indenter {
         c.push((
             "load_work",
             "J",
-            "work of the applied forces and torques and of the imposed motions",
+            "work of the applied forces and torques, of the imposed motions and of the indenter",
         ));
     }
     if stages {
@@ -345,6 +349,25 @@ fn columns(sim_has: [bool; 5]) -> Vec<(&'static str, &'static str, &'static str)
             ),
         ]);
     }
+    if indenter {
+        c.extend([
+            (
+                "indenter_depth",
+                "m",
+                "the indenter's depth along its axis from where it started",
+            ),
+            (
+                "indenter_force",
+                "N",
+                "the specimen's force on the indenter along its axis, positive resisting the indentation",
+            ),
+            (
+                "indenter_contacts",
+                "1",
+                "elements in contact with the indenter",
+            ),
+        ]);
+    }
     c
 }
 
@@ -368,6 +391,9 @@ fn value(name: &str, r: &Observation) -> f64 {
         "specimen_pressure" => v.map_or(f64::NAN, |v| v.0),
         "boundary_pressure" => v.map_or(f64::NAN, |v| v.1),
         "unbalanced_force" => r.unbalanced_force.unwrap_or(f64::NAN),
+        "indenter_depth" => r.indenter.map_or(f64::NAN, |i| i.depth),
+        "indenter_force" => r.indenter.map_or(f64::NAN, |i| i.force),
+        "indenter_contacts" => r.indenter.map_or(f64::NAN, |i| i.contacts as f64),
         _ => unreachable!("a column of `columns`"),
     }
 }
@@ -434,13 +460,14 @@ fn value_of(name: &str, probe: Option<usize>, r: &Observation) -> f64 {
     }
 }
 
-fn has(sim: &Simulation) -> [bool; 5] {
+fn has(sim: &Simulation) -> [bool; 6] {
     [
         sim.pressure_surface().is_some(),
         !sim.setup().loading.conditions.is_empty(),
         sim.setup().solver.damping != Damping::None,
         sim.virial_params().is_some(),
         !sim.stage_names().is_empty(),
+        sim.setup().loading.indenter.is_some(),
     ]
 }
 
@@ -1045,7 +1072,7 @@ impl RunFile {
         let mut names: Vec<String> = r.datasets("series").map_err(h5)?;
         names.retain(|n| n != "step");
         // In the order written: the known columns first, then the probes'.
-        let known = columns([true; 5]);
+        let known = columns([true; 6]);
         names.sort_by_key(|n| known.iter().position(|k| k.0 == n).unwrap_or(known.len()));
         let mut columns: Vec<Column> = Vec::new();
         for name in names {

@@ -117,6 +117,7 @@ pub fn setup(plan: &Scene, sample: &Sample) -> Result<dem_sim::Setup, SceneError
             .collect(),
         initial: plan.initial.iter().map(|i| i.motion.clone()).collect(),
         probes: plan.probes.iter().map(|p| p.probe.clone()).collect(),
+        indenter: None,
     };
     setup.solver = Solver {
         time_step: s.time_step,

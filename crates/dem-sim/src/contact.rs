@@ -155,6 +155,24 @@ impl IndenterContact {
         (d - r, pose.rotation.transform_vector(&n))
     }
 
+    /// The contacts' elastic energy (J) of the elements `candidates`.
+    pub fn energy(
+        &self,
+        pose: &Pose,
+        position: &[Vector3<f64>],
+        radius: &[f64],
+        candidates: &[u32],
+    ) -> f64 {
+        let mut energy = 0.0;
+        for &i in candidates {
+            let i = i as usize;
+            energy += self
+                .law(radius[i], -self.gap(pose, &position[i], radius[i]).0)
+                .1;
+        }
+        energy
+    }
+
     /// Adds the contact forces on the elements `candidates` (those
     /// [`near`](Self::near) found) to `force`, and returns their sums.
     pub fn add_loads(

@@ -41,6 +41,128 @@ pub(crate) fn account_pressure(
     *last = (pressure, volume);
 }
 
+/// A rigid indenter's contact with the elements, and where it was.
+pub(crate) struct IndenterField {
+    pub loading: crate::loading::IndenterLoading,
+    margin: f64,
+    /// The elements within the margin when they were listed, and the tip then
+    /// and the evaluations since.
+    near: Vec<u32>,
+    listed: Option<(Vector3<f64>, u32)>,
+    /// At the last evaluation: its step, the tip, the depth, what the contacts
+    /// summed to.
+    pub at: Option<u64>,
+    pub tip: Vector3<f64>,
+    pub depth: f64,
+    pub sums: crate::contact::ContactSums,
+}
+
+/// Evaluations after which the elements near the indenter are listed again:
+/// while the indenter moves less than half the margin since the listing and no
+/// element more than the other half in this many steps (a stable step moves an
+/// element by a small fraction of its radius), no element outside the list can
+/// touch it.
+const RELIST: u32 = 10;
+
+impl IndenterField {
+    /// The indenter of `loading` (its axis normalised), its margin the
+    /// loading's or the largest radius.
+    pub fn new(mut loading: crate::loading::IndenterLoading, radii: &[f64]) -> Self {
+        loading.axis = loading.axis.normalize();
+        let largest = radii.iter().copied().fold(0.0, f64::max);
+        let margin = if loading.margin > 0.0 {
+            loading.margin
+        } else {
+            largest
+        };
+        IndenterField {
+            tip: loading.tip,
+            loading,
+            margin,
+            near: Vec::new(),
+            listed: None,
+            at: None,
+            depth: 0.0,
+            sums: Default::default(),
+        }
+    }
+
+    /// The pose at `time`, and the depth.
+    pub fn pose(&self, time: f64) -> (crate::contact::Pose, f64) {
+        let l = &self.loading;
+        let depth = l.depth.at(time);
+        (
+            crate::contact::Pose::along(l.tip - l.axis * depth, l.axis),
+            depth,
+        )
+    }
+
+    /// The contact loads at `time` added to `force`, and the indenter's work on
+    /// the elements over the step that ends here (none for an evaluation that
+    /// is not a step), by the trapezoid of the forces against the tip's move.
+    pub fn loads(
+        &mut self,
+        step: u64,
+        time: f64,
+        stepped: bool,
+        el: &Elements,
+        radii: &[f64],
+        force: &mut [Vector3<f64>],
+    ) -> f64 {
+        let (pose, depth) = self.pose(time);
+        let c = &self.loading.contact;
+        let relist = match self.listed {
+            Some((tip, n)) => (pose.tip - tip).norm() > 0.5 * self.margin || n >= RELIST,
+            None => true,
+        };
+        if relist {
+            self.near = c.near(&pose, &el.position, radii, self.margin);
+            self.listed = Some((pose.tip, 0));
+        }
+        if let Some((_, n)) = self.listed.as_mut() {
+            *n += 1;
+        }
+        let sums = c.add_loads(&pose, &el.position, radii, &self.near, force);
+        // The indenter pushes with minus the force it takes.
+        let work = match stepped {
+            true => -0.5 * (self.sums.force + sums.force).dot(&(pose.tip - self.tip)),
+            false => 0.0,
+        };
+        (self.at, self.tip, self.depth, self.sums) = (Some(step), pose.tip, depth, sums);
+        work
+    }
+
+    /// Takes the state of `el` at `step` as evaluated (after a restore): the
+    /// contacts there, without loads, so that the next step's work starts from
+    /// them.
+    pub fn settle(&mut self, step: u64, time: f64, el: &Elements, radii: &[f64]) {
+        self.listed = None;
+        let mut scratch = vec![Vector3::zeros(); el.len()];
+        self.loads(step, time, false, el, radii, &mut scratch);
+    }
+
+    /// The contacts' elastic energy of `el` at `time` (J): the last evaluation's
+    /// when it was of `step`.
+    pub fn energy(&self, step: u64, time: f64, el: &Elements, radii: &[f64]) -> f64 {
+        if self.at == Some(step) {
+            return self.sums.energy;
+        }
+        let (pose, _) = self.pose(time);
+        let c = &self.loading.contact;
+        let near = c.near(&pose, &el.position, radii, 0.0);
+        c.energy(&pose, &el.position, radii, &near)
+    }
+
+    /// What an observation reports.
+    pub fn state(&self) -> crate::simulation::IndenterState {
+        crate::simulation::IndenterState {
+            depth: self.depth,
+            force: self.sums.force.dot(&self.loading.axis),
+            contacts: self.sums.contacts,
+        }
+    }
+}
+
 /// The virial stress, evaluated when an output or a stage asks.
 pub(crate) struct VirialStage {
     pub params: dem_virial::VirialParams,
@@ -167,9 +289,9 @@ impl Applied {
 
     /// Advances to `time`: the load on an element before its weight, and its
     /// mean over the step (the trapezoid of the ramp's factors).
-    pub fn advance(&mut self, time: f64) -> Loading {
+    pub fn advance(&mut self, time: f64) -> AppliedStep {
         let factor = self.factor(time);
-        let loading = Loading {
+        let loading = AppliedStep {
             load: self.value * factor,
             mean: self.value * (0.5 * (self.last_factor + factor)),
         };
@@ -195,7 +317,7 @@ impl Applied {
     /// returns its power term (the mean load against the velocity `v`).
     pub fn load_on(
         &self,
-        at: &Loading,
+        at: &AppliedStep,
         k: usize,
         load: &mut Vector3<f64>,
         v: &Vector3<f64>,
@@ -214,7 +336,7 @@ impl Applied {
 }
 
 /// A force or torque condition's load at a step, and its mean over the step.
-pub(crate) struct Loading {
+pub(crate) struct AppliedStep {
     pub load: Vector3<f64>,
     pub mean: Vector3<f64>,
 }
@@ -222,6 +344,7 @@ pub(crate) struct Loading {
 pub(crate) struct Field {
     pub beams: BeamField,
     pub pressure: Option<PressureLoad>,
+    pub indenter: Option<IndenterField>,
     /// Force and torque conditions.
     pub applied: Vec<Applied>,
     pub imposed: Vec<Imposed>,
@@ -397,6 +520,9 @@ impl ForceField for Field {
                 p.surface
                     .add_pressure_forces(&el.position, pressure, &mut p.membrane, force);
             account_pressure(&mut p.last, &mut p.work, stepped, pressure, volume);
+        }
+        if let Some(i) = self.indenter.as_mut() {
+            self.load_work += i.loads(step, time, stepped, el, &self.radii, force);
         }
         let dt = self.dt;
         for a in self.applied.iter_mut() {

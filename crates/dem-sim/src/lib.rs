@@ -74,16 +74,16 @@ pub use densification::{
 };
 pub use energy::{ENERGY_CREATED, Energies};
 pub use loading::{
-    Condition, InitialMotion, Loading, PressureSchedule, Probe, ProbeKind, Selector, Share,
-    fit_strain, total_force_weights,
+    Condition, IndenterLoading, InitialMotion, Loading, PressureSchedule, Probe, ProbeKind,
+    Selector, Share, fit_strain, total_force_weights,
 };
 pub use material::{Material, ParameterError, SKIN, short_number};
 pub use ranks::{check_over_ranks, run_over};
 pub use runner::{Cadences, Discard, MAX_STEPS, Observer, RunEnd, RunError, run, steps_for};
 pub use sample::{Sample, SampleError};
 pub use simulation::{
-    Checkpoint, Equilibrium, Loads, Observation, PressureState, Setup, Simulation, Solver,
-    StepEstimate, StepLimit, TimeStep, VirialSettings,
+    Checkpoint, Equilibrium, IndenterState, Loads, Observation, PressureState, Setup, Simulation,
+    Solver, StepEstimate, StepLimit, TimeStep, VirialSettings,
 };
 pub use stage::{BondsMut, Needs, Stage, StageContext, StageError, StageState};
 

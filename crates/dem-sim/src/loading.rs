@@ -377,4 +377,24 @@ pub struct Loading {
     pub initial: Vec<InitialMotion>,
     /// Measurements written to the series.
     pub probes: Vec<Probe>,
+    /// A rigid indenter pressed into the sample.
+    pub indenter: Option<IndenterLoading>,
+}
+
+/// A rigid indenter driven into the sample along its axis by a depth schedule
+/// (docs/indentation.md): its tip at `tip - axis * depth(t)`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct IndenterLoading {
+    /// The indenter and its contact law.
+    pub contact: crate::contact::IndenterContact,
+    /// The tip's position at depth 0 (m).
+    pub tip: Vector3<f64>,
+    /// From the tip into the indenter (a unit vector, normalised when the run
+    /// starts): the indenter advances along `-axis`.
+    pub axis: Vector3<f64>,
+    /// The depth (m) against time (s): load, hold, unload.
+    pub depth: dem_integrate::Ramp,
+    /// How near (m) an element must come before the contact search looks at it
+    /// (0: the elements' largest radius).
+    pub margin: f64,
 }

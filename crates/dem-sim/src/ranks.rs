@@ -421,6 +421,8 @@ fn not_distributed(sim: &Simulation) -> Option<&'static str> {
     let densification = sim.stage::<Densification>();
     if f.stages.len() > 1 || (f.stages.len() == 1 && densification.is_none()) {
         Some("a stage other than the densification")
+    } else if f.indenter.is_some() {
+        Some("an indenter")
     } else {
         None
     }

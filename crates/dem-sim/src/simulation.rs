@@ -154,6 +154,18 @@ pub struct PressureState {
     pub volume_change: f64,
 }
 
+/// The indenter at a state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IndenterState {
+    /// Its depth along its axis from where it started (m).
+    pub depth: f64,
+    /// The specimen's force on it along its axis (N), positive resisting the
+    /// indentation.
+    pub force: f64,
+    /// The elements in contact with it.
+    pub contacts: usize,
+}
+
 /// The scalar observation of a state: one row of a run's series.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Observation {
@@ -172,6 +184,8 @@ pub struct Observation {
     pub probes: Vec<f64>,
     /// [`Simulation::unbalanced_force`], with an equilibrium stop.
     pub unbalanced_force: Option<f64>,
+    /// With an indenter.
+    pub indenter: Option<IndenterState>,
 }
 
 impl Observation {
@@ -196,6 +210,9 @@ impl Observation {
         }
         if let Some((s, b)) = self.virial {
             values.extend([("specimen_pressure", s), ("boundary_pressure", b)]);
+        }
+        if let Some(i) = self.indenter {
+            values.extend([("indenter_depth", i.depth), ("indenter_force", i.force)]);
         }
         if let Some(u) = self.unbalanced_force {
             values.push(("unbalanced_force", u));
@@ -321,9 +338,16 @@ impl Simulation {
             out: dem_virial::Virial::default(),
             at: None,
         });
+        let indenter = setup
+            .loading
+            .indenter
+            .clone()
+            .map(|l| indenter_field(l, &elements, sample.radii()))
+            .transpose()?;
         let field = Field {
             beams,
             pressure,
+            indenter,
             applied,
             imposed: imposed_elements(&integrator.conditions),
             load_work: 0.0,
@@ -548,6 +572,11 @@ impl Simulation {
                 .bonds
                 .elastic_energy(&el.position, &el.orientation)?,
         };
+        // The contacts with an indenter hold elastic energy too.
+        let elastic = match self.field.indenter.as_ref() {
+            Some(i) => elastic + i.energy(self.step(), self.time(), el, &self.field.radii),
+            None => elastic,
+        };
         Ok(Energies {
             kinetic: et + er,
             half_kick: self.half_kick(),
@@ -649,6 +678,7 @@ impl Simulation {
             virial,
             probes,
             unbalanced_force,
+            indenter: self.field.indenter.as_ref().map(|i| i.state()),
         })
     }
 
@@ -889,6 +919,9 @@ impl Simulation {
         }
         for a in f.applied.iter_mut() {
             a.last_factor = a.factor(time);
+        }
+        if let Some(i) = f.indenter.as_mut() {
+            i.settle(ck.step, time, el, &f.radii);
         }
         f.evaluated = Some(ck.step);
         self.restored_at = Some(ck.step);
@@ -1276,6 +1309,67 @@ fn imposed_elements(conditions: &[IntegratorCondition]) -> Vec<Imposed> {
         }
     }
     by.into_values().collect()
+}
+
+/// The indenter of `loading` on `elements`, refused when its placement is wrong:
+/// an axis or tip that is not finite (or no axis), a tip inside the specimen at
+/// the start, or no element within its reach at its deepest.
+fn indenter_field(
+    loading: crate::loading::IndenterLoading,
+    elements: &Elements,
+    radii: &[f64],
+) -> Result<crate::field::IndenterField, SimError> {
+    let bad = |key: &str, value: String, allowed: &str| {
+        SimError::Parameter(ParameterError::new(key, value, allowed))
+    };
+    let show = |v: &Vector3<f64>| format!("[{}, {}, {}]", v.x, v.y, v.z);
+    if !(loading.axis.iter().all(|c| c.is_finite()) && loading.axis.norm() > 0.0) {
+        return Err(bad(
+            "indenter.axis",
+            show(&loading.axis),
+            "a finite, non-zero vector",
+        ));
+    }
+    if !loading.tip.iter().all(|c| c.is_finite()) {
+        return Err(bad(
+            "indenter.tip",
+            show(&loading.tip),
+            "a finite position (m)",
+        ));
+    }
+    if !(loading.margin.is_finite() && loading.margin >= 0.0) {
+        return Err(bad(
+            "indenter.margin",
+            loading.margin.to_string(),
+            "a finite length >= 0 (m; 0: the largest element radius)",
+        ));
+    }
+    let field = crate::field::IndenterField::new(loading, radii);
+    let contact = &field.loading.contact;
+    let (start, _) = field.pose(0.0);
+    if let Some(&i) = contact.near(&start, &elements.position, radii, 0.0).first() {
+        return Err(bad(
+            "indenter.tip",
+            show(&field.loading.tip),
+            &format!("a tip outside the specimen at the start: element {i} overlaps the indenter"),
+        ));
+    }
+    let deepest = (field.loading.depth.points().iter())
+        .map(|p| p[1])
+        .fold(f64::NEG_INFINITY, f64::max);
+    let l = &field.loading;
+    let pose = crate::contact::Pose::along(l.tip - l.axis * deepest, l.axis);
+    if contact
+        .near(&pose, &elements.position, radii, 0.0)
+        .is_empty()
+    {
+        return Err(bad(
+            "indenter.depth",
+            deepest.to_string(),
+            "a depth at which the indenter reaches an element: none is within its reach",
+        ));
+    }
+    Ok(field)
 }
 
 fn pressure_load(schedule: &PressureSchedule, sample: &Sample) -> Result<PressureLoad, SimError> {

@@ -1,0 +1,181 @@
+//! A rigid indenter driven into a bonded sphere: its work closes the energy
+//! balance with the contacts' energy, to an error that falls as the time step
+//! squared; on a held base the specimen's reaction is the indenter's force; a
+//! run stopped and resumed gives the bits of an uninterrupted one; a placement
+//! that cannot indent is refused, naming the key, and so is a run over ranks.
+
+use dem_geometry::indenter::{Indenter, IndenterShape};
+use dem_integrate::{ConditionKind, Ramp};
+use dem_sim::contact::IndenterContact;
+use dem_sim::{
+    Cadences, Condition, Damping, Discard, IndenterLoading, Material, Observation, Probe,
+    ProbeKind, Sample, Selector, Setup, Simulation, TimeStep, run,
+};
+use nalgebra::Vector3;
+
+fn sample() -> Sample {
+    dem_fixtures::sphere(2000, 0.01, 3)
+}
+
+/// The top of the sample (the highest point of its spheres).
+fn top(sample: &Sample) -> f64 {
+    (sample.positions().iter().zip(sample.radii()))
+        .map(|(x, r)| x.z + r)
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// A 4 mm sphere pressed 150 um into the top, from just above it, over `time`
+/// (s), then held.
+fn indenter(sample: &Sample, time: f64) -> IndenterLoading {
+    let ind = Indenter::new(IndenterShape::Sphere { radius: 4e-3 }, 0.0).unwrap();
+    IndenterLoading {
+        contact: IndenterContact::new(ind, 72e9, 0.17, 1.0).unwrap(),
+        tip: Vector3::new(0.0, 0.0, top(sample) + 2e-6),
+        axis: Vector3::z(),
+        depth: Ramp::new(vec![[0.0, 0.0], [time, 1.5e-4]]).unwrap(),
+        margin: 0.0,
+    }
+}
+
+fn last(sim: &mut Simulation, end: u64) -> Observation {
+    let every = Cadences {
+        frame: u64::MAX,
+        series: 50,
+        checkpoint: u64::MAX,
+    };
+    run(sim, end, every, &mut Discard, |_| true)
+        .unwrap()
+        .last
+        .unwrap()
+}
+
+#[test]
+fn the_indenters_work_closes_the_balance_to_second_order_in_the_step() {
+    let sample = sample();
+    let mut imbalance = Vec::new();
+    let mut dt0 = 0.0;
+    for halving in [1.0, 2.0] {
+        let mut setup = Setup::new(Material::TABLE_I);
+        setup.solver.damping = Damping::None;
+        setup.loading.indenter = Some(indenter(&sample, 2e-6));
+        if halving > 1.0 {
+            setup.solver.time_step = TimeStep::Given(dt0 / halving);
+        }
+        let mut sim = Simulation::new(sample.clone(), setup).unwrap();
+        dt0 = sim.dt() * halving;
+        let steps = (3e-6 / sim.dt()).round() as u64;
+        let row = last(&mut sim, steps);
+        let i = row.indenter.unwrap();
+        let e = row.energies;
+        assert!(i.contacts >= 3 && i.force > 0.0, "{i:?}");
+        assert!(e.load_work > 0.0, "the indenter did work: {e:?}");
+        imbalance.push(e.relative_imbalance().abs());
+    }
+    // Hertz's force is not linear, so a trapezoid leaves a rest of order dt^2.
+    assert!(imbalance[0] < 1e-3, "{imbalance:?}");
+    let order = (imbalance[0] / imbalance[1]).log2();
+    assert!((1.6..2.4).contains(&order), "{imbalance:?}: order {order}");
+}
+
+#[test]
+fn on_a_held_base_the_reaction_is_the_indenters_force() {
+    let sample = sample();
+    let bottom = (sample.positions().iter())
+        .map(|x| x.z)
+        .fold(f64::INFINITY, f64::min);
+    let base = Selector::Box {
+        min: Vector3::new(-1.0, -1.0, -1.0),
+        max: Vector3::new(1.0, 1.0, bottom + 1e-3),
+    };
+    let mut setup = Setup::new(Material::TABLE_I);
+    setup.solver.damping = Damping::LocalNonViscous { coefficient: 0.7 };
+    setup.loading.indenter = Some(indenter(&sample, 6e-6));
+    setup.loading.conditions = vec![Condition::new(base.clone(), ConditionKind::Fixed)];
+    setup.loading.probes = vec![Probe {
+        name: "base".into(),
+        elements: base,
+        kind: ProbeKind::Reaction,
+    }];
+    let mut sim = Simulation::new(sample, setup).unwrap();
+    let steps = (24e-6 / sim.dt()).round() as u64;
+    let row = last(&mut sim, steps);
+    let i = row.indenter.unwrap();
+    // The probe's reaction on the base, along z: it holds the sphere down
+    // against the indenter's push.
+    let reaction = row.probes[2];
+    assert!(
+        i.force > 0.0 && (reaction - i.force).abs() < 0.02 * i.force,
+        "{i:?}, base {reaction}"
+    );
+}
+
+#[test]
+fn an_indentation_stopped_and_resumed_gives_the_same_bits() {
+    let sample = sample();
+    let build = || {
+        let mut setup = Setup::new(Material::TABLE_I);
+        setup.loading.indenter = Some(indenter(&sample, 2e-6));
+        Simulation::new(sample.clone(), setup).unwrap()
+    };
+    let mut whole = build();
+    let steps = (2.5e-6 / whole.dt()).round() as u64;
+    let end = last(&mut whole, steps);
+    let mut first = build();
+    let every = Cadences {
+        frame: u64::MAX,
+        series: 50,
+        checkpoint: u64::MAX,
+    };
+    run(&mut first, steps / 2 + 7, every, &mut Discard, |_| true).unwrap();
+    let mut rest = build();
+    rest.restore(first.checkpoint()).unwrap();
+    let resumed = last(&mut rest, steps);
+    assert_eq!(format!("{resumed:?}"), format!("{end:?}"));
+    assert_eq!(
+        format!("{:?}", rest.elements().position),
+        format!("{:?}", whole.elements().position)
+    );
+}
+
+#[test]
+fn a_placement_that_cannot_indent_is_refused() {
+    let sample = sample();
+    let refused = |change: &dyn Fn(&mut IndenterLoading)| {
+        let mut setup = Setup::new(Material::TABLE_I);
+        let mut l = indenter(&sample, 2e-6);
+        change(&mut l);
+        setup.loading.indenter = Some(l);
+        match Simulation::new(sample.clone(), setup) {
+            Err(e) => e.to_string(),
+            Ok(_) => panic!("not refused"),
+        }
+    };
+    let e = refused(&|l| l.tip.z -= 1e-3);
+    assert!(
+        e.contains("`indenter.tip`") && e.contains("overlaps the indenter"),
+        "{e}"
+    );
+    let e = refused(&|l| l.depth = Ramp::new(vec![[0.0, 0.0], [1e-6, 1e-6]]).unwrap());
+    assert!(
+        e.contains("`indenter.depth`") && e.contains("none is within its reach"),
+        "{e}"
+    );
+    let e = refused(&|l| l.axis = Vector3::zeros());
+    assert!(e.contains("`indenter.axis`"), "{e}");
+    let e = refused(&|l| l.margin = f64::NAN);
+    assert!(e.contains("`indenter.margin`"), "{e}");
+    // Not over ranks yet.
+    let mut setup = Setup::new(Material::TABLE_I);
+    setup.loading.indenter = Some(indenter(&sample, 2e-6));
+    let mut sim = Simulation::new(sample.clone(), setup).unwrap();
+    let rank_0 = dem_decomp::Emulated::world(2).remove(0);
+    let every = Cadences {
+        frame: 10,
+        series: 10,
+        checkpoint: 10,
+    };
+    let e = dem_sim::run_over(&mut sim, rank_0, 10, every, &mut Discard, |_| true)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("an indenter does not run over ranks yet"), "{e}");
+}
