@@ -30,7 +30,7 @@
 //! sum over its set in the serial order, of terms gathered from the ranks.
 //!
 //! What does not run over ranks yet is refused when the run starts
-//! ([`SimError::Ranks`]): stages other than the densification.
+//! ([`SimError::Ranks`]): stages other than the densification, and an indenter.
 
 use std::cell::RefCell;
 
