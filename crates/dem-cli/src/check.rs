@@ -263,6 +263,19 @@ impl CheckReport {
             "pressure": p.pressure.as_ref().map(|s| s.schedule.points().to_vec()),
             "conditions": conditions,
             "probes": probes,
+            "indenter": p.indenter.as_ref().map(|i| {
+                let (shape, deepest, first) = indenter_summary(i, r);
+                let l = &i.loading;
+                json!({
+                    "shape": shape,
+                    "tip": [l.tip.x, l.tip.y, l.tip.z],
+                    "axis": [l.axis.x, l.axis.y, l.axis.z],
+                    "depth": l.depth.points().to_vec(),
+                    "deepest": deepest,
+                    "first_contact_depth": first,
+                    "contact_modulus": l.contact.modulus(),
+                })
+            }),
             "stop_unbalanced_force": p.solver.stop.map(|e| e.unbalanced_force),
             "virial": virial,
             "densification": p.densification.as_ref().map(|d| json!({
@@ -470,6 +483,9 @@ impl CheckReport {
                 cp.kind.name()
             );
         }
+        if let Some(i) = &p.indenter {
+            indenter_text(i, r, s);
+        }
         for p in &p.probes {
             let _ = writeln!(
                 s,
@@ -602,4 +618,62 @@ fn limit_text(l: &dem_sim::StepLimit, element: usize) -> String {
         ));
     }
     t
+}
+
+/// The indenter's shape in words, its deepest depth, and the depth at which it
+/// first touches the specimen (where the load starts).
+fn indenter_summary(i: &scene::IndenterPlan, r: &Simulation) -> (String, f64, Option<f64>) {
+    use dem_geometry::indenter::IndenterShape;
+    let l = &i.loading;
+    let ind = l.contact.indenter();
+    let mut shape = match ind.shape() {
+        IndenterShape::Sphere { radius } => format!("sphere of radius {radius:e} m"),
+        IndenterShape::Cone { half_angle } => {
+            format!("cone of half-angle {:.4} deg", half_angle.to_degrees())
+        }
+        IndenterShape::Pyramid { faces, face_angle } => format!(
+            "{faces}-face pyramid, faces at {:.4} deg to the axis",
+            face_angle.to_degrees()
+        ),
+    };
+    if ind.tip_radius() > 0.0 {
+        shape += &format!(", tip radius {:e} m", ind.tip_radius());
+    }
+    let deepest = (l.depth.points().iter())
+        .map(|p| p[1])
+        .fold(f64::NEG_INFINITY, f64::max);
+    let first = l.contact.first_contact(
+        l.tip,
+        l.axis,
+        deepest,
+        &r.elements().position,
+        r.sample().radii(),
+    );
+    (shape, deepest, first)
+}
+
+/// The indenter's lines of `dem check`.
+fn indenter_text(i: &scene::IndenterPlan, r: &Simulation, s: &mut String) {
+    use std::fmt::Write;
+    let l = &i.loading;
+    let (shape, deepest, first) = indenter_summary(i, r);
+    let _ = writeln!(
+        s,
+        "  indenter     {shape}; tip from [{:e}, {:e}, {:e}] m along minus [{}, {}, {}], depth to {deepest:e} m over {} points; Hertz contact modulus E* {:.4e} Pa",
+        l.tip.x,
+        l.tip.y,
+        l.tip.z,
+        l.axis.x,
+        l.axis.y,
+        l.axis.z,
+        l.depth.points().len(),
+        l.contact.modulus()
+    );
+    if let Some(d) = first {
+        let _ = writeln!(
+            s,
+            "               first contact at depth {d:.4e} m: {:.4e} m into the specimen at the deepest",
+            deepest - d
+        );
+    }
 }

@@ -117,7 +117,7 @@ pub fn setup(plan: &Scene, sample: &Sample) -> Result<dem_sim::Setup, SceneError
             .collect(),
         initial: plan.initial.iter().map(|i| i.motion.clone()).collect(),
         probes: plan.probes.iter().map(|p| p.probe.clone()).collect(),
-        indenter: None,
+        indenter: plan.indenter.as_ref().map(|i| i.loading.clone()),
     };
     setup.solver = Solver {
         time_step: s.time_step,
@@ -185,6 +185,17 @@ pub fn build_run(plan: &Scene, sample: Sample) -> Result<Simulation, SceneError>
                 "{}: `material.{}` = {} is not allowed: expected {}",
                 plan.material_origin, p.name, p.value, p.allowed
             )),
+            name if name.starts_with("indenter.") && plan.indenter.is_some() => {
+                let i = plan.indenter.as_ref().expect("an indenter");
+                let k = &name["indenter.".len()..];
+                SceneError::Input(format!(
+                    "{}: `{}.{k}` = {} is not allowed: expected {}",
+                    i.origin_of(k),
+                    i.key,
+                    p.value,
+                    p.allowed
+                ))
+            }
             "loading" => SceneError::Input(format!(
                 "{}: the loads and initial motion give {}; expected {}",
                 plan.pressure

@@ -183,6 +183,22 @@ fn resolve(
         .enumerate()
         .map(|(k, t)| resolve_initial(&cx, k, t))
         .collect::<Result<Vec<_>, _>>()?;
+    let indenter = match file.loading.indenter.as_slice() {
+        [] => None,
+        [t] => Some(resolve_indenter(
+            &cx,
+            t,
+            calibrated
+                .as_ref()
+                .map(|c| [c.young_macro, c.poisson_macro]),
+        )?),
+        [_, second, ..] => {
+            return Err(SceneError::Input(format!(
+                "{}: `loading.indenter[1]`: a run has one indenter: give a single [[loading.indenter]] table",
+                cx.at(second.span())
+            )));
+        }
+    };
     let solver = resolve_solver(&cx, &file.solver)?;
     let mut virial = match &file.virial {
         None => None,
@@ -253,10 +269,244 @@ fn resolve(
         conditions,
         probes,
         initial,
+        indenter,
         solver,
         virial,
         densification,
         output,
+    })
+}
+
+/// `[[loading.indenter]]`: the shape and its keys (angles in degrees), the
+/// placement, the depth schedule, and the contact's moduli (the material's
+/// targets unless given).
+// Long: the shapes' keys, then the placement's, each checked where it is written.
+fn resolve_indenter(
+    cx: &Ctx,
+    t: &Spanned<IndenterTable>,
+    targets: Option<[f64; 2]>,
+) -> Result<IndenterPlan, SceneError> {
+    use dem_geometry::indenter::{Indenter, IndenterShape};
+    let key = "loading.indenter[0]";
+    let i = t.get_ref();
+    let name = i.shape.get_ref().as_str();
+    // The keys each shape reads; any other shape key is refused.
+    let reads: &[&str] = match name {
+        "sphere" => &["radius"],
+        "cone" => &["half_angle", "tip_radius"],
+        "vickers" | "berkovich" => &["tip_radius"],
+        "pyramid" => &["faces", "face_angle", "tip_radius"],
+        other => {
+            return cx.bad(
+                i.shape.span(),
+                &format!("{key}.shape"),
+                format!("\"{other}\""),
+                "one of \"sphere\", \"cone\", \"vickers\", \"berkovich\", \"pyramid\"",
+            );
+        }
+    };
+    let given = [
+        ("radius", i.radius.as_ref().map(|v| v.span())),
+        ("half_angle", i.half_angle.as_ref().map(|v| v.span())),
+        ("faces", i.faces.as_ref().map(|v| v.span())),
+        ("face_angle", i.face_angle.as_ref().map(|v| v.span())),
+        ("tip_radius", i.tip_radius.as_ref().map(|v| v.span())),
+    ];
+    for (k, span) in given {
+        if let Some(span) = span
+            && !reads.contains(&k)
+        {
+            return Err(SceneError::Input(format!(
+                "{}: `{key}.{k}` is not a key of shape \"{name}\": it reads {}",
+                cx.at(span),
+                reads
+                    .iter()
+                    .map(|r| format!("`{r}`"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )));
+        }
+    }
+    let needed = |v: Option<&Spanned<f64>>, k: &str, what: &str| {
+        v.map(|v| (*v.get_ref(), v.span())).ok_or_else(|| {
+            SceneError::Input(format!(
+                "{}: `{key}` of shape \"{name}\" needs `{k}` ({what})",
+                cx.at(t.span())
+            ))
+        })
+    };
+    let degrees = |(a, span): (f64, std::ops::Range<usize>), k: &str| {
+        if a.is_finite() && a > 0.0 && a < 90.0 {
+            Ok(a.to_radians())
+        } else {
+            cx.bad(
+                span,
+                &format!("{key}.{k}"),
+                a,
+                "an angle in degrees strictly between 0 and 90",
+            )
+        }
+    };
+    let shape = match name {
+        "sphere" => {
+            let (r, span) = needed(i.radius.as_ref(), "radius", "m")?;
+            if !(r.is_finite() && r > 0.0) {
+                return cx.bad(span, &format!("{key}.radius"), r, "a length > 0 (m)");
+            }
+            IndenterShape::Sphere { radius: r }
+        }
+        "cone" => IndenterShape::Cone {
+            half_angle: degrees(
+                needed(
+                    i.half_angle.as_ref(),
+                    "half_angle",
+                    "degrees, between the axis and the surface",
+                )?,
+                "half_angle",
+            )?,
+        },
+        "vickers" => IndenterShape::vickers(),
+        "berkovich" => IndenterShape::berkovich(),
+        _ => {
+            let faces = i.faces.as_ref().ok_or_else(|| {
+                SceneError::Input(format!(
+                    "{}: `{key}` of shape \"pyramid\" needs `faces` (at least 3)",
+                    cx.at(t.span())
+                ))
+            })?;
+            let n = *faces.get_ref();
+            if !(3..=1024).contains(&n) {
+                return cx.bad(
+                    faces.span(),
+                    &format!("{key}.faces"),
+                    n,
+                    "a face count from 3 to 1024",
+                );
+            }
+            IndenterShape::Pyramid {
+                faces: n as u32,
+                face_angle: degrees(
+                    needed(
+                        i.face_angle.as_ref(),
+                        "face_angle",
+                        "degrees, between the axis and each face",
+                    )?,
+                    "face_angle",
+                )?,
+            }
+        }
+    };
+    let tip_radius = match &i.tip_radius {
+        None => 0.0,
+        Some(v) => {
+            let r = *v.get_ref();
+            if !(r.is_finite() && r >= 0.0) {
+                return cx.bad(
+                    v.span(),
+                    &format!("{key}.tip_radius"),
+                    r,
+                    "a length >= 0 (m; 0: sharp)",
+                );
+            }
+            r
+        }
+    };
+    let indenter = Indenter::new(shape, tip_radius)
+        .map_err(|e| SceneError::Input(format!("{}: `{key}`: {e}", cx.at(t.span()))))?;
+    let tip = vec3(cx, &i.tip, &format!("{key}.tip"))?;
+    let axis = match &i.axis {
+        None => Vector3::z(),
+        Some(a) => {
+            let v = vec3(cx, a, &format!("{key}.axis"))?;
+            if v.norm() == 0.0 {
+                return cx.bad(
+                    a.span(),
+                    &format!("{key}.axis"),
+                    "[0, 0, 0]",
+                    "a non-zero vector from the tip into the indenter (it advances along minus it)",
+                );
+            }
+            v
+        }
+    };
+    let points: Vec<[f64; 2]> = i.depth.get_ref().iter().map(|p| p.0).collect();
+    let depth = dem_integrate::Ramp::new(points.clone()).map_err(|e| {
+        SceneError::Input(format!(
+            "{}: `{key}.depth` = [[time (s), depth (m)], ...]: point {}: {} is not allowed: expected at least one point, finite values, times >= 0 and increasing",
+            cx.at(i.depth.span()),
+            e.index,
+            e.value
+        ))
+    })?;
+    // The tip sits at depth 0 at the start: a schedule that starts deeper
+    // would put it into the specimen at once, a shock.
+    if points[0][1] != 0.0 {
+        return Err(SceneError::Input(format!(
+            "{}: `{key}.depth` starts at depth {} m: the schedule must start at depth 0 (the tip at `tip` at step 0), e.g. [[0.0, 0.0], [1e-4, 2e-5], [2e-4, 0.0]]",
+            cx.at(i.depth.span()),
+            points[0][1]
+        )));
+    }
+    let margin = match &i.margin {
+        None => 0.0,
+        Some(m) => cx.positive(m, &format!("{key}.margin"), "a length (m)")?,
+    };
+    let factor = match &i.contact_stiffness_factor {
+        None => 1.0,
+        Some(f) => cx.positive(f, &format!("{key}.contact_stiffness_factor"), "a factor")?,
+    };
+    let modulus = |given: Option<&Spanned<f64>>, k: &str, target: Option<f64>| match (given, target)
+    {
+        (Some(v), _) => Ok((*v.get_ref(), Some(v.span()))),
+        (None, Some(x)) => Ok((x, None)),
+        (None, None) => Err(SceneError::Input(format!(
+            "{}: `{key}` needs `{k}`, the specimen's macroscopic {} that the contact's stiffness is made of: give `young` and `poisson` in this table (silica: 72e9 and 0.17), or the material as `young_macro` and `poisson_macro`",
+            cx.at(t.span()),
+            if k == "young" {
+                "Young's modulus (Pa)"
+            } else {
+                "Poisson's ratio"
+            }
+        ))),
+    };
+    let (young, young_span) = modulus(i.young.as_ref(), "young", targets.map(|t| t[0]))?;
+    let (poisson, poisson_span) = modulus(i.poisson.as_ref(), "poisson", targets.map(|t| t[1]))?;
+    let contact = dem_sim::contact::IndenterContact::new(indenter, young, poisson, factor)
+        .map_err(|e| {
+            let span = match e.name.as_str() {
+                "young" => young_span,
+                "poisson" => poisson_span,
+                _ => i.contact_stiffness_factor.as_ref().map(|f| f.span()),
+            };
+            SceneError::Input(format!(
+                "{}: `{key}.{}` = {} is not allowed: expected {}",
+                span.map_or(cx.at(t.span()), |s| cx.at(s)),
+                e.name,
+                e.value,
+                e.allowed
+            ))
+        })?;
+    let mut keys = vec![
+        ("tip", cx.at(i.tip.span())),
+        ("depth", cx.at(i.depth.span())),
+    ];
+    if let Some(a) = &i.axis {
+        keys.push(("axis", cx.at(a.span())));
+    }
+    if let Some(m) = &i.margin {
+        keys.push(("margin", cx.at(m.span())));
+    }
+    Ok(IndenterPlan {
+        loading: dem_sim::IndenterLoading {
+            contact,
+            tip,
+            axis,
+            depth,
+            margin,
+        },
+        key: key.into(),
+        origin: cx.at(t.span()),
+        keys,
     })
 }
 

@@ -88,6 +88,31 @@ pub struct InitialPlan {
     pub origin: Origin,
 }
 
+/// The indenter, and where its keys were written.
+#[derive(Debug, Clone)]
+pub struct IndenterPlan {
+    /// The loading it becomes.
+    pub loading: dem_sim::IndenterLoading,
+    /// `loading.indenter[0]`.
+    pub key: String,
+    /// Where the table was written.
+    pub origin: Origin,
+    /// Where `tip`, `axis`, `depth` and `margin` were written (the library's
+    /// refusals of the placement name them).
+    pub keys: Vec<(&'static str, Origin)>,
+}
+
+impl IndenterPlan {
+    /// Where `name` (`tip`, `depth`, ...) was written; the table's place for a
+    /// key left to its default.
+    pub fn origin_of(&self, name: &str) -> &Origin {
+        self.keys
+            .iter()
+            .find(|(k, _)| *k == name)
+            .map_or(&self.origin, |(_, o)| o)
+    }
+}
+
 /// When the run ends.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum End {
@@ -237,6 +262,8 @@ pub struct Scene {
     pub probes: Vec<ProbePlan>,
     /// The initial motions, in order.
     pub initial: Vec<InitialPlan>,
+    /// The indenter.
+    pub indenter: Option<IndenterPlan>,
     /// The solver.
     pub solver: SolverPlan,
     /// The virial stage.

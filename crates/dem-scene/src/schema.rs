@@ -119,6 +119,44 @@ pub struct LoadingTable {
     /// `[[loading.probes]]`: measurements written to the series.
     #[serde(default)]
     pub probes: Vec<Spanned<ProbeTable>>,
+    /// `[[loading.indenter]]`: a rigid indenter pressed into the specimen (one).
+    #[serde(default)]
+    pub indenter: Vec<Spanned<IndenterTable>>,
+}
+
+/// A rigid indenter: its shape, where its tip starts, its axis and its motion.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IndenterTable {
+    /// `"sphere"`, `"cone"`, `"vickers"`, `"berkovich"` or `"pyramid"`.
+    pub shape: Spanned<String>,
+    /// A sphere's radius (m).
+    pub radius: Option<Spanned<f64>>,
+    /// A cone's half-angle (degrees, between the axis and the surface).
+    pub half_angle: Option<Spanned<f64>>,
+    /// A pyramid's face count.
+    pub faces: Option<Spanned<i64>>,
+    /// A pyramid's angle between the axis and each face (degrees).
+    pub face_angle: Option<Spanned<f64>>,
+    /// A cone's or pyramid's tip radius (m; default 0, sharp).
+    pub tip_radius: Option<Spanned<f64>>,
+    /// The tip's position at depth 0 (m).
+    pub tip: Spanned<Exact<f64, 3>>,
+    /// From the tip into the indenter (default `[0, 0, 1]`): it advances along
+    /// minus this.
+    pub axis: Option<Spanned<Exact<f64, 3>>>,
+    /// `[time (s), depth (m)]` points from `[0, 0]`, piecewise linear.
+    pub depth: Spanned<Vec<Exact<f64, 2>>>,
+    /// How near (m) an element comes before the contact search looks at it
+    /// (default: the largest element radius).
+    pub margin: Option<Spanned<f64>>,
+    /// The factor on the contact's Hertz stiffness (default 1: the material's).
+    pub contact_stiffness_factor: Option<Spanned<f64>>,
+    /// The specimen's Young's modulus the contact's stiffness is (Pa; default
+    /// the material's `young_macro`).
+    pub young: Option<Spanned<f64>>,
+    /// The specimen's Poisson's ratio (default the material's `poisson_macro`).
+    pub poisson: Option<Spanned<f64>>,
 }
 
 /// The initial state of a set: what is not given stays at rest and unrotated.

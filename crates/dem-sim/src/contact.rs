@@ -105,6 +105,11 @@ impl IndenterContact {
         &self.indenter
     }
 
+    /// The contact modulus `E*` times the stiffness factor (Pa).
+    pub fn modulus(&self) -> f64 {
+        self.modulus
+    }
+
     /// The contact radius `R` of an element of radius `r`.
     fn radius(&self, r: f64) -> f64 {
         match self.indenter.shape() {
@@ -127,6 +132,15 @@ impl IndenterContact {
         )
     }
 
+    /// A bound on the trapezoid's error in the work of a contact that starts
+    /// within a step in which the indenter moves by `step` (m), for an element
+    /// of radius `r`: the force rises from nothing as `delta^(3/2)` inside the
+    /// step, where the trapezoid is not second order, and the rule counts at
+    /// most `F(delta_1) step / 2` with `delta_1 <= step` (J).
+    pub fn onset_error(&self, r: f64, step: f64) -> f64 {
+        0.5 * self.law(r, step).0 * step
+    }
+
     /// The elements among `candidates` whose sphere is within `margin` (m) of
     /// the indenter at `pose`: those a contact search must look at while
     /// neither the indenter nor the elements move by more than half of it.
@@ -144,6 +158,57 @@ impl IndenterContact {
                 self.gap(pose, &position[i], radius[i]).0 <= margin
             })
             .collect()
+    }
+
+    /// The depth (m) at which the indenter, its tip at `tip - axis * depth`,
+    /// first touches one of the spheres, searched in `[0, deepest]` (to 1e-12
+    /// of `deepest`); `None` when it touches none there. The gaps shrink as the
+    /// indenter advances (its solid lies on the far side of its surface), so
+    /// the smallest gap crosses zero once, found by bisection.
+    pub fn first_contact(
+        &self,
+        tip: Vector3<f64>,
+        axis: Vector3<f64>,
+        deepest: f64,
+        position: &[Vector3<f64>],
+        radius: &[f64],
+    ) -> Option<f64> {
+        let axis = axis.normalize();
+        let touches = |depth: f64| {
+            let pose = Pose::along(tip - axis * depth, axis);
+            (0..position.len())
+                .into_par_iter()
+                .any(|i| self.gap(&pose, &position[i], radius[i]).0 <= 0.0)
+        };
+        if !(deepest > 0.0 && touches(deepest)) {
+            return None;
+        }
+        let (mut lo, mut hi) = (0.0, deepest);
+        if touches(lo) {
+            return Some(0.0);
+        }
+        while hi - lo > 1e-12 * deepest {
+            let mid = 0.5 * (lo + hi);
+            if touches(mid) {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        Some(hi)
+    }
+
+    /// The sphere nearest the indenter at `pose` and its gap (m; negative: an
+    /// overlap); `None` without spheres.
+    pub fn nearest(
+        &self,
+        pose: &Pose,
+        position: &[Vector3<f64>],
+        radius: &[f64],
+    ) -> Option<(usize, f64)> {
+        (0..position.len())
+            .map(|i| (i, self.gap(pose, &position[i], radius[i]).0))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
     }
 
     /// The gap between the sphere at `x` of radius `r` and the indenter (the

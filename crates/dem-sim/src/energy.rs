@@ -39,6 +39,12 @@ pub struct Energies {
     /// The beams' energy at a uniform strain of `1e-9`: below it, energies are
     /// rounding noise, and the balance is measured against it instead.
     pub floor: f64,
+    /// An absolute error of the balance that is known and is not a runaway (J),
+    /// allowed on top of the tolerance by
+    /// [`Simulation::check_balance`](crate::Simulation::check_balance): the
+    /// trapezoid's error in the work of the contacts with an indenter at their
+    /// onset (0 without one).
+    pub allowance: f64,
 }
 
 impl Energies {

@@ -153,6 +153,22 @@ impl IndenterField {
         c.energy(&pose, &el.position, radii, &near)
     }
 
+    /// The energy balance's allowance for the contacts (J): the trapezoid's
+    /// error at the onset of each of the current contacts
+    /// ([`IndenterContact::onset_error`](crate::contact::IndenterContact::onset_error))
+    /// at the schedule's fastest move per step `dt`, for the largest element.
+    /// While the work is as small as that (the first contacts), the relative
+    /// balance measures it, not a runaway.
+    pub fn onset_allowance(&self, dt: f64, radii: &[f64]) -> f64 {
+        let p = self.loading.depth.points();
+        let fastest = p
+            .windows(2)
+            .map(|w| ((w[1][1] - w[0][1]) / (w[1][0] - w[0][0])).abs())
+            .fold(0.0, f64::max);
+        let largest = radii.iter().copied().fold(0.0, f64::max);
+        self.sums.contacts as f64 * self.loading.contact.onset_error(largest, fastest * dt)
+    }
+
     /// What an observation reports.
     pub fn state(&self) -> crate::simulation::IndenterState {
         crate::simulation::IndenterState {

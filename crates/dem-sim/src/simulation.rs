@@ -590,6 +590,9 @@ impl Simulation {
             dissipated: self.integrator.dissipated,
             initial: self.initial_energy,
             floor: self.energy_floor,
+            allowance: self.field.indenter.as_ref().map_or(0.0, |i| {
+                i.onset_allowance(self.integrator.dt, self.sample.radii())
+            }),
         })
     }
 
@@ -759,7 +762,8 @@ impl Simulation {
 
     /// Stops as unstable when the damping took out more energy than went in
     /// ([`Energies::created`]), or when `energies` are off balance by more than the
-    /// setup's tolerance.
+    /// setup's tolerance (of [`Energies::scale`]) plus their
+    /// [`allowance`](Energies::allowance).
     pub fn check_balance(&self, energies: &Energies) -> Result<(), SimError> {
         if energies.created() {
             let (element, speed, spin) = self.fastest();
@@ -774,7 +778,12 @@ impl Simulation {
             });
         }
         let r = energies.relative_imbalance();
-        if r.abs() > self.setup.energy_tolerance || !r.is_finite() {
+        let scale = energies.scale();
+        if !r.is_finite()
+            || (scale > 0.0
+                && energies.imbalance().abs()
+                    > self.setup.energy_tolerance * scale + energies.allowance)
+        {
             let (element, speed, spin) = self.fastest();
             return Err(SimError::EnergyBalance {
                 step: self.step(),
@@ -1359,14 +1368,15 @@ fn indenter_field(
         .fold(f64::NEG_INFINITY, f64::max);
     let l = &field.loading;
     let pose = crate::contact::Pose::along(l.tip - l.axis * deepest, l.axis);
-    if contact
-        .near(&pose, &elements.position, radii, 0.0)
-        .is_empty()
+    if let Some((i, gap)) = contact.nearest(&pose, &elements.position, radii)
+        && gap > 0.0
     {
         return Err(bad(
             "indenter.depth",
             deepest.to_string(),
-            "a depth at which the indenter reaches an element: none is within its reach",
+            &format!(
+                "a depth at which the indenter reaches an element: at its deepest, the nearest (element {i}) is {gap:.3e} m from it"
+            ),
         ));
     }
     Ok(field)

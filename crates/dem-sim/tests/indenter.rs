@@ -157,7 +157,7 @@ fn a_placement_that_cannot_indent_is_refused() {
     );
     let e = refused(&|l| l.depth = Ramp::new(vec![[0.0, 0.0], [1e-6, 1e-6]]).unwrap());
     assert!(
-        e.contains("`indenter.depth`") && e.contains("none is within its reach"),
+        e.contains("`indenter.depth`") && e.contains("at its deepest, the nearest"),
         "{e}"
     );
     let e = refused(&|l| l.axis = Vector3::zeros());

@@ -1,0 +1,157 @@
+//! `[[loading.indenter]]` builds the same indenter as the library's API: each
+//! shape, its angles read in degrees, its defaults (axis `+z`, margin from the
+//! elements, the material's moduli), and a run of it whose held base takes the
+//! indenter's force.
+
+use std::path::Path;
+
+use dem_geometry::indenter::{Indenter, IndenterShape};
+use dem_integrate::Ramp;
+use dem_scene::load_text;
+use dem_sim::IndenterLoading;
+use dem_sim::contact::IndenterContact;
+use nalgebra::Vector3;
+
+const HEAD: &str = r#"
+[domain.packing]
+shape = "box"
+lengths = [0.02, 0.02, 0.01]
+n = 1500
+seed = 3
+
+[material]
+young_macro = 72e9
+poisson_macro = 0.17
+density = 3235.294
+
+[solver]
+steps = 10
+"#;
+
+fn indenter_of(table: &str) -> IndenterLoading {
+    let text = format!("{HEAD}\n[[loading.indenter]]\n{table}");
+    let scene = load_text(Path::new("s.toml"), &text, Some(Path::new("s.h5")))
+        .unwrap_or_else(|e| panic!("{e}"));
+    scene.indenter.expect("an indenter").loading
+}
+
+fn api(shape: IndenterShape, tip_radius: f64, young: f64, poisson: f64) -> IndenterLoading {
+    IndenterLoading {
+        contact: IndenterContact::new(
+            Indenter::new(shape, tip_radius).unwrap(),
+            young,
+            poisson,
+            1.0,
+        )
+        .unwrap(),
+        tip: Vector3::new(0.0, 0.0, 0.006),
+        axis: Vector3::z(),
+        depth: Ramp::new(vec![[0.0, 0.0], [1e-4, 1e-3]]).unwrap(),
+        margin: 0.0,
+    }
+}
+
+#[test]
+fn each_shape_is_the_apis() {
+    let path = "tip = [0.0, 0.0, 0.006]\ndepth = [[0.0, 0.0], [1e-4, 1e-3]]";
+    let deg = f64::to_radians;
+    for (table, shape, rho) in [
+        (
+            "shape = \"sphere\"\nradius = 2e-3",
+            IndenterShape::Sphere { radius: 2e-3 },
+            0.0,
+        ),
+        (
+            "shape = \"cone\"\nhalf_angle = 70.3\ntip_radius = 1e-5",
+            IndenterShape::Cone {
+                half_angle: deg(70.3),
+            },
+            1e-5,
+        ),
+        ("shape = \"vickers\"", IndenterShape::vickers(), 0.0),
+        (
+            "shape = \"berkovich\"\ntip_radius = 2e-5",
+            IndenterShape::berkovich(),
+            2e-5,
+        ),
+        (
+            "shape = \"pyramid\"\nfaces = 3\nface_angle = 35.26",
+            IndenterShape::Pyramid {
+                faces: 3,
+                face_angle: deg(35.26),
+            },
+            0.0,
+        ),
+    ] {
+        assert_eq!(
+            indenter_of(&format!("{table}\n{path}")),
+            api(shape, rho, 72e9, 0.17),
+            "{table}"
+        );
+    }
+}
+
+#[test]
+fn the_keys_that_default_are_given_as_written() {
+    let mut expected = api(IndenterShape::vickers(), 0.0, 70e9, 0.2);
+    expected.contact = IndenterContact::new(
+        Indenter::new(IndenterShape::vickers(), 0.0).unwrap(),
+        70e9,
+        0.2,
+        2.5,
+    )
+    .unwrap();
+    expected.axis = Vector3::new(0.0, 1.0, 1.0);
+    expected.margin = 3e-4;
+    let got = indenter_of(
+        "shape = \"vickers\"\ntip = [0.0, 0.0, 0.006]\naxis = [0.0, 1.0, 1.0]\ndepth = [[0.0, 0.0], [1e-4, 1e-3]]\nmargin = 3e-4\ncontact_stiffness_factor = 2.5\nyoung = 70e9\npoisson = 0.2",
+    );
+    assert_eq!(got, expected);
+}
+
+/// A sphere pressed into a block whose base is held, damped towards rest at
+/// the deepest: the base's reaction is the indenter's force, to what is left of
+/// the motion (below 1e-4 of it after the hold; 4e-14 measured). The first contacts
+/// of a damped run are where the balance's relative error is largest (the
+/// trapezoid at a contact's onset against little work done): without
+/// [`dem_sim::Energies::allowance`] this run stops there as unstable.
+#[test]
+fn a_scene_indentation_loads_the_held_base() {
+    let text = format!(
+        r#"{}
+[[loading.conditions]]
+elements = {{ half_space = {{ point = [0.0, 0.0, -0.0042], normal = [0.0, 0.0, -1.0] }} }}
+fixed = true
+
+[[loading.probes]]
+name = "base"
+elements = {{ half_space = {{ point = [0.0, 0.0, -0.0042], normal = [0.0, 0.0, -1.0] }} }}
+quantity = "reaction"
+
+[[loading.indenter]]
+shape = "sphere"
+radius = 5e-3
+tip = [0.0, 0.0, 0.0052]
+depth = [[0.0, 0.0], [1.5e-4, 5e-4], [3e-4, 5e-4]]
+"#,
+        HEAD.replace(
+            "steps = 10",
+            "duration = 3e-4\ndamping = \"local_non_viscous\"\ndamping_coefficient = 0.7"
+        )
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let scene_path = dir.path().join("s.toml");
+    let out = dir.path().join("s.h5");
+    let scene = load_text(&scene_path, &text, Some(&out)).unwrap_or_else(|e| panic!("{e}"));
+    let mut run = scene.build().unwrap_or_else(|e| panic!("{e}"));
+    let end = run.run(&mut dem_sim::Discard).unwrap();
+    let o = end.last.unwrap();
+    let i = o.indenter.unwrap();
+    let base_z = o.probes[2];
+    assert!(i.contacts >= 3, "{i:?}");
+    assert!(
+        ((i.force - base_z) / i.force).abs() < 1e-4,
+        "indenter {} N, base reaction {base_z} N",
+        i.force
+    );
+}
