@@ -623,22 +623,8 @@ fn limit_text(l: &dem_sim::StepLimit, element: usize) -> String {
 /// The indenter's shape in words, its deepest depth, and the depth at which it
 /// first touches the specimen (where the load starts).
 fn indenter_summary(i: &scene::IndenterPlan, r: &Simulation) -> (String, f64, Option<f64>) {
-    use dem_geometry::indenter::IndenterShape;
     let l = &i.loading;
-    let ind = l.contact.indenter();
-    let mut shape = match ind.shape() {
-        IndenterShape::Sphere { radius } => format!("sphere of radius {radius:e} m"),
-        IndenterShape::Cone { half_angle } => {
-            format!("cone of half-angle {:.4} deg", half_angle.to_degrees())
-        }
-        IndenterShape::Pyramid { faces, face_angle } => format!(
-            "{faces}-face pyramid, faces at {:.4} deg to the axis",
-            face_angle.to_degrees()
-        ),
-    };
-    if ind.tip_radius() > 0.0 {
-        shape += &format!(", tip radius {:e} m", ind.tip_radius());
-    }
+    let shape = crate::indent::shape_words(l.contact.indenter());
     let deepest = (l.depth.points().iter())
         .map(|p| p[1])
         .fold(f64::NEG_INFINITY, f64::max);

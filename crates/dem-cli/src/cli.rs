@@ -43,6 +43,10 @@ pub enum Command {
     /// Draw the standard figures of a run file (pressure against volume change,
     /// every scalar series against time) as PNG and SVG.
     Plot(PlotCmd),
+    /// Analyse an indentation run: the load-depth curve, hardness and reduced
+    /// modulus by Oliver and Pharr's method, and the map of the section through
+    /// the indenter's axis (figures as PNG and SVG)
+    Indent(IndentCmd),
     /// The micro-macro relations of Eq. 7 (r_tilde = f(nu_M), E_mu = g(r_tilde) E_M)
     /// from a sweep of uniaxial tests, written as a calibration file.
     Calibrate(CalibrateCmd),
@@ -213,6 +217,40 @@ pub struct PlotCmd {
     pub format: Option<Vec<ImageFormat>>,
 }
 
+#[derive(Debug, Args)]
+/// `dem indent`.
+pub struct IndentCmd {
+    /// Run file written by `dem run` on a scene with a [[loading.indenter]].
+    pub file: PathBuf,
+    /// The unloading fit starts from this fraction of the maximum load (Oliver
+    /// and Pharr fit the upper part of the unloading branch).
+    #[arg(long, default_value_t = 0.5, value_name = "F")]
+    pub fraction: f64,
+    /// Directory for the figures (default: the file's; made if absent).
+    #[arg(short, long, value_name = "DIR")]
+    pub out_dir: Option<PathBuf>,
+    /// Image formats (default both).
+    #[arg(long, value_enum, num_args = 1.., value_delimiter = ',')]
+    pub format: Option<Vec<ImageFormat>>,
+    /// The section map's field: `permanent-strain` (the last frame's: the
+    /// densified zone after unloading) or `pressure` (the frame nearest the
+    /// maximum load).
+    #[arg(long, value_enum, default_value = "permanent-strain")]
+    pub field: MapFieldArg,
+    /// Print the results as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The fields `dem indent` maps.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+// Doc comments on the variants would become help text.
+#[allow(missing_docs)]
+pub enum MapFieldArg {
+    PermanentStrain,
+    Pressure,
+}
+
 /// Figure formats (`png`, `svg`).
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
 // Doc comments on the variants would become help text in `dem plot --help`.
@@ -374,6 +412,7 @@ pub fn run(cli: Cli) -> Result<i32, CliError> {
         Command::Pack(c) => command_pack(c, cli.quiet, &mut out),
         Command::Run(c) => command_run(c, cli.quiet, &mut out),
         Command::Plot(c) => command_plot(c, cli.quiet, &mut out),
+        Command::Indent(c) => command_indent(c, cli.quiet, &mut out),
         Command::Campaign(c) => command_campaign(c, cli.quiet, &mut out),
         Command::Study(c) => command_study(c, cli.quiet, &mut out),
         Command::Law(c) => command_law(c, cli.quiet, &mut out),
@@ -564,6 +603,49 @@ fn command_plot(c: PlotCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, Cli
         crate::plot::plot(&c.file, &dir, &formats)?
     };
     if !quiet {
+        for p in written {
+            let _ = writeln!(out, "{}", p.display());
+        }
+    }
+    Ok(0)
+}
+
+/// `dem indent`.
+fn command_indent(c: IndentCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, CliError> {
+    if !(c.fraction > 0.0 && c.fraction < 1.0) {
+        return Err(CliError::Input(format!(
+            "--fraction {}: expected a fraction of the maximum load in (0, 1), e.g. 0.5",
+            c.fraction
+        )));
+    }
+    let dir = c.out_dir.clone().unwrap_or_else(|| {
+        c.file
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .map_or(PathBuf::from("."), |p| p.to_path_buf())
+    });
+    crate::commands::check_output_dir(&dir, "dem indent", "the figures, PNG and SVG")?;
+    let formats: Vec<crate::plot::Format> = c
+        .format
+        .unwrap_or(vec![ImageFormat::Png, ImageFormat::Svg])
+        .into_iter()
+        .map(|f| match f {
+            ImageFormat::Png => crate::plot::Format::Png,
+            ImageFormat::Svg => crate::plot::Format::Svg,
+        })
+        .collect();
+    let field = match c.field {
+        MapFieldArg::PermanentStrain => crate::indent::MapField::PermanentStrain,
+        MapFieldArg::Pressure => crate::indent::MapField::Pressure,
+    };
+    let a = crate::indent::analyse(&c.file, c.fraction, field)?;
+    let written = crate::plot::plot_indentation(&c.file, &a, &dir, &formats)?;
+    if c.json {
+        let mut j = crate::indent::json(&c.file, &a);
+        j["figures"] = written.iter().map(|p| p.display().to_string()).collect();
+        let _ = writeln!(out, "{j:#}");
+    } else if !quiet {
+        let _ = write!(out, "{}", crate::indent::text(&c.file, &a));
         for p in written {
             let _ = writeln!(out, "{}", p.display());
         }

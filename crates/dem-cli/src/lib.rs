@@ -42,6 +42,7 @@ pub mod cli;
 pub mod commands;
 pub mod error;
 pub mod export;
+pub mod indent;
 pub mod plot;
 pub mod report;
 pub mod run;

@@ -63,6 +63,20 @@ struct Figure {
     log_x: bool,
     /// A logarithmic y axis.
     log_y: bool,
+    /// A map of elements instead of curves (`dem indent`'s section).
+    map: Option<Box<Map>>,
+}
+
+/// Elements drawn as discs coloured by a value, at their true size, axes to
+/// the same scale, with a colour bar.
+struct Map {
+    /// Per element: horizontal and vertical position, radius (the axes'
+    /// units), value.
+    discs: Vec<[f64; 4]>,
+    /// The window: `[x0, x1, y0, y1]` in the axes' units.
+    window: [f64; 4],
+    /// The colour bar's label.
+    bar: String,
 }
 
 /// A curve (or points) of a figure.
@@ -97,6 +111,7 @@ impl Figure {
             }],
             log_x: false,
             log_y: false,
+            map: None,
         }
     }
 }
@@ -342,6 +357,7 @@ fn campaign_figure(
         series,
         log_x: false,
         log_y: false,
+        map: None,
     };
     draw_all(table, dir, formats, &[f])
 }
@@ -398,6 +414,7 @@ pub fn plot_study(
                 series,
                 log_x: true,
                 log_y: true,
+                map: None,
             }
         })
         .collect::<Vec<_>>();
@@ -494,6 +511,7 @@ fn calibration_figures(c: &dem_sim::calibration::Calibration) -> Vec<Figure> {
                 ],
                 log_x: false,
                 log_y: false,
+                map: None,
             }
         };
     vec![
@@ -578,6 +596,7 @@ fn size_figures(text: &str, shown: &str) -> Result<Vec<Figure>, CliError> {
         series,
         log_x: false,
         log_y: false,
+        map: None,
     }])
 }
 
@@ -710,6 +729,9 @@ fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> Result<
 where
     DB::ErrorType: 'static,
 {
+    if let Some(m) = &f.map {
+        return draw_map(root, f, m);
+    }
     let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
     root.fill(&WHITE).map_err(e)?;
     let xs: Vec<f64> = f.series.iter().flat_map(|s| s.x.iter().copied()).collect();
@@ -872,6 +894,254 @@ where
     }
     root.present().map_err(e)?;
     Ok(())
+}
+
+/// Viridis (matplotlib's perceptually uniform map, readable in grey), at ten
+/// evenly spaced points, interpolated linearly.
+const VIRIDIS: [(u8, u8, u8); 10] = [
+    (0x44, 0x01, 0x54),
+    (0x48, 0x28, 0x78),
+    (0x3e, 0x49, 0x89),
+    (0x31, 0x68, 0x8e),
+    (0x26, 0x82, 0x8e),
+    (0x1f, 0x9e, 0x89),
+    (0x35, 0xb7, 0x79),
+    (0x6e, 0xce, 0x58),
+    (0xb5, 0xde, 0x2b),
+    (0xfd, 0xe7, 0x25),
+];
+
+/// The colour of `t` in `[0, 1]` on [`VIRIDIS`].
+fn viridis(t: f64) -> RGBColor {
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let x = t * (VIRIDIS.len() - 1) as f64;
+    let k = (x.floor() as usize).min(VIRIDIS.len() - 2);
+    let u = x - k as f64;
+    let mix = |a: u8, b: u8| (a as f64 + u * (b as f64 - a as f64)).round() as u8;
+    let (a, b) = (VIRIDIS[k], VIRIDIS[k + 1]);
+    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+// Long: the map's chart to the same scale on both axes, its discs, and the colour bar beside it.
+fn draw_map<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    f: &Figure,
+    m: &Map,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
+    root.fill(&WHITE).map_err(e)?;
+    let (w, _) = root.dim_in_pixel();
+    let (left, right) = root.split_horizontally(w as i32 - 150);
+    let [x0, x1, y0, y1] = m.window;
+    let hi = m.discs.iter().map(|d| d[3]).fold(0.0, f64::max);
+    let lo = m.discs.iter().map(|d| d[3]).fold(hi, f64::min).min(0.0);
+    let span = if hi > lo { hi - lo } else { 1.0 };
+    let mut chart = ChartBuilder::on(&left)
+        .caption(&f.title, ("sans-serif", 22))
+        .margin(20)
+        .x_label_area_size(50)
+        .y_label_area_size(80)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(e)?;
+    let (xs, ys) = (x1 - x0, y1 - y0);
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc(f.x_label.as_str())
+        .y_desc(f.y_label.as_str())
+        .label_style(("sans-serif", 15))
+        .x_label_formatter(&|v| tick(*v, xs))
+        .y_label_formatter(&|v| tick(*v, ys))
+        .draw()
+        .map_err(e)?;
+    let (pw, _) = chart.plotting_area().dim_in_pixel();
+    let px_per_unit = pw as f64 / xs;
+    chart
+        .draw_series(m.discs.iter().map(|d| {
+            let size = (d[2] * px_per_unit).max(1.0);
+            Circle::new((d[0], d[1]), size, viridis((d[3] - lo) / span).filled())
+        }))
+        .map_err(e)?;
+    // The colour bar: 100 bands from the smallest value to the largest.
+    let mut bar = ChartBuilder::on(&right)
+        .margin_top(60)
+        .margin_bottom(70)
+        .margin_right(10)
+        .y_label_area_size(70)
+        .caption(&m.bar, ("sans-serif", 14))
+        .build_cartesian_2d(0.0..1.0, lo..lo + span)
+        .map_err(e)?;
+    bar.configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .label_style(("sans-serif", 13))
+        .y_label_formatter(&|v| tick(*v, span))
+        .draw()
+        .map_err(e)?;
+    bar.draw_series((0..100).map(|k| {
+        let (a, b) = (k as f64 / 100.0, (k + 1) as f64 / 100.0);
+        Rectangle::new(
+            [(0.0, lo + a * span), (1.0, lo + b * span)],
+            viridis((a + b) / 2.0).filled(),
+        )
+    }))
+    .map_err(e)?;
+    root.present().map_err(e)?;
+    Ok(())
+}
+
+/// A length unit for values up to `max` (m): the factor to it and its name.
+fn length_unit(max: f64) -> (f64, &'static str) {
+    match max.abs() {
+        m if m < 1e-6 => (1e9, "nm"),
+        m if m < 1e-3 => (1e6, "um"),
+        m if m < 1.0 => (1e3, "mm"),
+        _ => (1.0, "m"),
+    }
+}
+
+/// `dem indent`'s figures of `a` (from the run file `file`) into `dir`:
+/// `STEM_load_depth` (the curve, and the Oliver-Pharr fit of its unloading
+/// branch with the tangent at the start of unloading) and `STEM_section` (the
+/// map of the section through the axis).
+pub fn plot_indentation(
+    file: &Path,
+    a: &crate::indent::Indentation,
+    dir: &Path,
+    formats: &[Format],
+) -> Result<Vec<PathBuf>, CliError> {
+    let h_max = a.curve.iter().map(|p| p[0]).fold(0.0, f64::max);
+    let f_max = a.curve.iter().map(|p| p[1]).fold(0.0, f64::max);
+    let (hf, hu) = length_unit(h_max);
+    let (ff, fu) = match f_max {
+        f if f < 1e-3 => (1e6, "uN"),
+        f if f < 1.0 => (1e3, "mN"),
+        f if f < 1e3 => (1.0, "N"),
+        _ => (1e-3, "kN"),
+    };
+    // The loaded part only: before the first contact the depth is negative.
+    let shown: Vec<[f64; 2]> = a
+        .curve
+        .iter()
+        .filter(|p| p[0] >= 0.0 || p[1] > 0.0)
+        .copied()
+        .collect();
+    let mut curve = Figure::line(
+        "load_depth".into(),
+        format!(
+            "Load against depth: {}",
+            crate::indent::shape_words(&a.indenter.indenter)
+        ),
+        format!("depth from first contact h ({hu})"),
+        format!("indenter force P ({fu})"),
+        shown.iter().map(|p| p[0] * hf).collect(),
+        shown.iter().map(|p| p[1] * ff).collect(),
+    );
+    curve.series[0].label = "run".into();
+    if let Ok(op) = &a.analysis {
+        let h_low = op.final_depth + (a.fraction * op.max_load / op.alpha).powf(1.0 / op.exponent);
+        let hs: Vec<f64> = (0..=50)
+            .map(|k| h_low + (op.max_depth - h_low) * k as f64 / 50.0)
+            .collect();
+        curve.series.push(Series {
+            label: format!(
+                "Oliver-Pharr fit: H = {:.3} GPa, E_r = {:.3} GPa",
+                op.hardness / 1e9,
+                op.reduced_modulus / 1e9
+            ),
+            x: hs.iter().map(|h| h * hf).collect(),
+            y: hs
+                .iter()
+                .map(|h| op.alpha * (h - op.final_depth).max(0.0).powf(op.exponent) * ff)
+                .collect(),
+            points: false,
+        });
+        // The tangent of slope S from the maximum down to no load.
+        let h_s = op.max_depth - op.max_load / op.stiffness;
+        curve.series.push(Series {
+            label: format!("contact stiffness S = {:.3e} N/m", op.stiffness),
+            x: vec![h_s * hf, op.max_depth * hf],
+            y: vec![0.0, op.max_load * ff],
+            points: false,
+        });
+    }
+    let mut figures = vec![curve];
+    if let Some(m) = &a.map {
+        let (lf, lu) = length_unit(
+            m.elements
+                .iter()
+                .map(|d| d[0].abs().max(d[1].abs()))
+                .fold(0.0, f64::max),
+        );
+        // The window: the specimen's section about the axis, twice as wide as the
+        // field's extent where it is not zero, and at least four contact radii.
+        let reach = (a.indenter.indenter.projected_area(h_max.max(0.0)).max(0.0)
+            / std::f64::consts::PI)
+            .sqrt();
+        let extent = m
+            .elements
+            .iter()
+            .map(|d| d[0].abs().max(-d[1] / 1.6))
+            .fold(0.0, f64::max);
+        let nonzero = m
+            .elements
+            .iter()
+            .filter(|d| d[3] != 0.0)
+            .map(|d| d[0].abs().max(-d[1]))
+            .fold(0.0, f64::max);
+        let half = (2.0 * nonzero).max(4.0 * reach).min(extent);
+        let inside = |d: &&[f64; 4]| d[0].abs() <= half && d[1] >= -1.6 * half;
+        let discs: Vec<[f64; 4]> = m
+            .elements
+            .iter()
+            .filter(inside)
+            .map(|d| [d[0] * lf, d[1] * lf, d[2] * lf, d[3]])
+            .collect();
+        let pad = 0.1 * half * lf;
+        let (name, bar) = match m.field {
+            "permanent_strain" => (
+                "permanent volumetric strain",
+                "permanent strain".to_string(),
+            ),
+            _ => ("pressure", "pressure (Pa)".to_string()),
+        };
+        figures.push(Figure {
+            name: "section".into(),
+            title: format!(
+                "{} on the axial section, t = {:.3e} s{}",
+                capitalised(name),
+                m.time,
+                if nonzero == 0.0 {
+                    " (zero everywhere)"
+                } else {
+                    ""
+                }
+            ),
+            x_label: format!("across the section ({lu})"),
+            y_label: format!("along the axis from the surface ({lu})"),
+            series: Vec::new(),
+            log_x: false,
+            log_y: false,
+            map: Some(Box::new(Map {
+                window: [
+                    -half * lf - pad,
+                    half * lf + pad,
+                    -1.6 * half * lf - pad,
+                    pad + 0.1 * half * lf,
+                ],
+                discs,
+                bar,
+            })),
+        });
+    }
+    draw_all(file, dir, formats, &figures)
 }
 
 #[cfg(test)]

@@ -486,6 +486,7 @@ pub fn summary_json(o: &RunOutcome) -> serde_json::Value {
         "equilibrium": o.equilibrium,
         "densification": o.densification.as_ref().map(|d| serde_json::json!({
             "mean_permanent_strain": d.mean_permanent_strain,
+            "largest_permanent_strain": d.largest_permanent_strain,
             "saturated_fraction": d.saturated,
             "max_pressure": d.max_pressure,
             "law_permanent_strain": d.law_permanent_strain,
@@ -571,14 +572,23 @@ pub fn summary(o: &RunOutcome) -> String {
         }
     }
     if let Some(d) = &o.densification {
+        // The law's cycle is the imposed pressure's: without one (an indenter)
+        // there is none to compare with.
+        let law = if o.last.pressure.is_some() {
+            format!(
+                "; the law's after a cycle to {:.4e} Pa: {:.4}",
+                d.max_pressure, d.law_permanent_strain
+            )
+        } else {
+            String::new()
+        };
         rows.push((
             "densification",
             format!(
-                "mean permanent strain of the elements {:.4} ({:.1} % of them saturated); the law's after a cycle to {:.4e} Pa: {:.4}",
+                "mean permanent strain of the elements {:.4}, largest {:.4} ({:.1} % of them saturated){law}",
                 d.mean_permanent_strain,
+                d.largest_permanent_strain,
                 100.0 * d.saturated,
-                d.max_pressure,
-                d.law_permanent_strain
             ),
         ));
         if let Some(ps) = o.last.pressure

@@ -292,3 +292,46 @@ fn cone_distance(p: &Vector3<f64>, half_angle: f64) -> (f64, Vector3<f64>) {
         (d, if d > 0.0 { p / d } else { -Vector3::z() })
     }
 }
+
+/// The area of the convex hull of points in a plane (m^2; 0 for fewer than
+/// three, or all on a line): the projected contact area of the contact points
+/// on the plane normal to an indenter's axis. Andrew's monotone chain, with
+/// exact orientation signs (`robust`), so that nearly collinear points neither
+/// fold the hull nor drop a corner; written here, in twenty lines, rather than
+/// taken from a geometry crate for one planar hull.
+pub fn hull_area(points: &[[f64; 2]]) -> f64 {
+    use robust::{Coord, orient2d};
+    let mut p: Vec<[f64; 2]> = points
+        .iter()
+        .copied()
+        .filter(|q| q[0].is_finite() && q[1].is_finite())
+        .collect();
+    p.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+    p.dedup();
+    if p.len() < 3 {
+        return 0.0;
+    }
+    let c = |q: [f64; 2]| Coord { x: q[0], y: q[1] };
+    let turns_left = |a: [f64; 2], b: [f64; 2], q: [f64; 2]| orient2d(c(a), c(b), c(q)) > 0.0;
+    let mut hull: Vec<[f64; 2]> = Vec::with_capacity(2 * p.len());
+    for pass in [p.clone(), p.iter().rev().copied().collect::<Vec<_>>()] {
+        let start = hull.len();
+        for q in pass {
+            while hull.len() >= start + 2
+                && !turns_left(hull[hull.len() - 2], hull[hull.len() - 1], q)
+            {
+                hull.pop();
+            }
+            hull.push(q);
+        }
+        hull.pop();
+    }
+    let n = hull.len();
+    0.5 * (0..n)
+        .map(|k| {
+            let (a, b) = (hull[k], hull[(k + 1) % n]);
+            a[0] * b[1] - a[1] * b[0]
+        })
+        .sum::<f64>()
+        .abs()
+}

@@ -290,3 +290,33 @@ fn bad_indenters_are_refused_naming_the_key() {
         "{e}"
     );
 }
+
+#[test]
+fn the_hull_area_is_the_polygons() {
+    use dem_geometry::indenter::hull_area;
+    // A unit square with points inside, on an edge and repeated: its corners'.
+    let mut p = vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
+    p.extend([[0.5, 0.5], [0.5, 0.0], [1.0, 1.0], [0.2, 0.7]]);
+    assert_eq!(hull_area(&p), 1.0);
+    // Fewer than three points, or all on a line: no area.
+    assert_eq!(hull_area(&p[..2]), 0.0);
+    assert_eq!(
+        hull_area(&[[0.0, 0.0], [1.0, 1.0], [2.0, 2.0], [3.0, 3.0]]),
+        0.0
+    );
+    // A regular 1 000-gon of unit circumradius, turned and shifted, its vertices
+    // shuffled among interior points: (n/2) sin(2 pi/n).
+    let n = 1000;
+    let mut q: Vec<[f64; 2]> = Vec::new();
+    for k in 0..n {
+        let t = 2.0 * PI * (k * 7 % n) as f64 / n as f64 + 0.3;
+        q.push([3.0 + t.cos(), -2.0 + t.sin()]);
+        q.push([3.0 + 0.5 * t.cos(), -2.0 + 0.9 * t.sin()]);
+    }
+    let exact = n as f64 / 2.0 * (2.0 * PI / n as f64).sin();
+    assert!(
+        (hull_area(&q) - exact).abs() < 1e-12 * exact,
+        "{}",
+        hull_area(&q)
+    );
+}

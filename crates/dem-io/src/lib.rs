@@ -39,7 +39,9 @@ pub mod run_file;
 
 pub use domain_file::{DomainData, read_domain, write_domain};
 #[cfg(feature = "run")]
-pub use run_file::{FLUSH, FrameField, PendingResume, Resumption, RunFile, RunHeader};
+pub use run_file::{
+    FLUSH, FrameField, PendingResume, Resumption, RunFile, RunHeader, RunIndenter, read_indenter,
+};
 
 /// The version of the code that writes the files (`code_version`).
 pub const CODE_VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -366,6 +366,11 @@ fn columns(sim_has: [bool; 6]) -> Vec<(&'static str, &'static str, &'static str)
                 "1",
                 "elements in contact with the indenter",
             ),
+            (
+                "indenter_area",
+                "m^2",
+                "the projected contact area: the convex hull of the contact points on the plane normal to the axis",
+            ),
         ]);
     }
     c
@@ -394,6 +399,7 @@ fn value(name: &str, r: &Observation) -> f64 {
         "indenter_depth" => r.indenter.map_or(f64::NAN, |i| i.depth),
         "indenter_force" => r.indenter.map_or(f64::NAN, |i| i.force),
         "indenter_contacts" => r.indenter.map_or(f64::NAN, |i| i.contacts as f64),
+        "indenter_area" => r.indenter.map_or(f64::NAN, |i| i.area),
         _ => unreachable!("a column of `columns`"),
     }
 }
@@ -589,11 +595,127 @@ fn header(w: &mut H5Writer, h: &RunHeader, sim: &Simulation) {
     if let Some(seed) = sim.sample().seed() {
         w.attr("", "seed", seed);
     }
+    if let Some(l) = &sim.setup().loading.indenter {
+        indenter_header(w, l, sim);
+    }
     if let Some(v) = sim.virial_params() {
         w.attr("", "virial_volume", v.volume.name())
             .attr("", "shape_correction", v.shape_correction)
             .attr("", "n_mean", v.n_mean);
     }
+}
+
+/// The `indenter` group: its shape (`shape` "sphere", "cone" or "pyramid", with
+/// `radius`, `half_angle` or `faces` and `face_angle`, angles in degrees,
+/// `tip_radius`), its path (`tip`, `axis` normalised, `depth` as flattened
+/// `[time, depth]` points), the contact (`contact_modulus` `E*` times
+/// `contact_stiffness_factor`), and `first_contact_depth`, the depth at which it
+/// touches the initial specimen: a load-depth curve measures depth from there.
+fn indenter_header(w: &mut H5Writer, l: &dem_sim::IndenterLoading, sim: &Simulation) {
+    use dem_geometry::indenter::IndenterShape;
+    let g = "indenter";
+    let ind = l.contact.indenter();
+    match ind.shape() {
+        IndenterShape::Sphere { radius } => {
+            w.attr(g, "shape", "sphere").attr(g, "radius", radius);
+        }
+        IndenterShape::Cone { half_angle } => {
+            w.attr(g, "shape", "cone")
+                .attr(g, "half_angle", half_angle.to_degrees());
+        }
+        IndenterShape::Pyramid { faces, face_angle } => {
+            w.attr(g, "shape", "pyramid")
+                .attr(g, "faces", faces as u64)
+                .attr(g, "face_angle", face_angle.to_degrees());
+        }
+    }
+    let axis = l.axis.normalize();
+    let deepest = (l.depth.points().iter())
+        .map(|p| p[1])
+        .fold(f64::NEG_INFINITY, f64::max);
+    w.attr(g, "tip_radius", ind.tip_radius())
+        .attr(g, "tip", Attr::F64s(vec![l.tip.x, l.tip.y, l.tip.z]))
+        .attr(g, "axis", Attr::F64s(vec![axis.x, axis.y, axis.z]))
+        .attr(
+            g,
+            "depth",
+            Attr::F64s(l.depth.points().iter().flatten().copied().collect()),
+        )
+        .attr(g, "contact_modulus", l.contact.modulus())
+        .attr(g, "contact_stiffness_factor", l.contact.factor());
+    if let Some(d) = l.contact.first_contact(
+        l.tip,
+        axis,
+        deepest,
+        &sim.elements().position,
+        sim.sample().radii(),
+    ) {
+        w.attr(g, "first_contact_depth", d);
+    }
+}
+
+/// The indenter a run file describes (its `indenter` group).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunIndenter {
+    /// Its shape and tip radius.
+    pub indenter: dem_geometry::indenter::Indenter,
+    /// The tip at depth 0 (m).
+    pub tip: Vector3<f64>,
+    /// From the tip into the indenter (unit).
+    pub axis: Vector3<f64>,
+    /// The depth at which it touched the initial specimen (m).
+    pub first_contact_depth: Option<f64>,
+    /// `E*` times the stiffness factor (Pa), and the factor.
+    pub contact_modulus: f64,
+    /// See `contact_modulus`.
+    pub contact_stiffness_factor: f64,
+}
+
+/// The indenter of the run file open in `r`; `None` for a run without one.
+pub fn read_indenter(r: &crate::h5::H5Reader) -> Result<Option<RunIndenter>, IoError> {
+    use dem_geometry::indenter::{Indenter, IndenterShape};
+    if !r.exists("indenter") {
+        return Ok(None);
+    }
+    let a = r.attrs("indenter")?;
+    let bad = |what: &str| IoError::Input(format!("the run file's `indenter` group: {what}"));
+    let num = |k: &str| {
+        a.get(k)
+            .and_then(|v| v.as_f64())
+            .ok_or_else(|| bad(&format!("no number `{k}`")))
+    };
+    let vec3 = |k: &str| {
+        a.get(k)
+            .and_then(|v| v.to_f64s())
+            .filter(|v| v.len() == 3)
+            .map(|v| Vector3::new(v[0], v[1], v[2]))
+            .ok_or_else(|| bad(&format!("no 3-vector `{k}`")))
+    };
+    let shape = match a.get("shape").and_then(|v| v.as_str()) {
+        Some("sphere") => IndenterShape::Sphere {
+            radius: num("radius")?,
+        },
+        Some("cone") => IndenterShape::Cone {
+            half_angle: num("half_angle")?.to_radians(),
+        },
+        Some("pyramid") => IndenterShape::Pyramid {
+            faces: a
+                .get("faces")
+                .and_then(|v| v.as_u64())
+                .ok_or_else(|| bad("no count `faces`"))? as u32,
+            face_angle: num("face_angle")?.to_radians(),
+        },
+        other => return Err(bad(&format!("shape {other:?}"))),
+    };
+    let indenter = Indenter::new(shape, num("tip_radius")?).map_err(|e| bad(&e.to_string()))?;
+    Ok(Some(RunIndenter {
+        indenter,
+        tip: vec3("tip")?,
+        axis: vec3("axis")?,
+        first_contact_depth: a.get("first_contact_depth").and_then(|v| v.as_f64()),
+        contact_modulus: num("contact_modulus")?,
+        contact_stiffness_factor: num("contact_stiffness_factor")?,
+    }))
 }
 
 impl RunFile {

@@ -171,6 +171,7 @@ impl Scene {
         });
         Some(DensifiedState {
             mean_permanent_strain: e.iter().sum::<f64>() / n,
+            largest_permanent_strain: e.iter().copied().fold(0.0, f64::max),
             saturated: e.iter().filter(|&&x| x >= max).count() as f64 / n,
             max_pressure,
             law_permanent_strain: d.law.permanent_strain_after_cycle(max_pressure),
@@ -208,6 +209,8 @@ fn available_memory() -> Option<usize> {
 pub struct DensifiedState {
     /// The elements' mean permanent volumetric strain.
     pub mean_permanent_strain: f64,
+    /// The largest element's.
+    pub largest_permanent_strain: f64,
     /// The fraction of elements at saturation.
     pub saturated: f64,
     /// The largest pressure of the schedule (Pa).

@@ -49,6 +49,8 @@ pub struct IndenterContact {
     indenter: Indenter,
     /// `E*` times the factor (Pa).
     modulus: f64,
+    /// The factor.
+    factor: f64,
 }
 
 /// What a contact evaluation found.
@@ -97,6 +99,7 @@ impl IndenterContact {
         Ok(IndenterContact {
             indenter,
             modulus: factor * young / (1.0 - poisson * poisson),
+            factor,
         })
     }
 
@@ -108,6 +111,11 @@ impl IndenterContact {
     /// The contact modulus `E*` times the stiffness factor (Pa).
     pub fn modulus(&self) -> f64 {
         self.modulus
+    }
+
+    /// The stiffness factor (1: the material's).
+    pub fn factor(&self) -> f64 {
+        self.factor
     }
 
     /// The contact radius `R` of an element of radius `r`.
@@ -196,6 +204,33 @@ impl IndenterContact {
             }
         }
         Some(hi)
+    }
+
+    /// The projected contact area (m^2): the convex hull of the contact points
+    /// (each overlapping element's nearest point of the indenter's surface) of
+    /// the elements `candidates`, projected on the plane normal to the axis.
+    /// The points are one per element, so the hull falls short of the contact's
+    /// edge by up to an element's spacing, and is 0 with fewer than three.
+    pub fn contact_area(
+        &self,
+        pose: &Pose,
+        position: &[Vector3<f64>],
+        radius: &[f64],
+        candidates: &[u32],
+    ) -> f64 {
+        let feet: Vec<[f64; 2]> = candidates
+            .iter()
+            .filter_map(|&i| {
+                let i = i as usize;
+                let (gap, n) = self.gap(pose, &position[i], radius[i]);
+                (gap < 0.0).then(|| {
+                    let foot = position[i] - n * (gap + radius[i]);
+                    let local = pose.rotation.inverse_transform_vector(&(foot - pose.tip));
+                    [local.x, local.y]
+                })
+            })
+            .collect();
+        dem_geometry::indenter::hull_area(&feet)
     }
 
     /// The sphere nearest the indenter at `pose` and its gap (m; negative: an

@@ -169,12 +169,14 @@ impl IndenterField {
         self.sums.contacts as f64 * self.loading.contact.onset_error(largest, fastest * dt)
     }
 
-    /// What an observation reports.
-    pub fn state(&self) -> crate::simulation::IndenterState {
+    /// What an observation of the last evaluated state `el` reports.
+    pub fn state(&self, el: &Elements, radii: &[f64]) -> crate::simulation::IndenterState {
+        let pose = crate::contact::Pose::along(self.tip, self.loading.axis);
         crate::simulation::IndenterState {
             depth: self.depth,
             force: self.sums.force.dot(&self.loading.axis),
             contacts: self.sums.contacts,
+            area: (self.loading.contact).contact_area(&pose, &el.position, radii, &self.near),
         }
     }
 }

@@ -164,6 +164,10 @@ pub struct IndenterState {
     pub force: f64,
     /// The elements in contact with it.
     pub contacts: usize,
+    /// The projected contact area (m^2): the hull of the contact points on the
+    /// plane normal to the axis
+    /// ([`IndenterContact::contact_area`](crate::contact::IndenterContact::contact_area)).
+    pub area: f64,
 }
 
 /// The scalar observation of a state: one row of a run's series.
@@ -681,7 +685,8 @@ impl Simulation {
             virial,
             probes,
             unbalanced_force,
-            indenter: self.field.indenter.as_ref().map(|i| i.state()),
+            indenter: (self.field.indenter.as_ref())
+                .map(|i| i.state(&self.elements, self.sample.radii())),
         })
     }
 

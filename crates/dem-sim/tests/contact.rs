@@ -2,6 +2,8 @@
 //! along the surface's normal, its potential, the reaction on the indenter,
 //! the same in any pose, and the search that finds every contact.
 
+use std::f64::consts::PI;
+
 use dem_geometry::indenter::{Indenter, IndenterShape};
 use dem_sim::contact::{IndenterContact, Pose};
 use nalgebra::{UnitQuaternion, Vector3};
@@ -146,4 +148,43 @@ fn a_bad_contact_is_refused_naming_the_key() {
         let e = IndenterContact::new(ind(), young, poisson, factor).unwrap_err();
         assert!(e.to_string().contains(&format!("`{key}`")), "{e}");
     }
+}
+
+/// A square grid of elements (spacing `s`) with their tops on a plane, under a
+/// sphere pressed `delta` below them: the elements whose centres lie within
+/// `rho_c = sqrt(2 (R + r) delta - delta^2)` of the axis touch it, their contact
+/// points within `rho_c R / (R + r - delta)`, so the hull of those points lies
+/// between that disc and the disc one grid diagonal smaller.
+#[test]
+fn the_contact_area_is_the_hull_of_the_contact_points() {
+    let (r, s, big, delta) = (0.5e-3, 1e-3, 20e-3, 0.2e-3);
+    let indenter = Indenter::new(IndenterShape::Sphere { radius: big }, 0.0).unwrap();
+    let contact = IndenterContact::new(indenter, 72e9, 0.17, 1.0).unwrap();
+    let mut position = Vec::new();
+    for i in -30..=30 {
+        for j in -30..=30 {
+            // Off the axis by a fraction of the spacing: no symmetric ties.
+            position.push(Vector3::new(
+                i as f64 * s + 0.13 * s,
+                j as f64 * s + 0.29 * s,
+                -r,
+            ));
+        }
+    }
+    let radius = vec![r; position.len()];
+    let pose = Pose::along(Vector3::new(0.0, 0.0, -delta), Vector3::z());
+    let near = contact.near(&pose, &position, &radius, r);
+    let area = contact.contact_area(&pose, &position, &radius, &near);
+    let rho_c = (2.0 * (big + r) * delta - delta * delta).sqrt();
+    let outer = rho_c * big / (big + r - delta);
+    let inner = outer - s * 2f64.sqrt();
+    assert!(
+        area <= PI * outer * outer && area >= PI * inner * inner,
+        "hull {area} m^2 outside [{}, {}]",
+        PI * inner * inner,
+        PI * outer * outer
+    );
+    // Without a contact, or with one, there is no area.
+    let above = Pose::along(Vector3::new(0.0, 0.0, 1e-3), Vector3::z());
+    assert_eq!(contact.contact_area(&above, &position, &radius, &near), 0.0);
 }

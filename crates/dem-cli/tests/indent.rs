@@ -1,0 +1,161 @@
+//! `dem indent` end to end: a sphere pressed into a held block and withdrawn,
+//! the curve's depth measured from the first contact that `dem check` reports,
+//! Oliver and Pharr's numbers, the figures, and the refusals.
+
+use std::path::Path;
+
+use dem_io::h5::H5Reader;
+
+mod common;
+use common::{dem, run, stderr, stdout};
+
+const SCENE: &str = r#"
+[domain.packing]
+shape = "box"
+lengths = [0.02, 0.02, 0.01]
+n = 1500
+seed = 3
+
+[material]
+young_macro = 72e9
+poisson_macro = 0.17
+density = 3235.294
+
+[[loading.conditions]]
+elements = { half_space = { point = [0.0, 0.0, -0.0042], normal = [0.0, 0.0, -1.0] } }
+fixed = true
+
+[[loading.indenter]]
+shape = "sphere"
+radius = 5e-3
+tip = [0.0, 0.0, 0.0052]
+depth = [[0.0, 0.0], [1.5e-4, 5e-4], [1.8e-4, 5e-4], [3.3e-4, 2.5e-4]]
+
+[solver]
+duration = 3.3e-4
+damping = "local_non_viscous"
+damping_coefficient = 0.7
+
+[virial]
+volume = "constant"
+
+[output]
+file = "block.h5"
+frames = 11
+series_every = 10
+fields = ["position", "pressure"]
+"#;
+
+fn json(o: &std::process::Output) -> serde_json::Value {
+    serde_json::from_str(&stdout(o)).unwrap_or_else(|e| panic!("{e}: {}", stdout(o)))
+}
+
+#[test]
+fn indent_measures_depth_from_first_contact_and_draws_the_curve_and_the_section() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("block.toml");
+    std::fs::write(&scene, SCENE).unwrap();
+    let o = run(dem().arg("check").arg("--json").arg(&scene));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let first = json(&o)["indenter"]["first_contact_depth"]
+        .as_f64()
+        .unwrap();
+    let out = dir.path().join("block.h5");
+    let o = run(dem().arg("run").arg(&scene).arg("-o").arg(&out).arg("-q"));
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    let o = run(dem()
+        .arg("indent")
+        .arg(&out)
+        .arg("--json")
+        .args(["--field", "pressure"]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j = json(&o);
+    // The run file records the first contact `dem check` found on the same sample.
+    assert_eq!(j["first_contact_depth"].as_f64(), Some(first));
+    // The force rises from zero where the depth from first contact does: at the
+    // first row with a force, the depth is within one row's move of the tip.
+    let r = H5Reader::open(&out).unwrap();
+    let depth = r.f64s("series/indenter_depth").unwrap();
+    let force = r.f64s("series/indenter_force").unwrap();
+    let k = force.iter().position(|&f| f > 0.0).unwrap();
+    let row_move = depth[k] - depth[k - 1];
+    let h = depth[k] - first;
+    assert!(
+        h > 0.0 && h <= row_move * (1.0 + 1e-9),
+        "h {h}, one row {row_move}"
+    );
+    // Oliver and Pharr's numbers are the quantities they are made of.
+    let op = &j["oliver_pharr"];
+    let n = |k: &str| op[k].as_f64().unwrap();
+    assert!((n("hardness") - n("max_load") / n("contact_area")).abs() <= 1e-12 * n("hardness"));
+    let p_max = force.iter().copied().fold(0.0, f64::max);
+    assert_eq!(n("max_load"), p_max);
+    let er = n("reduced_modulus");
+    let e_star = j["contact_modulus"].as_f64().unwrap();
+    // A coarse block (a few contacts) held 10 mm under the tip: the modulus read
+    // off its unloading is the specimen's within a factor the discreteness and the
+    // base allow, not a different material's.
+    assert!(
+        er > 0.5 * e_star && er < 2.0 * e_star,
+        "E_r {er}, E* {e_star}"
+    );
+    assert_eq!(j["map"]["field"], "pressure");
+    assert!(j["map"]["elements"].as_u64().unwrap() > 50);
+    for f in ["block_load_depth", "block_section"] {
+        let png = std::fs::read(dir.path().join(format!("{f}.png"))).unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{f}");
+        let svg = std::fs::read_to_string(dir.path().join(format!("{f}.svg"))).unwrap();
+        assert!(svg.contains("<svg"), "{f}");
+    }
+    // The section's discs are coloured: the map is not a blank frame.
+    let svg = std::fs::read_to_string(dir.path().join("block_section.svg")).unwrap();
+    assert!(svg.matches("<circle").count() > 50);
+
+    // The text names the numbers.
+    let o = run(dem()
+        .arg("indent")
+        .arg(&out)
+        .arg("-o")
+        .arg(dir.path().join("figs")));
+    assert!(o.status.success(), "{}", stderr(&o));
+    for w in ["hardness", "reduced modulus", "first contact at depth"] {
+        assert!(stdout(&o).contains(w), "{w}: {}", stdout(&o));
+    }
+}
+
+#[test]
+fn indent_refuses_runs_without_an_indenter_and_bad_fractions() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(dem().arg("indent").arg(dir.path().join("none.h5")));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let domain = dir.path().join("d.h5");
+    let o = run(dem().args(["pack", "-n", "300", "-o"]).arg(&domain));
+    assert!(o.status.success());
+    let o = run(dem().arg("indent").arg(&domain));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("is not a dem run file"),
+        "{}",
+        stderr(&o)
+    );
+    let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/scenes");
+    let bar = dir.path().join("bar.h5");
+    let o = run(dem()
+        .arg("run")
+        .arg(scenes.join("tension_bar.toml"))
+        .arg("-o")
+        .arg(&bar)
+        .arg("-q"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run(dem().arg("indent").arg(&bar));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("the run has no indenter"),
+        "{}",
+        stderr(&o)
+    );
+    let o = run(dem().arg("indent").arg(&bar).args(["--fraction", "1.5"]));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--fraction 1.5"), "{}", stderr(&o));
+}
