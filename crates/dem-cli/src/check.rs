@@ -274,6 +274,7 @@ impl CheckReport {
                     "deepest": deepest,
                     "first_contact_depth": first,
                     "contact_modulus": l.contact.modulus(),
+                    "contact_stiffness_factor": l.contact.factor(),
                 })
             }),
             "stop_unbalanced_force": p.solver.stop.map(|e| e.unbalanced_force),
@@ -600,7 +601,7 @@ fn limit_text(l: &dem_sim::StepLimit, element: usize) -> String {
             l.gershgorin
         ),
     };
-    let undamped = l
+    let beams = l
         .lanczos
         .map_or(l.gershgorin, |e| (2.0 / e.upper().sqrt()).max(l.gershgorin))
         / l.stiffening.sqrt();
@@ -608,6 +609,14 @@ fn limit_text(l: &dem_sim::StepLimit, element: usize) -> String {
         t.push_str(&format!(
             "; over sqrt({:.2}) for the stages' stiffening",
             l.stiffening
+        ));
+    }
+    let undamped = 2.0 / ((2.0 / beams).powi(2) + l.contact).sqrt();
+    if l.contact > 0.0 {
+        t.push_str(&format!(
+            "; {:.4e} s with the indenter's stiffest contact ({:.3} of the beams' step)",
+            undamped,
+            undamped / beams
         ));
     }
     if l.critical < undamped * (1.0 - 1e-9) {
@@ -645,7 +654,7 @@ fn indenter_text(i: &scene::IndenterPlan, r: &Simulation, s: &mut String) {
     let (shape, deepest, first) = indenter_summary(i, r);
     let _ = writeln!(
         s,
-        "  indenter     {shape}; tip from [{:e}, {:e}, {:e}] m along minus [{}, {}, {}], depth to {deepest:e} m over {} points; Hertz contact modulus E* {:.4e} Pa",
+        "  indenter     {shape}; tip from [{:e}, {:e}, {:e}] m along minus [{}, {}, {}], depth to {deepest:e} m over {} points; Hertz contact, E* {:.4e} Pa times the stiffness factor {}",
         l.tip.x,
         l.tip.y,
         l.tip.z,
@@ -653,7 +662,8 @@ fn indenter_text(i: &scene::IndenterPlan, r: &Simulation, s: &mut String) {
         l.axis.y,
         l.axis.z,
         l.depth.points().len(),
-        l.contact.modulus()
+        l.contact.modulus() / l.contact.factor(),
+        l.contact.factor()
     );
     if let Some(d) = first {
         let _ = writeln!(

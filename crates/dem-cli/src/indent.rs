@@ -183,8 +183,9 @@ pub fn text(file: &Path, a: &Indentation) -> String {
     );
     let _ = writeln!(
         s,
-        "  contact        E* {:.4e} Pa (stiffness factor {})",
-        ind.contact_modulus, ind.contact_stiffness_factor
+        "  contact        Hertz, E* {:.4e} Pa times the stiffness factor {}",
+        ind.contact_modulus / ind.contact_stiffness_factor,
+        ind.contact_stiffness_factor
     );
     match &a.analysis {
         Ok(op) => {

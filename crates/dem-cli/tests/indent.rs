@@ -92,7 +92,8 @@ fn indent_measures_depth_from_first_contact_and_draws_the_curve_and_the_section(
     let p_max = force.iter().copied().fold(0.0, f64::max);
     assert_eq!(n("max_load"), p_max);
     let er = n("reduced_modulus");
-    let e_star = j["contact_modulus"].as_f64().unwrap();
+    let e_star =
+        j["contact_modulus"].as_f64().unwrap() / j["contact_stiffness_factor"].as_f64().unwrap();
     // A coarse block (a few contacts) held 10 mm under the tip: the modulus read
     // off its unloading is the specimen's within a factor the discreteness and the
     // base allow, not a different material's.

@@ -452,7 +452,7 @@ fn resolve_indenter(
         Some(m) => cx.positive(m, &format!("{key}.margin"), "a length (m)")?,
     };
     let factor = match &i.contact_stiffness_factor {
-        None => 1.0,
+        None => dem_sim::contact::DEFAULT_STIFFNESS_FACTOR,
         Some(f) => cx.positive(f, &format!("{key}.contact_stiffness_factor"), "a factor")?,
     };
     let modulus = |given: Option<&Spanned<f64>>, k: &str, target: Option<f64>| match (given, target)

@@ -150,7 +150,8 @@ pub struct IndenterTable {
     /// How near (m) an element comes before the contact search looks at it
     /// (default: the largest element radius).
     pub margin: Option<Spanned<f64>>,
-    /// The factor on the contact's Hertz stiffness (default 1: the material's).
+    /// The factor on the contact's Hertz stiffness (default
+    /// `dem_sim::contact::DEFAULT_STIFFNESS_FACTOR`).
     pub contact_stiffness_factor: Option<Spanned<f64>>,
     /// The specimen's Young's modulus the contact's stiffness is (Pa; default
     /// the material's `young_macro`).

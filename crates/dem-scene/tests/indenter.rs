@@ -41,7 +41,7 @@ fn api(shape: IndenterShape, tip_radius: f64, young: f64, poisson: f64) -> Inden
             Indenter::new(shape, tip_radius).unwrap(),
             young,
             poisson,
-            1.0,
+            dem_sim::contact::DEFAULT_STIFFNESS_FACTOR,
         )
         .unwrap(),
         tip: Vector3::new(0.0, 0.0, 0.006),
@@ -154,4 +154,124 @@ depth = [[0.0, 0.0], [1.5e-4, 5e-4], [3e-4, 5e-4]]
         "indenter {} N, base reaction {base_z} N",
         i.force
     );
+}
+
+/// The load-depth curve of a 10 mm sphere pressed 1.2 mm into a 4 000-element
+/// block held at its base, at a contact stiffness factor: `(depth past first
+/// contact, force)` rows of the loading, and `4/3 E* sqrt(R)` (Hertz's
+/// prefactor on a half-space).
+fn hertz_block(factor: f64) -> (Vec<[f64; 2]>, f64) {
+    let text = format!(
+        r#"
+[domain.packing]
+shape = "box"
+lengths = [0.02, 0.02, 0.01]
+n = 4000
+seed = 1
+
+[material]
+young_macro = 72e9
+poisson_macro = 0.17
+density = 3235.294
+
+[[loading.conditions]]
+elements = {{ half_space = {{ point = [0.0, 0.0, -0.0045], normal = [0.0, 0.0, -1.0] }} }}
+fixed = true
+
+[[loading.indenter]]
+shape = "sphere"
+radius = 0.01
+tip = [0.0, 0.0, 0.005]
+depth = [[0.0, 0.0], [2.0e-4, 1.2e-3]]
+contact_stiffness_factor = {factor}
+
+[solver]
+duration = 2.0e-4
+damping = "local_non_viscous"
+damping_coefficient = 0.7
+"#
+    );
+    let scene = load_text(Path::new("h.toml"), &text, Some(Path::new("h.h5")))
+        .unwrap_or_else(|e| panic!("{e}"));
+    let loading = scene.indenter.as_ref().unwrap().loading.clone();
+    let mut run = scene.build().unwrap_or_else(|e| panic!("{e}"));
+    let sim = &run.simulation;
+    let first = loading
+        .contact
+        .first_contact(
+            loading.tip,
+            loading.axis,
+            1.2e-3,
+            &sim.elements().position,
+            sim.sample().radii(),
+        )
+        .unwrap();
+    struct Curve(Vec<[f64; 2]>, f64);
+    impl dem_sim::Observer for Curve {
+        type Error = std::convert::Infallible;
+        fn series(
+            &mut self,
+            _: &mut dem_sim::Simulation,
+            o: &dem_sim::Observation,
+        ) -> Result<(), Self::Error> {
+            let i = o.indenter.unwrap();
+            self.0.push([i.depth - self.1, i.force]);
+            Ok(())
+        }
+        fn frame(&mut self, _: &mut dem_sim::Simulation) -> Result<(), Self::Error> {
+            Ok(())
+        }
+        fn checkpoint(&mut self, _: &mut dem_sim::Simulation) -> Result<(), Self::Error> {
+            Ok(())
+        }
+    }
+    let mut curve = Curve(Vec::new(), first);
+    run.run(&mut curve).unwrap();
+    let c = &loading.contact;
+    let prefactor = 4.0 / 3.0 * c.modulus() / c.factor() * 0.01f64.sqrt();
+    (curve.0, prefactor)
+}
+
+/// The exponent of the least-squares fit `P = C h^m` over the upper 70 % of
+/// the depth.
+fn exponent(curve: &[[f64; 2]]) -> f64 {
+    let h_max = curve.iter().map(|p| p[0]).fold(0.0, f64::max);
+    let pts: Vec<(f64, f64)> = curve
+        .iter()
+        .filter(|p| p[0] > 0.3 * h_max && p[1] > 0.0)
+        .map(|p| (p[0].ln(), p[1].ln()))
+        .collect();
+    let n = pts.len() as f64;
+    let (mx, my) = pts
+        .iter()
+        .fold((0.0, 0.0), |a, p| (a.0 + p.0 / n, a.1 + p.1 / n));
+    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    sxy / sxx
+}
+
+/// The contact stands for a rigid indenter: as its stiffness factor grows, the
+/// force at the deepest rises to a limit, each fourfold stiffer contact adding
+/// less than half what the previous one did (measured 0.49, 0.41, 0.38 from
+/// factor 1 to 256: docs/indentation.md), and at the default factor the curve
+/// is Hertz's in shape: `P ~ h^m` with `m` within 0.1 of 3/2 (1.537 measured;
+/// 1.77 at factor 1, where the contacts' own compliance bends it). Its
+/// prefactor is above Hertz's on a half-space by what a block three contact
+/// radii deep on a held base adds (1.39 measured), asserted within [1, 1.6].
+#[test]
+fn a_stiffer_contact_converges_to_the_rigid_indenters_hertzian_curve() {
+    let at = |f: f64| {
+        let (c, pre) = hertz_block(f);
+        let last = *c.last().unwrap();
+        (c, last[1], pre * last[0].powf(1.5))
+    };
+    let (_, f4, _) = at(4.0);
+    let (_, f16, _) = at(16.0);
+    let (c64, f64_, hertz) = at(dem_sim::contact::DEFAULT_STIFFNESS_FACTOR);
+    assert!(f4 < f16 && f16 < f64_, "{f4} {f16} {f64_}");
+    assert!(f64_ - f16 < 0.5 * (f16 - f4), "{f4} {f16} {f64_}");
+    let m = exponent(&c64);
+    assert!((m - 1.5).abs() < 0.1, "exponent {m}");
+    let ratio = f64_ / hertz;
+    assert!(ratio > 1.0 && ratio < 1.6, "force over Hertz's {ratio}");
 }

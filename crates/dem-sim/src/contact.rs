@@ -20,6 +20,15 @@ use dem_geometry::indenter::{Indenter, IndenterShape};
 
 use crate::ParameterError;
 
+/// The factor on the Hertz stiffness a scene's contact takes by default
+/// (`contact_stiffness_factor`): the contact stands for a rigid indenter that
+/// the elements cannot enter, and its load-depth response converges to that
+/// limit as the factor grows, the step shrinking with it. On a 4 000-element
+/// block under a 10 mm sphere 1.2 mm deep, the force at the deepest is 29 %
+/// below the limit at factor 1, 5.3 % at 16, 2.0 % at 64 and 0.8 % at 256
+/// (docs/indentation.md, "The contact's stiffness").
+pub const DEFAULT_STIFFNESS_FACTOR: f64 = 64.0;
+
 /// Where the indenter is: its tip, and the rotation from its own frame (axis
 /// `+z`, the solid above the tip) to the specimen's.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -138,6 +147,12 @@ impl IndenterContact {
             4.0 / 3.0 * k * delta * root,
             8.0 / 15.0 * k * delta * delta * root,
         )
+    }
+
+    /// The contact's stiffness `dF/d delta = 2 E* sqrt(R delta)` (N/m) at an
+    /// overlap `delta` (m) with an element of radius `r` (m).
+    pub fn stiffness(&self, r: f64, delta: f64) -> f64 {
+        2.0 * self.modulus * (self.radius(r) * delta.max(0.0)).sqrt()
     }
 
     /// A bound on the trapezoid's error in the work of a contact that starts

@@ -87,6 +87,12 @@ pub struct StepLimit {
     pub lanczos: Option<dem_integrate::SpectralEstimate>,
     /// The stages' stiffening the limit allows for.
     pub stiffening: f64,
+    /// What an indenter's contacts add to the highest eigenvalue (1/s^2): their
+    /// stiffest, `dF/d delta = 2 E* sqrt(R delta)` at an overlap of the whole
+    /// depth the schedule reaches past the first contact, on the lightest
+    /// element (adding a positive diagonal raises the largest eigenvalue by at
+    /// most its largest entry); 0 without one.
+    pub contact: f64,
     /// The limit with all of it and the damping (s): [`StableTimeStep::critical`].
     pub critical: f64,
 }
@@ -310,7 +316,19 @@ impl Simulation {
         check_scales(&setup.material, &elements, &stiffnesses)?;
         // The stiffest the stages may make the bonds bounds the step from the start.
         let stiffening = stages.iter().map(|s| s.stiffening()).fold(1.0, f64::max);
-        let limit = step_limit(&setup.solver, &elements, &bonds, &stiffnesses, stiffening);
+        let contact = setup
+            .loading
+            .indenter
+            .as_ref()
+            .map_or(0.0, |l| contact_eigenvalue(l, &elements, sample.radii()));
+        let limit = step_limit(
+            &setup.solver,
+            &elements,
+            &bonds,
+            &stiffnesses,
+            stiffening,
+            contact,
+        );
         let stable = limit.map(|(l, element)| StableTimeStep {
             critical: l.critical,
             element,
@@ -1235,6 +1253,7 @@ fn step_limit(
     bonds: &BeamBonds,
     stiffnesses: &[dem_integrate::BondStiffness],
     stiffening: f64,
+    contact: f64,
 ) -> Option<(StepLimit, usize)> {
     let g = stable_time_step(&el.mass, &el.inertia, stiffnesses)?;
     let bound = (2.0 / g.critical).powi(2);
@@ -1243,12 +1262,14 @@ fn step_limit(
         StepEstimate::Gershgorin => None,
     };
     let lambda = lanczos.map_or(bound, |s| s.upper().min(bound));
-    let critical = dem_integrate::damped_critical((lambda * stiffening).sqrt(), solver.damping);
+    let critical =
+        dem_integrate::damped_critical((lambda * stiffening + contact).sqrt(), solver.damping);
     Some((
         StepLimit {
             gershgorin: g.critical,
             lanczos,
             stiffening,
+            contact,
             critical,
         },
         g.element,
@@ -1323,6 +1344,36 @@ fn imposed_elements(conditions: &[IntegratorCondition]) -> Vec<Imposed> {
         }
     }
     by.into_values().collect()
+}
+
+/// [`StepLimit::contact`] of the indenter of `loading` (0 for a placement the
+/// run refuses later).
+fn contact_eigenvalue(
+    loading: &crate::loading::IndenterLoading,
+    elements: &Elements,
+    radii: &[f64],
+) -> f64 {
+    let axis = loading.axis;
+    let placed = axis.iter().all(|c| c.is_finite())
+        && axis.norm() > 0.0
+        && loading.tip.iter().all(|c| c.is_finite());
+    if !placed {
+        return 0.0;
+    }
+    let deepest = (loading.depth.points().iter())
+        .map(|p| p[1])
+        .fold(0.0, f64::max);
+    let c = &loading.contact;
+    let first = c
+        .first_contact(loading.tip, axis, deepest, &elements.position, radii)
+        .unwrap_or(deepest);
+    let overlap = (deepest - first).max(0.0);
+    let largest = radii.iter().copied().fold(0.0, f64::max);
+    let lightest = elements.mass.iter().copied().fold(f64::INFINITY, f64::min);
+    if overlap == 0.0 || lightest.is_nan() || lightest <= 0.0 {
+        return 0.0;
+    }
+    c.stiffness(largest, overlap) / lightest
 }
 
 /// The indenter of `loading` on `elements`, refused when its placement is wrong:
