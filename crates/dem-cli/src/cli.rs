@@ -562,17 +562,21 @@ fn print_run(
     }
 }
 
-/// `dem plot`.
-fn command_plot(c: PlotCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, CliError> {
-    let dir = c.out_dir.clone().unwrap_or_else(|| {
-        c.file
-            .parent()
+/// Where a command's figures of `file` go (`out_dir`, default the file's
+/// directory, checked) and in which formats (default PNG and SVG).
+fn figure_output(
+    file: &Path,
+    out_dir: Option<PathBuf>,
+    format: Option<Vec<ImageFormat>>,
+    command: &str,
+) -> Result<(PathBuf, Vec<crate::plot::Format>), CliError> {
+    let dir = out_dir.unwrap_or_else(|| {
+        file.parent()
             .filter(|p| !p.as_os_str().is_empty())
             .map_or(PathBuf::from("."), |p| p.to_path_buf())
     });
-    crate::commands::check_output_dir(&dir, "dem plot", "the figures, PNG and SVG")?;
-    let formats: Vec<crate::plot::Format> = c
-        .format
+    crate::commands::check_output_dir(&dir, command, "the figures, PNG and SVG")?;
+    let formats = format
         .unwrap_or(vec![ImageFormat::Png, ImageFormat::Svg])
         .into_iter()
         .map(|f| match f {
@@ -580,6 +584,12 @@ fn command_plot(c: PlotCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, Cli
             ImageFormat::Svg => crate::plot::Format::Svg,
         })
         .collect();
+    Ok((dir, formats))
+}
+
+/// `dem plot`.
+fn command_plot(c: PlotCmd, quiet: bool, out: &mut dyn Write) -> Result<i32, CliError> {
+    let (dir, formats) = figure_output(&c.file, c.out_dir.clone(), c.format.clone(), "dem plot")?;
     let toml = c.file.extension().is_some_and(|e| e == "toml");
     let csv = c.file.extension().is_some_and(|e| e == "csv");
     let written = if toml {
@@ -618,22 +628,7 @@ fn command_indent(c: IndentCmd, quiet: bool, out: &mut dyn Write) -> Result<i32,
             c.fraction
         )));
     }
-    let dir = c.out_dir.clone().unwrap_or_else(|| {
-        c.file
-            .parent()
-            .filter(|p| !p.as_os_str().is_empty())
-            .map_or(PathBuf::from("."), |p| p.to_path_buf())
-    });
-    crate::commands::check_output_dir(&dir, "dem indent", "the figures, PNG and SVG")?;
-    let formats: Vec<crate::plot::Format> = c
-        .format
-        .unwrap_or(vec![ImageFormat::Png, ImageFormat::Svg])
-        .into_iter()
-        .map(|f| match f {
-            ImageFormat::Png => crate::plot::Format::Png,
-            ImageFormat::Svg => crate::plot::Format::Svg,
-        })
-        .collect();
+    let (dir, formats) = figure_output(&c.file, c.out_dir.clone(), c.format.clone(), "dem indent")?;
     let field = match c.field {
         MapFieldArg::PermanentStrain => crate::indent::MapField::PermanentStrain,
         MapFieldArg::Pressure => crate::indent::MapField::Pressure,
