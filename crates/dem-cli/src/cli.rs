@@ -237,6 +237,12 @@ pub struct IndentCmd {
     /// maximum load).
     #[arg(long, value_enum, default_value = "permanent-strain")]
     pub field: MapFieldArg,
+    /// Compare the loading with the elastic contact on a layer bonded to a
+    /// rigid base (Hertz's sphere or Sneddon's sharp cone, solved for the
+    /// layer): Z is the base's plane, its coordinate along the indenter's axis
+    /// (m), e.g. the plane below which the scene holds its elements.
+    #[arg(long, value_name = "Z", allow_negative_numbers = true)]
+    pub layer_base: Option<f64>,
     /// Print the results as JSON.
     #[arg(long)]
     pub json: bool,
@@ -633,7 +639,7 @@ fn command_indent(c: IndentCmd, quiet: bool, out: &mut dyn Write) -> Result<i32,
         MapFieldArg::PermanentStrain => crate::indent::MapField::PermanentStrain,
         MapFieldArg::Pressure => crate::indent::MapField::Pressure,
     };
-    let a = crate::indent::analyse(&c.file, c.fraction, field)?;
+    let a = crate::indent::analyse(&c.file, c.fraction, field, c.layer_base)?;
     let written = crate::plot::plot_indentation(&c.file, &a, &dir, &formats)?;
     if c.json {
         let mut j = crate::indent::json(&c.file, &a);

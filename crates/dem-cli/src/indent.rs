@@ -29,6 +29,8 @@ pub struct Indentation {
     pub hull_area: Option<f64>,
     /// The section's map, when a frame holds a field to draw.
     pub map: Option<SectionMap>,
+    /// The loading beside the elastic contact on a bonded layer, when asked.
+    pub layer: Option<LayerComparison>,
 }
 
 /// A per-element field on the section through the indenter's axis.
@@ -59,8 +61,15 @@ pub enum MapField {
 }
 
 /// Reads and analyses the indentation run `file`, fitting the unloading branch
-/// from `fraction` of the maximum load down, and mapping `field`.
-pub fn analyse(file: &Path, fraction: f64, field: MapField) -> Result<Indentation, CliError> {
+/// from `fraction` of the maximum load down, mapping `field`, and comparing
+/// the loading with a layer bonded to a rigid base on the plane `layer_base`
+/// (its coordinate along the axis) when given.
+pub fn analyse(
+    file: &Path,
+    fraction: f64,
+    field: MapField,
+    layer_base: Option<f64>,
+) -> Result<Indentation, CliError> {
     let r = H5Reader::open(file)?;
     let root = r.attrs("")?;
     if root.get("format").and_then(|v| v.as_str()) != Some(FORMAT) {
@@ -100,6 +109,10 @@ pub fn analyse(file: &Path, fraction: f64, field: MapField) -> Result<Indentatio
         )
         .0;
     let map = section_map(&r, &indenter, field, peak)?;
+    let layer = match layer_base {
+        Some(base) => Some(compare_with_layer(file, &r, &indenter, &curve, base)?),
+        None => None,
+    };
     Ok(Indentation {
         indenter,
         curve,
@@ -107,6 +120,134 @@ pub fn analyse(file: &Path, fraction: f64, field: MapField) -> Result<Indentatio
         fraction,
         hull_area,
         map,
+        layer,
+    })
+}
+/// The loading curve beside the elastic contact on a layer bonded to a rigid
+/// base (`dem indent --layer-base`): Hertz's paraboloid or Sneddon's cone on
+/// the layer from the surface (where the indenter first touched) down to the
+/// base, solved by `dem_sim::indentation::layer`.
+pub struct LayerComparison {
+    /// The base's plane, its coordinate along the indenter's axis (m).
+    pub base: f64,
+    /// The layer's thickness (m).
+    pub thickness: f64,
+    /// The material's Poisson's ratio (`poisson_macro`).
+    pub poisson: f64,
+    /// The elements' mean radius (m).
+    pub mean_radius: f64,
+    /// At a quarter, a half, three quarters and all of the loading's depth.
+    pub rows: Vec<LayerRow>,
+    /// `(slope, shift)` of the line `h_eq = slope h + shift` fitted over the
+    /// upper 70 % of the loading's depth, `h_eq` the depth at which the
+    /// layer's force is the measured one.
+    pub equivalent_depth: (f64, f64),
+}
+
+/// One depth of [`LayerComparison`].
+pub struct LayerRow {
+    /// Past first contact (m).
+    pub depth: f64,
+    /// The layer solution's contact radius (m).
+    pub contact_radius: f64,
+    /// Elements in contact, from the series.
+    pub contacts: Option<f64>,
+    /// The measured force (N).
+    pub force: f64,
+    /// The half-space's force (Hertz's, Sneddon's) at that depth (N).
+    pub half_space: f64,
+    /// The layer's force at that depth (N).
+    pub layer: f64,
+}
+
+/// The comparison of `curve` (depth from first contact, force) with the
+/// bonded layer on the base plane `base`.
+fn compare_with_layer(
+    file: &Path,
+    r: &H5Reader,
+    indenter: &dem_io::RunIndenter,
+    curve: &[[f64; 2]],
+    base: f64,
+) -> Result<LayerComparison, CliError> {
+    use dem_geometry::indenter::IndenterShape;
+    use dem_sim::indentation::layer::{BondedLayer, Punch};
+    let input = |what: String| CliError::Input(format!("{}: --layer-base: {what}", file.display()));
+    let i = &indenter.indenter;
+    let punch = match i.shape() {
+        IndenterShape::Sphere { radius } => Punch::Sphere { radius },
+        IndenterShape::Cone { half_angle } if i.tip_radius() == 0.0 => Punch::Cone { half_angle },
+        _ => {
+            return Err(input(format!(
+                "the layer's solution is for a sphere or a sharp cone; this run's indenter is a {}",
+                shape_words(i)
+            )));
+        }
+    };
+    let poisson = r
+        .attrs("material")?
+        .get("poisson_macro")
+        .and_then(|v| v.as_f64())
+        .ok_or_else(|| {
+            input("the run's material has no poisson_macro, the layer's Poisson's ratio".into())
+        })?;
+    let surface = indenter.tip.dot(&indenter.axis) - indenter.first_contact_depth.unwrap_or(0.0);
+    let thickness = surface - base;
+    let e_star = indenter.contact_modulus / indenter.contact_stiffness_factor;
+    let layer = BondedLayer::new(thickness, poisson, e_star).map_err(|e| {
+        input(format!(
+            "{e} (the base at {base} m along the axis, the surface at {surface} m; the base must lie below the surface)"
+        ))
+    })?;
+    let radii = r.f64s("elements/radius")?;
+    let mean_radius = radii.iter().sum::<f64>() / radii.len().max(1) as f64;
+    let contacts = if r.exists("series/indenter_contacts") {
+        Some(r.f64s("series/indenter_contacts")?)
+    } else {
+        None
+    };
+    // The loading: up to the first row at the largest depth.
+    let h_max = curve.iter().map(|p| p[0]).fold(f64::NEG_INFINITY, f64::max);
+    let end = curve.iter().position(|p| p[0] == h_max).unwrap_or(0);
+    if h_max.is_nan() || h_max <= 0.0 {
+        return Err(input("the indenter never passed its first contact".into()));
+    }
+    let nearest = |share: f64| {
+        (0..=end)
+            .min_by(|&a, &b| {
+                (curve[a][0] - share * h_max)
+                    .abs()
+                    .total_cmp(&(curve[b][0] - share * h_max).abs())
+            })
+            .unwrap_or(0)
+    };
+    let row = |k: usize| -> Result<LayerRow, CliError> {
+        let [depth, force] = curve[k];
+        let contact = layer
+            .at_depth(punch, depth)
+            .map_err(|e| input(format!("at depth {depth:e} m: {e}")))?;
+        Ok(LayerRow {
+            depth,
+            contact_radius: contact.contact_radius,
+            contacts: contacts.as_ref().and_then(|c| c.get(k).copied()),
+            force,
+            half_space: contact.half_space_force,
+            layer: contact.force,
+        })
+    };
+    let rows = [0.25, 0.5, 0.75, 1.0]
+        .iter()
+        .map(|&share| row(nearest(share)))
+        .collect::<Result<Vec<_>, _>>()?;
+    let line = layer
+        .equivalent_depth(punch, &curve[..=end])
+        .map_err(|e| input(e.to_string()))?;
+    Ok(LayerComparison {
+        base,
+        thickness,
+        poisson,
+        mean_radius,
+        rows,
+        equivalent_depth: (line.slope, line.shift),
     })
 }
 
@@ -251,6 +392,38 @@ pub fn text(file: &Path, a: &Indentation) -> String {
             );
         }
     }
+    if let Some(l) = &a.layer {
+        let _ = writeln!(
+            s,
+            "  bonded layer   {:.4e} m from the surface to the base at {:e} m along the axis, nu {} (the material's poisson_macro); mean element radius {:.4e} m",
+            l.thickness, l.base, l.poisson, l.mean_radius
+        );
+        let _ = writeln!(
+            s,
+            "    depth (m)    a/t     a/r  contacts   force (N)  /half-space  layer factor  /layer"
+        );
+        for row in &l.rows {
+            let _ = writeln!(
+                s,
+                "    {:.4e}  {:.3}  {:6.2}  {:>8}  {:.4e}  {:11.4}  {:12.4}  {:6.4}",
+                row.depth,
+                row.contact_radius / l.thickness,
+                row.contact_radius / l.mean_radius,
+                row.contacts.map_or("-".into(), |c| format!("{c}")),
+                row.force,
+                row.force / row.half_space,
+                row.layer / row.half_space,
+                row.force / row.layer
+            );
+        }
+        let (slope, shift) = l.equivalent_depth;
+        let _ = writeln!(
+            s,
+            "    equivalent depth h_eq = {slope:.4} h {} {:.3} r (the layer's force at h_eq is the measured one; fitted over the upper 70 % of the loading)",
+            if shift < 0.0 { "-" } else { "+" },
+            shift.abs() / l.mean_radius
+        );
+    }
     s
 }
 
@@ -287,6 +460,22 @@ pub fn json(file: &Path, a: &Indentation) -> serde_json::Value {
             "step": m.step,
             "elements": m.elements.len(),
             "largest": m.elements.iter().map(|e| e[3]).fold(0.0, f64::max),
+        })),
+        "layer": a.layer.as_ref().map(|l| json!({
+            "base": l.base,
+            "thickness": l.thickness,
+            "poisson": l.poisson,
+            "mean_radius": l.mean_radius,
+            "rows": l.rows.iter().map(|r| json!({
+                "depth": r.depth,
+                "contact_radius": r.contact_radius,
+                "contacts": r.contacts,
+                "force": r.force,
+                "half_space_force": r.half_space,
+                "layer_force": r.layer,
+            })).collect::<Vec<_>>(),
+            "equivalent_depth_slope": l.equivalent_depth.0,
+            "equivalent_depth_shift": l.equivalent_depth.1,
         })),
     })
 }

@@ -123,6 +123,46 @@ fn indent_measures_depth_from_first_contact_and_draws_the_curve_and_the_section(
     for w in ["hardness", "reduced modulus", "first contact at depth"] {
         assert!(stdout(&o).contains(w), "{w}: {}", stdout(&o));
     }
+
+    // Beside Hertz on the layer the held base makes: the layer's force is the
+    // library's solution for the file's sphere, modulus and Poisson's ratio at
+    // the row's depth, and the layer stiffens the contact more as the contact
+    // widens beside its thickness (a physical fact of the solution, 1 < D and
+    // D rising with a/t).
+    let o = run(dem()
+        .arg("indent")
+        .arg(&out)
+        .args(["--json", "--layer-base", "-0.0042", "-o"])
+        .arg(dir.path().join("figs")));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let layer = &json(&o)["layer"];
+    let t = layer["thickness"].as_f64().unwrap();
+    let surface = 0.0052 - first;
+    assert!((t - (surface + 0.0042)).abs() < 1e-15, "thickness {t}");
+    let solved = dem_sim::indentation::layer::BondedLayer::new(t, 0.17, e_star).unwrap();
+    let sphere = dem_sim::indentation::layer::Punch::Sphere { radius: 5e-3 };
+    let mut last = 1.0;
+    for row in layer["rows"].as_array().unwrap() {
+        let n = |k: &str| row[k].as_f64().unwrap();
+        let expected = solved.at_depth(sphere, n("depth")).unwrap();
+        // (JSON's decimal round trip moves the last bit.)
+        assert!(
+            (n("layer_force") / expected.force - 1.0).abs() < 1e-12,
+            "{} against {}",
+            n("layer_force"),
+            expected.force
+        );
+        let factor = n("layer_force") / n("half_space_force");
+        assert!(factor > last, "{factor} after {last}");
+        last = factor;
+    }
+    let o = run(dem().arg("indent").arg(&out).args(["--layer-base", "0.01"]));
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("--layer-base") && stderr(&o).contains("below the surface"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]

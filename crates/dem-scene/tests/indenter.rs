@@ -9,6 +9,7 @@ use dem_geometry::indenter::{Indenter, IndenterShape};
 use dem_integrate::Ramp;
 use dem_scene::load_text;
 use dem_sim::contact::IndenterContact;
+use dem_sim::indentation::layer::{BondedLayer, Punch};
 use dem_sim::{IndenterDrive, IndenterLoading};
 use nalgebra::Vector3;
 
@@ -168,26 +169,43 @@ depth = [[0.0, 0.0], [1.5e-4, 5e-4], [3e-4, 5e-4]]
     );
 }
 
-/// The load-depth curve of a 10 mm sphere pressed 1.2 mm into a 4 000-element
-/// block held at its base (`data/scenes/hertz_block.toml`), at a contact
-/// stiffness factor: `(depth past first contact, force)` rows of the loading,
-/// `4/3 E* sqrt(R)` (Hertz's prefactor on a half-space), and the layer's
-/// thickness above the held base (m).
-fn hertz_block(factor: f64) -> (Vec<[f64; 2]>, f64, f64) {
-    // The shipped scene, at the factor asked for.
+/// The loading of the 4 000-element block held at its base
+/// (`data/scenes/hertz_block.toml`) pressed 1.2 mm past first contact.
+struct Block {
+    /// `(depth past first contact, force)` rows of the loading.
+    curve: Vec<[f64; 2]>,
+    /// The layer bonded to a rigid base that the block stands for: from the
+    /// surface (where the tip first touches) down to the held elements'
+    /// plane, with the material's Poisson's ratio and the contact's modulus.
+    layer: BondedLayer,
+    /// The elements' mean radius (m).
+    radius: f64,
+}
+
+/// The shipped block under its 10 mm sphere, or under `shape` (the scene's
+/// lines for another indenter), at a contact stiffness factor.
+fn block(shape: Option<&str>, factor: f64) -> Block {
     let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/scenes/hertz_block.toml");
     let depth = "depth = [[0.0, 0.0], [2.0e-4, 1.2e-3]]";
+    let sphere = "shape = \"sphere\"\nradius = 0.01";
     let text = std::fs::read_to_string(shipped).unwrap();
-    assert!(text.contains(depth), "the shipped scene's schedule moved");
-    let text = text.replace(
-        depth,
-        &format!("{depth}\ncontact_stiffness_factor = {factor}"),
+    assert!(
+        text.contains(depth) && text.contains(sphere),
+        "the shipped scene's indenter moved"
     );
+    let text = text
+        .replace(
+            depth,
+            &format!("{depth}\ncontact_stiffness_factor = {factor}"),
+        )
+        .replace(sphere, shape.unwrap_or(sphere));
     let scene = load_text(Path::new("h.toml"), &text, Some(Path::new("h.h5")))
         .unwrap_or_else(|e| panic!("{e}"));
     let loading = scene.indenter.as_ref().unwrap().loading.clone();
     let mut run = scene.build().unwrap_or_else(|e| panic!("{e}"));
     let first = run.simulation.indenter_first_contact().unwrap();
+    let radii = run.simulation.sample().radii();
+    let radius = radii.iter().sum::<f64>() / radii.len() as f64;
     struct Curve(Vec<[f64; 2]>, f64);
     impl dem_sim::Observer for Curve {
         type Error = std::convert::Infallible;
@@ -210,11 +228,12 @@ fn hertz_block(factor: f64) -> (Vec<[f64; 2]>, f64, f64) {
     let mut curve = Curve(Vec::new(), first);
     run.run(&mut curve).unwrap();
     let c = &loading.contact;
-    let prefactor = 4.0 / 3.0 * c.modulus() / c.factor() * 0.01f64.sqrt();
-    // The layer: from the surface (where the tip first touches) down to the
-    // held elements' plane.
     let thickness = loading.tip.z - first + 0.0045;
-    (curve.0, prefactor, thickness)
+    Block {
+        curve: curve.0,
+        layer: BondedLayer::new(thickness, 0.17, c.modulus() / c.factor()).unwrap(),
+        radius,
+    }
 }
 
 /// The exponent of the least-squares fit `P = C h^m` over the upper 70 % of
@@ -242,16 +261,17 @@ fn exponent(curve: &[[f64; 2]]) -> f64 {
 /// is Hertz's in shape: `P ~ h^m` with `m` within 0.1 of 3/2 (1.537 measured;
 /// 1.77 at factor 1, where the contacts' own compliance bends it). Its force
 /// at the deepest is Hertz's on a bonded layer as thick as the block above its
-/// held base (Dimitriadis et al. 2002, `bonded_layer_factor`: 1.40 times the
-/// half-space's at this contact radius over thickness, 0.36) to 3 % (0.989
-/// measured; 0.998 on 16 000 elements, docs/indentation.md).
+/// held base (`BondedLayer`: 1.41 times the half-space's at this contact
+/// radius over thickness, 0.40) to 3 % (0.982 measured; 0.991 on 16 000
+/// elements, docs/indentation.md).
 #[test]
 fn a_stiffer_contact_converges_to_the_rigid_indenters_hertzian_curve() {
+    let sphere = Punch::Sphere { radius: 0.01 };
     let at = |f: f64| {
-        let (c, pre, t) = hertz_block(f);
-        let [h, force] = *c.last().unwrap();
-        let layer = dem_sim::indentation::bonded_layer_factor((0.01 * h).sqrt() / t, 0.17);
-        (c, force, pre * h.powf(1.5) * layer)
+        let b = block(None, f);
+        let [h, force] = *b.curve.last().unwrap();
+        let hertz = b.layer.at_depth(sphere, h).unwrap().force;
+        (b.curve, force, hertz)
     };
     let (_, f4, _) = at(4.0);
     let (_, f16, _) = at(16.0);
@@ -265,4 +285,37 @@ fn a_stiffer_contact_converges_to_the_rigid_indenters_hertzian_curve() {
         (ratio - 1.0).abs() < 0.03,
         "force over Hertz's on the layer {ratio}"
     );
+}
+
+/// A sharp cone (70.3 deg, the Vickers pyramid's equivalent) on the same
+/// block is Sneddon's cone on the bonded layer at a depth deeper than the one
+/// measured from first contact by a fraction of an element radius: the tip
+/// cannot enter the packing between its elements' centres, so it acts as one
+/// blunted to about an element (docs/indentation.md, "Against Sneddon on a
+/// bonded layer"). Over the upper 70 % of the depth, the depth at which the
+/// layer's Sneddon force is the measured one, `h_eq = h sqrt(P / P_layer(h))`,
+/// is a straight line in `h` to 0.5 % of the depth; its slope (the square
+/// root of the modulus seen) is 1 within 5 % (0.973 measured) and its
+/// intercept between 0.1 and 0.7 mean radii (0.45 here; 0.40 and 0.16 on
+/// 16 000 and 64 000 elements, as the tip lands on the top layer): a
+/// discreteness error in the depth, so one that falls as the radius over the
+/// depth.
+#[test]
+fn a_sharp_cone_is_sneddons_on_the_layer_blunted_by_an_element() {
+    let cone = Punch::Cone {
+        half_angle: 70.3f64.to_radians(),
+    };
+    let b = block(
+        Some("shape = \"cone\"\nhalf_angle = 70.3"),
+        dem_sim::contact::DEFAULT_STIFFNESS_FACTOR,
+    );
+    let line = b.layer.equivalent_depth(cone, &b.curve).unwrap();
+    let (slope, shift) = (line.slope, line.shift);
+    for p in &line.points {
+        let off = p[1] - (slope * p[0] + shift);
+        assert!(off.abs() < 5e-3 * p[0], "{p:?}: {off} m off the line");
+    }
+    assert!((slope - 1.0).abs() < 0.05, "slope {slope}");
+    let radii = shift / b.radius;
+    assert!((0.1..0.7).contains(&radii), "shift {radii} mean radii");
 }

@@ -9,6 +9,8 @@
 //! contact); the projected contact area `A = A(h_c)` from the indenter's area
 //! function; then `H = P_max / A` and `E_r = sqrt(pi) S / (2 beta sqrt(A))`.
 
+pub mod layer;
+
 use std::f64::consts::PI;
 
 use dem_geometry::indenter::{Indenter, IndenterShape};
@@ -233,49 +235,4 @@ fn fit_power_law(points: &[[f64; 2]]) -> (f64, f64, f64, f64) {
     }
     let (residual, alpha, m, h_f) = at(0.5 * (a + b));
     (alpha, m, h_f, residual)
-}
-
-/// The factor by which a bonded elastic layer of thickness `t` on a rigid base
-/// stiffens Hertz's contact of a rigid sphere of radius `R` at depth `h`, as a
-/// function of `chi = sqrt(R h) / t` (the contact radius over the thickness)
-/// and the layer's Poisson's ratio `nu`: Dimitriadis, Horkay, Maresca, Kachar
-/// and Chadwick (2002, Biophys. J. 82, 2798), Eq. 11,
-///
-/// `1 - 2 a0 chi / pi + 4 a0^2 chi^2 / pi^2 - 8 (a0^3 + 4 pi^2 b0 / 15) chi^3 / pi^3
-///  - 16 a0 (a0^3 + 3 pi^2 b0 / 5) chi^4 / pi^4`,
-///
-/// with `a0 = -(1.2876 - 1.4678 nu + 1.3442 nu^2) / (1 - nu)` and
-/// `b0 = (0.6387 - 1.0277 nu + 1.5164 nu^2) / (1 - nu)`; the force is
-/// `(4/3) E / (1 - nu^2) sqrt(R) h^(3/2)` times it. An expansion for small
-/// `chi`, for a layer unbounded sideways. The last term's sign is
-/// the one that gives their Eq. 12 at `nu = 1/2` (`+0.0975 chi^4`, tested).
-pub fn bonded_layer_factor(chi: f64, nu: f64) -> f64 {
-    let a0 = -(1.2876 - 1.4678 * nu + 1.3442 * nu * nu) / (1.0 - nu);
-    let b0 = (0.6387 - 1.0277 * nu + 1.5164 * nu * nu) / (1.0 - nu);
-    let p = PI;
-    1.0 - 2.0 * a0 / p * chi + 4.0 * a0 * a0 / (p * p) * chi.powi(2)
-        - 8.0 / p.powi(3) * (a0.powi(3) + 4.0 * p * p / 15.0 * b0) * chi.powi(3)
-        - 16.0 * a0 / p.powi(4) * (a0.powi(3) + 3.0 * p * p / 5.0 * b0) * chi.powi(4)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::bonded_layer_factor;
-
-    /// At `nu = 1/2` the general expansion is the paper's Eq. 12, `1 + 1.133
-    /// chi + 1.283 chi^2 + 0.769 chi^3 + 0.0975 chi^4`, its coefficients given
-    /// to three or four figures (so the sums agree to 1e-3).
-    #[test]
-    fn the_incompressible_case_is_the_papers_equation_12() {
-        let eq12 = [1.0, 1.133, 1.283, 0.769, 0.0975];
-        for chi in [0.05f64, 0.2, 0.5, 1.0] {
-            let expected: f64 = (0..5).map(|k| eq12[k] * chi.powi(k as i32)).sum();
-            let got = bonded_layer_factor(chi, 0.5);
-            assert!(
-                (got / expected - 1.0).abs() < 1e-3,
-                "chi {chi}: {got} vs {expected}"
-            );
-        }
-        assert_eq!(bonded_layer_factor(0.0, 0.17), 1.0);
-    }
 }
