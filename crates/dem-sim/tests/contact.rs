@@ -287,25 +287,30 @@ fn a_step_drives_the_spring_by_the_contact_points_motion_and_its_moment_turns_th
     let w = n.cross(&t) * 1.0;
     let v = -w.cross(&lever);
     let dt = 1e-9;
-    let (mut force, mut torque) = (vec![Vector3::zeros()], vec![Vector3::zeros()]);
-    let mut xi = vec![Vector3::zeros()];
-    let rolled = c.add_loads_sliding(
-        &pose,
-        &x,
-        &[r],
-        &[0],
-        &mut force,
-        Some(dem_sim::contact::Sliding {
-            tangential: &mut xi,
-            motion: Some(dem_sim::contact::StepMotion {
-                velocity: &[v],
-                angular_velocity: &[w],
-                dt,
-                tip_move: Vector3::zeros(),
+    // One step of the contact from rest: its force, torque, spring and sums.
+    let step = |v: Vector3<f64>, w: Vector3<f64>, tip_move: Vector3<f64>| {
+        let (mut force, mut torque) = (vec![Vector3::zeros()], vec![Vector3::zeros()]);
+        let mut xi = vec![Vector3::zeros()];
+        let sums = c.add_loads_sliding(
+            &pose,
+            &x,
+            &[r],
+            &[0],
+            &mut force,
+            Some(dem_sim::contact::Sliding {
+                tangential: &mut xi,
+                motion: Some(dem_sim::contact::StepMotion {
+                    velocity: &[v],
+                    angular_velocity: &[w],
+                    dt,
+                    tip_move,
+                }),
+                torque: &mut torque,
             }),
-            torque: &mut torque,
-        }),
-    );
+        );
+        (force, torque, xi, sums)
+    };
+    let (_, _, xi, rolled) = step(v, w, Vector3::zeros());
     assert!(
         v.norm() > 0.0 && xi[0].norm() <= 1e-12 * v.norm() * dt,
         "{:?}",
@@ -316,25 +321,7 @@ fn a_step_drives_the_spring_by_the_contact_points_motion_and_its_moment_turns_th
     // spring pulls the element along with the indenter, and turns it about
     // lever x force.
     let s = 1e-10;
-    let (mut force, mut torque) = (vec![Vector3::zeros()], vec![Vector3::zeros()]);
-    let mut xi = vec![Vector3::zeros()];
-    let sums = c.add_loads_sliding(
-        &pose,
-        &x,
-        &[r],
-        &[0],
-        &mut force,
-        Some(dem_sim::contact::Sliding {
-            tangential: &mut xi,
-            motion: Some(dem_sim::contact::StepMotion {
-                velocity: &[Vector3::zeros()],
-                angular_velocity: &[Vector3::zeros()],
-                dt,
-                tip_move: t * s,
-            }),
-            torque: &mut torque,
-        }),
-    );
+    let (force, torque, xi, sums) = step(Vector3::zeros(), Vector3::zeros(), t * s);
     // The overlap as the positions' rounding leaves it (to ~1e-12).
     let k = c
         .tangential(r, delta, &n, &Vector3::zeros(), &Vector3::zeros())

@@ -251,12 +251,9 @@ impl Observer for Curve {
 
 /// The sphere on a held base, damped, indented by `drive` for `time` (s): the
 /// series every 20 steps.
-fn held(drive: IndenterDrive, time: f64) -> (Curve, Simulation) {
-    let sample = sample();
-    let mut l = indenter(&sample, 1.0);
-    l.drive = drive;
-    let (setup, _) = held_setup(&sample, l);
-    let mut sim = Simulation::new(sample, setup).unwrap();
+fn held(sample: &Sample, loading: IndenterLoading, time: f64) -> (Curve, Simulation) {
+    let (setup, _) = held_setup(sample, loading);
+    let mut sim = Simulation::new(sample.clone(), setup).unwrap();
     let steps = (time / sim.dt()).round() as u64;
     let every = Cadences {
         frame: u64::MAX,
@@ -271,8 +268,13 @@ fn held(drive: IndenterDrive, time: f64) -> (Curve, Simulation) {
 #[test]
 fn a_force_drive_stands_where_the_contacts_push_back_with_its_force() {
     // The depth drive's curve, 150 um in 48 us.
+    let sample = sample();
+    let drive = |drive: IndenterDrive| IndenterLoading {
+        drive,
+        ..indenter(&sample, 1.0)
+    };
     let depth = Ramp::new(vec![[0.0, 0.0], [48e-6, 1.5e-4]]).unwrap();
-    let (by_depth, _) = held(IndenterDrive::Depth(depth), 48e-6);
+    let (by_depth, _) = held(&sample, drive(IndenterDrive::Depth(depth)), 48e-6);
     let peak = by_depth.0.iter().map(|r| r.2).fold(0.0, f64::max);
     // Load to most of its peak force as fast, hold, and unload to nothing.
     let top = 0.8 * peak;
@@ -284,7 +286,7 @@ fn a_force_drive_stands_where_the_contacts_push_back_with_its_force() {
         [54e-6, 0.0],
     ];
     let force = Ramp::new(schedule).unwrap();
-    let (by_force, sim) = held(IndenterDrive::Force(force.clone()), 54e-6);
+    let (by_force, sim) = held(&sample, drive(IndenterDrive::Force(force.clone())), 54e-6);
     let first = sim.indenter_first_contact().unwrap();
     // It starts on the specimen (both found by bisection, to 1e-12 and 1e-14).
     let start = by_force.0[0].1;
@@ -440,16 +442,7 @@ fn a_force_drive_with_friction_stands_where_the_contacts_push_back_with_its_forc
     for mu in [0.0, 0.3] {
         let mut l = rough(oblique(&sample, 1.0), mu);
         l.drive = IndenterDrive::Force(force.clone());
-        let (setup, _) = held_setup(&sample, l);
-        let mut sim = Simulation::new(sample.clone(), setup).unwrap();
-        let steps = (26e-6 / sim.dt()).round() as u64;
-        let every = Cadences {
-            frame: u64::MAX,
-            series: 20,
-            checkpoint: u64::MAX,
-        };
-        let mut curve = Curve::default();
-        run(&mut sim, steps, every, &mut curve, |_| true).unwrap();
+        let (curve, _) = held(&sample, l, 26e-6);
         // The tangential forces' axial part is in the equilibrium: the force
         // is the schedule's to the solve's tolerance, loading and unloading.
         for &(t, d, f, _) in &curve.0 {
