@@ -87,6 +87,10 @@ pub struct StepLimit {
     pub lanczos: Option<dem_integrate::SpectralEstimate>,
     /// The stages' stiffening the limit allows for.
     pub stiffening: f64,
+    /// The bonds' largest eigenvalue without the contacts (1/s^2): the
+    /// Lanczos estimate's upper bound or Gershgorin's, the smaller, times the
+    /// stiffening.
+    pub bonds: f64,
     /// What an indenter's contacts add to the highest eigenvalue (1/s^2): their
     /// stiffest, `dF/d delta = 2 E* sqrt(R delta)` at an overlap of the whole
     /// depth the schedule reaches past the first contact (with friction, 3.5
@@ -360,7 +364,7 @@ impl Simulation {
         if let (Some(i), Some(l)) = (indenter.as_mut(), limit) {
             // The stiffest contact the step keeps stable, bonds stiffened as
             // far as the stages may (none checked for a forced step).
-            let rest = bonds_eigenvalue(l.gershgorin, l.lanczos, l.stiffening);
+            let rest = l.bonds;
             let stable = dem_integrate::stable_omega(dt, setup.solver.damping).powi(2);
             i.stable_stiffness = match setup.solver.time_step {
                 TimeStep::Forced(_) => f64::INFINITY,
@@ -1340,6 +1344,7 @@ fn step_limit(
             gershgorin: g.critical,
             lanczos,
             stiffening,
+            bonds: lambda,
             contact,
             critical,
         },
