@@ -79,11 +79,14 @@ pub use loading::{
 };
 pub use material::{Material, ParameterError, SKIN, short_number};
 pub use ranks::{check_over_ranks, run_over};
-pub use runner::{Cadences, Discard, MAX_STEPS, Observer, RunEnd, RunError, run, steps_for};
+pub use runner::{
+    Cadences, Discard, MAX_STEPS, Observer, RunEnd, RunError, run, run_pausing, steps_for,
+};
 pub use sample::{Sample, SampleError};
 pub use simulation::{
     Checkpoint, Equilibrium, FrictionState, IndenterState, Loads, Observation, PressureState,
-    Setup, Simulation, Solver, StepEstimate, StepLimit, TimeStep, VirialSettings,
+    QUATERNION_NORM_TOLERANCE, Setup, Simulation, Solver, StatePart, StepEstimate, StepLimit,
+    TimeStep, VirialSettings,
 };
 pub use stage::{BondsMut, Needs, Stage, StageContext, StageError, StageState};
 

@@ -164,6 +164,47 @@ pub fn run<O: Observer>(
     )
 }
 
+/// [`run`], which also stops at every multiple of `every` steps (output steps or
+/// not) to hand the state to `pause`, on the calling thread: a script's callback.
+/// The steps and outputs are [`run`]'s, bit for bit; at an output step the pause
+/// comes before the outputs. When `pause` says no, the run stops there as
+/// [`run`] does when `go_on` says no (a checkpoint, then interrupted).
+pub fn run_pausing<O: Observer>(
+    sim: &mut Simulation,
+    end: u64,
+    cadences: Cadences,
+    observer: &mut O,
+    go_on: impl Fn(u64) -> bool + Sync,
+    every: u64,
+    mut pause: impl FnMut(&Simulation) -> bool,
+) -> Result<RunEnd, RunError<O::Error>> {
+    let every = every.max(1);
+    let (start, fresh) = (sim.step(), sim.step() == 0 && sim.restored_at().is_none());
+    let mut state = (sim, observer);
+    run_loop(
+        &mut state,
+        start,
+        fresh,
+        end,
+        cadences,
+        |(sim, _), target| loop {
+            let at = ((sim.step() / every + 1).saturating_mul(every)).min(target);
+            if !sim.advance(at, &go_on)? {
+                return Ok((false, sim.step()));
+            }
+            if at.is_multiple_of(every) && !pause(sim) {
+                return Ok((false, at));
+            }
+            if at == target {
+                return Ok((true, at));
+            }
+        },
+        |(sim, observer), what| {
+            output(sim, *observer, what).map(|(row, at_rest)| (Some(row), at_rest))
+        },
+    )
+}
+
 /// The loop of [`run`] and of [`run_over`](crate::run_over), from step `start`:
 /// outputs the initial state when `fresh`, then advances to each output step (`advance`:
 /// whether it got there, and the step reached) and outputs there (`output`: the

@@ -18,6 +18,9 @@ use crate::material::{Material, ParameterError};
 use crate::sample::Sample;
 use crate::stage::{Stage, StageState};
 
+mod state;
+pub use state::{QUATERNION_NORM_TOLERANCE, StatePart};
+
 /// How the time step is chosen.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum TimeStep {
@@ -292,7 +295,9 @@ pub struct FrictionState {
 }
 
 /// A run: the sample, its state, the force field and the integrator. The state
-/// is read through [`elements`](Self::elements) and changed only by stepping.
+/// is read through [`elements`](Self::elements) or, as flat arrays in place,
+/// [`state`](Self::state); it is changed by stepping, [`restore`](Self::restore)
+/// and, between runs, [`set_state`](Self::set_state).
 pub struct Simulation {
     sample: Sample,
     setup: Setup,
@@ -972,13 +977,15 @@ impl Simulation {
             stage_work,
             kick_gap,
         ] = ck.energy;
+        // Into the arrays, not replacing them: a view of the state stays valid
+        // (state::StatePart).
         let el = &mut self.elements;
-        el.position = ck.position;
-        el.velocity = ck.velocity;
-        el.orientation = ck.orientation;
-        el.angular_velocity = ck.angular_velocity;
-        el.force = ck.force;
-        el.torque = ck.torque;
+        el.position.copy_from_slice(&ck.position);
+        el.velocity.copy_from_slice(&ck.velocity);
+        el.orientation.copy_from_slice(&ck.orientation);
+        el.angular_velocity.copy_from_slice(&ck.angular_velocity);
+        el.force.copy_from_slice(&ck.force);
+        el.torque.copy_from_slice(&ck.torque);
         self.integrator.step = ck.step;
         self.integrator.dissipated = dissipated;
         self.integrator.kick_gap = kick_gap;

@@ -141,7 +141,7 @@ pub type StageError = Box<dyn std::error::Error + Send + Sync>;
 /// A per-step stage: densification, or any model that changes the bonds during
 /// a run. Bond changes made at step `k` act from step `k + 1`'s loads on. A run's
 /// stage is reached by its type with [`Simulation::stage`](crate::Simulation::stage).
-pub trait Stage: Send + std::any::Any {
+pub trait Stage: Send + Sync + std::any::Any {
     /// A name for errors and files (letters, digits and `_`).
     fn name(&self) -> &str;
     /// What the stage reads; by default nothing.
